@@ -1,0 +1,2 @@
+//! The flockd daemon library: config loading, the controller, the mission state machine, the
+//! simulator and the runtime wiring that both `main.rs` and the integration tests use.
