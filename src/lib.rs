@@ -1,2 +1,7 @@
 //! The flockd daemon library: config loading, the controller, the mission state machine, the
 //! simulator and the runtime wiring that both `main.rs` and the integration tests use.
+
+pub mod check;
+pub mod config;
+pub mod control;
+pub mod mission;

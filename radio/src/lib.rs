@@ -2,3 +2,8 @@
 //! the per-Crazyflie link layer and the radio scheduler. Connection policy (what to fly, when to
 //! land) belongs to the daemon, not here.
 #![deny(missing_docs)]
+
+pub mod crtp;
+pub mod dongle;
+pub mod link;
+pub mod uri;
