@@ -5,3 +5,4 @@ pub mod check;
 pub mod config;
 pub mod control;
 pub mod mission;
+pub mod sim;
