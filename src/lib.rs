@@ -5,4 +5,5 @@ pub mod check;
 pub mod config;
 pub mod control;
 pub mod mission;
+pub mod record;
 pub mod sim;
