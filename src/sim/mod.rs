@@ -1,4 +1,5 @@
 //! The built-in simulator: the airframe plant, the emulated Crazyflie firmware, and the world that
 //! flies N of them under scripted noise, faults and disturbances in lock-step simulated time.
 
+pub mod firmware;
 pub mod plant;
