@@ -1,1 +1,23 @@
-//! (placeholder: filled in by its issue)
+//! The paper's controller as pure stages: parameters ([`params`]), the graph in CSR form
+//! ([`graph`]), the per-agent equations and trust ([`law`]), the command mapping and holds
+//! ([`command`]), the offline bound and gain design ([`bound`]) and the whole per-tick pipeline,
+//! Steps 2–4 for all UAVs ([`tick`]). Nothing here reads a clock, does I/O or allocates per tick.
+//! The YAML config, the radio encoding and the threads live elsewhere.
+
+pub mod bound;
+pub mod command;
+pub mod graph;
+pub mod law;
+pub mod params;
+
+pub use bound::{
+    lemma1, riccati_gain, uub_bound, BoundError, BoundInputs, BoundReport, Lemma1Report,
+    LyapunovChoice,
+};
+pub use command::Command;
+pub use graph::{Csr, Edge, GraphSpec};
+pub use law::Leader;
+pub use params::{
+    AttitudeConvention, ControllerParams, HoldParams, ParamError, TrustDiscretisation, TrustParams,
+    GRAVITY_MPS2,
+};
