@@ -1,1 +1,179 @@
-//! (placeholder: filled in by its issue)
+//! The Crazyradio dongle: the [`UsbBackend`] seam, its rusb implementation (the only module that
+//! imports rusb), the pure wire codec of the USB data path, firmware-version gating, the
+//! [`Crazyradio`] driver, a channel/address [`scan`], and an emulated Crazyradio (PA 0.53, PA 99.55,
+//! Crazyradio 2.0 legacy and inline) whose air side reaches emulated Crazyflies through [`AirPeer`].
+//!
+//! This module is hardware access only. Sequence bits, resends, polling and link statistics are
+//! the link layer's (`radio::link`); which Crazyflie to talk to when is the scheduler's.
+
+mod driver;
+mod emulated;
+mod emulated_air;
+mod rusb_backend;
+mod scan;
+pub mod usb;
+pub mod version;
+pub mod wire;
+
+pub use driver::{
+    Ack, ChannelSet, Crazyradio, DriverConfig, RadioTarget, BROADCAST_ADDRESS, DEFAULT_ADDRESS,
+};
+pub use emulated::{DongleModel, EmulatedCrazyradio, TimingModel, TransferLog};
+pub use emulated_air::{AirFrame, AirPeer, AirReply, LinkModel, SafelinkCf, ScriptedPeer};
+pub use rusb_backend::{list_dongles, DongleInfo, RusbBackend};
+pub use scan::{scan, ScanHit, ScanReport};
+pub use usb::{DeviceDescriptor, UsbBackend, UsbError, UsbErrorKind, UsbOp};
+pub use version::{DongleKind, FirmwareVersion};
+pub use wire::{AckStatus, InlineMode, RateCode, WireError};
+
+/// Why no dongle could be opened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NotFoundReason {
+    /// The USB subsystem itself could not be used.
+    UsbUnavailable(UsbErrorKind),
+    /// USB works but no 0x1915:0x7777 device is attached.
+    NoDevice,
+    /// Fewer dongles than the requested index.
+    NoSuchIndex {
+        /// Index asked for.
+        index: usize,
+        /// Dongles present.
+        count: usize,
+    },
+    /// No dongle has the requested serial number.
+    NoSuchSerial,
+}
+
+impl std::fmt::Display for NotFoundReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotFoundReason::UsbUnavailable(k) => write!(f, "USB subsystem unavailable: {k:?}"),
+            NotFoundReason::NoDevice => write!(f, "no 1915:7777 device on the bus"),
+            NotFoundReason::NoSuchIndex { index, count } => {
+                write!(f, "index {index} asked, {count} dongle(s) present")
+            }
+            NotFoundReason::NoSuchSerial => write!(f, "no dongle with that serial number"),
+        }
+    }
+}
+
+/// A feature the opened dongle may lack.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Feature {
+    /// Inline settings mode (CR2 ≥ 5.1).
+    Inline,
+    /// Inline mode with RSSI (CR2 ≥ 5.3).
+    InlineRssi,
+    /// Packet-loss simulation (CR2 ≥ 5.0).
+    LossSimulation,
+    /// 250 kbit/s (PA only).
+    Rate250K,
+}
+
+/// A setting the driver refuses before touching USB, or the dongle reported as invalid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InvalidSetting {
+    /// Channel above what this dongle applies (125 on PA, 100 on CR2).
+    Channel {
+        /// Requested channel.
+        channel: u8,
+        /// Highest valid channel.
+        max: u8,
+    },
+    /// Data-rate code that does not exist or is unsupported on this dongle.
+    DataRate(RateCode),
+    /// Power code above 3.
+    Power(u8),
+    /// ARC above 15.
+    Arc(u8),
+    /// ARD step above 15 or ack bytes above 32.
+    Ard(u8),
+    /// Payload length outside 1-32 bytes.
+    PayloadLength(usize),
+    /// The dongle answered with the invalid-settings bit.
+    RejectedByDongle,
+}
+
+/// Errors of the dongle module.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Error {
+    /// No dongle could be opened.
+    #[error("no Crazyradio found ({0})")]
+    NotFound(NotFoundReason),
+    /// A USB transfer failed.
+    #[error(transparent)]
+    Usb(#[from] UsbError),
+    /// The device is not a Crazyradio.
+    #[error("not a Crazyradio: {vid:04x}:{pid:04x}")]
+    NotACrazyradio {
+        /// idVendor.
+        vid: u16,
+        /// idProduct.
+        pid: u16,
+    },
+    /// The firmware is too old or unknown.
+    #[error("Crazyradio firmware {0} (bcdDevice {bcd:#06x}) is not supported", bcd = .0.bcd())]
+    UnsupportedFirmware(FirmwareVersion),
+    /// The dongle lacks a feature.
+    #[error("{feature:?} is not available on firmware {version}")]
+    Unsupported {
+        /// What was asked for.
+        feature: Feature,
+        /// The dongle's firmware.
+        version: FirmwareVersion,
+    },
+    /// A setting is out of range for this dongle.
+    #[error("invalid radio setting: {0:?}")]
+    InvalidSetting(InvalidSetting),
+    /// The dongle's reply did not decode.
+    #[error("bad reply from the dongle: {0}")]
+    BadReply(#[from] WireError),
+    /// Stale IN packets kept arriving while draining.
+    #[error("dongle kept sending stale IN packets ({0} drained)")]
+    DrainFailed(usize),
+}
+
+/// The class of a dongle error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ErrorKind {
+    /// No dongle (or USB) available.
+    NotFound,
+    /// The dongle went away: the link is lost.
+    Disconnected,
+    /// A transfer timed out: count as not acked, try again.
+    Timeout,
+    /// Firmware or dongle lacks what was asked.
+    Unsupported,
+    /// A caller-side mistake (setting out of range).
+    InvalidSetting,
+    /// The dongle sent bytes that make no sense, or refused a request.
+    Protocol,
+    /// Another USB failure.
+    Io,
+}
+
+impl Error {
+    /// The class of this error.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            Error::NotFound(_) => ErrorKind::NotFound,
+            Error::Usb(e) => match e.kind() {
+                UsbErrorKind::Timeout => ErrorKind::Timeout,
+                UsbErrorKind::Disconnected => ErrorKind::Disconnected,
+                UsbErrorKind::Stall | UsbErrorKind::Overflow => ErrorKind::Protocol,
+                UsbErrorKind::Unavailable => ErrorKind::NotFound,
+                UsbErrorKind::Access | UsbErrorKind::Busy | UsbErrorKind::Io => ErrorKind::Io,
+            },
+            Error::NotACrazyradio { .. }
+            | Error::UnsupportedFirmware(_)
+            | Error::Unsupported { .. } => ErrorKind::Unsupported,
+            Error::InvalidSetting(_) => ErrorKind::InvalidSetting,
+            Error::BadReply(_) | Error::DrainFailed(_) => ErrorKind::Protocol,
+        }
+    }
+
+    /// True when trying the same transfer again may succeed.
+    pub fn is_transient(&self) -> bool {
+        matches!(self.kind(), ErrorKind::Timeout | ErrorKind::Protocol)
+    }
+}
