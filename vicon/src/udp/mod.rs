@@ -1,0 +1,5 @@
+//! The Vicon Tracker UDP object stream: the pure codec ([`wire`]) and the socket receiver
+//! ([`source`], the only module here that touches a socket).
+
+pub mod source;
+pub mod wire;
