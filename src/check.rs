@@ -1,1 +1,341 @@
-//! (placeholder: filled in by its issue)
+//! `flockd check`: the human-readable report of what a validated [`Config`] means: robots, the
+//! graph with the spectrum of L + G, gains, radio, mocap, failsafes, mission and scenario.
+//! Loading and validation are `config`'s job; this module only formats.
+
+use std::fmt::Write as _;
+
+use nalgebra::{Complex, Matrix2, Vector3};
+
+use crate::config::{
+    Config, DisturbanceEffect, LinkLostAction, MissionAction, MocapSource, PoseStreaming,
+};
+
+fn v3(v: &Vector3<f64>) -> String {
+    format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z)
+}
+
+fn m2(m: &Matrix2<f64>) -> String {
+    format!("[[{}, {}], [{}, {}]]", m.m11, m.m12, m.m21, m.m22)
+}
+
+/// An eigenvalue as `a` or `a ± bi`, 4 decimals.
+pub fn format_eigenvalue(z: &Complex<f64>) -> String {
+    if z.im.abs() < 1e-9 {
+        format!("{:.4}", z.re)
+    } else if z.im > 0.0 {
+        format!("{:.4}+{:.4}i", z.re, z.im)
+    } else {
+        format!("{:.4}-{:.4}i", z.re, -z.im)
+    }
+}
+
+fn action(a: MissionAction) -> &'static str {
+    match a {
+        MissionAction::Takeoff => "takeoff",
+        MissionAction::Hold => "hold",
+        MissionAction::Consensus => "consensus",
+        MissionAction::Land => "land",
+    }
+}
+
+/// The full report, one section per config part. `source` is shown in the header.
+pub fn report(config: &Config, source: &str) -> String {
+    let mut out = String::new();
+    // Writing into a String cannot fail.
+    let _ = write_report(&mut out, config, source);
+    out
+}
+
+fn write_report(o: &mut String, c: &Config, source: &str) -> std::fmt::Result {
+    writeln!(o, "config {source}: OK")?;
+    writeln!(o)?;
+    robots(o, c)?;
+    graph(o, c)?;
+    controller(o, c)?;
+    writeln!(o)?;
+    // ---------------------------------------------------------------------------------------
+    // LEAD: Lemma 1 check and the UUB bound (58) lines go here (flockd::control::bound),
+    // using c.graph, c.controller (λ, Q, R) and c.controller.noise.bounds(c.robots.len()).
+    // ---------------------------------------------------------------------------------------
+    trust(o, c)?;
+    radio(o, c)?;
+    mocap(o, c)?;
+    failsafe(o, c)?;
+    mission(o, c)?;
+    scenario(o, c)?;
+    Ok(())
+}
+
+fn robots(o: &mut String, c: &Config) -> std::fmt::Result {
+    writeln!(
+        o,
+        "robots: {} enabled{}",
+        c.robots.len(),
+        if c.disabled_robots.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", {} disabled ({})",
+                c.disabled_robots.len(),
+                c.disabled_robots.join(", ")
+            )
+        }
+    )?;
+    let w = c
+        .robots
+        .iter()
+        .map(|r| r.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let wu = c
+        .robots
+        .iter()
+        .map(|r| r.uri.to_string().len())
+        .max()
+        .unwrap_or(3)
+        .max(3);
+    writeln!(
+        o,
+        "  {:>2}  {:<w$}  {:<wu$}  {:<24}  {:<24}  {:<10}  type",
+        "i", "name", "uri", "initial_position_m", "offset_m", "mocap"
+    )?;
+    for (i, r) in c.robots.iter().enumerate() {
+        writeln!(
+            o,
+            "  {:>2}  {:<w$}  {:<wu$}  {:<24}  {:<24}  {:<10}  {} ({} kg, hover {} pwm, battery low {} V)",
+            i + 1,
+            r.name,
+            r.uri.to_string(),
+            v3(&r.initial_position_m),
+            v3(&r.offset_m),
+            r.mocap_name,
+            r.robot_type.name,
+            r.robot_type.mass_kg,
+            r.robot_type.hover_thrust_pwm,
+            r.battery_low_v
+        )?;
+    }
+    writeln!(o)
+}
+
+fn graph(o: &mut String, c: &Config) -> std::fmt::Result {
+    let g = &c.graph;
+    let w = c
+        .robots
+        .iter()
+        .map(|r| r.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(6);
+    writeln!(o, "graph: adjacency a_ij (row i listens to column j)")?;
+    write!(o, "  {:<w$}", "")?;
+    for r in &c.robots {
+        write!(o, " {:>w$}", r.name)?;
+    }
+    writeln!(o, " | {:>w$}", "g_i")?;
+    for (i, r) in c.robots.iter().enumerate() {
+        write!(o, "  {:<w$}", r.name)?;
+        for j in 0..g.len() {
+            write!(o, " {:>w$}", g.weight(i, j))?;
+        }
+        writeln!(o, " | {:>w$}", g.pin(i))?;
+    }
+    writeln!(o, "  leader x_0: {} m", v3(&g.leader_m()))?;
+    let eig: Vec<String> = g.eigenvalues().iter().map(format_eigenvalue).collect();
+    writeln!(
+        o,
+        "  eig(L+G): {{{}}}{}",
+        eig.join(", "),
+        if g.is_symmetric() {
+            " (symmetric graph: real)"
+        } else {
+            ""
+        }
+    )?;
+    writeln!(o)
+}
+
+fn controller(o: &mut String, c: &Config) -> std::fmt::Result {
+    let k = &c.controller;
+    writeln!(
+        o,
+        "controller: {} Hz (period {} us)",
+        k.rate_hz.get(),
+        k.rate_hz.period().as_micros()
+    )?;
+    writeln!(
+        o,
+        "  lambda = {} 1/s, Q = {}, R = {} (K = R^-1 P from the Riccati equation)",
+        k.lambda_per_s,
+        m2(&k.q),
+        m2(&k.r)
+    )?;
+    writeln!(o, "  tilt limit {} deg; altitude k_pz {} k_dz {} k_iz {} (integral clamp {} m/s^2); yaw k_psi {} (max {} deg/s)",
+        k.tilt_limit_deg, k.k_pz, k.k_dz, k.k_iz, k.integral_limit_mps2, k.k_psi, k.yaw_rate_limit_deg_s)?;
+    writeln!(
+        o,
+        "  thrust pwm: min {} / hover {} / max {}",
+        k.thrust_min_pwm, k.hover_thrust_pwm, k.thrust_max_pwm
+    )?;
+    let b = k.noise.bounds(c.robots.len());
+    writeln!(
+        o,
+        "  noise: sigma_pos {} m, sigma_vel {} m/s -> mu1_B {:.4} m, mu2_B {:.4} m/s, mu0_B {} m",
+        k.noise.sigma_pos_m, k.noise.sigma_vel_mps, b.mu1_m, b.mu2_mps, b.mu0_m
+    )
+}
+
+fn trust(o: &mut String, c: &Config) -> std::fmt::Result {
+    let t = &c.trust;
+    let n = c.graph.len();
+    let mut overrides = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let th = t.theta_m.get((i, j)).copied().unwrap_or(t.theta_default_m);
+            if c.graph.weight(i, j) > 0.0 && th != t.theta_default_m {
+                let name = |k: usize| c.robots.get(k).map(|r| r.name.as_str()).unwrap_or("?");
+                overrides.push(format!("{}->{} {} m", name(i), name(j), th));
+            }
+        }
+    }
+    writeln!(
+        o,
+        "trust: {}, theta {} m{}, eta {} 1/s",
+        if t.enabled { "on" } else { "off" },
+        t.theta_default_m,
+        if overrides.is_empty() {
+            String::new()
+        } else {
+            format!(" (overrides: {})", overrides.join(", "))
+        },
+        t.eta_per_s
+    )
+}
+
+fn radio(o: &mut String, c: &Config) -> std::fmt::Result {
+    let r = &c.radio;
+    writeln!(
+        o,
+        "radio: setpoints {} Hz, poses {} Hz {}, broadcast repeats {}, link lost after {} ms",
+        r.setpoint_rate_hz.get(),
+        r.pose_rate_hz.get(),
+        match r.pose_streaming {
+            PoseStreaming::PackedBroadcast => "packed-broadcast",
+            PoseStreaming::Unicast => "unicast",
+        },
+        r.broadcast_repeats,
+        r.link_lost_timeout.as_millis()
+    )?;
+    for d in &r.dongles {
+        writeln!(
+            o,
+            "  dongle {}: {:?}{}",
+            d.selector,
+            d.kind,
+            if d.inline_mode { ", inline mode" } else { "" }
+        )?;
+    }
+    Ok(())
+}
+
+fn mocap(o: &mut String, c: &Config) -> std::fmt::Result {
+    let m = &c.mocap;
+    let source = match &m.source {
+        MocapSource::ViconUdp {
+            bind,
+            allowed_sender,
+        } => format!(
+            "vicon-udp on {bind}{}",
+            allowed_sender
+                .map(|a| format!(" from {a} only"))
+                .unwrap_or_default()
+        ),
+        MocapSource::ViconDataStream { server } => format!("vicon-datastream from {server}"),
+        MocapSource::Sim => "sim".to_owned(),
+        MocapSource::Replay { file } => format!("replay of {}", file.display()),
+    };
+    writeln!(
+        o,
+        "mocap: {source}; stale after {} frames; volume {}..{} m; outlier gate {} m/s",
+        m.stale_frames,
+        v3(&m.flight_volume.min_m),
+        v3(&m.flight_volume.max_m),
+        m.max_speed_mps
+    )
+}
+
+fn failsafe(o: &mut String, c: &Config) -> std::fmt::Result {
+    let f = &c.failsafe;
+    writeln!(
+        o,
+        "failsafe: link lost -> land {}; mocap stale -> hold after {} ms, land after {} ms; battery low {} V; {} overruns -> land",
+        match f.link_lost_action {
+            LinkLostAction::Swarm => "swarm",
+            LinkLostAction::Uav => "that uav",
+        },
+        f.mocap_stale_hold.as_millis(),
+        f.mocap_stale_land.as_millis(),
+        f.battery_low_v,
+        f.loop_overrun_count
+    )
+}
+
+fn mission(o: &mut String, c: &Config) -> std::fmt::Result {
+    let m = &c.mission;
+    let steps: Vec<String> = m
+        .script
+        .iter()
+        .map(|s| format!("{} s {}", s.at.as_secs_f64(), action(s.action)))
+        .collect();
+    writeln!(
+        o,
+        "mission: take off to {} m over {} s, land over {} s; script: {}",
+        m.takeoff_height_m,
+        m.takeoff_duration.as_secs_f64(),
+        m.land_duration.as_secs_f64(),
+        steps.join(", ")
+    )?;
+    writeln!(
+        o,
+        "recording: {} (out dir {})",
+        if c.recording.enabled { "on" } else { "off" },
+        c.recording.out_dir.display()
+    )
+}
+
+fn scenario(o: &mut String, c: &Config) -> std::fmt::Result {
+    let Some(s) = &c.scenario else {
+        return Ok(());
+    };
+    write!(o, "scenario:")?;
+    if let Some(seed) = s.seed {
+        write!(o, " seed {seed}")?;
+    }
+    if let Some(d) = s.duration {
+        write!(o, ", {} s", d.as_secs_f64())?;
+    }
+    if let Some(n) = &s.noise {
+        write!(
+            o,
+            ", noise sigma_pos {} m sigma_vel {} m/s",
+            n.sigma_pos_m.unwrap_or(0.0),
+            n.sigma_vel_mps.unwrap_or(0.0)
+        )?;
+    }
+    writeln!(o)?;
+    for d in &s.disturbances {
+        let name = c.robots.get(d.uav).map(|r| r.name.as_str()).unwrap_or("?");
+        let what = match d.effect {
+            DisturbanceEffect::Push { offset_m } => format!("push {} m", v3(&offset_m)),
+            DisturbanceEffect::Pulse { force_n } => format!("pulse {} N", v3(&force_n)),
+        };
+        writeln!(
+            o,
+            "  at {} s: {what} on {name} for {} s",
+            d.at.as_secs_f64(),
+            d.duration.as_secs_f64()
+        )?;
+    }
+    Ok(())
+}

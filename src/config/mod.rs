@@ -1,1 +1,39 @@
-//! (placeholder: filled in by its issue)
+//! Config loading for flockd: YAML (serde_yaml) → `raw` serde structs (unknown keys are errors)
+//! → `validate` → the typed, cross-checked [`Config`] in `types`. A Crazyswarm2 `crazyflies.yaml`
+//! can supply the robot list (`robots_from:`, see `crazyswarm`). Errors name the key path
+//! (`error`). The graph type and its Assumption 1–2 checks live in `graph`.
+
+pub mod crazyswarm;
+pub mod error;
+pub mod graph;
+pub mod raw;
+mod robots;
+pub mod types;
+mod validate;
+
+use std::path::Path;
+
+pub use error::{ConfigError, Problem};
+pub use graph::Graph;
+pub use robots::{DEFAULT_MASS_KG, MIN_SLOT_SEPARATION_M};
+pub use types::*;
+pub use validate::*;
+
+impl Config {
+    /// Read and validate a config file; relative paths inside are relative to its directory.
+    pub fn load(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let base_dir = path.parent().unwrap_or_else(|| Path::new("."));
+        Config::from_yaml_str(&text, base_dir)
+    }
+
+    /// Parse and validate YAML text; relative paths are resolved against `base_dir`.
+    pub fn from_yaml_str(text: &str, base_dir: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        let raw: raw::RawConfig = serde_yaml::from_str(text)?;
+        validate::validate(raw, base_dir.as_ref())
+    }
+}

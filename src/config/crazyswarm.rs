@@ -1,0 +1,142 @@
+//! Reading a Crazyswarm2 `crazyflies.yaml` as the source of the robot list (`robots_from:`).
+//! Only the keys flockd uses are typed (`enabled`, `uri`, `initial_position`, `type`,
+//! `motion_capture`, `battery`); Crazyswarm2's other keys (`firmware_params`, `firmware_logging`,
+//! `broadcasts`, `role`, ...) are accepted and ignored because they belong to Crazyswarm2's schema.
+//! Precedence for `motion_capture` and `battery`: robot > type > `all`.
+
+use serde::Deserialize;
+
+use super::raw::{Finite, OrderedMap, RawRobot, Vec3};
+
+/// The only `fileversion` accepted when the key is present.
+pub const SUPPORTED_FILEVERSION: u64 = 3;
+
+#[derive(Debug, Deserialize)]
+struct CfFile {
+    fileversion: Option<u64>,
+    robots: OrderedMap<CfRobot>,
+    #[serde(default)]
+    robot_types: OrderedMap<CfSettings>,
+    all: Option<CfSettings>,
+}
+
+#[derive(Debug, Deserialize)]
+struct CfRobot {
+    enabled: bool,
+    uri: String,
+    initial_position: Option<Vec3>,
+    #[serde(rename = "type")]
+    robot_type: Option<String>,
+    #[serde(flatten)]
+    settings: CfSettings,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct CfSettings {
+    motion_capture: Option<CfMocap>,
+    battery: Option<CfBattery>,
+}
+
+#[derive(Debug, Deserialize)]
+struct CfMocap {
+    enabled: Option<bool>,
+    marker: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+struct CfBattery {
+    voltage_warning: Option<Finite>,
+    voltage_critical: Option<Finite>,
+}
+
+/// A robot as read from `crazyflies.yaml`, after precedence is applied.
+#[derive(Debug, Clone)]
+pub struct ImportedRobot {
+    /// Robot name (the map key).
+    pub name: String,
+    /// Fields in flockd's raw form, so a flockd `robots:` overlay can be merged on top.
+    pub raw: RawRobot,
+    /// `motion_capture.enabled` (robot > type > all; default true).
+    pub mocap_enabled: bool,
+    /// `motion_capture.marker`, if any.
+    pub marker: Option<String>,
+    /// `battery.voltage_critical` (robot > type > all), if any.
+    pub battery_critical_v: Option<f64>,
+    /// `battery.voltage_warning` (robot > type > all), if any.
+    pub battery_warning_v: Option<f64>,
+}
+
+/// Why a `crazyflies.yaml` was refused (the caller adds the key path).
+#[derive(Debug, thiserror::Error)]
+pub enum CrazyswarmError {
+    /// YAML syntax or schema error, with serde_yaml's path and line/column.
+    #[error("{0}")]
+    Yaml(#[from] serde_yaml::Error),
+    /// An unsupported `fileversion`.
+    #[error("fileversion {got} is not supported (expected {SUPPORTED_FILEVERSION})")]
+    FileVersion {
+        /// The version in the file.
+        got: u64,
+    },
+    /// A robot names a type that is not in `robot_types`.
+    #[error("robots.{robot}.type: unknown robot type `{robot_type}`")]
+    UnknownType {
+        /// Robot name.
+        robot: String,
+        /// The type it names.
+        robot_type: String,
+    },
+}
+
+/// Parse a `crazyflies.yaml` text into robots in file order (all of them, enabled or not).
+pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
+    let file: CfFile = serde_yaml::from_str(text)?;
+    if let Some(got) = file.fileversion {
+        if got != SUPPORTED_FILEVERSION {
+            return Err(CrazyswarmError::FileVersion { got });
+        }
+    }
+    let all = file.all.unwrap_or_default();
+    let mut out = Vec::with_capacity(file.robots.0.len());
+    for (name, robot) in file.robots.0 {
+        let ty = match &robot.robot_type {
+            Some(t) => {
+                Some(
+                    file.robot_types
+                        .get(t)
+                        .ok_or_else(|| CrazyswarmError::UnknownType {
+                            robot: name.clone(),
+                            robot_type: t.clone(),
+                        })?,
+                )
+            }
+            None => None,
+        };
+        let layers = [Some(&robot.settings), ty, Some(&all)];
+        let mocap_enabled = pick(&layers, |s| s.motion_capture.as_ref()?.enabled).unwrap_or(true);
+        let marker = pick(&layers, |s| s.motion_capture.as_ref()?.marker.clone());
+        let battery_critical_v = pick(&layers, |s| s.battery.as_ref()?.voltage_critical);
+        let battery_warning_v = pick(&layers, |s| s.battery.as_ref()?.voltage_warning);
+        out.push(ImportedRobot {
+            raw: RawRobot {
+                enabled: Some(robot.enabled),
+                uri: Some(robot.uri),
+                initial_position_m: robot.initial_position,
+                offset_m: None,
+                mocap_name: None,
+                robot_type: robot.robot_type,
+            },
+            name,
+            mocap_enabled,
+            marker,
+            battery_critical_v: battery_critical_v.map(|f| f.0),
+            battery_warning_v: battery_warning_v.map(|f| f.0),
+        });
+    }
+    Ok(out)
+}
+
+/// The first layer (robot, type, all) that sets a value.
+fn pick<T>(layers: &[Option<&CfSettings>], get: impl Fn(&CfSettings) -> Option<T>) -> Option<T> {
+    layers.iter().flatten().find_map(|s| get(s))
+}

@@ -1,0 +1,386 @@
+//! Stage 1 of config loading: serde structs that mirror the flockd YAML one to one
+//! (`deny_unknown_fields` everywhere), plus the small serde helpers they use (`Finite`,
+//! `OrderedMap`, `DongleKey`). No defaults and no cross-checks here: `validated.rs` does those.
+
+use std::fmt;
+use std::marker::PhantomData;
+
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::Deserialize;
+
+/// An `f64` that rejects NaN and ±∞ while deserializing (so the error carries the key path).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Finite(pub f64);
+
+impl<'de> Deserialize<'de> for Finite {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = f64::deserialize(d)?;
+        if v.is_finite() {
+            Ok(Finite(v))
+        } else {
+            Err(de::Error::custom(format_args!(
+                "expected a finite number, got {v}"
+            )))
+        }
+    }
+}
+
+/// A YAML mapping kept in file order, with duplicate keys rejected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrderedMap<V>(pub Vec<(String, V)>);
+
+impl<V> Default for OrderedMap<V> {
+    fn default() -> Self {
+        OrderedMap(Vec::new())
+    }
+}
+
+impl<V> OrderedMap<V> {
+    /// The entry with this key.
+    pub fn get(&self, key: &str) -> Option<&V> {
+        self.0.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+    }
+}
+
+impl<'de, V: Deserialize<'de>> Deserialize<'de> for OrderedMap<V> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct MapVisitor<V>(PhantomData<V>);
+        impl<'de, V: Deserialize<'de>> Visitor<'de> for MapVisitor<V> {
+            type Value = OrderedMap<V>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a mapping")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut out: Vec<(String, V)> = Vec::new();
+                while let Some(key) = map.next_key::<String>()? {
+                    if out.iter().any(|(k, _)| *k == key) {
+                        return Err(de::Error::custom(format_args!("duplicate key `{key}`")));
+                    }
+                    let value = map.next_value::<V>()?;
+                    out.push((key, value));
+                }
+                Ok(OrderedMap(out))
+            }
+        }
+        d.deserialize_map(MapVisitor(PhantomData))
+    }
+}
+
+/// A dongle named by index (`0`) or serial (`"A1B2C3D4E5"`); YAML integers and strings both work.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DongleKey(pub String);
+
+impl<'de> Deserialize<'de> for DongleKey {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct KeyVisitor;
+        impl Visitor<'_> for KeyVisitor {
+            type Value = DongleKey;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a dongle index or serial")
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<DongleKey, E> {
+                Ok(DongleKey(v.to_string()))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<DongleKey, E> {
+                Ok(DongleKey(v.to_string()))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<DongleKey, E> {
+                Ok(DongleKey(v.to_owned()))
+            }
+        }
+        d.deserialize_any(KeyVisitor)
+    }
+}
+
+/// A 3-vector in metres (or newtons), written `[x, y, z]`.
+pub type Vec3 = [Finite; 3];
+
+/// The whole flockd config file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// A Crazyswarm2 `crazyflies.yaml` (relative to this file) that supplies the robot list.
+    pub robots_from: Option<String>,
+    /// Robots by name, in graph order (or overlays on `robots_from` entries).
+    pub robots: Option<OrderedMap<RawRobot>>,
+    /// Robot types by name.
+    pub robot_types: Option<OrderedMap<RawRobotType>>,
+    /// Radio options.
+    pub radio: Option<RawRadio>,
+    /// Motion-capture source.
+    pub mocap: RawMocap,
+    /// Interaction graph and leader.
+    pub graph: RawGraph,
+    /// Consensus and hold-loop gains.
+    pub controller: Option<RawController>,
+    /// Trust-based edge weighting.
+    pub trust: Option<RawTrust>,
+    /// Failsafe thresholds.
+    pub failsafe: Option<RawFailsafe>,
+    /// Mission timings and script.
+    pub mission: Option<RawMission>,
+    /// Run recording.
+    pub recording: Option<RawRecording>,
+    /// Simulator scenario.
+    pub scenario: Option<RawScenario>,
+}
+
+/// One robot.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRobot {
+    pub enabled: Option<bool>,
+    pub uri: Option<String>,
+    pub initial_position_m: Option<Vec3>,
+    pub offset_m: Option<Vec3>,
+    pub mocap_name: Option<String>,
+    #[serde(rename = "type")]
+    pub robot_type: Option<String>,
+}
+
+/// One robot type.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRobotType {
+    pub mass_kg: Option<Finite>,
+    pub hover_thrust_pwm: Option<u16>,
+}
+
+/// Which Crazyradio model a dongle is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DongleKind {
+    /// Crazyradio PA (nRF24LU1+): channels 0..=125, 250K/1M/2M.
+    CrazyradioPa,
+    /// Crazyradio 2.0 (nRF52840): channels 0..=100, no 250K, optional inline mode.
+    #[serde(rename = "crazyradio2")]
+    Crazyradio2,
+}
+
+/// How poses reach the Crazyflies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PoseStreaming {
+    /// Packed external positions for several CFs per broadcast packet (no acks).
+    PackedBroadcast,
+    /// One external-pose packet per CF, acked.
+    Unicast,
+}
+
+/// Radio section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRadio {
+    pub dongles: Option<Vec<RawDongle>>,
+    pub setpoint_rate_hz: Option<u32>,
+    pub pose_streaming: Option<PoseStreaming>,
+    pub pose_rate_hz: Option<u32>,
+    pub broadcast_repeats: Option<u8>,
+    pub link_lost_timeout_ms: Option<u64>,
+}
+
+/// What is known about one dongle.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDongle {
+    pub dongle: DongleKey,
+    pub kind: DongleKind,
+    pub inline_mode: Option<bool>,
+}
+
+/// Kind of motion-capture source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MocapKind {
+    /// Vicon Tracker UDP object stream.
+    ViconUdp,
+    /// Vicon DataStream over TCP.
+    ViconDatastream,
+    /// The simulator's truth plus noise.
+    Sim,
+    /// A recorded capture.
+    Replay,
+}
+
+/// Mocap section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMocap {
+    pub kind: MocapKind,
+    pub bind: Option<String>,
+    pub allowed_sender: Option<String>,
+    pub server: Option<String>,
+    pub replay_file: Option<String>,
+    pub stale_frames: Option<u32>,
+    pub flight_volume: Option<RawBox>,
+    pub max_speed_mps: Option<Finite>,
+}
+
+/// An axis-aligned box in the mocap frame.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBox {
+    pub min_m: Vec3,
+    pub max_m: Vec3,
+}
+
+/// Graph section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGraph {
+    pub adjacency: Vec<Vec<Finite>>,
+    pub pinning: Vec<Finite>,
+    pub leader_m: Vec3,
+}
+
+/// Controller section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawController {
+    pub rate_hz: Option<u32>,
+    pub lambda_per_s: Option<Finite>,
+    pub q: Option<Vec<Vec<Finite>>>,
+    pub r: Option<Vec<Vec<Finite>>>,
+    pub tilt_limit_deg: Option<Finite>,
+    pub k_pz: Option<Finite>,
+    pub k_dz: Option<Finite>,
+    pub k_iz: Option<Finite>,
+    pub integral_limit_mps2: Option<Finite>,
+    pub k_psi: Option<Finite>,
+    pub yaw_rate_limit_deg_s: Option<Finite>,
+    pub hover_thrust_pwm: Option<u16>,
+    pub thrust_min_pwm: Option<u16>,
+    pub thrust_max_pwm: Option<u16>,
+    pub noise: Option<RawNoise>,
+}
+
+/// Measurement-noise assumption for the bound report.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawNoise {
+    pub sigma_pos_m: Option<Finite>,
+    pub sigma_vel_mps: Option<Finite>,
+    pub leader_bound_m: Option<Finite>,
+}
+
+/// Trust section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTrust {
+    pub enabled: Option<bool>,
+    pub theta_m: Option<Finite>,
+    pub eta_per_s: Option<Finite>,
+    pub edges: Option<Vec<RawTrustEdge>>,
+}
+
+/// A per-edge θ override: `from` is the listening UAV i, `to` the neighbour j.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTrustEdge {
+    pub from: String,
+    pub to: String,
+    pub theta_m: Finite,
+}
+
+/// What to do when a UAV's link is lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinkLostAction {
+    /// Land the whole swarm.
+    Swarm,
+    /// Land only the affected UAV.
+    Uav,
+}
+
+/// Failsafe section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFailsafe {
+    pub link_lost_action: Option<LinkLostAction>,
+    pub mocap_stale_hold_ms: Option<u64>,
+    pub mocap_stale_land_ms: Option<u64>,
+    pub battery_low_v: Option<Finite>,
+    pub loop_overrun_count: Option<u32>,
+}
+
+/// A mission step's action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissionAction {
+    /// Ramp up to the take-off height.
+    Takeoff,
+    /// Hold the current slot without consensus.
+    Hold,
+    /// Run the consensus controller.
+    Consensus,
+    /// Land everyone.
+    Land,
+}
+
+/// Mission section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMission {
+    pub takeoff_height_m: Option<Finite>,
+    pub takeoff_duration_s: Option<Finite>,
+    pub hover_hold_s: Option<Finite>,
+    pub land_duration_s: Option<Finite>,
+    pub script: Option<Vec<RawStep>>,
+}
+
+/// One mission step.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStep {
+    pub at_s: Finite,
+    #[serde(rename = "do")]
+    pub action: MissionAction,
+}
+
+/// Recording section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRecording {
+    pub enabled: Option<bool>,
+    pub out_dir: Option<String>,
+}
+
+/// Scenario section (simulator only).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScenario {
+    pub seed: Option<u64>,
+    pub duration_s: Option<Finite>,
+    pub noise: Option<RawScenarioNoise>,
+    pub disturbances: Option<Vec<RawDisturbance>>,
+}
+
+/// Simulated measurement noise.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScenarioNoise {
+    pub sigma_pos_m: Option<Finite>,
+    pub sigma_vel_mps: Option<Finite>,
+}
+
+/// Kind of scripted disturbance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DisturbanceKind {
+    /// Displace the UAV by `offset_m` over `duration_s`.
+    Push,
+    /// Apply `force_n` for `duration_s`.
+    Pulse,
+}
+
+/// One scripted disturbance.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDisturbance {
+    pub at_s: Finite,
+    pub uav: String,
+    pub kind: DisturbanceKind,
+    pub offset_m: Option<Vec3>,
+    pub force_n: Option<Vec3>,
+    pub duration_s: Option<Finite>,
+}

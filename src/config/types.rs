@@ -1,0 +1,362 @@
+//! The validated, typed `Config` and its parts. Everything here has been checked once at load
+//! (ranges, cross-references, the paper's Assumptions 1–2), so later code uses it without
+//! re-checking and never reads a string key again. Units are in field names; times are
+//! `Duration`s; the frame is the mocap world frame (x forward, y left, z up, metres).
+
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
+use std::time::Duration;
+
+use nalgebra::{Matrix2, Vector3};
+use radio::uri::{DongleSelector, Uri};
+
+pub use super::graph::Graph;
+pub use super::raw::{
+    DisturbanceKind, DongleKind, LinkLostAction, MissionAction, MocapKind, PoseStreaming,
+};
+
+/// A rate in Hz, 1..=1000, that divides 1 kHz (so its period is a whole number of µs·1000/rate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RateHz(pub(crate) u32);
+
+impl RateHz {
+    /// The rate in Hz.
+    pub fn get(self) -> u32 {
+        self.0
+    }
+
+    /// One period.
+    pub fn period(self) -> Duration {
+        Duration::from_micros(1_000_000 / u64::from(self.0.max(1)))
+    }
+}
+
+/// The fully validated configuration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// Directory relative paths were resolved against (the config file's directory).
+    pub base_dir: PathBuf,
+    /// Enabled robots, in graph order: index i here is agent i (row i of the adjacency).
+    pub robots: Vec<Robot>,
+    /// Names of robots listed but disabled (not in the graph).
+    pub disabled_robots: Vec<String>,
+    /// Radio options.
+    pub radio: RadioConfig,
+    /// Motion-capture source and gates.
+    pub mocap: MocapConfig,
+    /// Interaction graph, pinning gains and leader reference.
+    pub graph: Graph,
+    /// Consensus and hold-loop gains.
+    pub controller: ControllerConfig,
+    /// Trust-based edge weighting.
+    pub trust: TrustConfig,
+    /// Failsafe thresholds.
+    pub failsafe: FailsafeConfig,
+    /// Mission timings and script.
+    pub mission: MissionConfig,
+    /// Run recording.
+    pub recording: RecordingConfig,
+    /// Simulator scenario, if the file has one.
+    pub scenario: Option<ScenarioConfig>,
+}
+
+/// One enabled robot.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    /// Unique name.
+    pub name: String,
+    /// Link URI (`radio://` with a unique address per channel, `udp://` or `usb://`).
+    pub uri: Uri,
+    /// Where it stands before take-off, m.
+    pub initial_position_m: Vector3<f64>,
+    /// Formation offset Δ_i from the leader reference, m.
+    pub offset_m: Vector3<f64>,
+    /// Object name in the mocap stream.
+    pub mocap_name: String,
+    /// Resolved robot type.
+    pub robot_type: RobotType,
+    /// Land when the battery drops below this, V.
+    pub battery_low_v: f64,
+}
+
+/// Physical parameters of a robot type.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotType {
+    /// Type name (`default` when the robot names none).
+    pub name: String,
+    /// Take-off mass, kg.
+    pub mass_kg: f64,
+    /// PWM thrust that holds hover on a full battery.
+    pub hover_thrust_pwm: u16,
+}
+
+/// What is known about one dongle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DongleInfo {
+    /// Which dongle.
+    pub selector: DongleSelector,
+    /// Its model.
+    pub kind: DongleKind,
+    /// Crazyradio 2.0 inline-settings mode (firmware 5.1+).
+    pub inline_mode: bool,
+}
+
+/// Radio options.
+#[derive(Debug, Clone)]
+pub struct RadioConfig {
+    /// Dongles whose model is known.
+    pub dongles: Vec<DongleInfo>,
+    /// Setpoints per second per UAV; divides the control rate.
+    pub setpoint_rate_hz: RateHz,
+    /// How poses are streamed.
+    pub pose_streaming: PoseStreaming,
+    /// Pose updates per second per UAV.
+    pub pose_rate_hz: RateHz,
+    /// How often each broadcast packet is sent (broadcasts are not acked).
+    pub broadcast_repeats: u8,
+    /// A link is lost after this long without an ack.
+    pub link_lost_timeout: Duration,
+}
+
+impl RadioConfig {
+    /// The dongle info for a selector, if declared.
+    pub fn dongle(&self, selector: &DongleSelector) -> Option<&DongleInfo> {
+        self.dongles.iter().find(|d| d.selector == *selector)
+    }
+}
+
+/// Where poses come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MocapSource {
+    /// Vicon Tracker UDP object stream.
+    ViconUdp {
+        /// Local address to bind.
+        bind: SocketAddr,
+        /// Accept datagrams only from this host.
+        allowed_sender: Option<IpAddr>,
+    },
+    /// Vicon DataStream (TCP).
+    ViconDataStream {
+        /// The Vicon server.
+        server: SocketAddr,
+    },
+    /// The simulator.
+    Sim,
+    /// A recorded capture.
+    Replay {
+        /// The capture file (resolved against the config directory).
+        file: PathBuf,
+    },
+}
+
+/// Axis-aligned flight volume, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightVolume {
+    /// Lower corner.
+    pub min_m: Vector3<f64>,
+    /// Upper corner.
+    pub max_m: Vector3<f64>,
+}
+
+impl FlightVolume {
+    /// Whether `p` is inside (bounds inclusive).
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        (0..3).all(|k| {
+            let (lo, hi, v) = (self.min_m.get(k), self.max_m.get(k), p.get(k));
+            matches!((lo, hi, v), (Some(lo), Some(hi), Some(v)) if lo <= v && v <= hi)
+        })
+    }
+}
+
+/// Motion-capture options.
+#[derive(Debug, Clone)]
+pub struct MocapConfig {
+    /// The source.
+    pub source: MocapSource,
+    /// A body is invalid after this many frames without it.
+    pub stale_frames: u32,
+    /// Positions outside are rejected (and trigger the failsafe).
+    pub flight_volume: FlightVolume,
+    /// Outlier gate: a jump implying more than this speed is rejected, m/s.
+    pub max_speed_mps: f64,
+}
+
+/// Measurement-noise assumption (controller-math §2): Gaussian truncated at 3σ per component.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseModel {
+    /// Position noise σ per component, m.
+    pub sigma_pos_m: f64,
+    /// Velocity noise σ per component, m/s.
+    pub sigma_vel_mps: f64,
+    /// Bound on the leader reference error ‖μ0‖, m (0 for a virtual leader).
+    pub leader_bound_m: f64,
+}
+
+/// Bounds on the stacked noise vectors μ1, μ2 ∈ R^{Nn} and μ0 ∈ R^n (controller-math §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseBounds {
+    /// μ_{1,B}, m.
+    pub mu1_m: f64,
+    /// μ_{2,B}, m/s.
+    pub mu2_mps: f64,
+    /// μ_{0,B}, m.
+    pub mu0_m: f64,
+}
+
+impl NoiseModel {
+    /// μ_{k,B} = 3σ_k √(N·n) with n = 2 (the x–y consensus).
+    pub fn bounds(&self, n_agents: usize) -> NoiseBounds {
+        let scale = 3.0 * ((2 * n_agents) as f64).sqrt();
+        NoiseBounds {
+            mu1_m: scale * self.sigma_pos_m,
+            mu2_mps: scale * self.sigma_vel_mps,
+            mu0_m: self.leader_bound_m,
+        }
+    }
+}
+
+/// Controller gains and limits.
+#[derive(Debug, Clone)]
+pub struct ControllerConfig {
+    /// Control loop rate.
+    pub rate_hz: RateHz,
+    /// Sliding-surface gain λ (equal for all agents), 1/s.
+    pub lambda_per_s: f64,
+    /// Riccati state weight Q (2×2 SPD).
+    pub q: Matrix2<f64>,
+    /// Riccati input weight R (2×2 SPD).
+    pub r: Matrix2<f64>,
+    /// Roll/pitch setpoint clip, deg.
+    pub tilt_limit_deg: f64,
+    /// Altitude P gain, 1/s².
+    pub k_pz: f64,
+    /// Altitude D gain, 1/s.
+    pub k_dz: f64,
+    /// Altitude I gain, 1/s³.
+    pub k_iz: f64,
+    /// Clamp on the integral's contribution to a_z, m/s².
+    pub integral_limit_mps2: f64,
+    /// Yaw P gain, 1/s.
+    pub k_psi: f64,
+    /// Yaw-rate command clip, deg/s.
+    pub yaw_rate_limit_deg_s: f64,
+    /// Default hover thrust (robot types may override), PWM.
+    pub hover_thrust_pwm: u16,
+    /// Thrust command lower clip, PWM.
+    pub thrust_min_pwm: u16,
+    /// Thrust command upper clip, PWM.
+    pub thrust_max_pwm: u16,
+    /// Noise assumption for the bound report.
+    pub noise: NoiseModel,
+}
+
+/// Trust-based edge weighting (paper Section 5).
+#[derive(Debug, Clone)]
+pub struct TrustConfig {
+    /// Whether d_ij is adapted (off: d_ij ≡ 1).
+    pub enabled: bool,
+    /// Default θ, m.
+    pub theta_default_m: f64,
+    /// θ_ij per edge (row i listens to column j), m; the default where not overridden.
+    pub theta_m: nalgebra::DMatrix<f64>,
+    /// Trust adaptation rate η, 1/s.
+    pub eta_per_s: f64,
+}
+
+/// Failsafe thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailsafeConfig {
+    /// Land the swarm or only the UAV when its link is lost.
+    pub link_lost_action: LinkLostAction,
+    /// Hold in place after mocap has been stale this long.
+    pub mocap_stale_hold: Duration,
+    /// Land after mocap has been stale this long.
+    pub mocap_stale_land: Duration,
+    /// Default battery threshold (robots may override), V.
+    pub battery_low_v: f64,
+    /// Consecutive missed control deadlines that trigger landing.
+    pub loop_overrun_count: u32,
+}
+
+/// One mission step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissionStep {
+    /// When, from mission start.
+    pub at: Duration,
+    /// What.
+    pub action: MissionAction,
+}
+
+/// Mission timings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionConfig {
+    /// Take-off target height, m.
+    pub takeoff_height_m: f64,
+    /// Take-off ramp duration.
+    pub takeoff_duration: Duration,
+    /// Hover hold between take-off and consensus (used for the default script).
+    pub hover_hold: Duration,
+    /// Landing ramp duration.
+    pub land_duration: Duration,
+    /// Steps in time order; the first is a take-off.
+    pub script: Vec<MissionStep>,
+}
+
+/// Recording options.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordingConfig {
+    /// Write a run folder.
+    pub enabled: bool,
+    /// Parent directory of run folders (relative to the working directory).
+    pub out_dir: PathBuf,
+}
+
+/// Simulated measurement noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScenarioNoise {
+    /// Position noise σ, m.
+    pub sigma_pos_m: Option<f64>,
+    /// Velocity noise σ, m/s.
+    pub sigma_vel_mps: Option<f64>,
+}
+
+/// What a disturbance does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DisturbanceEffect {
+    /// Displace by this much over the duration, m.
+    Push {
+        /// Displacement, m.
+        offset_m: Vector3<f64>,
+    },
+    /// Apply this force over the duration, N.
+    Pulse {
+        /// Force, N.
+        force_n: Vector3<f64>,
+    },
+}
+
+/// One scripted disturbance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disturbance {
+    /// Start, from mission start.
+    pub at: Duration,
+    /// Agent index (into `Config::robots`).
+    pub uav: usize,
+    /// What it does.
+    pub effect: DisturbanceEffect,
+    /// How long.
+    pub duration: Duration,
+}
+
+/// Simulator scenario (the simulator issue extends this).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioConfig {
+    /// RNG seed.
+    pub seed: Option<u64>,
+    /// Simulated duration.
+    pub duration: Option<Duration>,
+    /// Measurement noise.
+    pub noise: Option<ScenarioNoise>,
+    /// Scripted disturbances, in file order.
+    pub disturbances: Vec<Disturbance>,
+}

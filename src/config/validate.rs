@@ -1,0 +1,1051 @@
+//! Stage 2 of config loading: `RawConfig` → `Config`. Applies the (safe) defaults, checks ranges
+//! and cross-references, and checks the graph against the paper's Assumptions 1–2. Every error
+//! names its key path.
+
+use std::net::{IpAddr, SocketAddr};
+use std::path::Path;
+use std::time::Duration;
+
+use nalgebra::{DMatrix, DVector, Matrix2, Vector3};
+
+use super::error::{ConfigError, Problem};
+use super::graph::{Graph, GraphViolation};
+use super::raw::{self, Finite, MocapKind, PoseStreaming, RawConfig};
+use super::types::*;
+
+/// Control loop rate, Hz.
+pub const DEFAULT_CONTROL_RATE_HZ: u32 = 200;
+/// Setpoints per second per UAV.
+pub const DEFAULT_SETPOINT_RATE_HZ: u32 = 100;
+/// Pose updates per second per UAV.
+pub const DEFAULT_POSE_RATE_HZ: u32 = 100;
+/// Broadcast repeats.
+pub const DEFAULT_BROADCAST_REPEATS: u8 = 2;
+/// Link lost after this long without an ack, ms.
+pub const DEFAULT_LINK_LOST_TIMEOUT_MS: u64 = 250;
+/// Vicon Tracker UDP object stream port.
+pub const DEFAULT_VICON_UDP_PORT: u16 = 51001;
+/// Vicon DataStream port.
+pub const DEFAULT_DATASTREAM_PORT: u16 = 801;
+/// Frames a body may be missing before it is invalid.
+pub const DEFAULT_STALE_FRAMES: u32 = 3;
+/// Outlier gate speed, m/s.
+pub const DEFAULT_MAX_SPEED_MPS: f64 = 3.0;
+/// Default flight volume corners, m.
+pub const DEFAULT_VOLUME_MIN_M: [f64; 3] = [-1.5, -1.5, 0.0];
+/// Default flight volume corners, m.
+pub const DEFAULT_VOLUME_MAX_M: [f64; 3] = [1.5, 1.5, 2.0];
+/// Default gains (controller-math §7, §9).
+pub const DEFAULT_LAMBDA_PER_S: f64 = 1.0;
+/// Riccati Q = 0.16·I (controller-math §9).
+pub const DEFAULT_Q_DIAG: f64 = 0.16;
+/// Riccati R = I.
+pub const DEFAULT_R_DIAG: f64 = 1.0;
+/// Tilt clip, deg.
+pub const DEFAULT_TILT_LIMIT_DEG: f64 = 20.0;
+/// Altitude gains ω = 2.5 rad/s, ζ = 1.
+pub const DEFAULT_K_PZ: f64 = 6.25;
+/// Altitude D gain.
+pub const DEFAULT_K_DZ: f64 = 5.0;
+/// Altitude I gain.
+pub const DEFAULT_K_IZ: f64 = 1.0;
+/// Integral clamp, m/s².
+pub const DEFAULT_INTEGRAL_LIMIT_MPS2: f64 = 2.0;
+/// Yaw P gain.
+pub const DEFAULT_K_PSI: f64 = 2.0;
+/// Yaw-rate clip, deg/s.
+pub const DEFAULT_YAW_RATE_LIMIT_DEG_S: f64 = 90.0;
+/// Hover thrust, PWM.
+pub const DEFAULT_HOVER_THRUST_PWM: u16 = 40_000;
+/// Thrust clip, PWM.
+pub const DEFAULT_THRUST_MIN_PWM: u16 = 10_000;
+/// Thrust clip, PWM.
+pub const DEFAULT_THRUST_MAX_PWM: u16 = 60_000;
+/// Noise assumption σ_pos, m.
+pub const DEFAULT_SIGMA_POS_M: f64 = 0.005;
+/// Noise assumption σ_vel, m/s.
+pub const DEFAULT_SIGMA_VEL_MPS: f64 = 0.02;
+/// Trust θ, m.
+pub const DEFAULT_THETA_M: f64 = 0.1;
+/// Trust η, 1/s.
+pub const DEFAULT_ETA_PER_S: f64 = 2.0;
+/// Hold after mocap stale this long, ms.
+pub const DEFAULT_MOCAP_STALE_HOLD_MS: u64 = 100;
+/// Land after mocap stale this long, ms.
+pub const DEFAULT_MOCAP_STALE_LAND_MS: u64 = 500;
+/// Battery threshold, V.
+pub const DEFAULT_BATTERY_LOW_V: f64 = 3.3;
+/// Missed deadlines before landing.
+pub const DEFAULT_LOOP_OVERRUN_COUNT: u32 = 10;
+/// Take-off ramp, s.
+pub const DEFAULT_TAKEOFF_DURATION_S: f64 = 3.0;
+/// Hover hold before consensus, s.
+pub const DEFAULT_HOVER_HOLD_S: f64 = 2.0;
+/// Landing ramp, s.
+pub const DEFAULT_LAND_DURATION_S: f64 = 3.0;
+/// Run folder parent.
+pub const DEFAULT_OUT_DIR: &str = "runs";
+
+pub(crate) fn vec3(v: raw::Vec3) -> Vector3<f64> {
+    let [x, y, z] = v;
+    Vector3::new(x.0, y.0, z.0)
+}
+
+pub(crate) fn finite_range(key: &str, v: Finite, min: f64, max: f64) -> Result<f64, ConfigError> {
+    if v.0 < min || v.0 > max {
+        return Err(ConfigError::invalid(
+            key,
+            Problem::OutOfRange {
+                value: v.0,
+                min,
+                max,
+            },
+        ));
+    }
+    Ok(v.0)
+}
+
+fn or_range(
+    key: &str,
+    v: Option<Finite>,
+    default: f64,
+    min: f64,
+    max: f64,
+) -> Result<f64, ConfigError> {
+    match v {
+        Some(v) => finite_range(key, v, min, max),
+        None => Ok(default),
+    }
+}
+
+fn positive(key: &str, v: Option<Finite>, default: f64, max: f64) -> Result<f64, ConfigError> {
+    match v {
+        Some(Finite(x)) if x <= 0.0 => {
+            Err(ConfigError::invalid(key, Problem::NotPositive { value: x }))
+        }
+        other => or_range(key, other, default, 0.0, max),
+    }
+}
+
+fn seconds(
+    key: &str,
+    v: Option<Finite>,
+    default_s: f64,
+    max_s: f64,
+) -> Result<Duration, ConfigError> {
+    let s = or_range(key, v, default_s, 0.0, max_s)?;
+    Ok(Duration::from_secs_f64(s))
+}
+
+fn int_range(key: &str, v: u64, min: u64, max: u64) -> Result<u64, ConfigError> {
+    if v < min || v > max {
+        return Err(ConfigError::invalid(
+            key,
+            Problem::IntOutOfRange { value: v, min, max },
+        ));
+    }
+    Ok(v)
+}
+
+/// A rate 1..=1000 Hz that divides 1 kHz (and `of`, when given).
+fn rate(
+    key: &str,
+    v: Option<u32>,
+    default: u32,
+    of: Option<(u32, &'static str)>,
+) -> Result<RateHz, ConfigError> {
+    let hz = v.unwrap_or(default);
+    int_range(key, u64::from(hz), 1, 1000)?;
+    if 1000 % hz != 0 {
+        return Err(ConfigError::invalid(
+            key,
+            Problem::NotDivisor {
+                value: hz,
+                of: 1000,
+                what: "periods must be whole milliseconds",
+            },
+        ));
+    }
+    if let Some((of, what)) = of {
+        if of % hz != 0 {
+            return Err(ConfigError::invalid(
+                key,
+                Problem::NotDivisor {
+                    value: hz,
+                    of,
+                    what,
+                },
+            ));
+        }
+    }
+    Ok(RateHz(hz))
+}
+
+fn order(key: &str, msg: String) -> ConfigError {
+    ConfigError::invalid(key, Problem::Order(msg))
+}
+
+/// Validate a raw config whose relative paths are relative to `base_dir`.
+pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, ConfigError> {
+    let controller_raw = raw.controller;
+    let control_rate = rate(
+        "controller.rate_hz",
+        controller_raw.as_ref().and_then(|c| c.rate_hz),
+        DEFAULT_CONTROL_RATE_HZ,
+        None,
+    )?;
+    let radio = radio_section(raw.radio, control_rate)?;
+    let hover_pwm = controller_raw
+        .as_ref()
+        .and_then(|c| c.hover_thrust_pwm)
+        .unwrap_or(DEFAULT_HOVER_THRUST_PWM);
+    let failsafe = failsafe_section(raw.failsafe)?;
+    let (robots, disabled_robots) = super::robots::build(
+        raw.robots_from.as_deref(),
+        raw.robots,
+        &raw.robot_types.unwrap_or_default(),
+        base_dir,
+        &radio,
+        hover_pwm,
+        failsafe.battery_low_v,
+    )?;
+    let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
+    let graph = graph_section(raw.graph, &names)?;
+    let controller = controller_section(controller_raw, control_rate)?;
+    let trust = trust_section(raw.trust, &graph, &names, control_rate)?;
+    let mocap = mocap_section(raw.mocap, base_dir)?;
+    let mission = mission_section(raw.mission, &graph)?;
+    check_volume(&mocap.flight_volume, &robots, &graph, &mission)?;
+    let recording = RecordingConfig {
+        enabled: raw
+            .recording
+            .as_ref()
+            .and_then(|r| r.enabled)
+            .unwrap_or(true),
+        out_dir: raw
+            .recording
+            .and_then(|r| r.out_dir)
+            .unwrap_or_else(|| DEFAULT_OUT_DIR.to_owned())
+            .into(),
+    };
+    let scenario = raw
+        .scenario
+        .map(|s| scenario_section(s, &names))
+        .transpose()?;
+    Ok(Config {
+        base_dir: base_dir.to_path_buf(),
+        robots,
+        disabled_robots,
+        radio,
+        mocap,
+        graph,
+        controller,
+        trust,
+        failsafe,
+        mission,
+        recording,
+        scenario,
+    })
+}
+
+fn radio_section(
+    r: Option<raw::RawRadio>,
+    control_rate: RateHz,
+) -> Result<RadioConfig, ConfigError> {
+    let r = r.unwrap_or(raw::RawRadio {
+        dongles: None,
+        setpoint_rate_hz: None,
+        pose_streaming: None,
+        pose_rate_hz: None,
+        broadcast_repeats: None,
+        link_lost_timeout_ms: None,
+    });
+    let mut dongles: Vec<DongleInfo> = Vec::new();
+    for (k, d) in r.dongles.unwrap_or_default().into_iter().enumerate() {
+        let key = format!("radio.dongles[{k}]");
+        let selector = d
+            .dongle
+            .0
+            .parse()
+            .map_err(|e| ConfigError::invalid(format!("{key}.dongle"), Problem::Uri(e)))?;
+        if let Some(prev) = dongles
+            .iter()
+            .find(|p: &&DongleInfo| p.selector == selector)
+        {
+            return Err(ConfigError::invalid(
+                format!("{key}.dongle"),
+                Problem::Duplicate {
+                    what: "dongle",
+                    value: prev.selector.to_string(),
+                    other: "an earlier entry".to_owned(),
+                },
+            ));
+        }
+        if d.inline_mode == Some(true) && d.kind != DongleKind::Crazyradio2 {
+            return Err(ConfigError::invalid(
+                format!("{key}.inline_mode"),
+                Problem::NotAllowed {
+                    context: "for a crazyradio-pa (inline mode is Crazyradio 2.0 firmware 5.1+)",
+                },
+            ));
+        }
+        dongles.push(DongleInfo {
+            selector,
+            kind: d.kind,
+            inline_mode: d.inline_mode.unwrap_or(false),
+        });
+    }
+    let setpoint_rate_hz = rate(
+        "radio.setpoint_rate_hz",
+        r.setpoint_rate_hz,
+        DEFAULT_SETPOINT_RATE_HZ.min(control_rate.get()),
+        Some((
+            control_rate.get(),
+            "controller.rate_hz; setpoints go out on control ticks",
+        )),
+    )?;
+    let pose_rate_hz = rate(
+        "radio.pose_rate_hz",
+        r.pose_rate_hz,
+        DEFAULT_POSE_RATE_HZ.min(control_rate.get()),
+        Some((
+            control_rate.get(),
+            "controller.rate_hz; poses go out on control ticks",
+        )),
+    )?;
+    let repeats = int_range(
+        "radio.broadcast_repeats",
+        u64::from(r.broadcast_repeats.unwrap_or(DEFAULT_BROADCAST_REPEATS)),
+        1,
+        5,
+    )?;
+    let timeout_ms = int_range(
+        "radio.link_lost_timeout_ms",
+        r.link_lost_timeout_ms
+            .unwrap_or(DEFAULT_LINK_LOST_TIMEOUT_MS),
+        20,
+        400,
+    )?;
+    Ok(RadioConfig {
+        dongles,
+        setpoint_rate_hz,
+        pose_streaming: r.pose_streaming.unwrap_or(PoseStreaming::PackedBroadcast),
+        pose_rate_hz,
+        broadcast_repeats: u8::try_from(repeats).unwrap_or(DEFAULT_BROADCAST_REPEATS),
+        link_lost_timeout: Duration::from_millis(timeout_ms),
+    })
+}
+
+fn socket(key: &str, text: &str, default_port: u16) -> Result<SocketAddr, ConfigError> {
+    if let Ok(a) = text.parse::<SocketAddr>() {
+        return Ok(a);
+    }
+    match text.parse::<IpAddr>() {
+        Ok(ip) => Ok(SocketAddr::new(ip, default_port)),
+        Err(_) => Err(ConfigError::invalid(
+            key,
+            Problem::BadAddress {
+                value: text.to_owned(),
+                expected: "an IP address or IP:port",
+            },
+        )),
+    }
+}
+
+fn mocap_section(m: raw::RawMocap, base_dir: &Path) -> Result<MocapConfig, ConfigError> {
+    let not_for = |key: &str, present: bool, context: &'static str| {
+        if present {
+            Err(ConfigError::invalid(key, Problem::NotAllowed { context }))
+        } else {
+            Ok(())
+        }
+    };
+    let source = match m.kind {
+        MocapKind::ViconUdp => {
+            not_for(
+                "mocap.server",
+                m.server.is_some(),
+                "for mocap kind vicon-udp (use bind)",
+            )?;
+            not_for(
+                "mocap.replay_file",
+                m.replay_file.is_some(),
+                "for mocap kind vicon-udp",
+            )?;
+            let bind = match &m.bind {
+                Some(b) => socket("mocap.bind", b, DEFAULT_VICON_UDP_PORT)?,
+                None => SocketAddr::from(([127, 0, 0, 1], DEFAULT_VICON_UDP_PORT)),
+            };
+            let allowed_sender = match &m.allowed_sender {
+                Some(s) => Some(s.parse::<IpAddr>().map_err(|_| {
+                    ConfigError::invalid(
+                        "mocap.allowed_sender",
+                        Problem::BadAddress {
+                            value: s.clone(),
+                            expected: "an IP address",
+                        },
+                    )
+                })?),
+                None => None,
+            };
+            MocapSource::ViconUdp {
+                bind,
+                allowed_sender,
+            }
+        }
+        MocapKind::ViconDatastream => {
+            not_for(
+                "mocap.bind",
+                m.bind.is_some(),
+                "for mocap kind vicon-datastream (use server)",
+            )?;
+            not_for(
+                "mocap.allowed_sender",
+                m.allowed_sender.is_some(),
+                "for mocap kind vicon-datastream",
+            )?;
+            not_for(
+                "mocap.replay_file",
+                m.replay_file.is_some(),
+                "for mocap kind vicon-datastream",
+            )?;
+            let server = m
+                .server
+                .as_deref()
+                .ok_or_else(|| ConfigError::invalid("mocap.server", Problem::Missing))?;
+            MocapSource::ViconDataStream {
+                server: socket("mocap.server", server, DEFAULT_DATASTREAM_PORT)?,
+            }
+        }
+        MocapKind::Sim | MocapKind::Replay => {
+            let context = if m.kind == MocapKind::Sim {
+                "for mocap kind sim"
+            } else {
+                "for mocap kind replay"
+            };
+            not_for("mocap.bind", m.bind.is_some(), context)?;
+            not_for("mocap.allowed_sender", m.allowed_sender.is_some(), context)?;
+            not_for("mocap.server", m.server.is_some(), context)?;
+            if m.kind == MocapKind::Sim {
+                not_for("mocap.replay_file", m.replay_file.is_some(), context)?;
+                MocapSource::Sim
+            } else {
+                let file = m
+                    .replay_file
+                    .ok_or_else(|| ConfigError::invalid("mocap.replay_file", Problem::Missing))?;
+                MocapSource::Replay {
+                    file: base_dir.join(file),
+                }
+            }
+        }
+    };
+    let stale_frames = int_range(
+        "mocap.stale_frames",
+        u64::from(m.stale_frames.unwrap_or(DEFAULT_STALE_FRAMES)),
+        1,
+        50,
+    )?;
+    let flight_volume = match m.flight_volume {
+        None => FlightVolume {
+            min_m: Vector3::from(DEFAULT_VOLUME_MIN_M),
+            max_m: Vector3::from(DEFAULT_VOLUME_MAX_M),
+        },
+        Some(b) => {
+            let (min_m, max_m) = (vec3(b.min_m), vec3(b.max_m));
+            for (axis, (lo, hi)) in ["x", "y", "z"].iter().zip(min_m.iter().zip(max_m.iter())) {
+                if lo >= hi {
+                    return Err(order(
+                        "mocap.flight_volume",
+                        format!("min_m {axis} = {lo} must be below max_m {axis} = {hi}"),
+                    ));
+                }
+            }
+            FlightVolume { min_m, max_m }
+        }
+    };
+    Ok(MocapConfig {
+        source,
+        stale_frames: u32::try_from(stale_frames).unwrap_or(DEFAULT_STALE_FRAMES),
+        flight_volume,
+        max_speed_mps: positive(
+            "mocap.max_speed_mps",
+            m.max_speed_mps,
+            DEFAULT_MAX_SPEED_MPS,
+            20.0,
+        )?,
+    })
+}
+
+fn graph_section(g: raw::RawGraph, names: &[&str]) -> Result<Graph, ConfigError> {
+    let n = names.len();
+    if g.adjacency.len() != n {
+        return Err(ConfigError::invalid(
+            "graph.adjacency",
+            Problem::Length {
+                got: g.adjacency.len(),
+                expected: n,
+                what: "one row per enabled robot",
+            },
+        ));
+    }
+    let mut entries = Vec::with_capacity(n * n);
+    for (i, row) in g.adjacency.iter().enumerate() {
+        if row.len() != n {
+            return Err(ConfigError::invalid(
+                "graph.adjacency",
+                Problem::RowLength {
+                    row: i,
+                    got: row.len(),
+                    expected: n,
+                },
+            ));
+        }
+        for (j, a) in row.iter().enumerate() {
+            let key = format!("graph.adjacency[{i}][{j}]");
+            if a.0 < 0.0 {
+                return Err(ConfigError::invalid(key, Problem::Negative { value: a.0 }));
+            }
+            if i == j && a.0 != 0.0 {
+                let robot = names.get(i).copied().unwrap_or_default().to_owned();
+                return Err(ConfigError::invalid(
+                    key,
+                    Problem::SelfLoop { robot, value: a.0 },
+                ));
+            }
+            entries.push(a.0);
+        }
+    }
+    if g.pinning.len() != n {
+        return Err(ConfigError::invalid(
+            "graph.pinning",
+            Problem::Length {
+                got: g.pinning.len(),
+                expected: n,
+                what: "one gain per enabled robot",
+            },
+        ));
+    }
+    for (i, p) in g.pinning.iter().enumerate() {
+        if p.0 < 0.0 {
+            return Err(ConfigError::invalid(
+                format!("graph.pinning[{i}]"),
+                Problem::Negative { value: p.0 },
+            ));
+        }
+    }
+    let adjacency = DMatrix::from_row_iterator(n, n, entries);
+    let pinning = DVector::from_iterator(n, g.pinning.iter().map(|p| p.0));
+    Graph::new(adjacency, pinning, vec3(g.leader_m)).map_err(|v| match v {
+        GraphViolation::NoPinned => ConfigError::invalid("graph.pinning", Problem::NoPinned),
+        GraphViolation::Unreachable(idx) => ConfigError::invalid(
+            "graph",
+            Problem::Unreachable {
+                names: idx
+                    .iter()
+                    .filter_map(|&i| names.get(i))
+                    .map(|s| (*s).to_owned())
+                    .collect(),
+            },
+        ),
+    })
+}
+
+fn matrix2(
+    key: &str,
+    rows: Option<Vec<Vec<Finite>>>,
+    diag: f64,
+) -> Result<Matrix2<f64>, ConfigError> {
+    let Some(rows) = rows else {
+        return Ok(Matrix2::identity() * diag);
+    };
+    if rows.len() != 2 {
+        return Err(ConfigError::invalid(
+            key,
+            Problem::Length {
+                got: rows.len(),
+                expected: 2,
+                what: "a 2x2 matrix",
+            },
+        ));
+    }
+    let mut e = Vec::with_capacity(4);
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() != 2 {
+            return Err(ConfigError::invalid(
+                key,
+                Problem::RowLength {
+                    row: i,
+                    got: row.len(),
+                    expected: 2,
+                },
+            ));
+        }
+        e.extend(row.iter().map(|f| f.0));
+    }
+    let m = Matrix2::from_row_iterator(e);
+    let asym = (m - m.transpose()).amax();
+    if asym > 1e-9 * m.amax().max(1.0) {
+        return Err(ConfigError::invalid(
+            key,
+            Problem::NotSpd {
+                reason: format!("but it is not symmetric ({} vs {})", m.m12, m.m21),
+            },
+        ));
+    }
+    let eig = m.symmetric_eigenvalues();
+    let min = eig.min();
+    if min <= 0.0 {
+        return Err(ConfigError::invalid(
+            key,
+            Problem::NotSpd {
+                reason: format!("but its smallest eigenvalue is {min}"),
+            },
+        ));
+    }
+    Ok(m)
+}
+
+fn controller_section(
+    c: Option<raw::RawController>,
+    rate_hz: RateHz,
+) -> Result<ControllerConfig, ConfigError> {
+    let c = c.unwrap_or(raw::RawController {
+        rate_hz: None,
+        lambda_per_s: None,
+        q: None,
+        r: None,
+        tilt_limit_deg: None,
+        k_pz: None,
+        k_dz: None,
+        k_iz: None,
+        integral_limit_mps2: None,
+        k_psi: None,
+        yaw_rate_limit_deg_s: None,
+        hover_thrust_pwm: None,
+        thrust_min_pwm: None,
+        thrust_max_pwm: None,
+        noise: None,
+    });
+    let hover = c.hover_thrust_pwm.unwrap_or(DEFAULT_HOVER_THRUST_PWM);
+    let tmin = c.thrust_min_pwm.unwrap_or(DEFAULT_THRUST_MIN_PWM);
+    let tmax = c.thrust_max_pwm.unwrap_or(DEFAULT_THRUST_MAX_PWM);
+    if !(tmin < hover && hover < tmax) {
+        return Err(order(
+            "controller.hover_thrust_pwm",
+            format!("must lie strictly between thrust_min_pwm {tmin} and thrust_max_pwm {tmax}, got {hover}"),
+        ));
+    }
+    let noise = c.noise.unwrap_or(raw::RawNoise {
+        sigma_pos_m: None,
+        sigma_vel_mps: None,
+        leader_bound_m: None,
+    });
+    Ok(ControllerConfig {
+        rate_hz,
+        lambda_per_s: positive(
+            "controller.lambda_per_s",
+            c.lambda_per_s,
+            DEFAULT_LAMBDA_PER_S,
+            20.0,
+        )?,
+        q: matrix2("controller.q", c.q, DEFAULT_Q_DIAG)?,
+        r: matrix2("controller.r", c.r, DEFAULT_R_DIAG)?,
+        tilt_limit_deg: positive(
+            "controller.tilt_limit_deg",
+            c.tilt_limit_deg,
+            DEFAULT_TILT_LIMIT_DEG,
+            30.0,
+        )?,
+        k_pz: or_range("controller.k_pz", c.k_pz, DEFAULT_K_PZ, 0.0, 100.0)?,
+        k_dz: or_range("controller.k_dz", c.k_dz, DEFAULT_K_DZ, 0.0, 100.0)?,
+        k_iz: or_range("controller.k_iz", c.k_iz, DEFAULT_K_IZ, 0.0, 20.0)?,
+        integral_limit_mps2: or_range(
+            "controller.integral_limit_mps2",
+            c.integral_limit_mps2,
+            DEFAULT_INTEGRAL_LIMIT_MPS2,
+            0.0,
+            9.81 / 2.0,
+        )?,
+        k_psi: or_range("controller.k_psi", c.k_psi, DEFAULT_K_PSI, 0.0, 20.0)?,
+        yaw_rate_limit_deg_s: positive(
+            "controller.yaw_rate_limit_deg_s",
+            c.yaw_rate_limit_deg_s,
+            DEFAULT_YAW_RATE_LIMIT_DEG_S,
+            360.0,
+        )?,
+        hover_thrust_pwm: hover,
+        thrust_min_pwm: tmin,
+        thrust_max_pwm: tmax,
+        noise: NoiseModel {
+            sigma_pos_m: or_range(
+                "controller.noise.sigma_pos_m",
+                noise.sigma_pos_m,
+                DEFAULT_SIGMA_POS_M,
+                0.0,
+                1.0,
+            )?,
+            sigma_vel_mps: or_range(
+                "controller.noise.sigma_vel_mps",
+                noise.sigma_vel_mps,
+                DEFAULT_SIGMA_VEL_MPS,
+                0.0,
+                10.0,
+            )?,
+            leader_bound_m: or_range(
+                "controller.noise.leader_bound_m",
+                noise.leader_bound_m,
+                0.0,
+                0.0,
+                1.0,
+            )?,
+        },
+    })
+}
+
+fn index_of(key: &str, names: &[&str], name: &str) -> Result<usize, ConfigError> {
+    names.iter().position(|n| *n == name).ok_or_else(|| {
+        ConfigError::invalid(
+            key,
+            Problem::UnknownRobot {
+                name: name.to_owned(),
+            },
+        )
+    })
+}
+
+fn trust_section(
+    t: Option<raw::RawTrust>,
+    graph: &Graph,
+    names: &[&str],
+    rate_hz: RateHz,
+) -> Result<TrustConfig, ConfigError> {
+    let t = t.unwrap_or(raw::RawTrust {
+        enabled: None,
+        theta_m: None,
+        eta_per_s: None,
+        edges: None,
+    });
+    let theta = positive("trust.theta_m", t.theta_m, DEFAULT_THETA_M, 10.0)?;
+    let rate = f64::from(rate_hz.get());
+    let eta = positive("trust.eta_per_s", t.eta_per_s, DEFAULT_ETA_PER_S, rate)?;
+    let n = graph.len();
+    let mut theta_m = DMatrix::from_element(n, n, theta);
+    for (k, e) in t.edges.unwrap_or_default().iter().enumerate() {
+        let key = format!("trust.edges[{k}]");
+        let i = index_of(&format!("{key}.from"), names, &e.from)?;
+        let j = index_of(&format!("{key}.to"), names, &e.to)?;
+        if graph.weight(i, j) <= 0.0 {
+            return Err(order(
+                &key,
+                format!(
+                    "{} does not listen to {} (a_ij = 0), so there is no trust to tune",
+                    e.from, e.to
+                ),
+            ));
+        }
+        let v = positive(&format!("{key}.theta_m"), Some(e.theta_m), theta, 10.0)?;
+        if let Some(slot) = theta_m.get_mut((i, j)) {
+            *slot = v;
+        }
+    }
+    Ok(TrustConfig {
+        enabled: t.enabled.unwrap_or(true),
+        theta_default_m: theta,
+        theta_m,
+        eta_per_s: eta,
+    })
+}
+
+fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, ConfigError> {
+    let f = f.unwrap_or(raw::RawFailsafe {
+        link_lost_action: None,
+        mocap_stale_hold_ms: None,
+        mocap_stale_land_ms: None,
+        battery_low_v: None,
+        loop_overrun_count: None,
+    });
+    let hold = int_range(
+        "failsafe.mocap_stale_hold_ms",
+        f.mocap_stale_hold_ms.unwrap_or(DEFAULT_MOCAP_STALE_HOLD_MS),
+        10,
+        1000,
+    )?;
+    let land = int_range(
+        "failsafe.mocap_stale_land_ms",
+        f.mocap_stale_land_ms.unwrap_or(DEFAULT_MOCAP_STALE_LAND_MS),
+        10,
+        5000,
+    )?;
+    if land <= hold {
+        return Err(order(
+            "failsafe.mocap_stale_land_ms",
+            format!("{land} ms must be longer than mocap_stale_hold_ms {hold} ms"),
+        ));
+    }
+    let overruns = int_range(
+        "failsafe.loop_overrun_count",
+        u64::from(f.loop_overrun_count.unwrap_or(DEFAULT_LOOP_OVERRUN_COUNT)),
+        1,
+        1000,
+    )?;
+    Ok(FailsafeConfig {
+        link_lost_action: f.link_lost_action.unwrap_or(LinkLostAction::Swarm),
+        mocap_stale_hold: Duration::from_millis(hold),
+        mocap_stale_land: Duration::from_millis(land),
+        battery_low_v: or_range(
+            "failsafe.battery_low_v",
+            f.battery_low_v,
+            DEFAULT_BATTERY_LOW_V,
+            2.8,
+            4.2,
+        )?,
+        loop_overrun_count: u32::try_from(overruns).unwrap_or(DEFAULT_LOOP_OVERRUN_COUNT),
+    })
+}
+
+fn mission_section(
+    m: Option<raw::RawMission>,
+    graph: &Graph,
+) -> Result<MissionConfig, ConfigError> {
+    let m = m.unwrap_or(raw::RawMission {
+        takeoff_height_m: None,
+        takeoff_duration_s: None,
+        hover_hold_s: None,
+        land_duration_s: None,
+        script: None,
+    });
+    let leader_z = graph.leader_m().z;
+    let height = match m.takeoff_height_m {
+        Some(h) => finite_range("mission.takeoff_height_m", h, 0.1, 3.0)?,
+        None => finite_range("graph.leader_m[2]", Finite(leader_z), 0.1, 3.0)?,
+    };
+    let takeoff = seconds(
+        "mission.takeoff_duration_s",
+        m.takeoff_duration_s,
+        DEFAULT_TAKEOFF_DURATION_S,
+        60.0,
+    )?;
+    if takeoff < Duration::from_millis(500) {
+        return Err(order(
+            "mission.takeoff_duration_s",
+            format!("{} s is too short (at least 0.5 s)", takeoff.as_secs_f64()),
+        ));
+    }
+    let hover_hold = seconds(
+        "mission.hover_hold_s",
+        m.hover_hold_s,
+        DEFAULT_HOVER_HOLD_S,
+        600.0,
+    )?;
+    let land = seconds(
+        "mission.land_duration_s",
+        m.land_duration_s,
+        DEFAULT_LAND_DURATION_S,
+        60.0,
+    )?;
+    if land < Duration::from_millis(500) {
+        return Err(order(
+            "mission.land_duration_s",
+            format!("{} s is too short (at least 0.5 s)", land.as_secs_f64()),
+        ));
+    }
+    let script = match m.script {
+        None => vec![
+            MissionStep {
+                at: Duration::ZERO,
+                action: MissionAction::Takeoff,
+            },
+            MissionStep {
+                at: takeoff + hover_hold,
+                action: MissionAction::Consensus,
+            },
+        ],
+        Some(steps) => {
+            let mut out: Vec<MissionStep> = Vec::with_capacity(steps.len());
+            let mut airborne_at: Option<Duration> = None;
+            for (k, s) in steps.iter().enumerate() {
+                let key = format!("mission.script[{k}]");
+                let at = seconds(&format!("{key}.at_s"), Some(s.at_s), 0.0, 86_400.0)?;
+                if let Some(prev) = out.last() {
+                    if at <= prev.at {
+                        return Err(order(
+                            &format!("{key}.at_s"),
+                            format!(
+                                "{} s is not after the previous step at {} s",
+                                at.as_secs_f64(),
+                                prev.at.as_secs_f64()
+                            ),
+                        ));
+                    }
+                }
+                match (s.action, airborne_at) {
+                    (MissionAction::Takeoff, _) => airborne_at = Some(at + takeoff),
+                    (_, None) => {
+                        return Err(order(
+                            &format!("{key}.do"),
+                            "the first step must be takeoff".to_owned(),
+                        ));
+                    }
+                    (MissionAction::Land, Some(_)) => airborne_at = None,
+                    (MissionAction::Hold | MissionAction::Consensus, Some(up)) if at < up => {
+                        return Err(order(
+                            &format!("{key}.at_s"),
+                            format!(
+                                "{} s is before the take-off ramp ends at {} s",
+                                at.as_secs_f64(),
+                                up.as_secs_f64()
+                            ),
+                        ));
+                    }
+                    (MissionAction::Hold | MissionAction::Consensus, Some(_)) => {}
+                }
+                out.push(MissionStep {
+                    at,
+                    action: s.action,
+                });
+            }
+            if out.is_empty() {
+                return Err(ConfigError::invalid("mission.script", Problem::Missing));
+            }
+            out
+        }
+    };
+    Ok(MissionConfig {
+        takeoff_height_m: height,
+        takeoff_duration: takeoff,
+        hover_hold,
+        land_duration: land,
+        script,
+    })
+}
+
+fn check_volume(
+    v: &FlightVolume,
+    robots: &[Robot],
+    graph: &Graph,
+    mission: &MissionConfig,
+) -> Result<(), ConfigError> {
+    let outside = |key: String, what: &'static str, p: Vector3<f64>| {
+        ConfigError::invalid(
+            key,
+            Problem::OutsideVolume {
+                what,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            },
+        )
+    };
+    for r in robots {
+        if !v.contains(&r.initial_position_m) {
+            return Err(outside(
+                format!("robots.{}.initial_position_m", r.name),
+                "initial position",
+                r.initial_position_m,
+            ));
+        }
+        let mut slot = graph.leader_m() + r.offset_m;
+        slot.z = mission.takeoff_height_m + r.offset_m.z;
+        if !v.contains(&slot) {
+            return Err(outside(
+                format!("robots.{}.offset_m", r.name),
+                "formation slot x_0 + offset",
+                slot,
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn scenario_section(s: raw::RawScenario, names: &[&str]) -> Result<ScenarioConfig, ConfigError> {
+    let duration = match s.duration_s {
+        Some(d) => Some(seconds("scenario.duration_s", Some(d), 0.0, 86_400.0)?),
+        None => None,
+    };
+    let noise = match s.noise {
+        Some(n) => Some(ScenarioNoise {
+            sigma_pos_m: n
+                .sigma_pos_m
+                .map(|v| finite_range("scenario.noise.sigma_pos_m", v, 0.0, 1.0))
+                .transpose()?,
+            sigma_vel_mps: n
+                .sigma_vel_mps
+                .map(|v| finite_range("scenario.noise.sigma_vel_mps", v, 0.0, 10.0))
+                .transpose()?,
+        }),
+        None => None,
+    };
+    let mut disturbances = Vec::new();
+    for (k, d) in s.disturbances.unwrap_or_default().into_iter().enumerate() {
+        let key = format!("scenario.disturbances[{k}]");
+        let at = seconds(&format!("{key}.at_s"), Some(d.at_s), 0.0, 86_400.0)?;
+        if let Some(total) = duration {
+            if at >= total {
+                return Err(order(
+                    &format!("{key}.at_s"),
+                    format!(
+                        "{} s is not before scenario.duration_s {} s",
+                        at.as_secs_f64(),
+                        total.as_secs_f64()
+                    ),
+                ));
+            }
+        }
+        let uav = index_of(&format!("{key}.uav"), names, &d.uav)?;
+        let dur_key = format!("{key}.duration_s");
+        let dur = d
+            .duration_s
+            .ok_or_else(|| ConfigError::invalid(&dur_key, Problem::Missing))?;
+        let duration = seconds(&dur_key, Some(dur), 0.0, 600.0)?;
+        if duration.is_zero() {
+            return Err(ConfigError::invalid(
+                dur_key,
+                Problem::NotPositive { value: 0.0 },
+            ));
+        }
+        let effect = match d.kind {
+            DisturbanceKind::Push => {
+                if d.force_n.is_some() {
+                    return Err(ConfigError::invalid(
+                        format!("{key}.force_n"),
+                        Problem::NotAllowed {
+                            context: "for kind push (use offset_m)",
+                        },
+                    ));
+                }
+                let off = d.offset_m.ok_or_else(|| {
+                    ConfigError::invalid(format!("{key}.offset_m"), Problem::Missing)
+                })?;
+                DisturbanceEffect::Push {
+                    offset_m: vec3(off),
+                }
+            }
+            DisturbanceKind::Pulse => {
+                if d.offset_m.is_some() {
+                    return Err(ConfigError::invalid(
+                        format!("{key}.offset_m"),
+                        Problem::NotAllowed {
+                            context: "for kind pulse (use force_n)",
+                        },
+                    ));
+                }
+                let f = d.force_n.ok_or_else(|| {
+                    ConfigError::invalid(format!("{key}.force_n"), Problem::Missing)
+                })?;
+                DisturbanceEffect::Pulse { force_n: vec3(f) }
+            }
+        };
+        disturbances.push(Disturbance {
+            at,
+            uav,
+            effect,
+            duration,
+        });
+    }
+    Ok(ScenarioConfig {
+        seed: s.seed,
+        duration,
+        noise,
+        disturbances,
+    })
+}
