@@ -89,9 +89,12 @@ fn legacy_in_fixtures() {
     }
 }
 
+/// (fixture, mode, status, RSSI magnitude, payload).
+type InlineCase<'a> = (&'a str, InlineMode, AckStatus, Option<u8>, &'a [u8]);
+
 #[test]
 fn inline_in_fixtures() {
-    let cases: [(&str, InlineMode, AckStatus, Option<u8>, &[u8]); 3] = [
+    let cases: [InlineCase<'_>; 3] = [
         (
             "inline1_in_ack_retry1_f7.bin",
             InlineMode::On,

@@ -1,0 +1,590 @@
+//! The radio scheduler for one dongle: many Crazyflies, one [`Link`] each. Every call to
+//! [`Scheduler::next`] picks the next USB transfer by class, emergency stop > setpoints > poses >
+//! params/logs > polls, round-robin within a class. Setpoints are latest-value slots (a newer one
+//! replaces an unsent older one); poses are packed into broadcast packets (2 poses or 4 positions
+//! each) repeated `broadcast_repeats` times, or sent unicast; params/logs go through fixed-size
+//! FIFOs. All storage is allocated in [`Scheduler::new`]; `next`/`complete`/`submit_*` never
+//! allocate. Pure: it takes `now`; [`execute`] is the thin glue to a `Crazyradio`.
+
+use super::budget::PoseMode;
+use super::connection::{Link, LinkConfig};
+use super::{Frame, LinkError};
+use crate::dongle::{
+    Ack, Crazyradio, Error as DongleError, ErrorKind, RadioTarget, RateCode, UsbBackend,
+};
+use flocktime::Instant;
+
+/// Traffic classes, highest priority first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Class {
+    /// Emergency stop.
+    EmergencyStop,
+    /// Setpoints (and the safelink handshake).
+    Setpoint,
+    /// Poses.
+    Pose,
+    /// Parameters, logs, other acked traffic.
+    Param,
+    /// Downlink polls.
+    Poll,
+}
+
+/// One Crazyflie's pose for packed streaming (the caller compresses the quaternion).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PoseItem {
+    /// CF id (last address byte).
+    pub id: u8,
+    /// Position x, y, z in mm.
+    pub pos_mm: [i16; 3],
+    /// Quaternion in the firmware's "smallest three" u32 form.
+    pub quat_packed: u32,
+}
+
+/// Scheduler settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SchedulerConfig {
+    /// Most Crazyflies on this dongle.
+    pub max_links: usize,
+    /// Times each no-ack broadcast is sent.
+    pub broadcast_repeats: u8,
+    /// Pose streaming.
+    pub pose_mode: PoseMode,
+    /// Per-link param/log FIFO length.
+    pub param_queue_len: usize,
+    /// Broadcast channel and rate.
+    pub broadcast_channel: u8,
+    /// Broadcast data rate.
+    pub broadcast_rate: RateCode,
+    /// Put two equal-length broadcasts in one USB transfer (PA 99.55 / CR2 legacy).
+    pub pair_broadcasts: bool,
+    /// Poll idle links (downlink); off means the radio idles when nothing is queued.
+    pub poll: bool,
+}
+
+impl Default for SchedulerConfig {
+    fn default() -> Self {
+        SchedulerConfig {
+            max_links: 16,
+            broadcast_repeats: 1,
+            pose_mode: PoseMode::PackedPose,
+            param_queue_len: 8,
+            broadcast_channel: 80,
+            broadcast_rate: RateCode::R2M,
+            pair_broadcasts: false,
+            poll: true,
+        }
+    }
+}
+
+/// A transfer the radio thread must carry out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transfer {
+    /// An acked packet to link `link`.
+    Unicast {
+        /// Link index.
+        link: usize,
+        /// Where.
+        target: RadioTarget,
+        /// Bytes (safelink-stamped).
+        frame: Frame,
+        /// Its class.
+        class: Class,
+    },
+    /// A no-ack broadcast, optionally two packets in one transfer.
+    Broadcast {
+        /// Where.
+        target: RadioTarget,
+        /// First packet.
+        frame: Frame,
+        /// Second packet (same length) when pairing.
+        second: Option<Frame>,
+        /// Its class.
+        class: Class,
+    },
+}
+
+/// What a completed transfer produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Completion {
+    /// Link and downlink packet, when one arrived.
+    pub downlink: Option<(usize, Frame)>,
+}
+
+/// Counters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SchedulerCounters {
+    /// Unicast transfers per class (index = class as usize).
+    pub unicast: [u64; 5],
+    /// Broadcast radio packets (each repeat counted).
+    pub broadcast_packets: u64,
+    /// USB transfers issued.
+    pub transfers: u64,
+    /// Unsent setpoints replaced by newer ones.
+    pub setpoints_replaced: u64,
+    /// Unsent pose broadcasts replaced by newer ones.
+    pub poses_replaced: u64,
+}
+
+/// A fixed-capacity FIFO of frames.
+#[derive(Debug, Clone)]
+struct Ring {
+    buf: Vec<Frame>,
+    head: usize,
+    len: usize,
+}
+
+impl Ring {
+    fn new(cap: usize) -> Self {
+        Ring {
+            buf: vec![Frame::default(); cap.max(1)],
+            head: 0,
+            len: 0,
+        }
+    }
+    fn push(&mut self, f: Frame) -> Result<(), LinkError> {
+        let cap = self.buf.len();
+        if self.len == cap {
+            return Err(LinkError::QueueFull { capacity: cap });
+        }
+        if let Some(slot) = self.buf.get_mut((self.head + self.len) % cap) {
+            *slot = f;
+        }
+        self.len += 1;
+        Ok(())
+    }
+    fn front(&self) -> Option<&Frame> {
+        (self.len > 0).then(|| self.buf.get(self.head)).flatten()
+    }
+    fn pop(&mut self) {
+        if self.len > 0 {
+            self.head = (self.head + 1) % self.buf.len();
+            self.len -= 1;
+        }
+    }
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Slot {
+    target: RadioTarget,
+    link: Link,
+    estop: Option<Frame>,
+    setpoint: Option<Frame>,
+    pose: Option<Frame>,
+    params: Ring,
+    inflight_class: Class,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Broadcast {
+    frame: Frame,
+    repeats_left: u8,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pending {
+    None,
+    Unicast(usize),
+    Broadcast(Class),
+}
+
+/// The scheduler of one dongle.
+#[derive(Debug, Clone)]
+pub struct Scheduler {
+    cfg: SchedulerConfig,
+    slots: Vec<Slot>,
+    estop_bcast: Option<Broadcast>,
+    pose_bcast: Vec<Broadcast>,
+    pose_items: Vec<PoseItem>,
+    rr: [usize; 5],
+    pending: Pending,
+    counters: SchedulerCounters,
+}
+
+const POSE_HEADER: u8 = 0x6D; // port 6, channel 1, link bits 11 (as cflib)
+const POSE_PACKED_TYPE: u8 = 9;
+const POSITION_HEADER: u8 = 0x6E; // port 6, channel 2
+
+fn class_index(c: Class) -> usize {
+    c as usize
+}
+
+impl Scheduler {
+    /// A scheduler with room for `cfg.max_links` links (all storage allocated here).
+    pub fn new(cfg: SchedulerConfig) -> Self {
+        let max_pose_packets = cfg.max_links.div_ceil(2).max(1);
+        Scheduler {
+            cfg,
+            slots: Vec::with_capacity(cfg.max_links),
+            estop_bcast: None,
+            pose_bcast: Vec::with_capacity(max_pose_packets),
+            pose_items: Vec::with_capacity(cfg.max_links),
+            rr: [0; 5],
+            pending: Pending::None,
+            counters: SchedulerCounters::default(),
+        }
+    }
+
+    /// Add a Crazyflie at `target`; returns its link index.
+    pub fn add_link(
+        &mut self,
+        target: RadioTarget,
+        cfg: LinkConfig,
+        now: Instant,
+    ) -> Result<usize, LinkError> {
+        if self.slots.len() >= self.cfg.max_links {
+            return Err(LinkError::QueueFull {
+                capacity: self.cfg.max_links,
+            });
+        }
+        self.slots.push(Slot {
+            target,
+            link: Link::new(cfg, now),
+            estop: None,
+            setpoint: None,
+            pose: None,
+            params: Ring::new(self.cfg.param_queue_len),
+            inflight_class: Class::Setpoint,
+        });
+        Ok(self.slots.len() - 1)
+    }
+
+    fn slot(&mut self, link: usize) -> Result<&mut Slot, LinkError> {
+        self.slots.get_mut(link).ok_or(LinkError::NoSuchLink(link))
+    }
+
+    /// Number of links.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// True without links.
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// A link's state and statistics.
+    pub fn link(&self, link: usize) -> Option<&Link> {
+        self.slots.get(link).map(|s| &s.link)
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> SchedulerCounters {
+        self.counters
+    }
+
+    /// The latest setpoint for `link` (replaces an unsent older one).
+    pub fn submit_setpoint(&mut self, link: usize, frame: &[u8]) -> Result<(), LinkError> {
+        let f = Frame::new(frame)?;
+        let s = self.slot(link)?;
+        let replaced = s.setpoint.replace(f).is_some();
+        self.counters.setpoints_replaced += u64::from(replaced);
+        Ok(())
+    }
+
+    /// Queue a param/log/other acked packet for `link` (FIFO, bounded).
+    pub fn submit_param(&mut self, link: usize, frame: &[u8]) -> Result<(), LinkError> {
+        let f = Frame::new(frame)?;
+        self.slot(link)?.params.push(f)
+    }
+
+    /// Emergency stop: `unicast` goes to every link ahead of everything else, `broadcast` (if
+    /// given) is repeated `broadcast_repeats` times. Pending setpoints, poses and params are dropped.
+    pub fn emergency_stop(
+        &mut self,
+        unicast: &[u8],
+        broadcast: Option<&[u8]>,
+    ) -> Result<(), LinkError> {
+        let f = Frame::new(unicast)?;
+        for s in &mut self.slots {
+            s.estop = Some(f);
+            s.setpoint = None;
+            s.pose = None;
+            s.params.clear();
+        }
+        self.pose_bcast.clear();
+        if let Some(b) = broadcast {
+            self.estop_bcast = Some(Broadcast {
+                frame: Frame::new(b)?,
+                repeats_left: self.cfg.broadcast_repeats.max(1),
+            });
+        }
+        Ok(())
+    }
+
+    /// The latest poses (one per CF). Packed modes replace any unsent pose broadcast; unicast mode
+    /// fills each link's pose slot with an ext-pose packet built by the caller via `submit_pose_unicast`.
+    pub fn submit_poses(&mut self, items: &[PoseItem]) {
+        if !self.pose_bcast.is_empty() {
+            self.counters.poses_replaced += 1;
+        }
+        self.pose_bcast.clear();
+        self.pose_items.clear();
+        let cap = self.pose_items.capacity();
+        self.pose_items.extend(items.iter().take(cap).copied());
+        let per = match self.cfg.pose_mode {
+            PoseMode::PackedPose => 2,
+            PoseMode::PackedPosition => 4,
+            PoseMode::None | PoseMode::Unicast => return,
+        };
+        let repeats = self.cfg.broadcast_repeats.max(1);
+        let cap_packets = self.pose_bcast.capacity();
+        for chunk in self.pose_items.chunks(per).take(cap_packets) {
+            let mut buf = [0u8; 32];
+            let mut n = 0;
+            let mut put = |b: &[u8]| {
+                if let Some(d) = buf.get_mut(n..n + b.len()) {
+                    d.copy_from_slice(b);
+                    n += b.len();
+                }
+            };
+            if per == 2 {
+                put(&[POSE_HEADER, POSE_PACKED_TYPE]);
+            } else {
+                put(&[POSITION_HEADER]);
+            }
+            for it in chunk {
+                put(&[it.id]);
+                for c in it.pos_mm {
+                    put(&c.to_le_bytes());
+                }
+                if per == 2 {
+                    put(&it.quat_packed.to_le_bytes());
+                }
+            }
+            if let Ok(frame) = Frame::new(buf.get(..n).unwrap_or(&[])) {
+                self.pose_bcast.push(Broadcast {
+                    frame,
+                    repeats_left: repeats,
+                });
+            }
+        }
+    }
+
+    /// A unicast pose packet (e.g. ext-pose, port 6 ch 1 type 8) for `link`; latest value wins.
+    pub fn submit_pose_unicast(&mut self, link: usize, frame: &[u8]) -> Result<(), LinkError> {
+        let f = Frame::new(frame)?;
+        self.slot(link)?.pose = Some(f);
+        Ok(())
+    }
+
+    fn want(s: &Slot, now: Instant, poll: bool) -> Option<Class> {
+        if s.link.has_pending() {
+            return Some(s.inflight_class);
+        }
+        if !s.link.accepts_data() {
+            return None;
+        }
+        if s.estop.is_some() {
+            Some(Class::EmergencyStop)
+        } else if s.setpoint.is_some() {
+            Some(Class::Setpoint)
+        } else if s.pose.is_some() {
+            Some(Class::Pose)
+        } else if s.params.front().is_some() {
+            Some(Class::Param)
+        } else if poll && s.link.poll_due(now) {
+            Some(Class::Poll)
+        } else {
+            None
+        }
+    }
+
+    fn broadcast_target(&self) -> RadioTarget {
+        RadioTarget::broadcast(self.cfg.broadcast_channel, self.cfg.broadcast_rate)
+    }
+
+    fn pick_link(&mut self, class: Class, now: Instant) -> Option<usize> {
+        let n = self.slots.len();
+        let ci = class_index(class);
+        let start = self.rr.get(ci).copied().unwrap_or(0);
+        let poll = self.cfg.poll;
+        let found = (1..=n)
+            .map(|k| (start + k) % n)
+            .find(|&i| self.slots.get(i).and_then(|s| Self::want(s, now, poll)) == Some(class))?;
+        if let Some(r) = self.rr.get_mut(ci) {
+            *r = found;
+        }
+        Some(found)
+    }
+
+    fn unicast(&mut self, i: usize, class: Class, now: Instant) -> Option<Transfer> {
+        let s = self.slots.get_mut(i)?;
+        let forced = s.link.has_pending();
+        let data = if forced {
+            None
+        } else {
+            match class {
+                Class::EmergencyStop => s.estop,
+                Class::Setpoint => s.setpoint,
+                Class::Pose => s.pose,
+                Class::Param => s.params.front().copied(),
+                Class::Poll => None,
+            }
+        };
+        let (frame, consumed) = s.link.transmit(now, data.as_ref().map(Frame::bytes)).ok()?;
+        if consumed {
+            match class {
+                Class::EmergencyStop => s.estop = None,
+                Class::Setpoint => s.setpoint = None,
+                Class::Pose => s.pose = None,
+                Class::Param => s.params.pop(),
+                Class::Poll => {}
+            }
+        }
+        if !forced {
+            s.inflight_class = if consumed {
+                class
+            } else {
+                Class::Poll.min(class)
+            };
+        }
+        let target = s.target;
+        self.pending = Pending::Unicast(i);
+        if let Some(c) = self.counters.unicast.get_mut(class_index(class)) {
+            *c += 1;
+        }
+        self.counters.transfers += 1;
+        Some(Transfer::Unicast {
+            link: i,
+            target,
+            frame,
+            class,
+        })
+    }
+
+    fn take_broadcast(&mut self, class: Class) -> Option<Transfer> {
+        let target = self.broadcast_target();
+        let pair = self.cfg.pair_broadcasts;
+        let (frame, second) = if class == Class::EmergencyStop {
+            let b = self.estop_bcast.as_mut()?;
+            b.repeats_left = b.repeats_left.saturating_sub(1);
+            let f = b.frame;
+            if b.repeats_left == 0 {
+                self.estop_bcast = None;
+            }
+            (f, None)
+        } else {
+            let first = self.pose_bcast.iter().position(|b| b.repeats_left > 0)?;
+            let f = self.pose_bcast.get(first)?.frame;
+            let second = if pair {
+                self.pose_bcast.iter().enumerate().position(|(k, b)| {
+                    k != first && b.repeats_left > 0 && b.frame.len() == f.len() && f.len() > 16
+                })
+            } else {
+                None
+            };
+            let mut out2 = None;
+            for k in [Some(first), second].into_iter().flatten() {
+                if let Some(b) = self.pose_bcast.get_mut(k) {
+                    b.repeats_left -= 1;
+                    if k != first {
+                        out2 = Some(b.frame);
+                    }
+                }
+            }
+            if self.pose_bcast.iter().all(|b| b.repeats_left == 0) {
+                self.pose_bcast.clear();
+            }
+            (f, out2)
+        };
+        self.pending = Pending::Broadcast(class);
+        self.counters.transfers += 1;
+        self.counters.broadcast_packets += 1 + u64::from(second.is_some());
+        Some(Transfer::Broadcast {
+            target,
+            frame,
+            second,
+            class,
+        })
+    }
+
+    /// The next transfer at `now`, or `None` when there is nothing to send (or a transfer is
+    /// still outstanding: call [`Self::complete`] first).
+    pub fn next(&mut self, now: Instant) -> Option<Transfer> {
+        if self.pending != Pending::None {
+            return None;
+        }
+        if self.estop_bcast.is_some() {
+            return self.take_broadcast(Class::EmergencyStop);
+        }
+        for class in [
+            Class::EmergencyStop,
+            Class::Setpoint,
+            Class::Pose,
+            Class::Param,
+            Class::Poll,
+        ] {
+            if class == Class::Pose && !self.pose_bcast.is_empty() {
+                return self.take_broadcast(Class::Pose);
+            }
+            if let Some(i) = self.pick_link(class, now) {
+                return self.unicast(i, class, now);
+            }
+        }
+        None
+    }
+
+    /// Report the outcome of the transfer last returned by [`Self::next`]. For broadcasts pass
+    /// `Ok(None)`; for unicasts the ack, or the driver error (counted as not acked).
+    pub fn complete(
+        &mut self,
+        now: Instant,
+        result: Result<Option<&Ack>, ErrorKind>,
+    ) -> Completion {
+        let pending = std::mem::replace(&mut self.pending, Pending::None);
+        let Pending::Unicast(i) = pending else {
+            return Completion::default();
+        };
+        let Some(s) = self.slots.get_mut(i) else {
+            return Completion::default();
+        };
+        let r = match result {
+            Ok(Some(a)) => Ok(a),
+            Ok(None) => Err(ErrorKind::Protocol),
+            Err(e) => Err(e),
+        };
+        let out = s.link.on_result(now, r);
+        Completion {
+            downlink: out.downlink.map(|f| (i, f)),
+        }
+    }
+}
+
+/// Carry out one transfer on a Crazyradio and report it back to the scheduler; `now` is taken
+/// after the transfer by `clock_after`. Returns the driver error, if any (already accounted as
+/// not acked), and what the transfer produced.
+pub fn execute<B: UsbBackend>(
+    radio: &mut Crazyradio<B>,
+    sched: &mut Scheduler,
+    transfer: &Transfer,
+    clock_after: impl FnOnce() -> Instant,
+) -> (Completion, Option<DongleError>) {
+    match transfer {
+        Transfer::Unicast { target, frame, .. } => {
+            let r = radio.send(target, frame.bytes());
+            let now = clock_after();
+            match r {
+                Ok(ack) => (sched.complete(now, Ok(Some(&ack))), None),
+                Err(e) => (sched.complete(now, Err(e.kind())), Some(e)),
+            }
+        }
+        Transfer::Broadcast {
+            target,
+            frame,
+            second,
+            ..
+        } => {
+            let r = match second {
+                Some(b) => radio
+                    .send_no_ack_pair(target, frame.bytes(), b.bytes())
+                    .map(|_| ()),
+                None => radio.send_no_ack(target, frame.bytes()),
+            };
+            let now = clock_after();
+            (sched.complete(now, Ok(None)), r.err())
+        }
+    }
+}
