@@ -9,6 +9,7 @@ pub mod command;
 pub mod graph;
 pub mod law;
 pub mod params;
+pub mod tick;
 
 pub use bound::{
     lemma1, riccati_gain, uub_bound, BoundError, BoundInputs, BoundReport, Lemma1Report,
@@ -20,4 +21,8 @@ pub use law::Leader;
 pub use params::{
     AttitudeConvention, ControllerParams, HoldParams, ParamError, TrustDiscretisation, TrustParams,
     GRAVITY_MPS2,
+};
+pub use tick::{
+    LinkHealth, Tick, TickConfig, TickInputs, TickOutput, TickRecord, TickState, UavMeasurement,
+    UavRecord, UavStatus,
 };

@@ -196,7 +196,7 @@ pub enum Action {
 }
 
 /// Capacity of [`Actions`].
-pub const MAX_ACTIONS: usize = 6;
+pub const MAX_ACTIONS: usize = 16;
 
 /// A fixed-capacity list of actions (no heap). Overflow drops the extra and sets `overflowed`
 /// (cannot happen with the transitions defined here: at most 4 actions per step).

@@ -1,0 +1,649 @@
+//! The control tick: the paper's Steps 1–4 for all UAVs as one pure stage. [`Tick::step`] takes
+//! `now`, the latest mocap measurements, the per-UAV link health, the events of this tick and the
+//! leader reference, advances the mission state machine and the trust weights in
+//! [`TickState`], and returns one [`Command`] per UAV plus a [`TickRecord`] (what `ticks.csv`
+//! needs). O(N + E) per tick, no allocation after [`Tick::new`]: the graph is stored as CSR.
+//!
+//! **Invalid measurements.** A UAV whose measurement is flagged invalid or is not finite is
+//! never used as valid. For up to `hold_timeout` after its last valid sample it is *Holding*: it
+//! repeats its last command, and its neighbours use its last valid alias and velocity. After that
+//! it is *Lost*: its edges are dropped from its neighbours' sums (no NaN can reach them), it gets
+//! an open-loop level descent while the swarm is flying, and the mission receives `MocapStale`
+//! (which lands the swarm).
+
+use flocktime::{Duration, Instant};
+use nalgebra::{Vector2, Vector3};
+
+use super::command::{
+    attitude_from_accel, cosine_ramp, thrust_pwm, yaw_rate_dps, AltitudeHold, Command,
+};
+use super::graph::{Csr, GraphSpec};
+use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
+use super::params::{ControllerParams, HoldParams, ParamError, TrustParams};
+use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
+
+/// Below this height a landing UAV whose ramp has ended is switched off [m].
+pub const TOUCHDOWN_M: f64 = 0.08;
+
+/// One UAV's mocap measurement for this tick (world frame, z up).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UavMeasurement {
+    /// Position [m].
+    pub pos_m: Vector3<f64>,
+    /// Velocity estimate [m/s].
+    pub vel_mps: Vector3<f64>,
+    /// Yaw [rad], counter-clockwise positive.
+    pub yaw_rad: f64,
+    /// False when occluded or stale.
+    pub valid: bool,
+}
+
+impl UavMeasurement {
+    fn usable(&self) -> bool {
+        self.valid
+            && self.pos_m.iter().all(|v| v.is_finite())
+            && self.vel_mps.iter().all(|v| v.is_finite())
+            && self.yaw_rad.is_finite()
+    }
+}
+
+/// One UAV's radio link health (from the radio thread's statistics).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkHealth {
+    /// Link quality is acceptable (Step 1).
+    pub link_ok: bool,
+    /// Battery below threshold.
+    pub battery_low: bool,
+}
+
+/// Data health of one UAV this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum UavStatus {
+    /// A valid measurement arrived this tick.
+    Fresh,
+    /// No valid measurement this tick, but one within the hold timeout: last command repeated.
+    Holding,
+    /// No valid measurement within the hold timeout (or ever).
+    #[default]
+    Lost,
+}
+
+/// Everything one tick consumes besides the state.
+#[derive(Debug, Clone, Copy)]
+pub struct TickInputs<'a> {
+    /// Per UAV measurement (index = UAV index; missing entries count as invalid).
+    pub mocap: &'a [UavMeasurement],
+    /// Per UAV link health (missing entries count as link lost).
+    pub links: &'a [LinkHealth],
+    /// Events of this tick (operator commands, loop overruns, preflight results), in order.
+    pub events: &'a [Event],
+    /// The leader (static for the paper's tests; moving for waypoint tracking).
+    pub leader: Leader,
+}
+
+/// Configuration of the tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickConfig {
+    /// Consensus gains and command mapping.
+    pub controller: ControllerParams,
+    /// Altitude/yaw holds and ramps.
+    pub hold: HoldParams,
+    /// Trust dynamics.
+    pub trust: TrustParams,
+    /// Mission timeouts.
+    pub mission: MissionParams,
+    /// How long a UAV without a valid measurement repeats its last command.
+    pub hold_timeout: Duration,
+}
+
+impl TickConfig {
+    /// Checks the hold and trust parameters (the controller and mission structs validate in
+    /// their own constructors).
+    pub fn validate(self) -> Result<Self, ParamError> {
+        let hold = self.hold.validate()?;
+        let trust = self.trust.validate(self.controller.period_s)?;
+        Ok(TickConfig {
+            hold,
+            trust,
+            ..self
+        })
+    }
+}
+
+impl Default for TickConfig {
+    /// All defaults; a 100 ms measurement hold.
+    fn default() -> Self {
+        TickConfig {
+            controller: ControllerParams::default(),
+            hold: HoldParams::default(),
+            trust: TrustParams::default(),
+            mission: MissionParams::default(),
+            hold_timeout: Duration::from_millis(100),
+        }
+    }
+}
+
+/// Per UAV fields of the tick record.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UavRecord {
+    /// Data health this tick.
+    pub status: UavStatus,
+    /// Position used [m] (last valid one when Holding/Lost).
+    pub pos_m: Vector3<f64>,
+    /// Velocity used [m/s].
+    pub vel_mps: Vector3<f64>,
+    /// Neighbourhood error e_i [m] (zero outside the horizontal position loops).
+    pub e_m: Vector2<f64>,
+    /// Sliding variable r_i [m/s].
+    pub r_mps: Vector2<f64>,
+    /// Desired horizontal acceleration u_i [m/s²].
+    pub u_mps2: Vector2<f64>,
+    /// The command sent.
+    pub cmd: Command,
+}
+
+/// What one tick did (preallocated; overwritten each tick).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Tick time.
+    pub now: Instant,
+    /// Mission state after this tick's events.
+    pub state: MissionState,
+    /// Per UAV.
+    pub uavs: Vec<UavRecord>,
+    /// Per edge (CSR order, see [`Tick::csr`]) τ_ij (last computed value).
+    pub edge_tau: Vec<f64>,
+    /// Per edge d_ij after this tick's update.
+    pub edge_d: Vec<f64>,
+    /// Mission actions of this tick, in order, for the runtime to carry out.
+    pub actions: Actions,
+}
+
+/// The mutable state the tick carries between ticks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickState {
+    /// The mission state machine.
+    pub mission: Mission,
+    /// Trust weights d_ij per edge (CSR order).
+    pub d: Vec<f64>,
+    tau: Vec<f64>,
+    alt: Vec<AltitudeHold>,
+    last_cmd: Vec<Command>,
+    last_meas: Vec<UavMeasurement>,
+    last_valid_at: Vec<Option<Instant>>,
+    hold_xy: Vec<Vector2<f64>>,
+    ground_z: Vec<f64>,
+    land_z: Vec<f64>,
+    last_tick: Option<Instant>,
+    link_lost: bool,
+    battery_low: bool,
+    stale: bool,
+}
+
+impl TickState {
+    /// Fresh state for `n` UAVs and `edges` edges, mission Idle at `now`.
+    pub fn new(n: usize, edges: usize, mission: MissionParams, now: Instant) -> Self {
+        TickState {
+            mission: Mission::new(mission, now),
+            d: vec![1.0; edges],
+            tau: vec![1.0; edges],
+            alt: vec![AltitudeHold::default(); n],
+            last_cmd: vec![Command::OFF; n],
+            last_meas: vec![UavMeasurement::default(); n],
+            last_valid_at: vec![None; n],
+            hold_xy: vec![Vector2::zeros(); n],
+            ground_z: vec![0.0; n],
+            land_z: vec![0.0; n],
+            last_tick: None,
+            link_lost: false,
+            battery_low: false,
+            stale: false,
+        }
+    }
+}
+
+/// The tick stage: configuration, the CSR graph, and preallocated scratch and outputs.
+#[derive(Debug, Clone)]
+pub struct Tick {
+    cfg: TickConfig,
+    csr: Csr,
+    pinning: Vec<f64>,
+    offsets_m: Vec<Vector2<f64>>,
+    xa: Vec<Vector2<f64>>,
+    vel: Vec<Vector2<f64>>,
+    status: Vec<UavStatus>,
+    commands: Vec<Command>,
+    record: TickRecord,
+}
+
+/// The result of one tick, borrowed from the [`Tick`].
+#[derive(Debug, Clone, Copy)]
+pub struct TickOutput<'a> {
+    /// One command per UAV.
+    pub commands: &'a [Command],
+    /// The record of this tick.
+    pub record: &'a TickRecord,
+}
+
+/// Which horizontal law a flying state uses.
+#[derive(Clone, Copy, PartialEq)]
+enum Horizontal {
+    Level,
+    HoldPoint,
+    Waypoint,
+    Consensus,
+}
+
+impl Tick {
+    /// A tick for `graph` with `cfg` (validated). Allocates everything it will use.
+    pub fn new(graph: &GraphSpec, cfg: TickConfig) -> Result<Self, ParamError> {
+        let cfg = cfg.validate()?;
+        let n = graph.len();
+        let csr = Csr::new(graph, cfg.trust.theta_m, &cfg.trust.theta_overrides);
+        let m = csr.edge_count();
+        Ok(Tick {
+            csr,
+            pinning: graph.pinning().to_vec(),
+            offsets_m: graph.offsets_m().to_vec(),
+            xa: vec![Vector2::zeros(); n],
+            vel: vec![Vector2::zeros(); n],
+            status: vec![UavStatus::Lost; n],
+            commands: vec![Command::OFF; n],
+            record: TickRecord {
+                now: Instant::ZERO,
+                state: MissionState::Idle,
+                uavs: vec![UavRecord::default(); n],
+                edge_tau: vec![1.0; m],
+                edge_d: vec![1.0; m],
+                actions: Actions::new(),
+            },
+            cfg,
+        })
+    }
+
+    /// A matching fresh state (mission Idle at `now`).
+    pub fn new_state(&self, now: Instant) -> TickState {
+        TickState::new(
+            self.pinning.len(),
+            self.csr.edge_count(),
+            self.cfg.mission,
+            now,
+        )
+    }
+
+    /// The graph in CSR form (edge order of the record's per-edge fields).
+    pub fn csr(&self) -> &Csr {
+        &self.csr
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TickConfig {
+        &self.cfg
+    }
+
+    /// Number of UAVs.
+    pub fn len(&self) -> usize {
+        self.pinning.len()
+    }
+
+    /// Never true.
+    pub fn is_empty(&self) -> bool {
+        self.pinning.is_empty()
+    }
+
+    /// One tick. See the module docs.
+    pub fn step(
+        &mut self,
+        now: Instant,
+        inp: &TickInputs<'_>,
+        st: &mut TickState,
+    ) -> TickOutput<'_> {
+        let period = self.cfg.controller.period_s;
+        let dt = match st.last_tick {
+            Some(t) => (now - t).as_secs_f64().clamp(0.0, 4.0 * period),
+            None => period,
+        };
+        st.last_tick = Some(now);
+        self.update_health(now, inp.mocap, st);
+        let actions = self.run_mission(now, inp, st);
+        let state = st.mission.state();
+        let t_in = (now - st.mission.entered_at()).as_secs_f64();
+        match state {
+            MissionState::Idle | MissionState::Preflight | MissionState::Killed => self.all_off(st),
+            MissionState::EmergencyLand => self.all_descend(st),
+            MissionState::TakingOff => self.fly(Horizontal::Level, t_in, dt, &inp.leader, st),
+            MissionState::Hover | MissionState::Landing => {
+                self.fly(Horizontal::HoldPoint, t_in, dt, &inp.leader, st)
+            }
+            MissionState::WaypointTracking => {
+                self.fly(Horizontal::Waypoint, t_in, dt, &inp.leader, st)
+            }
+            MissionState::Consensus => self.fly(Horizontal::Consensus, t_in, dt, &inp.leader, st),
+        }
+        for ((c, last), rec) in self
+            .commands
+            .iter()
+            .zip(st.last_cmd.iter_mut())
+            .zip(self.record.uavs.iter_mut())
+        {
+            *last = *c;
+            rec.cmd = *c;
+        }
+        self.record.now = now;
+        self.record.state = state;
+        self.record.actions = actions;
+        self.record.edge_tau.copy_from_slice(&st.tau);
+        self.record.edge_d.copy_from_slice(&st.d);
+        TickOutput {
+            commands: &self.commands,
+            record: &self.record,
+        }
+    }
+
+    /// Step 2 (part): per-UAV data health, aliases and velocities used this tick.
+    fn update_health(&mut self, now: Instant, mocap: &[UavMeasurement], st: &mut TickState) {
+        let hold = self.cfg.hold_timeout;
+        for (i, ((((status, xa), vel), off), rec)) in self
+            .status
+            .iter_mut()
+            .zip(self.xa.iter_mut())
+            .zip(self.vel.iter_mut())
+            .zip(self.offsets_m.iter())
+            .zip(self.record.uavs.iter_mut())
+            .enumerate()
+        {
+            let (Some(last), Some(valid_at)) =
+                (st.last_meas.get_mut(i), st.last_valid_at.get_mut(i))
+            else {
+                continue;
+            };
+            match mocap.get(i) {
+                Some(m) if m.usable() => {
+                    *last = *m;
+                    *valid_at = Some(now);
+                    *status = UavStatus::Fresh;
+                }
+                _ => {
+                    *status = match *valid_at {
+                        Some(t) if now - t <= hold => UavStatus::Holding,
+                        _ => UavStatus::Lost,
+                    };
+                }
+            }
+            *xa = last.pos_m.xy() - off;
+            *vel = last.vel_mps.xy();
+            rec.status = *status;
+            rec.pos_m = last.pos_m;
+            rec.vel_mps = last.vel_mps;
+        }
+    }
+
+    /// Steps 1, 6, 7: derived fault events, operator events, mission transitions and their
+    /// effects on the controller state.
+    fn run_mission(&mut self, now: Instant, inp: &TickInputs<'_>, st: &mut TickState) -> Actions {
+        let mut actions = Actions::new();
+        let n = self.len();
+        let link_lost = (0..n).any(|i| !inp.links.get(i).is_some_and(|l| l.link_ok));
+        let battery_low = inp.links.iter().take(n).any(|l| l.battery_low);
+        let stale = self.status.contains(&UavStatus::Lost);
+        let mut derived = [Event::Tick; 3];
+        let mut nd = 0;
+        let mut push = |e: Event| {
+            if let Some(slot) = derived.get_mut(nd) {
+                *slot = e;
+                nd += 1;
+            }
+        };
+        if link_lost != st.link_lost {
+            push(if link_lost {
+                Event::LinkLost
+            } else {
+                Event::LinkRestored
+            });
+        }
+        if battery_low && !st.battery_low {
+            push(Event::BatteryLow);
+        }
+        if stale != st.stale {
+            push(if stale {
+                Event::MocapStale
+            } else {
+                Event::MocapFresh
+            });
+        }
+        st.link_lost = link_lost;
+        st.battery_low = battery_low;
+        st.stale = stale;
+        let events = inp
+            .events
+            .iter()
+            .chain(derived.iter().take(nd))
+            .chain(std::iter::once(&Event::Tick));
+        for &ev in events {
+            let (_, acts) = st.mission.step(now, ev);
+            for a in acts.iter() {
+                self.apply(a, st);
+            }
+            actions.extend(&acts);
+        }
+        actions
+    }
+
+    fn apply(&mut self, a: Action, st: &mut TickState) {
+        match a {
+            Action::ResetTrust => {
+                st.d.fill(1.0);
+                st.tau.fill(1.0);
+            }
+            Action::StartTakeoff => {
+                for (i, alt) in st.alt.iter_mut().enumerate() {
+                    *alt = AltitudeHold::default();
+                    if let (Some(g), Some(m)) = (st.ground_z.get_mut(i), st.last_meas.get(i)) {
+                        *g = m.pos_m.z.min(self.cfg.hold.altitude_m);
+                    }
+                }
+            }
+            Action::HoldPosition | Action::StartLanding => {
+                for ((h, z), m) in st
+                    .hold_xy
+                    .iter_mut()
+                    .zip(st.land_z.iter_mut())
+                    .zip(st.last_meas.iter())
+                {
+                    *h = m.pos_m.xy();
+                    *z = m.pos_m.z;
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn all_off(&mut self, st: &mut TickState) {
+        self.commands.fill(Command::OFF);
+        for (rec, alt) in self.record.uavs.iter_mut().zip(st.alt.iter_mut()) {
+            rec.e_m = Vector2::zeros();
+            rec.r_mps = Vector2::zeros();
+            rec.u_mps2 = Vector2::zeros();
+            *alt = AltitudeHold::default();
+        }
+    }
+
+    fn descend_cmd(&self) -> Command {
+        Command {
+            roll_deg: 0.0,
+            pitch_deg: 0.0,
+            yaw_rate_dps: 0.0,
+            thrust_pwm: self.cfg.hold.descent_pwm.round() as u16,
+        }
+    }
+
+    fn all_descend(&mut self, _st: &mut TickState) {
+        let c = self.descend_cmd();
+        self.commands.fill(c);
+        for rec in self.record.uavs.iter_mut() {
+            rec.e_m = Vector2::zeros();
+            rec.r_mps = Vector2::zeros();
+            rec.u_mps2 = Vector2::zeros();
+        }
+    }
+
+    /// Trust (Step 3): τ_ij from the neighbourhood means, then d_ij (Consensus only).
+    fn update_trust(&mut self, dt: f64, st: &mut TickState) {
+        let tp = &self.cfg.trust;
+        for i in 0..self.len() {
+            if self.status.get(i) == Some(&UavStatus::Lost) {
+                continue;
+            }
+            let row = self.csr.row(i);
+            let (Some(cols), Some(thetas)) = (
+                self.csr.col.get(row.clone()),
+                self.csr.theta_m.get(row.clone()),
+            ) else {
+                continue;
+            };
+            let mut sum = self.xa.get(i).copied().unwrap_or_default();
+            let mut count = 1.0;
+            for &j in cols {
+                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(x)) =
+                    (self.status.get(j), self.xa.get(j))
+                {
+                    sum += x;
+                    count += 1.0;
+                }
+            }
+            let mean = sum / count;
+            let (Some(taus), Some(ds)) = (st.tau.get_mut(row.clone()), st.d.get_mut(row)) else {
+                continue;
+            };
+            for (((&j, &th), tau), d) in cols.iter().zip(thetas).zip(taus).zip(ds) {
+                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(&x)) =
+                    (self.status.get(j), self.xa.get(j))
+                {
+                    *tau = trust_tau(th, x, mean);
+                    *d = trust_update(*d, *tau, tp.eta_per_s, dt, tp.discretisation);
+                }
+            }
+        }
+    }
+
+    /// Step 4 for the flying states.
+    fn fly(&mut self, mode: Horizontal, t_in: f64, dt: f64, leader: &Leader, st: &mut TickState) {
+        if mode == Horizontal::Consensus && self.cfg.trust.enabled {
+            self.update_trust(dt, st);
+        }
+        let cp = self.cfg.controller;
+        let hp = self.cfg.hold;
+        let landing = st.mission.state() == MissionState::Landing;
+        let descend = self.descend_cmd();
+        for i in 0..self.len() {
+            let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
+            let (Some(cmd), Some(rec)) = (self.commands.get_mut(i), self.record.uavs.get_mut(i))
+            else {
+                continue;
+            };
+            match status {
+                UavStatus::Holding => {
+                    *cmd = st.last_cmd.get(i).copied().unwrap_or(descend);
+                    continue;
+                }
+                UavStatus::Lost => {
+                    *cmd = descend;
+                    rec.e_m = Vector2::zeros();
+                    rec.r_mps = Vector2::zeros();
+                    rec.u_mps2 = Vector2::zeros();
+                    continue;
+                }
+                UavStatus::Fresh => {}
+            }
+            let (Some(m), Some(&xa_i), Some(&v_i)) =
+                (st.last_meas.get(i), self.xa.get(i), self.vel.get(i))
+            else {
+                continue;
+            };
+            // Horizontal: e, ė (18)/(19), r (25), u (46).
+            let mut acc = ErrorAcc::default();
+            let mut lead = *leader;
+            match mode {
+                Horizontal::Level => {}
+                Horizontal::HoldPoint => {
+                    let hold = Leader::fixed(st.hold_xy.get(i).copied().unwrap_or_default());
+                    acc.add_leader(1.0, m.pos_m.xy(), v_i, &hold);
+                    lead = hold;
+                }
+                Horizontal::Waypoint => acc.add_leader(1.0, xa_i, v_i, leader),
+                Horizontal::Consensus => {
+                    let row = self.csr.row(i);
+                    let (Some(cols), Some(ws), Some(ds)) = (
+                        self.csr.col.get(row.clone()),
+                        self.csr.weight.get(row.clone()),
+                        st.d.get(row),
+                    ) else {
+                        continue;
+                    };
+                    let trust = self.cfg.trust.enabled;
+                    for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
+                        if let (
+                            Some(UavStatus::Fresh | UavStatus::Holding),
+                            Some(&xa_j),
+                            Some(&v_j),
+                        ) = (self.status.get(j), self.xa.get(j), self.vel.get(j))
+                        {
+                            let w = if trust { d * a } else { a };
+                            acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
+                        }
+                    }
+                    acc.add_leader(
+                        self.pinning.get(i).copied().unwrap_or(0.0),
+                        xa_i,
+                        v_i,
+                        leader,
+                    );
+                }
+            }
+            let (r, u) = if mode == Horizontal::Level {
+                (Vector2::zeros(), Vector2::zeros())
+            } else {
+                let r = sliding(&acc, cp.lambda_per_s);
+                (r, control(&cp.k, r, cp.lambda_per_s, v_i, &lead))
+            };
+            let (roll_deg, pitch_deg) =
+                attitude_from_accel(u, m.yaw_rad, cp.convention, cp.tilt_limit_deg);
+            // Vertical: take-off ramp, hold, or landing ramp.
+            let z_ref = if landing {
+                let z0 = st.land_z.get(i).copied().unwrap_or(0.0);
+                cosine_ramp(t_in, 0.0, hp.landing_ramp_s, z0, 0.0)
+            } else if mode == Horizontal::Level {
+                let g = st.ground_z.get(i).copied().unwrap_or(0.0);
+                cosine_ramp(
+                    t_in,
+                    hp.takeoff_ramp_start_s,
+                    hp.takeoff_ramp_end_s,
+                    g,
+                    hp.altitude_m,
+                )
+            } else {
+                hp.altitude_m
+            };
+            let Some(alt) = st.alt.get_mut(i) else {
+                continue;
+            };
+            // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
+            let integrate = !landing && mode != Horizontal::Level;
+            let a_z = alt.accel(&hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
+            let thrust = if landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= TOUCHDOWN_M {
+                0
+            } else {
+                thrust_pwm(&hp, a_z, roll_deg, pitch_deg)
+            };
+            *cmd = Command {
+                roll_deg,
+                pitch_deg,
+                yaw_rate_dps: yaw_rate_dps(&hp, m.yaw_rad),
+                thrust_pwm: thrust,
+            };
+            rec.e_m = acc.e;
+            rec.r_mps = r;
+            rec.u_mps2 = u;
+        }
+    }
+}

@@ -1,0 +1,304 @@
+//! Closed-loop tests of the tick against a small z-up plant: the sign test (a displaced UAV
+//! returns to its slot with the Crazyflie convention; the paper's roll sign diverges in y), the
+//! trust test (a stubborn neighbour loses and regains trust) and the mission script driving the
+//! paper's schedule.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use flockd::control::{
+    AttitudeConvention, Command, ControllerParams, GraphSpec, Leader, LinkHealth, Tick, TickConfig,
+    TickInputs, TickState, UavMeasurement, GRAVITY_MPS2,
+};
+use flockd::mission::{Event, MissionScript, MissionState, OperatorCommand, ScriptRunner, Task};
+use flocktime::{Duration, Instant};
+use nalgebra::{DMatrix, Vector2, Vector3};
+
+const G: f64 = GRAVITY_MPS2;
+const DT_US: u64 = 5000;
+
+/// One simulated Crazyflie in the VICON frame (x forward, y left, z up), linearised about hover:
+/// a positive roll accelerates toward −y, a positive pitch toward −x (Crazyflie legacy RPYT),
+/// first-order attitude lag 0.1 s, thrust z̈ = g·(pwm/hover)·cosφcosθ − g, ground at z = 0.
+#[derive(Clone, Copy, Default)]
+struct Body {
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    roll: f64,
+    pitch: f64,
+    yaw: f64,
+}
+
+impl Body {
+    fn step(&mut self, c: &Command, hover_pwm: f64, dt: f64) {
+        let sub = 5;
+        let h = dt / sub as f64;
+        for _ in 0..sub {
+            self.roll += (c.roll_deg.to_radians() - self.roll) * h / 0.1;
+            self.pitch += (c.pitch_deg.to_radians() - self.pitch) * h / 0.1;
+            self.yaw += c.yaw_rate_dps.to_radians() * h;
+            let body = Vector2::new(-G * self.pitch, -G * self.roll);
+            let (s, co) = self.yaw.sin_cos();
+            let ax = co * body.x - s * body.y;
+            let ay = s * body.x + co * body.y;
+            let az = if c.thrust_pwm == 0 {
+                -G
+            } else {
+                G * f64::from(c.thrust_pwm) / hover_pwm * self.roll.cos() * self.pitch.cos() - G
+            };
+            self.vel += Vector3::new(ax, ay, az) * h;
+            self.pos += self.vel * h;
+            if self.pos.z <= 0.0 {
+                self.pos.z = 0.0;
+                self.vel = Vector3::zeros();
+            }
+        }
+    }
+
+    fn measure(&self) -> UavMeasurement {
+        UavMeasurement {
+            pos_m: self.pos,
+            vel_mps: self.vel,
+            yaw_rad: self.yaw,
+            valid: true,
+        }
+    }
+}
+
+struct Sim {
+    tick: Tick,
+    st: TickState,
+    bodies: Vec<Body>,
+    now: Instant,
+    slots: Vec<Vector2<f64>>,
+    /// (uav, forced position) for a stubborn agent.
+    stubborn: Option<(usize, Vector2<f64>)>,
+}
+
+fn exp3_graph() -> GraphSpec {
+    let a = DMatrix::from_row_slice(3, 3, &[0., 1., 1., 1., 0., 1., 1., 1., 0.]);
+    GraphSpec::from_adjacency(&a, vec![1.0; 3], paper_offsets(), Vector2::zeros()).unwrap()
+}
+
+fn paper_offsets() -> Vec<Vector2<f64>> {
+    vec![
+        Vector2::new(-0.5, 0.5),
+        Vector2::new(0.5, 0.5),
+        Vector2::new(-0.5, -0.5),
+    ]
+}
+
+impl Sim {
+    fn new(graph: GraphSpec, convention: AttitudeConvention) -> Sim {
+        let cfg = TickConfig {
+            controller: ControllerParams {
+                convention,
+                ..ControllerParams::default()
+            },
+            ..TickConfig::default()
+        };
+        let slots: Vec<_> = graph
+            .offsets_m()
+            .iter()
+            .map(|o| graph.leader_m() + o)
+            .collect();
+        let tick = Tick::new(&graph, cfg).unwrap();
+        let st = tick.new_state(Instant::ZERO);
+        let bodies = slots
+            .iter()
+            .map(|s| Body {
+                pos: Vector3::new(s.x, s.y, 0.0),
+                ..Body::default()
+            })
+            .collect();
+        Sim {
+            tick,
+            st,
+            bodies,
+            now: Instant::ZERO,
+            slots,
+            stubborn: None,
+        }
+    }
+
+    fn step(&mut self, events: &[Event]) -> MissionState {
+        if let Some((i, p)) = self.stubborn {
+            self.bodies[i].pos.x = p.x;
+            self.bodies[i].pos.y = p.y;
+            self.bodies[i].vel.x = 0.0;
+            self.bodies[i].vel.y = 0.0;
+        }
+        let meas: Vec<_> = self.bodies.iter().map(Body::measure).collect();
+        let links = vec![
+            LinkHealth {
+                link_ok: true,
+                battery_low: false
+            };
+            self.bodies.len()
+        ];
+        let hover = self.tick.config().hold.hover_pwm;
+        let out = self.tick.step(
+            self.now,
+            &TickInputs {
+                mocap: &meas,
+                links: &links,
+                events,
+                leader: Leader::fixed(Vector2::zeros()),
+            },
+            &mut self.st,
+        );
+        let state = out.record.state;
+        let cmds: Vec<Command> = out.commands.to_vec();
+        for (b, c) in self.bodies.iter_mut().zip(&cmds) {
+            b.step(c, hover, DT_US as f64 * 1e-6);
+        }
+        self.now = self.now + Duration::from_micros(DT_US);
+        state
+    }
+
+    fn run_for(&mut self, secs: f64) {
+        let n = (secs * 1e6 / DT_US as f64).round() as u64;
+        for _ in 0..n {
+            self.step(&[]);
+        }
+    }
+
+    /// Take off through preflight and switch to consensus.
+    fn to_consensus(&mut self) {
+        self.step(&[Event::Operator(OperatorCommand::TakeOff)]);
+        assert_eq!(
+            self.step(&[Event::PreflightPassed]),
+            MissionState::TakingOff
+        );
+        self.run_for(4.0);
+        assert_eq!(self.st.mission.state(), MissionState::Hover);
+        let s = self.step(&[Event::Operator(OperatorCommand::SwitchTask(
+            Task::Consensus,
+        ))]);
+        assert_eq!(s, MissionState::Consensus);
+        self.run_for(1.0);
+    }
+
+    fn slot_error(&self, i: usize) -> Vector2<f64> {
+        self.bodies[i].pos.xy() - self.slots[i]
+    }
+}
+
+#[test]
+fn displaced_uav_returns_to_its_slot_crazyflie_convention() {
+    for push in [
+        Vector2::new(0.5, 0.0),
+        Vector2::new(-0.5, 0.0),
+        Vector2::new(0.0, 0.5),
+        Vector2::new(0.0, -0.5),
+    ] {
+        let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
+        sim.to_consensus();
+        // Altitude reached and held.
+        assert!(
+            (sim.bodies[0].pos.z - 0.7).abs() < 0.05,
+            "z {}",
+            sim.bodies[0].pos.z
+        );
+        sim.bodies[0].pos.x += push.x;
+        sim.bodies[0].pos.y += push.y;
+        sim.run_for(1.0);
+        // Moving back: the error along the push has shrunk, not grown.
+        let e1 = sim.slot_error(0);
+        assert!(
+            e1.dot(&push) < 0.8 * push.norm_squared(),
+            "{push:?}: {e1:?}"
+        );
+        sim.run_for(24.0);
+        for i in 0..3 {
+            let e = sim.slot_error(i);
+            assert!(e.norm() < 0.03, "push {push:?}: uav {i} error {e:?}");
+        }
+    }
+}
+
+#[test]
+fn paper_roll_sign_diverges_in_y_in_a_z_up_frame() {
+    // The roll-sign trap (controller-math §6): the same push in y with AttitudeConvention::Paper.
+    let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Paper);
+    sim.to_consensus();
+    sim.bodies[0].pos.y += 0.1;
+    sim.run_for(5.0);
+    let e = sim.slot_error(0);
+    assert!(e.y.abs() > 1.0, "y loop should diverge, error {e:?}");
+    // The x loop uses the same sign in both conventions: a push in x alone still returns.
+    let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Paper);
+    sim.to_consensus();
+    sim.bodies[0].pos.x += 0.5;
+    sim.run_for(25.0);
+    assert!(sim.slot_error(0).norm() < 0.03);
+}
+
+#[test]
+fn stubborn_neighbour_loses_and_regains_trust() {
+    // θ = 0.1 m, η = 2 s⁻¹ (defaults). UAV 0 is held 1 m off its slot for 4 s, then released.
+    let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
+    sim.to_consensus();
+    let csr = sim.tick.csr().clone();
+    // Edges (i, 0): the weight i gives UAV 0.
+    let into_0: Vec<usize> = (0..3)
+        .flat_map(|i| csr.row(i).filter(|&k| csr.col[k] == 0).collect::<Vec<_>>())
+        .collect();
+    assert_eq!(into_0.len(), 2);
+    assert!(into_0.iter().all(|&k| sim.st.d[k] > 0.95));
+    sim.stubborn = Some((0, sim.slots[0] + Vector2::new(1.0, 0.0)));
+    sim.run_for(2.0);
+    for &k in &into_0 {
+        assert!(sim.st.d[k] < 0.3, "d = {} after 2 s", sim.st.d[k]);
+    }
+    sim.run_for(2.0);
+    // Released: it flies back to its slot; trust recovers.
+    sim.stubborn = None;
+    sim.run_for(15.0);
+    for &k in &into_0 {
+        assert!(sim.st.d[k] > 0.9, "d = {} after recovery", sim.st.d[k]);
+    }
+    assert!(sim.slot_error(0).norm() < 0.05);
+}
+
+#[test]
+fn paper_script_runs_take_off_hold_consensus_land() {
+    let script = MissionScript::paper(Some(20.0)).unwrap();
+    let mut runner = ScriptRunner::new(Instant::ZERO);
+    let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
+    let mut seen = Vec::new();
+    let mut preflight_sent = false;
+    for _ in 0..(30 * 200) {
+        let mut events = Vec::new();
+        while let Some(c) = runner.next_due(&script, sim.now) {
+            events.push(Event::Operator(c));
+        }
+        // The runtime answers preflight on the next tick.
+        if sim.st.mission.state() == MissionState::Preflight && !preflight_sent {
+            events.push(Event::PreflightPassed);
+            preflight_sent = true;
+        }
+        let s = sim.step(&events);
+        if seen.last() != Some(&s) {
+            seen.push(s);
+        }
+    }
+    use MissionState as S;
+    assert_eq!(
+        seen,
+        vec![
+            S::Preflight,
+            S::TakingOff,
+            S::Hover,
+            S::Consensus,
+            S::Landing,
+            S::Idle
+        ]
+    );
+    for b in &sim.bodies {
+        assert!(b.pos.z < 0.01);
+    }
+}
