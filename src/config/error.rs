@@ -230,10 +230,10 @@ pub enum Problem {
         expected: &'static str,
     },
     /// `robots_from` file could not be read.
-    #[error("cannot read {}: {source}", file.display())]
+    #[error("cannot read {file} (relative to the config file): {source}")]
     RobotsFromIo {
-        /// The resolved file path.
-        file: PathBuf,
+        /// The file as written in the config.
+        file: String,
         /// The OS error.
         source: std::io::Error,
     },

@@ -14,14 +14,28 @@ pub struct Finite(pub f64);
 
 impl<'de> Deserialize<'de> for Finite {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let v = f64::deserialize(d)?;
-        if v.is_finite() {
-            Ok(Finite(v))
-        } else {
-            Err(de::Error::custom(format_args!(
-                "expected a finite number, got {v}"
-            )))
+        // The check runs inside the visitor so serde_yaml still knows the full key path.
+        struct FiniteVisitor;
+        impl Visitor<'_> for FiniteVisitor {
+            type Value = Finite;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a finite number")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Finite, E> {
+                if v.is_finite() {
+                    Ok(Finite(v))
+                } else {
+                    Err(E::custom(format_args!("expected a finite number, got {v}")))
+                }
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Finite, E> {
+                Ok(Finite(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Finite, E> {
+                Ok(Finite(v as f64))
+            }
         }
+        d.deserialize_f64(FiniteVisitor)
     }
 }
 

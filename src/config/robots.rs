@@ -26,6 +26,8 @@ struct Candidate {
     raw: RawRobot,
     mocap_enabled: bool,
     battery_critical_v: Option<f64>,
+    /// From a crazyflies.yaml: its types need not exist in flockd's `robot_types`.
+    imported: bool,
 }
 
 /// The enabled robots in order, and the names of the disabled ones.
@@ -51,6 +53,7 @@ pub(crate) fn build(
                     raw,
                     mocap_enabled: true,
                     battery_critical_v: None,
+                    imported: false,
                 })
                 .collect()
         }
@@ -97,7 +100,7 @@ fn imported(
         ConfigError::invalid(
             "robots_from",
             Problem::RobotsFromIo {
-                file: path.clone(),
+                file: file.to_owned(),
                 source,
             },
         )
@@ -145,6 +148,7 @@ fn imported(
                 raw,
                 mocap_enabled: r.mocap_enabled,
                 battery_critical_v: r.battery_critical_v,
+                imported: true,
             }
         })
         .collect())
@@ -182,7 +186,7 @@ fn robot(
                 hover_thrust_pwm: rt.hover_thrust_pwm.unwrap_or(default_hover_pwm),
             },
             // A Crazyswarm2 type flockd has no physical data for: use the defaults.
-            None if c.key.starts_with("robots_from") => RobotType {
+            None if c.imported => RobotType {
                 name: t.clone(),
                 mass_kg: DEFAULT_MASS_KG,
                 hover_thrust_pwm: default_hover_pwm,
@@ -252,10 +256,7 @@ fn check_unique(robots: &[Robot], radio: &RadioConfig) -> Result<(), ConfigError
     for r in robots {
         let key = || format!("robots.{}", r.name);
         let link = match &r.uri {
-            Uri::Radio(u) => Some((
-                "address on channel",
-                format!("{} on channel {}", u.address, u.channel),
-            )),
+            Uri::Radio(u) => Some(("address", format!("{} on channel {}", u.address, u.channel))),
             Uri::Udp(u) => Some(("UDP endpoint", format!("{}:{}", u.host, u.port))),
             Uri::Usb(u) => Some(("USB index", u.index.to_string())),
             Uri::RadioBroadcast(_) => None,
@@ -277,7 +278,7 @@ fn check_unique(robots: &[Robot], radio: &RadioConfig) -> Result<(), ConfigError
                 return Err(ConfigError::invalid(
                     format!("{}.uri", key()),
                     Problem::Duplicate {
-                        what: "packed-broadcast id (last address byte) on channel",
+                        what: "packed-broadcast id (last address byte)",
                         value: format!("{:02X} on channel {}", u.address.cf_id(), u.channel),
                         other: other.to_owned(),
                     },

@@ -1,0 +1,112 @@
+# flockd config template for a real lab: three Crazyflies, one Crazyradio, Vicon Tracker UDP.
+# Copy it, then change robots, addresses and the mocap addresses. `flockd check <file>` prints what
+# flockd understood. Unknown keys are errors; every key below that is marked "default" may be left
+# out. Frame: Vicon world frame, x forward, y left, z up, metres.
+
+# Robots, in graph order: the i-th enabled robot is row/column i of graph.adjacency.
+# Alternatively `robots_from: crazyflies.yaml` (a Crazyswarm2 file, relative to this file) supplies
+# enabled/uri/initial_position/type; entries here then only add or override fields by name.
+robots:
+  cf1:
+    # radio://<dongle index or serial>/<channel 0..125>/<250K|1M|2M>/<address, hex>
+    # optional ?safelink=0|1&autoping=0|1&ackfilter=0|1 (all default 1). Addresses must be unique
+    # per channel, and with packed-broadcast poses their last byte (the CF id) too.
+    uri: radio://0/80/2M/E7E7E7E7E1
+    initial_position_m: [-0.5, 0.5, 0.0]   # where it stands before take-off (inside the volume)
+    offset_m: [-0.5, 0.5, 0.0]             # formation offset Δ_i from the leader reference
+    mocap_name: cf1                        # Vicon object name (default: the robot name)
+    type: cf21                             # see robot_types (default: built-in defaults)
+    enabled: true                          # default true; disabled robots are not in the graph
+  cf2:
+    uri: radio://0/80/2M/E7E7E7E7E2
+    initial_position_m: [0.5, 0.5, 0.0]
+    offset_m: [0.5, 0.5, 0.0]
+    type: cf21
+  cf3:
+    uri: radio://0/80/2M/E7E7E7E7E3
+    initial_position_m: [-0.5, -0.5, 0.0]
+    offset_m: [-0.5, -0.5, 0.0]
+    type: cf21
+
+robot_types:
+  cf21:
+    mass_kg: 0.032            # with marker deck and markers (default 0.032)
+    hover_thrust_pwm: 40000   # calibrate: typically 36000-45000 (default: controller.hover_thrust_pwm)
+
+radio:
+  dongles:                    # optional: what each dongle is, so its limits are checked
+    - dongle: 0               # index or serial, as in the URIs
+      kind: crazyradio-pa     # crazyradio-pa | crazyradio2 (CR2: channels 0..100, no 250K)
+      # inline_mode: true     # Crazyradio 2.0 firmware 5.1+ only
+  setpoint_rate_hz: 100       # per UAV; must divide controller.rate_hz (default 100)
+  pose_streaming: packed-broadcast   # packed-broadcast | unicast (default packed-broadcast)
+  pose_rate_hz: 100           # per UAV; must divide controller.rate_hz (default 100)
+  broadcast_repeats: 2        # broadcasts are not acked (1..5, default 2)
+  link_lost_timeout_ms: 250   # no ack for this long = link lost (20..400, default 250)
+
+mocap:
+  kind: vicon-udp             # vicon-udp | vicon-datastream | sim | replay
+  bind: 127.0.0.1:51001       # set to the mocap NIC's IP (default 127.0.0.1:51001)
+  allowed_sender: 127.0.0.1   # accept datagrams from the Tracker PC only (default: anyone)
+  # vicon-datastream: server: 192.168.10.1:801   replay: replay_file: capture.bin
+  stale_frames: 3             # a body missing this many frames is invalid (default 3)
+  flight_volume:              # positions outside are rejected; slots must be inside
+    min_m: [-1.5, -1.5, 0.0]
+    max_m: [1.5, 1.5, 2.0]
+  max_speed_mps: 3.0          # outlier gate (default 3.0)
+
+graph:
+  # a_ij >= 0: weight with which UAV i (row) uses UAV j's (column) information; a_ii = 0.
+  # Every UAV must reach a pinned UAV along a_ij > 0 (paper Assumptions 1-2).
+  adjacency:
+    - [0, 1, 1]
+    - [1, 0, 1]
+    - [1, 1, 0]
+  pinning: [1, 1, 1]          # g_i >= 0, at least one > 0: UAV i sees the leader
+  leader_m: [0.0, 0.0, 0.7]   # leader (virtual reference) x_0
+
+controller:
+  rate_hz: 200                # control loop, divides 1000 (default 200)
+  lambda_per_s: 1.0           # sliding surface r = ė + λe (default 1.0)
+  q: [[0.16, 0.0], [0.0, 0.16]]   # Riccati weights, 2x2 SPD (defaults give K = 0.4 I)
+  r: [[1.0, 0.0], [0.0, 1.0]]
+  tilt_limit_deg: 20.0        # roll/pitch clip (default 20, max 30)
+  k_pz: 6.25                  # altitude PD(+I): 1/s^2, 1/s, 1/s^3 (defaults 6.25, 5.0, 1.0)
+  k_dz: 5.0
+  k_iz: 1.0
+  integral_limit_mps2: 2.0    # clamp on the integral term (default 2.0)
+  k_psi: 2.0                  # yaw hold, 1/s (default 2.0)
+  yaw_rate_limit_deg_s: 90.0  # (default 90)
+  hover_thrust_pwm: 40000     # default for robot types that do not set it
+  thrust_min_pwm: 10000
+  thrust_max_pwm: 60000
+  noise:                      # assumption for the bound report (controller-math §2)
+    sigma_pos_m: 0.005
+    sigma_vel_mps: 0.02
+    leader_bound_m: 0.0       # virtual leader: 0
+
+trust:
+  enabled: true               # adapt edge weights d_ij (default true)
+  theta_m: 0.1                # τ = ½ at this deviation from the neighbourhood mean (default 0.1)
+  eta_per_s: 2.0              # adaptation rate (default 2.0)
+  # edges: [{from: cf3, to: cf1, theta_m: 0.2}]   # per-edge θ: cf3's trust in cf1
+
+failsafe:
+  link_lost_action: swarm     # swarm | uav: who lands when a link is lost (default swarm)
+  mocap_stale_hold_ms: 100    # hold in place after mocap is stale this long (default 100)
+  mocap_stale_land_ms: 500    # then land (default 500)
+  battery_low_v: 3.3          # land below this (default 3.3)
+  loop_overrun_count: 10      # consecutive missed control deadlines -> land (default 10)
+
+mission:
+  takeoff_height_m: 0.7       # default: graph.leader_m z
+  takeoff_duration_s: 3.0
+  hover_hold_s: 2.0           # used when no script is given: consensus after take-off + hold
+  land_duration_s: 3.0
+  script:                     # takeoff | hold | consensus | land, strictly increasing at_s
+    - { at_s: 0, do: takeoff }
+    - { at_s: 5, do: consensus }
+
+recording:
+  enabled: true
+  out_dir: runs               # relative to the working directory

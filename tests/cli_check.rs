@@ -1,0 +1,92 @@
+//! End-to-end tests of `flockd check CONFIG`: the shipped configs succeed and print the graph and
+//! eig(L+G); a bad config exits non-zero with the key-path message on stderr.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn flockd_check(rel: &str) -> Output {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    Command::new(env!("CARGO_BIN_EXE_flockd"))
+        .arg("check")
+        .arg(root.join(rel))
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap()
+}
+
+fn stdout_of(rel: &str) -> String {
+    let out = flockd_check(rel);
+    assert!(
+        out.status.success(),
+        "{rel}: exit {:?}, stderr: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn check_prints_graph_and_spectrum_for_each_experiment() {
+    for (rel, eig) in [
+        (
+            "config/experiment-1.yaml",
+            "eig(L+G): {0.5624, 3.6365, 8.8011}",
+        ),
+        (
+            "config/experiment-2.yaml",
+            "eig(L+G): {0.7675, 6.2909, 9.9416}",
+        ),
+        (
+            "config/experiment-3.yaml",
+            "eig(L+G): {1.0000, 4.0000, 4.0000}",
+        ),
+    ] {
+        let out = stdout_of(rel);
+        assert!(out.contains(eig), "{rel}:\n{out}");
+        assert!(out.contains("graph: adjacency a_ij"), "{rel}:\n{out}");
+        assert!(
+            out.contains("leader x_0: (0.000, 0.000, 0.700) m"),
+            "{rel}:\n{out}"
+        );
+        assert!(out.contains("radio://0/80/2M/E7E7E7E7E1"), "{rel}:\n{out}");
+        assert!(out.contains("(-0.500, 0.500, 0.000)"), "{rel}:\n{out}");
+        assert!(out.contains("lambda = 1 1/s"), "{rel}:\n{out}");
+    }
+}
+
+#[test]
+fn check_accepts_lab_and_sim_configs() {
+    let lab = stdout_of("config/lab.yaml");
+    assert!(lab.contains("mocap: vicon-udp on 127.0.0.1:51001"), "{lab}");
+    assert!(lab.contains("eig(L+G)"), "{lab}");
+    let sim = stdout_of("config/sim.yaml");
+    assert!(sim.contains("udp://127.0.0.1:19850"), "{sim}");
+    assert!(sim.contains("eig(L+G)"), "{sim}");
+}
+
+#[test]
+fn check_rejects_a_bad_config_with_the_key_path() {
+    let out = flockd_check("fixtures/config/bad/bad-channel.yaml");
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.starts_with("error: config "), "{err}");
+    assert!(
+        err.contains("is invalid: robots.cf2.uri: channel 130 is out of 0..=125"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn check_reports_a_missing_file() {
+    let out = flockd_check("config/does-not-exist.yaml");
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("cannot read"), "{err}");
+}

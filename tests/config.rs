@@ -1,0 +1,275 @@
+//! Integration tests for `flockd::config`: every `fixtures/config/bad/*.yaml` fails with the exact
+//! message in its `.expected` file (set `FLOCKD_BLESS=1` to rewrite them, then review the diff),
+//! every `fixtures/config/ok/*.yaml` and `config/*.yaml` loads, and the loaded values mean what
+//! the paper says (eig(L+G) of experiments 1–3, offsets, defaults, crazyflies.yaml precedence).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use flockd::config::{
+    Config, ConfigError, DisturbanceEffect, LinkLostAction, MissionAction, MocapSource, Problem,
+};
+use nalgebra::Vector3;
+use radio::uri::{DataRate, Uri};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn yaml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .collect();
+    files.sort();
+    files
+}
+
+fn load(rel: &str) -> Config {
+    let path = root().join(rel);
+    Config::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn bad_fixtures_fail_with_pinned_messages() {
+    let dir = root().join("fixtures/config/bad");
+    let bless = std::env::var_os("FLOCKD_BLESS").is_some();
+    let files = yaml_files(&dir);
+    assert!(files.len() >= 15, "only {} bad fixtures", files.len());
+    let mut failures = Vec::new();
+    for file in files {
+        let msg = match Config::load(&file) {
+            Ok(_) => {
+                failures.push(format!("{}: loaded but must fail", file.display()));
+                continue;
+            }
+            Err(e) => e.to_string(),
+        };
+        let expected_path = file.with_extension("expected");
+        if bless {
+            std::fs::write(&expected_path, format!("{msg}\n")).unwrap();
+            continue;
+        }
+        let expected = std::fs::read_to_string(&expected_path)
+            .unwrap_or_else(|_| panic!("missing {}", expected_path.display()));
+        if msg != expected.trim_end() {
+            failures.push(format!(
+                "{}:\n  expected: {}\n  got:      {msg}",
+                file.display(),
+                expected.trim_end()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn every_bad_message_names_a_key_or_location() {
+    for file in yaml_files(&root().join("fixtures/config/bad")) {
+        let msg = Config::load(&file).unwrap_err().to_string();
+        let has_key = msg.split_once(": ").is_some_and(|(k, _)| !k.contains(' '));
+        let has_location = msg.contains(" at line ");
+        assert!(
+            has_key
+                || has_location
+                || msg.starts_with("duplicate field")
+                || msg.starts_with("missing field"),
+            "{}: message names no key path: {msg}",
+            file.display()
+        );
+    }
+}
+
+#[test]
+fn ok_fixtures_and_shipped_configs_load() {
+    let mut files = yaml_files(&root().join("fixtures/config/ok"));
+    files.extend(yaml_files(&root().join("config")));
+    assert!(files.len() >= 9);
+    for file in files {
+        if let Err(e) = Config::load(&file) {
+            panic!("{}: {e}", file.display());
+        }
+    }
+}
+
+fn assert_eigs(rel: &str, expected: [f64; 3]) {
+    let c = load(rel);
+    assert!(c.graph.is_symmetric());
+    let eig = c.graph.eigenvalues();
+    assert_eq!(eig.len(), 3);
+    for (got, want) in eig.iter().zip(expected) {
+        assert!(got.im.abs() < 1e-12, "{rel}: {got}");
+        assert!((got.re - want).abs() < 0.006, "{rel}: {got} vs {want}");
+    }
+}
+
+#[test]
+fn paper_graphs_have_the_documented_spectra() {
+    // controller-math §9: exp1 {0.56, 3.64, 8.80}, exp2 {0.77, 6.29, 9.94}, exp3 {1, 4, 4}
+    assert_eigs("config/experiment-1.yaml", [0.56, 3.64, 8.80]);
+    assert_eigs("config/experiment-2.yaml", [0.77, 6.29, 9.94]);
+    assert_eigs("config/experiment-3.yaml", [1.0, 4.0, 4.0]);
+}
+
+#[test]
+fn experiment_1_matches_section_7() {
+    let c = load("config/experiment-1.yaml");
+    let names: Vec<&str> = c.robots.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(names, ["cf1", "cf2", "cf3"]);
+    assert_eq!(c.graph.weight(0, 2), 2.0);
+    assert_eq!(c.graph.weight(2, 1), 3.0);
+    assert_eq!(c.graph.weight(0, 1), 0.0);
+    assert_eq!(c.graph.pin(1), 3.0);
+    assert_eq!(c.graph.pinning().sum(), 3.0);
+    assert_eq!(c.graph.leader_m(), Vector3::new(0.0, 0.0, 0.7));
+    assert_eq!(c.robots[0].offset_m, Vector3::new(-0.5, 0.5, 0.0));
+    assert_eq!(c.robots[1].offset_m, Vector3::new(0.5, 0.5, 0.0));
+    assert_eq!(c.robots[2].offset_m, Vector3::new(-0.5, -0.5, 0.0));
+    assert!(c.trust.enabled);
+    assert_eq!(c.trust.theta_default_m, 0.1);
+    assert_eq!(c.trust.eta_per_s, 2.0);
+    assert_eq!(c.controller.lambda_per_s, 1.0);
+    assert_eq!(c.controller.q, nalgebra::Matrix2::identity() * 0.16);
+    assert_eq!(c.controller.rate_hz.period(), Duration::from_millis(5));
+    let consensus = c
+        .mission
+        .script
+        .iter()
+        .find(|s| s.action == MissionAction::Consensus)
+        .unwrap();
+    assert_eq!(consensus.at, Duration::from_secs(5));
+    let s = c.scenario.as_ref().unwrap();
+    assert_eq!(s.duration, Some(Duration::from_secs(35)));
+    assert_eq!(s.disturbances.len(), 1);
+    assert_eq!(s.disturbances[0].uav, 0);
+    assert_eq!(s.disturbances[0].at, Duration::from_secs(9));
+    assert!(matches!(
+        s.disturbances[0].effect,
+        DisturbanceEffect::Push { .. }
+    ));
+    let noise = s.noise.unwrap();
+    assert_eq!(noise.sigma_pos_m, Some(0.005));
+    assert_eq!(noise.sigma_vel_mps, Some(0.02));
+}
+
+#[test]
+fn minimal_config_gets_safe_defaults() {
+    let c = load("fixtures/config/ok/minimal.yaml");
+    assert_eq!(c.controller.rate_hz.get(), 200);
+    assert_eq!(c.radio.link_lost_timeout, Duration::from_millis(250));
+    assert_eq!(c.mocap.stale_frames, 3);
+    assert_eq!(c.failsafe.link_lost_action, LinkLostAction::Swarm);
+    assert!(c.failsafe.mocap_stale_hold < c.failsafe.mocap_stale_land);
+    assert!(c.trust.enabled);
+    assert_eq!(c.trust.theta_default_m, 0.1);
+    assert_eq!(
+        c.mission.takeoff_height_m, 0.7,
+        "defaults to the leader height"
+    );
+    assert_eq!(c.mission.script[0].action, MissionAction::Takeoff);
+    assert_eq!(c.mission.script[1].at, Duration::from_secs(5));
+    assert!(c.recording.enabled);
+    assert!(c.scenario.is_none());
+    assert_eq!(c.robots[0].mocap_name, "cf1");
+    let b = c.controller.noise.bounds(c.robots.len());
+    assert!(
+        (b.mu1_m - 3.0 * 0.005 * 2.0).abs() < 1e-12,
+        "3σ√(Nn) with N = n = 2"
+    );
+}
+
+#[test]
+fn crazyflies_yaml_supplies_robots_with_precedence() {
+    let c = load("fixtures/config/ok/robots-from-crazyswarm.yaml");
+    let names: Vec<&str> = c.robots.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(names, ["cf1", "cf2", "cf3"], "file order, cf9 disabled");
+    assert_eq!(c.disabled_robots, ["cf9"]);
+    let [cf1, cf2, cf3] = &c.robots[..] else {
+        panic!()
+    };
+    assert_eq!(cf1.initial_position_m, Vector3::new(-0.5, 0.5, 0.0));
+    assert_eq!(cf1.mocap_name, "cf1_body");
+    assert_eq!(cf2.mocap_name, "cf2");
+    // battery: robot (cf2: 3.4) > type (cf21_mocap_deck: 3.7) > all (3.1)
+    assert_eq!(cf1.battery_low_v, 3.7);
+    assert_eq!(cf2.battery_low_v, 3.4);
+    assert_eq!(cf3.battery_low_v, 3.1);
+    // flockd robot_types add physical data to the Crazyswarm type of the same name
+    assert_eq!(cf1.robot_type.hover_thrust_pwm, 42000);
+    assert_eq!(cf1.robot_type.mass_kg, 0.034);
+    assert_eq!(cf3.robot_type.name, "cf21_big");
+    assert_eq!(cf3.robot_type.hover_thrust_pwm, 40000);
+    // the flockd overlay wins over the file
+    match &cf3.uri {
+        Uri::Radio(r) => assert_eq!(r.rate, DataRate::Dr1M),
+        other => panic!("{other:?}"),
+    }
+    match &cf2.uri {
+        Uri::Radio(r) => assert_eq!(r.address.cf_id(), 0x02),
+        other => panic!("{other:?}"),
+    }
+    match c.mocap.source {
+        MocapSource::ViconUdp {
+            bind,
+            allowed_sender,
+        } => {
+            assert_eq!(bind.port(), 51001);
+            assert_eq!(allowed_sender.unwrap().to_string(), "192.168.10.1");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn directed_graph_has_complex_spectrum_and_edge_overrides() {
+    let c = load("fixtures/config/ok/directed-cycle.yaml");
+    assert!(!c.graph.is_symmetric());
+    let eig = c.graph.eigenvalues();
+    assert_eq!(eig.len(), 3);
+    assert!(eig.iter().any(|z| z.im.abs() > 0.1), "{eig:?}");
+    assert!(eig.iter().all(|z| z.re > 0.0), "M-matrix: {eig:?}");
+    assert_eq!(c.trust.theta_m[(2, 0)], 0.25);
+    assert_eq!(c.trust.theta_m[(0, 1)], 0.1);
+    assert_eq!(c.disabled_robots, ["d"]);
+    assert!(matches!(c.mocap.source, MocapSource::Replay { .. }));
+}
+
+#[test]
+fn unreachable_uavs_are_named_in_the_problem() {
+    let err = Config::load(root().join("fixtures/config/bad/unreachable-uav.yaml")).unwrap_err();
+    match err.problem() {
+        Some(Problem::Unreachable { names }) => assert_eq!(names, &["cf2", "cf3"]),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn from_yaml_str_resolves_relative_paths_against_base_dir() {
+    let text =
+        std::fs::read_to_string(root().join("fixtures/config/ok/robots-from-crazyswarm.yaml"))
+            .unwrap();
+    let c = Config::from_yaml_str(&text, root().join("fixtures/config/ok")).unwrap();
+    assert_eq!(c.robots.len(), 3);
+    let err = Config::from_yaml_str(&text, root()).unwrap_err();
+    assert!(matches!(
+        err,
+        ConfigError::Invalid {
+            problem: Problem::RobotsFromIo { .. },
+            ..
+        }
+    ));
+}
+
+#[test]
+fn yaml_errors_carry_line_and_column() {
+    let err = Config::load(root().join("fixtures/config/bad/yaml-syntax.yaml")).unwrap_err();
+    assert!(matches!(err, ConfigError::Yaml(_)));
+    assert!(err.to_string().contains("line "), "{err}");
+}
