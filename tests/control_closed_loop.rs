@@ -167,7 +167,7 @@ impl Sim {
     }
 
     /// Take off through preflight and switch to consensus.
-    fn to_consensus(&mut self) {
+    fn fly_to_consensus(&mut self) {
         self.step(&[Event::Operator(OperatorCommand::TakeOff)]);
         assert_eq!(
             self.step(&[Event::PreflightPassed]),
@@ -196,7 +196,7 @@ fn displaced_uav_returns_to_its_slot_crazyflie_convention() {
         Vector2::new(0.0, -0.5),
     ] {
         let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
-        sim.to_consensus();
+        sim.fly_to_consensus();
         // Altitude reached and held.
         assert!(
             (sim.bodies[0].pos.z - 0.7).abs() < 0.05,
@@ -224,14 +224,14 @@ fn displaced_uav_returns_to_its_slot_crazyflie_convention() {
 fn paper_roll_sign_diverges_in_y_in_a_z_up_frame() {
     // The roll-sign trap (controller-math §6): the same push in y with AttitudeConvention::Paper.
     let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Paper);
-    sim.to_consensus();
+    sim.fly_to_consensus();
     sim.bodies[0].pos.y += 0.1;
     sim.run_for(5.0);
     let e = sim.slot_error(0);
     assert!(e.y.abs() > 1.0, "y loop should diverge, error {e:?}");
     // The x loop uses the same sign in both conventions: a push in x alone still returns.
     let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Paper);
-    sim.to_consensus();
+    sim.fly_to_consensus();
     sim.bodies[0].pos.x += 0.5;
     sim.run_for(25.0);
     assert!(sim.slot_error(0).norm() < 0.03);
@@ -241,7 +241,7 @@ fn paper_roll_sign_diverges_in_y_in_a_z_up_frame() {
 fn stubborn_neighbour_loses_and_regains_trust() {
     // θ = 0.1 m, η = 2 s⁻¹ (defaults). UAV 0 is held 1 m off its slot for 4 s, then released.
     let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
-    sim.to_consensus();
+    sim.fly_to_consensus();
     let csr = sim.tick.csr().clone();
     // Edges (i, 0): the weight i gives UAV 0.
     let into_0: Vec<usize> = (0..3)

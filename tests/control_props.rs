@@ -1,0 +1,335 @@
+//! Property tests of the tick: finite inputs give finite, saturated commands; zero error gives
+//! only the hold terms; permuting the UAVs (and the graph) permutes the outputs; an invalid
+//! measurement is never used and never poisons the neighbours.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use flockd::control::{
+    Command, GraphSpec, Leader, LinkHealth, Tick, TickConfig, TickInputs, TickState,
+    UavMeasurement, UavStatus,
+};
+use flockd::mission::{Event, MissionState, OperatorCommand, Task};
+use flocktime::{Duration, Instant};
+use nalgebra::{DMatrix, Vector2, Vector3};
+use proptest::prelude::*;
+
+const LINK_OK: LinkHealth = LinkHealth {
+    link_ok: true,
+    battery_low: false,
+};
+
+fn meas(x: f64, y: f64, z: f64, vx: f64, vy: f64, vz: f64, yaw: f64) -> UavMeasurement {
+    UavMeasurement {
+        pos_m: Vector3::new(x, y, z),
+        vel_mps: Vector3::new(vx, vy, vz),
+        yaw_rad: yaw,
+        valid: true,
+    }
+}
+
+/// Drives `tick` into Consensus with the UAVs resting at `rest`; returns the time reached.
+fn into_consensus(tick: &mut Tick, st: &mut TickState, rest: &[UavMeasurement]) -> Instant {
+    let links = vec![LINK_OK; rest.len()];
+    let mut now = Instant::ZERO;
+    let mut step = |now: Instant, ev: &[Event], st: &mut TickState| {
+        tick.step(
+            now,
+            &TickInputs {
+                mocap: rest,
+                links: &links,
+                events: ev,
+                leader: Leader::default(),
+            },
+            st,
+        )
+        .record
+        .state
+    };
+    step(now, &[Event::Operator(OperatorCommand::TakeOff)], st);
+    now = now + Duration::from_millis(5);
+    assert_eq!(
+        step(now, &[Event::PreflightPassed], st),
+        MissionState::TakingOff
+    );
+    now = now + Duration::from_secs(4);
+    assert_eq!(step(now, &[], st), MissionState::Hover);
+    now = now + Duration::from_millis(5);
+    let s = step(
+        now,
+        &[Event::Operator(OperatorCommand::SwitchTask(
+            Task::Consensus,
+        ))],
+        st,
+    );
+    assert_eq!(s, MissionState::Consensus);
+    now
+}
+
+fn ring_graph(n: usize, offsets: Vec<Vector2<f64>>, pin: &[f64]) -> GraphSpec {
+    let mut a = DMatrix::zeros(n, n);
+    for i in 0..n {
+        a[(i, (i + 1) % n)] = 1.0 + i as f64 * 0.5;
+        a[((i + 1) % n, i)] = 2.0;
+    }
+    GraphSpec::from_adjacency(&a, pin.to_vec(), offsets, Vector2::new(0.1, -0.2)).unwrap()
+}
+
+fn check_saturated(c: &Command, cfg: &TickConfig) {
+    assert!(c.roll_deg.is_finite() && c.pitch_deg.is_finite() && c.yaw_rate_dps.is_finite());
+    assert!(c.roll_deg.abs() <= cfg.controller.tilt_limit_deg);
+    assert!(c.pitch_deg.abs() <= cfg.controller.tilt_limit_deg);
+    assert!(c.yaw_rate_dps.abs() <= cfg.hold.max_yaw_rate_dps);
+    let t = f64::from(c.thrust_pwm);
+    assert!(c.thrust_pwm == 0 || (cfg.hold.min_pwm..=cfg.hold.max_pwm).contains(&t));
+}
+
+fn finite_meas() -> impl Strategy<Value = UavMeasurement> {
+    let p = -1e6..1e6f64;
+    let v = -1e3..1e3f64;
+    (
+        p.clone(),
+        p.clone(),
+        p,
+        v.clone(),
+        v.clone(),
+        v,
+        -100.0..100.0f64,
+    )
+        .prop_map(|(x, y, z, vx, vy, vz, yaw)| meas(x, y, z, vx, vy, vz, yaw))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn finite_inputs_give_finite_saturated_outputs(
+        ms in prop::collection::vec(finite_meas(), 4),
+        trust in any::<bool>(),
+        ticks in 1usize..20,
+    ) {
+        let offsets = vec![Vector2::new(0.5, 0.0), Vector2::new(0.0, 0.5), Vector2::new(-0.5, 0.0), Vector2::new(0.0, -0.5)];
+        let g = ring_graph(4, offsets, &[1.0, 0.0, 0.0, 2.0]);
+        let mut cfg = TickConfig::default();
+        cfg.trust.enabled = trust;
+        let mut tick = Tick::new(&g, cfg.clone()).unwrap();
+        let mut st = tick.new_state(Instant::ZERO);
+        let rest: Vec<_> = (0..4).map(|i| meas(i as f64, 0.0, 0.7, 0.0, 0.0, 0.0, 0.0)).collect();
+        let mut now = into_consensus(&mut tick, &mut st, &rest);
+        for _ in 0..ticks {
+            now = now + Duration::from_millis(5);
+            let out = tick.step(now, &TickInputs { mocap: &ms, links: &[LINK_OK; 4], events: &[], leader: Leader::default() }, &mut st);
+            for c in out.commands {
+                check_saturated(c, &cfg);
+            }
+            for u in &out.record.uavs {
+                prop_assert!(u.e_m.iter().chain(u.r_mps.iter()).chain(u.u_mps2.iter()).all(|v| v.is_finite()));
+            }
+            prop_assert!(out.record.edge_d.iter().all(|d| d.is_finite() && *d > 0.0 && *d <= 1.0));
+        }
+    }
+
+    #[test]
+    fn zero_error_gives_only_hold_terms(
+        leader in (-5.0..5.0f64, -5.0..5.0f64),
+        zs in prop::collection::vec(0.2..1.5f64, 4),
+        yaws in prop::collection::vec(-3.0..3.0f64, 4),
+        trust in any::<bool>(),
+    ) {
+        let offsets = vec![Vector2::new(0.5, 0.0), Vector2::new(0.0, 0.5), Vector2::new(-0.5, 0.0), Vector2::new(0.0, -0.5)];
+        let g = ring_graph(4, offsets.clone(), &[1.0, 0.0, 0.0, 2.0]);
+        let mut cfg = TickConfig::default();
+        cfg.trust.enabled = trust;
+        let mut tick = Tick::new(&g, cfg).unwrap();
+        let mut st = tick.new_state(Instant::ZERO);
+        let lead = Leader::fixed(Vector2::new(leader.0, leader.1));
+        let on_slot: Vec<_> = (0..4)
+            .map(|i| {
+                let p = lead.pos_m + offsets[i];
+                meas(p.x, p.y, zs[i], 0.0, 0.0, 0.0, yaws[i])
+            })
+            .collect();
+        let now = into_consensus(&mut tick, &mut st, &on_slot);
+        let out = tick.step(now + Duration::from_millis(5), &TickInputs { mocap: &on_slot, links: &[LINK_OK; 4], events: &[], leader: lead }, &mut st);
+        for c in out.commands {
+            prop_assert!(c.roll_deg.abs() < 1e-9 && c.pitch_deg.abs() < 1e-9, "{:?}", c);
+            prop_assert!(c.thrust_pwm > 0);
+        }
+    }
+
+    #[test]
+    fn permuting_uavs_permutes_outputs(
+        ms in prop::collection::vec((-3.0..3.0f64, -3.0..3.0f64, 0.3..1.2f64, -1.0..1.0f64, -1.0..1.0f64, -0.5..0.5f64), 5),
+        perm in Just((0..5usize).collect::<Vec<_>>()).prop_shuffle(),
+        trust in any::<bool>(),
+    ) {
+        // UAV i of the original is UAV perm[i] of the permuted problem.
+        let n = 5;
+        let offsets: Vec<_> = (0..n).map(|i| Vector2::new(i as f64 * 0.3, -(i as f64) * 0.2)).collect();
+        let pin = [1.0, 0.0, 2.0, 0.0, 0.5];
+        let g = ring_graph(n, offsets.clone(), &pin);
+        let a = DMatrix::from_fn(n, n, |i, j| g.edges().iter().find(|e| e.i == i && e.j == j).map_or(0.0, |e| e.weight));
+        let mut ap = DMatrix::zeros(n, n);
+        let mut offp = vec![Vector2::zeros(); n];
+        let mut pinp = vec![0.0; n];
+        for i in 0..n {
+            for j in 0..n {
+                ap[(perm[i], perm[j])] = a[(i, j)];
+            }
+            offp[perm[i]] = offsets[i];
+            pinp[perm[i]] = pin[i];
+        }
+        let gp = GraphSpec::from_adjacency(&ap, pinp, offp, g.leader_m()).unwrap();
+        let mut cfg = TickConfig::default();
+        cfg.trust.enabled = trust;
+        let mut t1 = Tick::new(&g, cfg.clone()).unwrap();
+        let mut t2 = Tick::new(&gp, cfg).unwrap();
+        let mut s1 = t1.new_state(Instant::ZERO);
+        let mut s2 = t2.new_state(Instant::ZERO);
+        let m1: Vec<_> = ms.iter().map(|&(x, y, z, vx, vy, yaw)| meas(x, y, z, vx, vy, 0.0, yaw)).collect();
+        let mut m2 = vec![UavMeasurement::default(); n];
+        for i in 0..n {
+            m2[perm[i]] = m1[i];
+        }
+        let mut now = into_consensus(&mut t1, &mut s1, &m1);
+        into_consensus(&mut t2, &mut s2, &m2);
+        for _ in 0..10 {
+            now = now + Duration::from_millis(5);
+            let links = [LINK_OK; 5];
+            let c1 = t1.step(now, &TickInputs { mocap: &m1, links: &links, events: &[], leader: Leader::default() }, &mut s1).commands.to_vec();
+            let c2 = t2.step(now, &TickInputs { mocap: &m2, links: &links, events: &[], leader: Leader::default() }, &mut s2).commands.to_vec();
+            for i in 0..n {
+                let (a, b) = (c1[i], c2[perm[i]]);
+                prop_assert!((a.roll_deg - b.roll_deg).abs() < 1e-9 && (a.pitch_deg - b.pitch_deg).abs() < 1e-9, "{:?} vs {:?}", a, b);
+                prop_assert!((a.yaw_rate_dps - b.yaw_rate_dps).abs() < 1e-9);
+                prop_assert!((i32::from(a.thrust_pwm) - i32::from(b.thrust_pwm)).abs() <= 1);
+            }
+        }
+    }
+}
+
+#[test]
+fn invalid_measurement_is_held_then_dropped_and_never_poisons_neighbours() {
+    let offsets = vec![
+        Vector2::new(0.5, 0.0),
+        Vector2::new(0.0, 0.5),
+        Vector2::new(-0.5, 0.0),
+        Vector2::new(0.0, -0.5),
+    ];
+    let g = ring_graph(4, offsets, &[1.0, 0.0, 0.0, 2.0]);
+    let cfg = TickConfig::default();
+    let mut tick = Tick::new(&g, cfg.clone()).unwrap();
+    let mut st = tick.new_state(Instant::ZERO);
+    let mut ms: Vec<_> = (0..4)
+        .map(|i| meas(i as f64 * 0.3, 0.1, 0.7, 0.1, 0.0, 0.0, 0.0))
+        .collect();
+    let mut now = into_consensus(&mut tick, &mut st, &ms);
+    now = now + Duration::from_millis(5);
+    let before = tick
+        .step(
+            now,
+            &TickInputs {
+                mocap: &ms,
+                links: &[LINK_OK; 4],
+                events: &[],
+                leader: Leader::default(),
+            },
+            &mut st,
+        )
+        .commands[1];
+    // UAV 1 occluded, with garbage in the invalid sample.
+    ms[1] = UavMeasurement {
+        pos_m: Vector3::new(f64::NAN, 1e300, f64::INFINITY),
+        valid: false,
+        ..ms[1]
+    };
+    now = now + Duration::from_millis(5);
+    let out = tick.step(
+        now,
+        &TickInputs {
+            mocap: &ms,
+            links: &[LINK_OK; 4],
+            events: &[],
+            leader: Leader::default(),
+        },
+        &mut st,
+    );
+    assert_eq!(out.record.uavs[1].status, UavStatus::Holding);
+    assert_eq!(out.commands[1], before, "holds its last command");
+    assert_eq!(out.record.state, MissionState::Consensus);
+    // A valid-flagged but non-finite sample is also rejected.
+    ms[1].valid = true;
+    for _ in 0..25 {
+        now = now + Duration::from_millis(5);
+        let out = tick.step(
+            now,
+            &TickInputs {
+                mocap: &ms,
+                links: &[LINK_OK; 4],
+                events: &[],
+                leader: Leader::default(),
+            },
+            &mut st,
+        );
+        for c in out.commands {
+            check_saturated(c, &cfg);
+        }
+        for u in &out.record.uavs {
+            assert!(u.e_m.iter().chain(u.u_mps2.iter()).all(|v| v.is_finite()));
+        }
+    }
+    // Past the 100 ms hold: Lost, open-loop level descent, and the mission lands.
+    let out = tick.step(
+        now + Duration::from_millis(5),
+        &TickInputs {
+            mocap: &ms,
+            links: &[LINK_OK; 4],
+            events: &[],
+            leader: Leader::default(),
+        },
+        &mut st,
+    );
+    assert_eq!(out.record.uavs[1].status, UavStatus::Lost);
+    assert_eq!(out.record.state, MissionState::Landing);
+    let c = out.commands[1];
+    assert_eq!((c.roll_deg, c.pitch_deg), (0.0, 0.0));
+    assert_eq!(f64::from(c.thrust_pwm), cfg.hold.descent_pwm);
+}
+
+#[test]
+fn link_loss_and_battery_land_the_swarm() {
+    let offsets = vec![Vector2::zeros(); 4];
+    let g = ring_graph(4, offsets, &[1.0, 1.0, 1.0, 1.0]);
+    for bad in [
+        LinkHealth {
+            link_ok: false,
+            battery_low: false,
+        },
+        LinkHealth {
+            link_ok: true,
+            battery_low: true,
+        },
+    ] {
+        let mut tick = Tick::new(&g, TickConfig::default()).unwrap();
+        let mut st = tick.new_state(Instant::ZERO);
+        let ms: Vec<_> = (0..4)
+            .map(|_| meas(0.0, 0.0, 0.7, 0.0, 0.0, 0.0, 0.0))
+            .collect();
+        let now = into_consensus(&mut tick, &mut st, &ms);
+        let links = [LINK_OK, LINK_OK, bad, LINK_OK];
+        let out = tick.step(
+            now + Duration::from_millis(5),
+            &TickInputs {
+                mocap: &ms,
+                links: &links,
+                events: &[],
+                leader: Leader::default(),
+            },
+            &mut st,
+        );
+        assert_eq!(out.record.state, MissionState::Landing, "{bad:?}");
+    }
+}
