@@ -1,0 +1,289 @@
+//! Radio scheduler: class order (e-stop > setpoints > poses > params > polls), latest-value
+//! setpoints, packed pose broadcasts with repeats and PA pairing, bounded queues, and a run over
+//! the emulated Crazyradio 2.0 with safelink Crazyflies.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use flocktime::{Clock, Instant, SimClock};
+use radio::dongle::*;
+use radio::link::budget::PoseMode;
+use radio::link::scheduler::{execute, Class, PoseItem, Scheduler, SchedulerConfig, Transfer};
+use radio::link::{LinkConfig, LinkError};
+use std::sync::{Arc, Mutex};
+
+fn addr(i: u8) -> [u8; 5] {
+    [0xE7, 0xE7, 0xE7, 0xE7, i]
+}
+
+fn target(i: u8) -> RadioTarget {
+    RadioTarget {
+        channel: 80,
+        rate: RateCode::R2M,
+        address: addr(i),
+    }
+}
+
+fn no_safelink() -> LinkConfig {
+    LinkConfig {
+        safelink: false,
+        ..LinkConfig::default()
+    }
+}
+
+fn ack() -> Ack {
+    Ack::new(
+        AckStatus {
+            acked: true,
+            ..Default::default()
+        },
+        None,
+        &[0xF3],
+    )
+}
+
+fn drain(s: &mut Scheduler, now: Instant) -> Vec<(Class, Vec<u8>)> {
+    let mut out = Vec::new();
+    while let Some(t) = s.next(now) {
+        match t {
+            Transfer::Unicast {
+                class: Class::Poll, ..
+            } => {
+                s.complete(now, Ok(Some(&ack())));
+                break;
+            }
+            Transfer::Unicast { class, frame, .. } => {
+                out.push((class, frame.bytes().to_vec()));
+                s.complete(now, Ok(Some(&ack())));
+            }
+            Transfer::Broadcast { class, frame, .. } => {
+                out.push((class, frame.bytes().to_vec()));
+                s.complete(now, Ok(None));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn classes_in_priority_order_and_latest_setpoint_wins() {
+    let now = Instant::ZERO;
+    let mut s = Scheduler::new(SchedulerConfig {
+        broadcast_repeats: 2,
+        ..SchedulerConfig::default()
+    });
+    for i in 0..3 {
+        s.add_link(target(i), no_safelink(), now).unwrap();
+    }
+    s.submit_param(0, &[0x2E, 1]).unwrap();
+    s.submit_setpoint(1, &[0x7C, 0x07, 1]).unwrap();
+    s.submit_setpoint(1, &[0x7C, 0x07, 2]).unwrap(); // replaces the unsent one
+    s.submit_setpoint(2, &[0x7C, 0x07, 3]).unwrap();
+    s.submit_poses(&[PoseItem {
+        id: 5,
+        pos_mm: [1000, 2000, 500],
+        quat_packed: 0xC000_0000,
+    }]);
+    let sent = drain(&mut s, now);
+    let classes: Vec<Class> = sent.iter().map(|x| x.0).collect();
+    assert_eq!(
+        classes,
+        vec![
+            Class::Setpoint,
+            Class::Setpoint,
+            Class::Pose,
+            Class::Pose,
+            Class::Param
+        ],
+        "{sent:02X?}"
+    );
+    assert_eq!(sent[0].1, vec![0x7C, 0x07, 2]);
+    assert_eq!(sent[1].1, vec![0x7C, 0x07, 3]);
+    // §8 row 45's payload: one packed pose, id 5 at (1, 2, 0.5) m, identity.
+    let row45 = [
+        0x6D, 0x09, 0x05, 0xE8, 0x03, 0xD0, 0x07, 0xF4, 0x01, 0x00, 0x00, 0x00, 0xC0,
+    ];
+    assert_eq!(sent[2].1, row45.to_vec());
+    assert_eq!(s.counters().setpoints_replaced, 1);
+
+    // E-stop preempts everything queued and drops it.
+    s.submit_setpoint(0, &[0x7C, 0x07, 9]).unwrap();
+    s.submit_param(1, &[0x2E, 2]).unwrap();
+    s.emergency_stop(&[0x9D, 0x03], Some(&[0x9D, 0x03]))
+        .unwrap();
+    let sent = drain(&mut s, now);
+    let classes: Vec<Class> = sent.iter().map(|x| x.0).collect();
+    assert_eq!(
+        classes,
+        vec![Class::EmergencyStop; 5],
+        "2 broadcast repeats + 3 unicasts"
+    );
+}
+
+#[test]
+fn packed_positions_and_pa_pairing() {
+    let now = Instant::ZERO;
+    let cfg = SchedulerConfig {
+        pose_mode: PoseMode::PackedPosition,
+        pair_broadcasts: true,
+        poll: false,
+        ..SchedulerConfig::default()
+    };
+    let mut s = Scheduler::new(cfg);
+    for i in 1..=8 {
+        s.add_link(target(i), no_safelink(), now).unwrap();
+    }
+    let items: Vec<PoseItem> = (1..=8)
+        .map(|k| PoseItem {
+            id: k as u8,
+            pos_mm: [100 * k, -100 * k, 1000],
+            quat_packed: 0,
+        })
+        .collect();
+    s.submit_poses(&items);
+    let Some(Transfer::Broadcast {
+        frame,
+        second: Some(second),
+        target,
+        ..
+    }) = s.next(now)
+    else {
+        panic!("expected a paired broadcast");
+    };
+    assert_eq!(target.address, [0xFF, 0xE7, 0xE7, 0xE7, 0xE7]);
+    let row44 = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fixtures/crazyradio/pa_pair_broadcast_positions.bin"
+    ))
+    .unwrap();
+    assert_eq!([frame.bytes(), second.bytes()].concat(), row44, "§8 row 44");
+    s.complete(now, Ok(None));
+    assert!(s.next(now).is_none(), "one repeat, polling off: idle");
+    // A newer frame of poses replaces an unsent older one.
+    s.submit_poses(&items);
+    s.submit_poses(&items[..4]);
+    assert_eq!(s.counters().poses_replaced, 1);
+    assert!(matches!(
+        s.next(now),
+        Some(Transfer::Broadcast { second: None, .. })
+    ));
+}
+
+#[test]
+fn bounded_queues() {
+    let now = Instant::ZERO;
+    let mut s = Scheduler::new(SchedulerConfig {
+        max_links: 1,
+        param_queue_len: 2,
+        ..SchedulerConfig::default()
+    });
+    s.add_link(target(1), no_safelink(), now).unwrap();
+    assert!(matches!(
+        s.add_link(target(2), no_safelink(), now),
+        Err(LinkError::QueueFull { capacity: 1 })
+    ));
+    s.submit_param(0, &[0x2E]).unwrap();
+    s.submit_param(0, &[0x2E]).unwrap();
+    assert_eq!(
+        s.submit_param(0, &[0x2E]),
+        Err(LinkError::QueueFull { capacity: 2 })
+    );
+    assert_eq!(s.submit_setpoint(3, &[0x7C]), Err(LinkError::NoSuchLink(3)));
+    assert_eq!(
+        s.submit_setpoint(0, &[0; 33]),
+        Err(LinkError::FrameLength(33))
+    );
+}
+
+#[test]
+fn unacked_setpoint_is_resent_before_a_newer_one() {
+    let now = Instant::ZERO;
+    let mut s = Scheduler::new(SchedulerConfig::default());
+    s.add_link(target(1), no_safelink(), now).unwrap();
+    s.submit_setpoint(0, &[0x7C, 1]).unwrap();
+    let Some(Transfer::Unicast { frame, .. }) = s.next(now) else {
+        panic!()
+    };
+    assert_eq!(frame.bytes(), &[0x7C, 1]);
+    s.complete(now, Ok(Some(&Ack::lost(3))));
+    s.submit_setpoint(0, &[0x7C, 2]).unwrap();
+    let Some(Transfer::Unicast { frame, class, .. }) = s.next(now) else {
+        panic!()
+    };
+    assert_eq!(
+        (frame.bytes(), class),
+        (&[0x7C, 1][..], Class::Setpoint),
+        "same bytes again"
+    );
+    s.complete(now, Ok(Some(&ack())));
+    let Some(Transfer::Unicast { frame, .. }) = s.next(now) else {
+        panic!()
+    };
+    assert_eq!(frame.bytes(), &[0x7C, 2]);
+}
+
+#[test]
+fn ten_crazyflies_over_the_emulated_cr2_with_safelink() {
+    let clock = SimClock::new();
+    let mut emu = EmulatedCrazyradio::new(DongleModel::CR2_LATEST, clock.clone(), 11);
+    let mut cfs = Vec::new();
+    let mut s = Scheduler::new(SchedulerConfig::default());
+    for i in 1..=10u8 {
+        let cf = Arc::new(Mutex::new(SafelinkCf::new(80, RateCode::R2M, addr(i))));
+        cf.lock().unwrap().push_downlink(&[0x00, b'h', b'i', i]);
+        emu.add_peer(Box::new(cf.clone()), LinkModel::lossy(0.1, 0.1));
+        cfs.push(cf);
+        s.add_link(target(i), LinkConfig::default(), clock.now())
+            .unwrap();
+    }
+    let mut radio = Crazyradio::open(emu, DriverConfig::default()).unwrap();
+    let mut downlinks = Vec::new();
+    // 50 ticks of 10 ms: each tick a setpoint per CF and the poses.
+    for tick in 0..50u64 {
+        let t0 = Instant::from_millis(10 * tick + 100);
+        clock.set(t0);
+        for i in 0..10u8 {
+            s.submit_setpoint(usize::from(i), &[0x7C, 0x07, i, tick as u8])
+                .unwrap();
+        }
+        let poses: Vec<PoseItem> = (1..=10)
+            .map(|id| PoseItem {
+                id,
+                ..Default::default()
+            })
+            .collect();
+        s.submit_poses(&poses);
+        while clock.now() < t0 + flocktime::Duration::from_millis(10) {
+            let Some(t) = s.next(clock.now()) else { break };
+            let (c, _) = execute(&mut radio, &mut s, &t, || clock.now());
+            downlinks.extend(c.downlink);
+        }
+    }
+    for (i, cf) in cfs.iter().enumerate() {
+        let cf = cf.lock().unwrap();
+        let setpoints: Vec<u8> = cf
+            .delivered
+            .iter()
+            .filter(|p| p[0] & 0xF3 == 0x70)
+            .map(|p| p[3])
+            .collect();
+        assert!(
+            setpoints.len() >= 45,
+            "CF {i}: {} setpoints",
+            setpoints.len()
+        );
+        assert!(
+            setpoints.windows(2).all(|w| w[0] < w[1]),
+            "in order, no duplicates"
+        );
+        assert!(cf.broadcasts.len() >= 40, "poses heard");
+    }
+    assert_eq!(
+        downlinks.len(),
+        10,
+        "every console packet once: {downlinks:?}"
+    );
+}
