@@ -247,7 +247,10 @@ mod tests {
         // On a build machine without USB or a dongle this must be a clear NotFound error.
         match list_dongles() {
             Ok(list) => assert!(list.iter().all(|d| d.bcd_device != 0)),
-            Err(e) => assert!(e.to_string().starts_with("no Crazyradio found"), "{e}"),
+            Err(e) => {
+                eprintln!("list_dongles: {e}");
+                assert!(e.to_string().starts_with("no Crazyradio found"), "{e}")
+            }
         }
         if let Err(e) = RusbBackend::open_nth(0) {
             assert!(matches!(e, Error::NotFound(_) | Error::Usb(_)), "{e}");
