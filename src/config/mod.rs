@@ -6,6 +6,7 @@
 pub mod crazyswarm;
 pub mod error;
 pub mod graph;
+mod mission;
 pub mod raw;
 mod robots;
 pub mod types;

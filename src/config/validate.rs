@@ -127,7 +127,7 @@ fn positive(key: &str, v: Option<Finite>, default: f64, max: f64) -> Result<f64,
     }
 }
 
-fn seconds(
+pub(crate) fn seconds(
     key: &str,
     v: Option<Finite>,
     default_s: f64,
@@ -181,7 +181,7 @@ fn rate(
     Ok(RateHz(hz))
 }
 
-fn order(key: &str, msg: String) -> ConfigError {
+pub(crate) fn order(key: &str, msg: String) -> ConfigError {
     ConfigError::invalid(key, Problem::Order(msg))
 }
 
@@ -214,8 +214,8 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
     let controller = controller_section(controller_raw, control_rate)?;
     let trust = trust_section(raw.trust, &graph, &names, control_rate)?;
     let mocap = mocap_section(raw.mocap, base_dir)?;
-    let mission = mission_section(raw.mission, &graph)?;
-    check_volume(&mocap.flight_volume, &robots, &graph, &mission)?;
+    let mission = super::mission::mission_section(raw.mission, &graph)?;
+    super::mission::check_volume(&mocap.flight_volume, &robots, &graph, &mission)?;
     let recording = RecordingConfig {
         enabled: raw
             .recording
@@ -230,7 +230,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
     };
     let scenario = raw
         .scenario
-        .map(|s| scenario_section(s, &names))
+        .map(|s| super::mission::scenario_section(s, &names))
         .transpose()?;
     Ok(Config {
         base_dir: base_dir.to_path_buf(),
@@ -702,7 +702,7 @@ fn controller_section(
     })
 }
 
-fn index_of(key: &str, names: &[&str], name: &str) -> Result<usize, ConfigError> {
+pub(crate) fn index_of(key: &str, names: &[&str], name: &str) -> Result<usize, ConfigError> {
     names.iter().position(|n| *n == name).ok_or_else(|| {
         ConfigError::invalid(
             key,
@@ -800,252 +800,5 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
             4.2,
         )?,
         loop_overrun_count: u32::try_from(overruns).unwrap_or(DEFAULT_LOOP_OVERRUN_COUNT),
-    })
-}
-
-fn mission_section(
-    m: Option<raw::RawMission>,
-    graph: &Graph,
-) -> Result<MissionConfig, ConfigError> {
-    let m = m.unwrap_or(raw::RawMission {
-        takeoff_height_m: None,
-        takeoff_duration_s: None,
-        hover_hold_s: None,
-        land_duration_s: None,
-        script: None,
-    });
-    let leader_z = graph.leader_m().z;
-    let height = match m.takeoff_height_m {
-        Some(h) => finite_range("mission.takeoff_height_m", h, 0.1, 3.0)?,
-        None => finite_range("graph.leader_m[2]", Finite(leader_z), 0.1, 3.0)?,
-    };
-    let takeoff = seconds(
-        "mission.takeoff_duration_s",
-        m.takeoff_duration_s,
-        DEFAULT_TAKEOFF_DURATION_S,
-        60.0,
-    )?;
-    if takeoff < Duration::from_millis(500) {
-        return Err(order(
-            "mission.takeoff_duration_s",
-            format!("{} s is too short (at least 0.5 s)", takeoff.as_secs_f64()),
-        ));
-    }
-    let hover_hold = seconds(
-        "mission.hover_hold_s",
-        m.hover_hold_s,
-        DEFAULT_HOVER_HOLD_S,
-        600.0,
-    )?;
-    let land = seconds(
-        "mission.land_duration_s",
-        m.land_duration_s,
-        DEFAULT_LAND_DURATION_S,
-        60.0,
-    )?;
-    if land < Duration::from_millis(500) {
-        return Err(order(
-            "mission.land_duration_s",
-            format!("{} s is too short (at least 0.5 s)", land.as_secs_f64()),
-        ));
-    }
-    let script = match m.script {
-        None => vec![
-            MissionStep {
-                at: Duration::ZERO,
-                action: MissionAction::Takeoff,
-            },
-            MissionStep {
-                at: takeoff + hover_hold,
-                action: MissionAction::Consensus,
-            },
-        ],
-        Some(steps) => {
-            let mut out: Vec<MissionStep> = Vec::with_capacity(steps.len());
-            let mut airborne_at: Option<Duration> = None;
-            for (k, s) in steps.iter().enumerate() {
-                let key = format!("mission.script[{k}]");
-                let at = seconds(&format!("{key}.at_s"), Some(s.at_s), 0.0, 86_400.0)?;
-                if let Some(prev) = out.last() {
-                    if at <= prev.at {
-                        return Err(order(
-                            &format!("{key}.at_s"),
-                            format!(
-                                "{} s is not after the previous step at {} s",
-                                at.as_secs_f64(),
-                                prev.at.as_secs_f64()
-                            ),
-                        ));
-                    }
-                }
-                match (s.action, airborne_at) {
-                    (MissionAction::Takeoff, _) => airborne_at = Some(at + takeoff),
-                    (_, None) => {
-                        return Err(order(
-                            &format!("{key}.do"),
-                            "the first step must be takeoff".to_owned(),
-                        ));
-                    }
-                    (MissionAction::Land, Some(_)) => airborne_at = None,
-                    (MissionAction::Hold | MissionAction::Consensus, Some(up)) if at < up => {
-                        return Err(order(
-                            &format!("{key}.at_s"),
-                            format!(
-                                "{} s is before the take-off ramp ends at {} s",
-                                at.as_secs_f64(),
-                                up.as_secs_f64()
-                            ),
-                        ));
-                    }
-                    (MissionAction::Hold | MissionAction::Consensus, Some(_)) => {}
-                }
-                out.push(MissionStep {
-                    at,
-                    action: s.action,
-                });
-            }
-            if out.is_empty() {
-                return Err(ConfigError::invalid("mission.script", Problem::Missing));
-            }
-            out
-        }
-    };
-    Ok(MissionConfig {
-        takeoff_height_m: height,
-        takeoff_duration: takeoff,
-        hover_hold,
-        land_duration: land,
-        script,
-    })
-}
-
-fn check_volume(
-    v: &FlightVolume,
-    robots: &[Robot],
-    graph: &Graph,
-    mission: &MissionConfig,
-) -> Result<(), ConfigError> {
-    let outside = |key: String, what: &'static str, p: Vector3<f64>| {
-        ConfigError::invalid(
-            key,
-            Problem::OutsideVolume {
-                what,
-                x: p.x,
-                y: p.y,
-                z: p.z,
-            },
-        )
-    };
-    for r in robots {
-        if !v.contains(&r.initial_position_m) {
-            return Err(outside(
-                format!("robots.{}.initial_position_m", r.name),
-                "initial position",
-                r.initial_position_m,
-            ));
-        }
-        let mut slot = graph.leader_m() + r.offset_m;
-        slot.z = mission.takeoff_height_m + r.offset_m.z;
-        if !v.contains(&slot) {
-            return Err(outside(
-                format!("robots.{}.offset_m", r.name),
-                "formation slot x_0 + offset",
-                slot,
-            ));
-        }
-    }
-    Ok(())
-}
-
-fn scenario_section(s: raw::RawScenario, names: &[&str]) -> Result<ScenarioConfig, ConfigError> {
-    let duration = match s.duration_s {
-        Some(d) => Some(seconds("scenario.duration_s", Some(d), 0.0, 86_400.0)?),
-        None => None,
-    };
-    let noise = match s.noise {
-        Some(n) => Some(ScenarioNoise {
-            sigma_pos_m: n
-                .sigma_pos_m
-                .map(|v| finite_range("scenario.noise.sigma_pos_m", v, 0.0, 1.0))
-                .transpose()?,
-            sigma_vel_mps: n
-                .sigma_vel_mps
-                .map(|v| finite_range("scenario.noise.sigma_vel_mps", v, 0.0, 10.0))
-                .transpose()?,
-        }),
-        None => None,
-    };
-    let mut disturbances = Vec::new();
-    for (k, d) in s.disturbances.unwrap_or_default().into_iter().enumerate() {
-        let key = format!("scenario.disturbances[{k}]");
-        let at = seconds(&format!("{key}.at_s"), Some(d.at_s), 0.0, 86_400.0)?;
-        if let Some(total) = duration {
-            if at >= total {
-                return Err(order(
-                    &format!("{key}.at_s"),
-                    format!(
-                        "{} s is not before scenario.duration_s {} s",
-                        at.as_secs_f64(),
-                        total.as_secs_f64()
-                    ),
-                ));
-            }
-        }
-        let uav = index_of(&format!("{key}.uav"), names, &d.uav)?;
-        let dur_key = format!("{key}.duration_s");
-        let dur = d
-            .duration_s
-            .ok_or_else(|| ConfigError::invalid(&dur_key, Problem::Missing))?;
-        let duration = seconds(&dur_key, Some(dur), 0.0, 600.0)?;
-        if duration.is_zero() {
-            return Err(ConfigError::invalid(
-                dur_key,
-                Problem::NotPositive { value: 0.0 },
-            ));
-        }
-        let effect = match d.kind {
-            DisturbanceKind::Push => {
-                if d.force_n.is_some() {
-                    return Err(ConfigError::invalid(
-                        format!("{key}.force_n"),
-                        Problem::NotAllowed {
-                            context: "for kind push (use offset_m)",
-                        },
-                    ));
-                }
-                let off = d.offset_m.ok_or_else(|| {
-                    ConfigError::invalid(format!("{key}.offset_m"), Problem::Missing)
-                })?;
-                DisturbanceEffect::Push {
-                    offset_m: vec3(off),
-                }
-            }
-            DisturbanceKind::Pulse => {
-                if d.offset_m.is_some() {
-                    return Err(ConfigError::invalid(
-                        format!("{key}.offset_m"),
-                        Problem::NotAllowed {
-                            context: "for kind pulse (use force_n)",
-                        },
-                    ));
-                }
-                let f = d.force_n.ok_or_else(|| {
-                    ConfigError::invalid(format!("{key}.force_n"), Problem::Missing)
-                })?;
-                DisturbanceEffect::Pulse { force_n: vec3(f) }
-            }
-        };
-        disturbances.push(Disturbance {
-            at,
-            uav,
-            effect,
-            duration,
-        });
-    }
-    Ok(ScenarioConfig {
-        seed: s.seed,
-        duration,
-        noise,
-        disturbances,
     })
 }
