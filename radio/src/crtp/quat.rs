@@ -127,17 +127,21 @@ mod tests {
     fn doc_examples() {
         // §4.6.4 examples, computed with cflib 0.1.34's compress_quaternion.
         assert_eq!(CompressedQuat::compress(Quat::IDENTITY).0, 0xC000_0000);
+        // Yaw +90°: cflib's f64 cos(π/4) is one ulp above sin(π/4), so w is the largest.
+        // With an exact f32 tie the lower index (z) wins instead: 0x800001FF, same rotation.
         let s = std::f32::consts::FRAC_1_SQRT_2;
-        assert_eq!(
+        let w = f32::from_bits(s.to_bits() + 1);
+        let c = |z, w| {
             CompressedQuat::compress(Quat {
                 x: 0.0,
                 y: 0.0,
-                z: s,
-                w: s
+                z,
+                w,
             })
-            .0,
-            0xC000_01FF
-        );
+            .0
+        };
+        assert_eq!(c(s, w), 0xC000_01FF);
+        assert_eq!(c(s, s), 0x8000_01FF);
         let q = Quat {
             x: 0.0,
             y: 0.0,
