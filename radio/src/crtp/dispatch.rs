@@ -22,26 +22,44 @@ use super::{CrtpError, CrtpPacket, CrtpPort, Payload};
 
 /// Any host→CF message this codec models.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[allow(missing_docs)]
 pub enum Uplink {
+    /// Port 3 ch 0.
     Rpyt(RpytSetpoint),
+    /// Port 7 ch 0.
     Generic(GenericSetpoint),
+    /// Port 7 ch 1.
     NotifyStop(NotifySetpointStop),
+    /// Port 8 ch 0.
     Hl(HlCommand),
+    /// Port 6 ch 0.
     ExtPosition(ExtPosition),
+    /// Port 6 ch 1.
     Loc(LocGeneric),
+    /// Port 6 ch 2.
     ExtPositionPacked(ExtPositionPacked),
+    /// Port 9 ch 1.
     Supervisor(SupervisorCommand),
+    /// Port 9 ch 0.
     SupervisorInfo(SupervisorInfoRequest),
+    /// Port 13 ch 0.
     Platform(PlatformCommand),
+    /// Port 13 ch 1.
     Version(VersionRequest),
+    /// Port 15 ch 0.
     Echo(Echo),
+    /// Port 15 ch 1.
     LinkSource(LinkSourceRequest),
+    /// Port 15 ch 3 (null packets).
     Link(LinkControl),
+    /// Port 2 or 5, ch 0.
     Toc(TocPort, TocRequest),
+    /// Port 2 ch 1.
     ParamRead(ParamReadRequest),
+    /// Port 2 ch 2.
     ParamWrite(ParamWrite),
+    /// Port 2 ch 3, code 0.
     ParamSetByName(ParamSetByName),
+    /// Port 5 ch 1.
     LogControl(LogControl),
 }
 
@@ -86,24 +104,38 @@ impl Uplink {
 
 /// Any CF→host message this codec models.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[allow(missing_docs)]
 pub enum Downlink {
+    /// Port 0 ch 0.
     Console(ConsoleText),
+    /// Port 2 or 5, ch 0.
     Toc(TocPort, TocReply),
+    /// Port 2 ch 1.
     ParamRead(ParamReadReply),
     /// Write echo (or `[id][ENOENT]`, see [`ParamWrite`]).
     ParamWrite(ParamWrite),
+    /// Port 2 ch 3, code 0.
     ParamSetByName(ParamSetByNameReply),
+    /// Port 2 ch 3, code 1.
     ParamUpdated(ParamValueUpdated),
+    /// Port 5 ch 1.
     LogControl(LogControlReply),
+    /// Port 5 ch 2.
     LogData(LogData),
+    /// Port 8 ch 0.
     Hl(HlReply),
+    /// Port 9 ch 0.
     SupervisorInfo(SupervisorInfoReply),
+    /// Port 9 ch 1.
     Supervisor(SupervisorCommandReply),
+    /// Port 13 ch 0.
     Platform(PlatformReply),
+    /// Port 13 ch 1.
     Version(VersionReply),
+    /// Port 15 ch 0.
     Echo(Echo),
+    /// Port 15 ch 1.
     LinkSource(LinkSourceReply),
+    /// Port 15 ch 3 (null packets).
     Link(LinkControl),
 }
 

@@ -23,7 +23,8 @@
 //! # Layout
 //! [`header`] (port/header/packet), [`commander`] (port 3), [`generic`] (port 7), [`hl`] (port 8),
 //! [`localization`] (port 6), [`supervisor`] (port 9), [`platform`] (port 13), [`link`] (port 15),
-//! [`toc`], [`param`] (port 2), [`log`] (port 5), [`console`] (port 0), [`quat`], [`intent`]
+//! [`toc`], [`param`] (port 2), [`log`] (port 5), [`console`] (port 0), [`quat`], [`dispatch`]
+//! (decode any packet by endpoint and direction), [`intent`]
 //! (protocol-dependent encoders), [`fuzz`] (never-panic bodies).
 
 /// Declares a `Copy` enum with an explicit `Unknown(u8)` variant and total `From<u8>` /
