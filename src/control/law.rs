@@ -73,8 +73,8 @@ pub fn sliding(acc: &ErrorAcc, lambda_per_s: f64) -> Vector2<f64> {
 ///
 /// With a moving leader the velocity term is taken relative to the leader and its acceleration is
 /// fed forward: u_i = K r_i − λ (ẋ_i − ẋ_0) + ẍ_0, which is (46) exactly for the static leader.
-/// (With this choice ṙ = −((L+G)⊗K) r holds for a moving leader too, when every agent is pinned
-/// or connected: see the tests.)
+/// (With this choice ṙ = −((L+G)⊗K) r also holds for a moving leader: ė = −Z(ẋ − 1⊗ẋ_0) and
+/// ë = −Z(u − 1⊗ẍ_0), so the feed-forward and the relative velocity cancel exactly as in (31).)
 #[inline]
 pub fn control(
     k: &Matrix2<f64>,

@@ -4,6 +4,15 @@
 //! [`TickState`], and returns one [`Command`] per UAV plus a [`TickRecord`] (what `ticks.csv`
 //! needs). O(N + E) per tick, no allocation after [`Tick::new`]: the graph is stored as CSR.
 //!
+//! **Per mission state.** Idle, Preflight, Killed: motors off. TakingOff: roll = pitch = 0 (the
+//! paper), z_ref on a cosine ramp from the ground to the flight altitude, yaw hold. Hover: each
+//! UAV holds the point where Hover began (the same law with g = 1 and no edges) — a lab-safe
+//! addition, the paper leaves x–y open. WaypointTracking: each UAV tracks leader + Δ_i on its own
+//! (g = 1, no edges, leader velocity/acceleration fed forward). Consensus: the trust-weighted graph
+//! law (46). Landing: point hold at the landing-start position and a cosine ramp to the ground,
+//! motors off once the ramp is over and z ≤ [`TOUCHDOWN_M`]. EmergencyLand: open-loop level descent
+//! at `descent_pwm`. The altitude integrator runs only while holding altitude (not on the ramps).
+//!
 //! **Invalid measurements.** A UAV whose measurement is flagged invalid or is not finite is
 //! never used as valid. For up to `hold_timeout` after its last valid sample it is *Holding*: it
 //! repeats its last command, and its neighbours use its last valid alias and velocity. After that
