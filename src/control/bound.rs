@@ -227,15 +227,15 @@ pub struct BoundInputs {
     pub q_ric: Matrix2<f64>,
     /// Riccati weight R of (49) (2×2 SPD).
     pub r_ric: Matrix2<f64>,
-    /// λ [1/s] (equal for all agents).
+    /// λ \[1/s\] (equal for all agents).
     pub lambda_per_s: f64,
     /// Drift matrix A (n×n) of the position-level model; zero for the double integrator (§3).
     pub drift: Matrix2<f64>,
-    /// Bound on the stacked position noise ‖μ1‖ [m].
+    /// Bound on the stacked position noise ‖μ1‖ \[m\].
     pub mu1_bound_m: f64,
-    /// Bound on the stacked velocity noise ‖μ2‖ [m/s].
+    /// Bound on the stacked velocity noise ‖μ2‖ \[m/s\].
     pub mu2_bound_mps: f64,
-    /// Bound on the leader noise ‖μ0‖ [m].
+    /// Bound on the leader noise ‖μ0‖ \[m\].
     pub mu0_bound_m: f64,
     /// Choice of 𝒫.
     pub choice: LyapunovChoice,
@@ -256,9 +256,9 @@ pub struct BoundReport {
     pub rho: f64,
     /// Ultimate bound on ‖r‖: ρ √(λ_max(𝒫)/λ_min(𝒫)).
     pub r_ult: f64,
-    /// Ultimate bound on the stacked neighbourhood error ‖e‖: r_ult / λ [m].
+    /// Ultimate bound on the stacked neighbourhood error ‖e‖: r_ult / λ \[m\].
     pub e_ult_m: f64,
-    /// Ultimate bound on the stacked slot error ‖x^a − 1⊗x_0‖: ‖M⁻¹‖₂ e_ult [m].
+    /// Ultimate bound on the stacked slot error ‖x^a − 1⊗x_0‖: ‖M⁻¹‖₂ e_ult \[m\].
     pub delta_ult_m: f64,
     /// The 𝒫 used (N n × N n).
     pub p_big: DMatrix<f64>,

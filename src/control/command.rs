@@ -19,13 +19,13 @@ use super::params::{AttitudeConvention, HoldParams, GRAVITY_MPS2};
 ///   sent first).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Command {
-    /// Roll setpoint [deg] (see the type docs for the sign).
+    /// Roll setpoint \[deg\] (see the type docs for the sign).
     pub roll_deg: f64,
-    /// Pitch setpoint [deg] (see the type docs for the sign).
+    /// Pitch setpoint \[deg\] (see the type docs for the sign).
     pub pitch_deg: f64,
-    /// Yaw-rate setpoint [deg/s], counter-clockwise positive (z up).
+    /// Yaw-rate setpoint \[deg/s\], counter-clockwise positive (z up).
     pub yaw_rate_dps: f64,
-    /// Thrust [PWM, 0..=65535].
+    /// Thrust \[PWM, 0..=65535\].
     pub thrust_pwm: u16,
 }
 
@@ -106,7 +106,7 @@ pub fn wrap_pi(a: f64) -> f64 {
     }
 }
 
-/// Yaw hold (§7): ψ̇_cmd = −k_ψ wrap(ψ − ψ_ref), clipped to ±max [deg/s], counter-clockwise
+/// Yaw hold (§7): ψ̇_cmd = −k_ψ wrap(ψ − ψ_ref), clipped to ±max \[deg/s\], counter-clockwise
 /// positive.
 #[inline]
 pub fn yaw_rate_dps(hold: &HoldParams, yaw_rad: f64) -> f64 {
@@ -117,12 +117,12 @@ pub fn yaw_rate_dps(hold: &HoldParams, yaw_rad: f64) -> f64 {
 /// Altitude PD(+I) state for one UAV.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AltitudeHold {
-    /// The integral term's contribution to a_z [m/s²] (already multiplied by k_iz, clamped).
+    /// The integral term's contribution to a_z \[m/s²\] (already multiplied by k_iz, clamped).
     pub i_term_mps2: f64,
 }
 
 impl AltitudeHold {
-    /// Desired vertical acceleration a_z = k_pz (z_ref − z) − k_dz ż + I [m/s²]; integrates the
+    /// Desired vertical acceleration a_z = k_pz (z_ref − z) − k_dz ż + I \[m/s²\]; integrates the
     /// error over `dt_s` (clamped anti-windup) when `integrate` is set.
     #[inline]
     pub fn accel(

@@ -161,12 +161,12 @@ impl GraphSpec {
         &self.pinning
     }
 
-    /// Formation offsets Δ_i [m] (x, y).
+    /// Formation offsets Δ_i \[m\] (x, y).
     pub fn offsets_m(&self) -> &[Vector2<f64>] {
         &self.offsets_m
     }
 
-    /// Static leader position x_0 [m] (x, y).
+    /// Static leader position x_0 \[m\] (x, y).
     pub fn leader_m(&self) -> Vector2<f64> {
         self.leader_m
     }
@@ -201,7 +201,7 @@ pub struct Csr {
     pub col: Vec<usize>,
     /// a_ij per edge.
     pub weight: Vec<f64>,
-    /// θ_ij per edge [m].
+    /// θ_ij per edge \[m\].
     pub theta_m: Vec<f64>,
 }
 

@@ -10,11 +10,11 @@ use super::params::TrustDiscretisation;
 /// The (virtual) leader as seen by every agent that is pinned to it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Leader {
-    /// Leader position x_0 [m] (world x, y).
+    /// Leader position x_0 \[m\] (world x, y).
     pub pos_m: Vector2<f64>,
-    /// Leader velocity ẋ_0 [m/s]; zero for the paper's static leader.
+    /// Leader velocity ẋ_0 \[m/s\]; zero for the paper's static leader.
     pub vel_mps: Vector2<f64>,
-    /// Leader acceleration ẍ_0 [m/s²] (feed-forward); zero for the paper's static leader.
+    /// Leader acceleration ẍ_0 \[m/s²\] (feed-forward); zero for the paper's static leader.
     pub acc_mps2: Vector2<f64>,
 }
 
@@ -32,9 +32,9 @@ impl Leader {
 /// Running sums of the neighbourhood error and its derivative for one agent.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ErrorAcc {
-    /// e_i [m].
+    /// e_i \[m\].
     pub e: Vector2<f64>,
-    /// ė_i [m/s].
+    /// ė_i \[m/s\].
     pub e_dot: Vector2<f64>,
 }
 
@@ -69,7 +69,7 @@ pub fn sliding(acc: &ErrorAcc, lambda_per_s: f64) -> Vector2<f64> {
     acc.e_dot + acc.e * lambda_per_s
 }
 
-/// Control (46) with zero drift: u_i = K r_i − λ ẋ_i, the desired horizontal acceleration [m/s²].
+/// Control (46) with zero drift: u_i = K r_i − λ ẋ_i, the desired horizontal acceleration \[m/s²\].
 ///
 /// With a moving leader the velocity term is taken relative to the leader and its acceleration is
 /// fed forward: u_i = K r_i − λ (ẋ_i − ẋ_0) + ẍ_0, which is (46) exactly for the static leader.

@@ -6,7 +6,7 @@ use nalgebra::Matrix2;
 
 use super::bound::{riccati_gain, BoundError};
 
-/// Standard gravity used throughout the controller [m/s²].
+/// Standard gravity used throughout the controller \[m/s²\].
 pub const GRAVITY_MPS2: f64 = 9.81;
 
 /// A parameter that failed validation. Each variant names the field at fault.
@@ -126,16 +126,16 @@ pub enum AttitudeConvention {
 /// Gains of the consensus law (46) and the command mapping (63).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerParams {
-    /// Sliding-surface gain λ [1/s] (equal for every UAV, as Theorem 1 assumes).
+    /// Sliding-surface gain λ \[1/s\] (equal for every UAV, as Theorem 1 assumes).
     pub lambda_per_s: f64,
-    /// Spatial gain K = R⁻¹P (2×2, acts on r_i) [1/s].
+    /// Spatial gain K = R⁻¹P (2×2, acts on r_i) \[1/s\].
     pub k: Matrix2<f64>,
-    /// Roll and pitch setpoints are clipped to ±this [deg].
+    /// Roll and pitch setpoints are clipped to ±this \[deg\].
     pub tilt_limit_deg: f64,
     /// Sign convention of the roll/pitch mapping.
     pub convention: AttitudeConvention,
     /// Tick period the trust and integrators are discretised with when a tick interval is not
-    /// available (the first tick) [s]. Measured intervals are clamped to `[0, 4·period]`.
+    /// available (the first tick) \[s\]. Measured intervals are clamped to `[0, 4·period]`.
     pub period_s: f64,
 }
 
@@ -201,35 +201,35 @@ impl Default for ControllerParams {
 /// Altitude and yaw holds (controller-math §7), plus the ramps used by take-off and landing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HoldParams {
-    /// Proportional altitude gain k_pz [1/s²].
+    /// Proportional altitude gain k_pz \[1/s²\].
     pub kp_z: f64,
-    /// Derivative altitude gain k_dz [1/s].
+    /// Derivative altitude gain k_dz \[1/s\].
     pub kd_z: f64,
-    /// Integral altitude gain k_iz [1/s³] (0 disables the integrator).
+    /// Integral altitude gain k_iz \[1/s³\] (0 disables the integrator).
     pub ki_z: f64,
-    /// The integral term's contribution is clamped to ±this [m/s²].
+    /// The integral term's contribution is clamped to ±this \[m/s²\].
     pub i_limit_mps2: f64,
-    /// Thrust command at hover, calibrated per airframe [PWM, 0..65535].
+    /// Thrust command at hover, calibrated per airframe \[PWM, 0..65535\].
     pub hover_pwm: f64,
-    /// Lower thrust clip while flying [PWM].
+    /// Lower thrust clip while flying \[PWM\].
     pub min_pwm: f64,
-    /// Upper thrust clip [PWM].
+    /// Upper thrust clip \[PWM\].
     pub max_pwm: f64,
-    /// Yaw P gain k_ψ [1/s].
+    /// Yaw P gain k_ψ \[1/s\].
     pub kp_yaw: f64,
-    /// Yaw reference ψ_ref [rad], counter-clockwise positive (z up).
+    /// Yaw reference ψ_ref \[rad\], counter-clockwise positive (z up).
     pub yaw_ref_rad: f64,
-    /// Yaw-rate command limit [deg/s].
+    /// Yaw-rate command limit \[deg/s\].
     pub max_yaw_rate_dps: f64,
-    /// Flight altitude reached by take-off and held afterwards [m].
+    /// Flight altitude reached by take-off and held afterwards \[m\].
     pub altitude_m: f64,
-    /// Take-off ramp start, after entering TakingOff [s].
+    /// Take-off ramp start, after entering TakingOff \[s\].
     pub takeoff_ramp_start_s: f64,
-    /// Take-off ramp end [s]; z_ref follows a cosine from ground to `altitude_m` in between.
+    /// Take-off ramp end \[s\]; z_ref follows a cosine from ground to `altitude_m` in between.
     pub takeoff_ramp_end_s: f64,
-    /// Landing ramp duration: z_ref follows a cosine from the landing-start height to the ground [s].
+    /// Landing ramp duration: z_ref follows a cosine from the landing-start height to the ground \[s\].
     pub landing_ramp_s: f64,
-    /// Open-loop level descent thrust (emergency land, or a UAV without mocap) [PWM].
+    /// Open-loop level descent thrust (emergency land, or a UAV without mocap) \[PWM\].
     pub descent_pwm: f64,
 }
 
@@ -319,9 +319,9 @@ pub enum TrustDiscretisation {
 pub struct TrustParams {
     /// Trust on: weights a_ij become d_ij·a_ij. Off: d_ij ≡ 1.
     pub enabled: bool,
-    /// Trust rate η [1/s].
+    /// Trust rate η \[1/s\].
     pub eta_per_s: f64,
-    /// Default trust distance θ_ij [m].
+    /// Default trust distance θ_ij \[m\].
     pub theta_m: f64,
     /// Per-edge overrides `(i, j, θ_ij)`: i's trust in j uses θ_ij.
     pub theta_overrides: Vec<(usize, usize, f64)>,

@@ -31,17 +31,17 @@ use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
-/// Below this height a landing UAV whose ramp has ended is switched off [m].
+/// Below this height a landing UAV whose ramp has ended is switched off \[m\].
 pub const TOUCHDOWN_M: f64 = 0.08;
 
 /// One UAV's mocap measurement for this tick (world frame, z up).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct UavMeasurement {
-    /// Position [m].
+    /// Position \[m\].
     pub pos_m: Vector3<f64>,
-    /// Velocity estimate [m/s].
+    /// Velocity estimate \[m/s\].
     pub vel_mps: Vector3<f64>,
-    /// Yaw [rad], counter-clockwise positive.
+    /// Yaw \[rad\], counter-clockwise positive.
     pub yaw_rad: f64,
     /// False when occluded or stale.
     pub valid: bool,
@@ -137,15 +137,15 @@ impl Default for TickConfig {
 pub struct UavRecord {
     /// Data health this tick.
     pub status: UavStatus,
-    /// Position used [m] (last valid one when Holding/Lost).
+    /// Position used \[m\] (last valid one when Holding/Lost).
     pub pos_m: Vector3<f64>,
-    /// Velocity used [m/s].
+    /// Velocity used \[m/s\].
     pub vel_mps: Vector3<f64>,
-    /// Neighbourhood error e_i [m] (zero outside the horizontal position loops).
+    /// Neighbourhood error e_i \[m\] (zero outside the horizontal position loops).
     pub e_m: Vector2<f64>,
-    /// Sliding variable r_i [m/s].
+    /// Sliding variable r_i \[m/s\].
     pub r_mps: Vector2<f64>,
-    /// Desired horizontal acceleration u_i [m/s²].
+    /// Desired horizontal acceleration u_i \[m/s²\].
     pub u_mps2: Vector2<f64>,
     /// The command sent.
     pub cmd: Command,

@@ -9,7 +9,7 @@ use super::machine::{OperatorCommand, Task};
 /// One scheduled command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScriptEntry {
-    /// Time after the script starts [s].
+    /// Time after the script starts \[s\].
     pub at_s: f64,
     /// The command issued then.
     pub command: OperatorCommand,
