@@ -19,7 +19,11 @@ robots:
     offset_m: [-0.5, -0.5, 0.0]
 
 radio:
-  setpoint_rate_hz: 100
+  dongles:
+    - dongle: 0
+      kind: crazyradio2      # emulated in `flockd sim`; a PA cannot carry 3 CFs at 200 Hz
+      inline_mode: true
+  setpoint_rate_hz: 200      # the paper sends every 200 Hz command
   pose_streaming: packed-broadcast
 
 mocap:

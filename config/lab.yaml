@@ -36,8 +36,10 @@ robot_types:
 radio:
   dongles:                    # optional: what each dongle is, so its limits are checked
     - dongle: 0               # index or serial, as in the URIs
-      kind: crazyradio-pa     # crazyradio-pa | crazyradio2 (CR2: channels 0..100, no 250K)
-      # inline_mode: true     # Crazyradio 2.0 firmware 5.1+ only
+      kind: crazyradio2       # crazyradio-pa | crazyradio2 (CR2: channels 0..100, no 250K)
+      inline_mode: true       # Crazyradio 2.0 firmware 5.1+ only; ~1400 packets/s instead of ~300
+      # A Crazyradio PA carries about 300 acked packets/s once it serves several Crazyflies:
+      # `flockd check` refuses a swarm that does not fit and says what to change.
   setpoint_rate_hz: 100       # per UAV; must divide controller.rate_hz (default 100)
   pose_streaming: packed-broadcast   # packed-broadcast | unicast (default packed-broadcast)
   pose_rate_hz: 100           # per UAV; must divide controller.rate_hz (default 100)

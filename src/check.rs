@@ -53,10 +53,7 @@ fn write_report(o: &mut String, c: &Config, source: &str) -> std::fmt::Result {
     graph(o, c)?;
     controller(o, c)?;
     writeln!(o)?;
-    // ---------------------------------------------------------------------------------------
-    // LEAD: Lemma 1 check and the UUB bound (58) lines go here (flockd::control::bound),
-    // using c.graph, c.controller (λ, Q, R) and c.controller.noise.bounds(c.robots.len()).
-    // ---------------------------------------------------------------------------------------
+    stability(o, c)?;
     trust(o, c)?;
     radio(o, c)?;
     mocap(o, c)?;
@@ -186,6 +183,53 @@ fn controller(o: &mut String, c: &Config) -> std::fmt::Result {
     )
 }
 
+fn bound_line(
+    o: &mut String,
+    label: &str,
+    b: &Result<crate::control::BoundReport, crate::control::BoundError>,
+) -> std::fmt::Result {
+    match b {
+        Ok(b) => writeln!(
+            o,
+            "  bound (58), {label}: c0 {:.4}, c1 {:.4}, c2 {:.4}, c3 {:.4} -> rho {:.4}; ultimate |r| <= {:.4}, |e| <= {:.4} m, slot error <= {:.4} m",
+            b.c0, b.c1, b.c2, b.c3, b.rho, b.r_ult, b.e_ult_m, b.delta_ult_m
+        ),
+        Err(e) => writeln!(o, "  bound (58), {label}: not computed ({e})"),
+    }
+}
+
+fn stability(o: &mut String, c: &Config) -> std::fmt::Result {
+    match crate::config::analysis::stability(c) {
+        Err(e) => writeln!(o, "stability: not computed ({e})")?,
+        Ok(s) => {
+            let q: Vec<String> = s.lemma1.q.iter().map(|v| format!("{v:.4}")).collect();
+            let w: Vec<String> = s
+                .lemma1
+                .w
+                .diagonal()
+                .iter()
+                .map(|v| format!("{v:.4}"))
+                .collect();
+            writeln!(
+                o,
+                "stability: Lemma 1 holds: q = M^-1 1 = ({}), W = diag({}), lambda_min(W M + M^T W) = {:.4} > 0",
+                q.join(", "),
+                w.join(", "),
+                s.lemma1.min_eigenvalue
+            )?;
+            writeln!(
+                o,
+                "  Riccati (49): P = {}, K = R^-1 P = {}",
+                m2(&s.p),
+                m2(&s.k)
+            )?;
+            bound_line(o, "P = W (x) P", &s.bound_lemma1)?;
+            bound_line(o, "P from the Lyapunov equation", &s.bound_lyapunov)?;
+        }
+    }
+    writeln!(o)
+}
+
 fn trust(o: &mut String, c: &Config) -> std::fmt::Result {
     let t = &c.trust;
     let n = c.graph.len();
@@ -234,6 +278,21 @@ fn radio(o: &mut String, c: &Config) -> std::fmt::Result {
             d.selector,
             d.kind,
             if d.inline_mode { ", inline mode" } else { "" }
+        )?;
+    }
+    for d in crate::config::analysis::radio_budget(r, &c.robots) {
+        writeln!(
+            o,
+            "  budget, dongle {} ({:?}{}, {}): {}",
+            d.selector,
+            d.protocol,
+            if d.assumed {
+                ": kind not declared in radio.dongles, the slowest is assumed; `run` re-checks with the real dongle"
+            } else {
+                ""
+            },
+            d.robots.join(", "),
+            d.report.message
         )?;
     }
     Ok(())

@@ -180,6 +180,17 @@ pub enum Problem {
         /// Why not, with numbers.
         reason: String,
     },
+    /// The robots on one dongle need more radio time than it has.
+    #[error("dongle {dongle}: {message}")]
+    RadioBudget {
+        /// The dongle selector.
+        dongle: String,
+        /// The budget verdict, with what to change.
+        message: String,
+    },
+    /// Lemma 1 (W M + Mᵀ W > 0 with W = diag(1/q), q = M⁻¹1) fails for M = L + G.
+    #[error("L + G fails Lemma 1: {0}")]
+    Lemma1(crate::control::BoundError),
     /// No enabled robots.
     #[error("no enabled robots")]
     NoRobots,

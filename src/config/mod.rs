@@ -3,6 +3,7 @@
 //! can supply the robot list (`robots_from:`, see `crazyswarm`). Errors name the key path
 //! (`error`). The graph type and its Assumption 1–2 checks live in `graph`.
 
+pub mod analysis;
 pub mod crazyswarm;
 pub mod error;
 pub mod graph;

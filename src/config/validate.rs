@@ -211,6 +211,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
     )?;
     let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
     let graph = graph_section(raw.graph, &names)?;
+    super::analysis::check_lemma1(&graph)?;
     let controller = controller_section(controller_raw, control_rate)?;
     let trust = trust_section(raw.trust, &graph, &names, control_rate)?;
     let mocap = mocap_section(raw.mocap, base_dir)?;
@@ -232,6 +233,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         .scenario
         .map(|s| super::mission::scenario_section(s, &names))
         .transpose()?;
+    super::analysis::check_radio_budget(&radio, &robots)?;
     Ok(Config {
         base_dir: base_dir.to_path_buf(),
         robots,

@@ -1,0 +1,149 @@
+//! Load-time analysis that needs more than one config section: the radio budget per dongle
+//! (`radio::link::budget`) and Lemma 1 for M = L + G (`control::bound`). A config that fails either
+//! is refused, with a message that says what to change.
+
+use radio::link::budget::{self, BudgetInput, BudgetReport, DongleProtocol, PoseMode};
+use radio::uri::{DongleSelector, Uri};
+
+use super::error::{ConfigError, Problem};
+use super::types::{Graph, PoseStreaming, RadioConfig, Robot};
+use super::DongleKind;
+use crate::control::bound;
+
+/// Highest busy fraction of a dongle's time the budget allows (headroom for retries).
+pub const MAX_DONGLE_UTILISATION: f64 = 0.9;
+
+/// The budget of one dongle and the robots on it.
+#[derive(Debug, Clone)]
+pub struct DongleBudget {
+    /// The dongle.
+    pub selector: DongleSelector,
+    /// The protocol assumed for it.
+    pub protocol: DongleProtocol,
+    /// True when `radio.dongles` does not declare it, so the slowest kind (PA 0.53) is assumed.
+    pub assumed: bool,
+    /// Robots on it, by name.
+    pub robots: Vec<String>,
+    /// The verdict.
+    pub report: BudgetReport,
+}
+
+fn protocol_of(radio: &RadioConfig, sel: &DongleSelector) -> (DongleProtocol, bool) {
+    match radio.dongle(sel) {
+        Some(d) => match (d.kind, d.inline_mode) {
+            (DongleKind::Crazyradio2, true) => (DongleProtocol::Cr2Inline, false),
+            (DongleKind::Crazyradio2, false) => (DongleProtocol::Cr2Legacy, false),
+            (DongleKind::CrazyradioPa, _) => (DongleProtocol::PaRelease, false),
+        },
+        None => (DongleProtocol::PaRelease, true),
+    }
+}
+
+/// The radio budget of every dongle the robots use (robots on `udp://` use none).
+pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> {
+    let mut out: Vec<DongleBudget> = Vec::new();
+    for r in robots {
+        if let Uri::Radio(u) = &r.uri {
+            match out.iter_mut().find(|d| d.selector == u.dongle) {
+                Some(d) => d.robots.push(r.name.clone()),
+                None => {
+                    let (protocol, assumed) = protocol_of(radio, &u.dongle);
+                    out.push(DongleBudget {
+                        selector: u.dongle,
+                        protocol,
+                        assumed,
+                        robots: vec![r.name.clone()],
+                        report: BudgetReport {
+                            loads: Vec::new(),
+                            max_utilisation: MAX_DONGLE_UTILISATION,
+                            message: String::new(),
+                        },
+                    });
+                }
+            }
+        }
+    }
+    let pose_mode = match radio.pose_streaming {
+        PoseStreaming::PackedBroadcast => PoseMode::PackedPose,
+        PoseStreaming::Unicast => PoseMode::Unicast,
+    };
+    for d in &mut out {
+        let dongles = [d.protocol];
+        d.report = budget::evaluate(&BudgetInput {
+            dongles: &dongles,
+            uavs: d.robots.len(),
+            setpoint_rate_hz: f64::from(radio.setpoint_rate_hz.get()),
+            pose_rate_hz: f64::from(radio.pose_rate_hz.get()),
+            pose_mode,
+            broadcast_repeats: radio.broadcast_repeats,
+            poll_rate_hz: 0.0,
+            max_utilisation: MAX_DONGLE_UTILISATION,
+        });
+    }
+    out
+}
+
+/// Refuse a config whose robots do not fit on their declared dongles. A dongle whose kind is not
+/// declared in `radio.dongles` is only reported (as if it were a Crazyradio PA) by `flockd check`;
+/// `flockd run` evaluates it again once the dongle's real kind is known, before take-off.
+pub(crate) fn check_radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Result<(), ConfigError> {
+    for d in radio_budget(radio, robots) {
+        if !d.report.fits() && !d.assumed {
+            return Err(ConfigError::invalid(
+                "radio",
+                Problem::RadioBudget {
+                    dongle: d.selector.to_string(),
+                    message: d.report.message,
+                },
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Lemma 1 must hold for M = L + G, or the stability proof (and the bound (58)) does not apply.
+pub(crate) fn check_lemma1(graph: &Graph) -> Result<bound::Lemma1Report, ConfigError> {
+    bound::lemma1(&graph.l_plus_g()).map_err(|e| ConfigError::invalid("graph", Problem::Lemma1(e)))
+}
+
+/// The stability analysis of a config (controller-math §8): Lemma 1, the Riccati gain, and the
+/// bound (58) for the configured noise bounds with both choices of Lyapunov matrix.
+#[derive(Debug, Clone)]
+pub struct Stability {
+    /// Lemma 1 for M = L + G.
+    pub lemma1: bound::Lemma1Report,
+    /// Riccati P of (49).
+    pub p: nalgebra::Matrix2<f64>,
+    /// K = R⁻¹ P.
+    pub k: nalgebra::Matrix2<f64>,
+    /// The bound with 𝒫 = W ⊗ P.
+    pub bound_lemma1: Result<bound::BoundReport, bound::BoundError>,
+    /// The bound with the Lyapunov-equation 𝒫 (small swarms only).
+    pub bound_lyapunov: Result<bound::BoundReport, bound::BoundError>,
+}
+
+/// Compute [`Stability`] for a validated config.
+pub fn stability(c: &super::Config) -> Result<Stability, bound::BoundError> {
+    let m = c.graph.l_plus_g();
+    let lemma1 = bound::lemma1(&m)?;
+    let (p, k) = bound::riccati_gain(&c.controller.q, &c.controller.r)?;
+    let nb = c.controller.noise.bounds(c.robots.len());
+    let inputs = |choice| bound::BoundInputs {
+        m: m.clone(),
+        q_ric: c.controller.q,
+        r_ric: c.controller.r,
+        lambda_per_s: c.controller.lambda_per_s,
+        drift: nalgebra::Matrix2::zeros(),
+        mu1_bound_m: nb.mu1_m,
+        mu2_bound_mps: nb.mu2_mps,
+        mu0_bound_m: nb.mu0_m,
+        choice,
+    };
+    Ok(Stability {
+        lemma1,
+        p,
+        k,
+        bound_lemma1: bound::uub_bound(&inputs(bound::LyapunovChoice::Lemma1)),
+        bound_lyapunov: bound::uub_bound(&inputs(bound::LyapunovChoice::Lyapunov)),
+    })
+}
