@@ -6,4 +6,5 @@ pub mod config;
 pub mod control;
 pub mod mission;
 pub mod record;
+pub mod scan;
 pub mod sim;

@@ -23,6 +23,18 @@ enum Command {
         /// The flockd YAML config.
         config: PathBuf,
     },
+    /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
+    Scan {
+        /// Channels to probe, e.g. `0-125` or `80`; omit to only list dongles.
+        #[arg(long, value_parser = flockd::scan::parse_channels)]
+        channels: Option<std::ops::RangeInclusive<u8>>,
+        /// Data rates to probe (repeatable).
+        #[arg(long = "rate", value_parser = flockd::scan::parse_rate, default_values = ["2M"])]
+        rates: Vec<radio::dongle::RateCode>,
+        /// Addresses to probe, hex (repeatable).
+        #[arg(long = "address", value_parser = flockd::scan::parse_address, default_values = ["E7E7E7E7E7"])]
+        addresses: Vec<[u8; 5]>,
+    },
 }
 
 fn init_tracing() {
@@ -46,11 +58,26 @@ fn check(path: &PathBuf) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
+    let out = flockd::scan::run(&req).context("scan failed")?;
+    print!("{out}");
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_tracing();
     let result = match &cli.command {
         Command::Check { config } => check(config),
+        Command::Scan {
+            channels,
+            rates,
+            addresses,
+        } => scan(flockd::scan::ScanRequest {
+            channels: channels.clone(),
+            rates: rates.clone(),
+            addresses: addresses.clone(),
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
