@@ -59,7 +59,6 @@ mission:
   # take off, hold, consensus from t = 5 s (paper: "In the first 5 seconds, altitude control ...")
   script:
     - { at_s: 0, do: takeoff }
-    - { at_s: 3, do: hold }
     - { at_s: 5, do: consensus }
 
 scenario:

@@ -3,6 +3,7 @@
 
 pub mod check;
 pub mod config;
+pub mod ground;
 pub mod control;
 pub mod mission;
 pub mod record;

@@ -1,0 +1,379 @@
+//! The ground station's stages wired as one pure pipeline — Steps 1–4 of the paper — shared by the
+//! simulator, the live daemon and replay: mocap frames → pose quality and velocity (vicon) →
+//! per-UAV measurements; the mission script and operator events; the preflight gate; the control
+//! [`Tick`]. It never reads a clock or does I/O: `now` is an argument.
+//!
+//! Mapping from the config (documented once here): the mission script's `takeoff` / `consensus`
+//! / `land` become operator commands at their times; `hold` switches to waypoint tracking of the
+//! static leader (each UAV holds its slot). Take-off ramps z_ref over `takeoff_duration_s` and the
+//! swarm enters Hover 0.5 s after the ramp ends.
+
+use flocktime::{Duration, Instant};
+use nalgebra::{DMatrix, Vector2};
+
+use crate::config::{Config, MissionAction};
+use crate::control::tick::{LinkHealth, Tick, TickConfig, TickInputs, TickState, UavMeasurement};
+use crate::control::{
+    AttitudeConvention, ControllerParams, GraphSpec, HoldParams, Leader, ParamError, TrustParams,
+};
+use crate::mission::{
+    Action, Event, MissionParams, MissionScript, OperatorCommand, PreflightFailure, ScriptEntry,
+    ScriptRunner, Task,
+};
+
+/// Most events one tick carries (script, operator, preflight answer).
+pub const MAX_EVENTS_PER_TICK: usize = 16;
+
+/// Why the stages could not be built from a config.
+#[derive(Debug, thiserror::Error)]
+pub enum GroundError {
+    /// A controller, trust or hold parameter was refused.
+    #[error("controller parameters: {0}")]
+    Params(#[from] ParamError),
+    /// The mission script was refused.
+    #[error("mission script: {0}")]
+    Script(#[from] crate::mission::ScriptError),
+    /// The mission timing was refused.
+    #[error("mission timing: {0}")]
+    Mission(#[from] crate::mission::MissionParamError),
+}
+
+/// Everything the control stage needs, built once from a config.
+#[derive(Debug, Clone)]
+pub struct Stages {
+    /// The graph (adjacency, pinning, offsets, leader).
+    pub graph: GraphSpec,
+    /// Tick configuration.
+    pub tick: TickConfig,
+    /// The mission script.
+    pub script: MissionScript,
+    /// The static leader.
+    pub leader: Leader,
+}
+
+/// Build the control stages from a validated config.
+pub fn stages(c: &Config) -> Result<Stages, GroundError> {
+    let n = c.graph.len();
+    let adjacency: DMatrix<f64> = c.graph.adjacency().clone();
+    let pinning: Vec<f64> = (0..n).map(|i| c.graph.pin(i)).collect();
+    let offsets: Vec<Vector2<f64>> = c
+        .robots
+        .iter()
+        .map(|r| Vector2::new(r.offset_m.x, r.offset_m.y))
+        .collect();
+    let leader3 = c.graph.leader_m();
+    let leader_xy = Vector2::new(leader3.x, leader3.y);
+    let graph = GraphSpec::from_adjacency(&adjacency, pinning, offsets, leader_xy)?;
+    let period_s = c.controller.rate_hz.period().as_secs_f64();
+    let controller = ControllerParams::from_riccati(
+        c.controller.lambda_per_s,
+        &c.controller.q,
+        &c.controller.r,
+        c.controller.tilt_limit_deg,
+        AttitudeConvention::Crazyflie,
+        period_s,
+    )?;
+    let mut theta_overrides = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let th = c
+                .trust
+                .theta_m
+                .get((i, j))
+                .copied()
+                .unwrap_or(c.trust.theta_default_m);
+            if c.graph.weight(i, j) > 0.0 && th != c.trust.theta_default_m {
+                theta_overrides.push((i, j, th));
+            }
+        }
+    }
+    let trust = TrustParams {
+        enabled: c.trust.enabled,
+        eta_per_s: c.trust.eta_per_s,
+        theta_m: c.trust.theta_default_m,
+        theta_overrides,
+        ..TrustParams::default()
+    };
+    let takeoff_s = c.mission.takeoff_duration.as_secs_f64();
+    let hover_pwm = c
+        .robots
+        .first()
+        .map_or(f64::from(c.controller.hover_thrust_pwm), |r| {
+            f64::from(r.robot_type.hover_thrust_pwm)
+        });
+    let hold = HoldParams {
+        kp_z: c.controller.k_pz,
+        kd_z: c.controller.k_dz,
+        ki_z: c.controller.k_iz,
+        i_limit_mps2: c.controller.integral_limit_mps2,
+        hover_pwm,
+        min_pwm: f64::from(c.controller.thrust_min_pwm),
+        max_pwm: f64::from(c.controller.thrust_max_pwm),
+        kp_yaw: c.controller.k_psi,
+        max_yaw_rate_dps: c.controller.yaw_rate_limit_deg_s,
+        altitude_m: c.mission.takeoff_height_m,
+        takeoff_ramp_start_s: 0.0,
+        takeoff_ramp_end_s: takeoff_s,
+        landing_ramp_s: c.mission.land_duration.as_secs_f64(),
+        ..HoldParams::default()
+    };
+    let mission = MissionParams {
+        takeoff_duration: c.mission.takeoff_duration + Duration::from_millis(500),
+        landing_duration: c.mission.land_duration + Duration::from_secs(1),
+        overrun_limit: c.failsafe.loop_overrun_count,
+        ..MissionParams::default()
+    }
+    .validate()?;
+    let tick = TickConfig {
+        controller,
+        hold,
+        trust,
+        mission,
+        hold_timeout: c.failsafe.mocap_stale_hold,
+    };
+    let entries = c
+        .mission
+        .script
+        .iter()
+        .map(|s| ScriptEntry {
+            at_s: s.at.as_secs_f64(),
+            command: match s.action {
+                MissionAction::Takeoff => OperatorCommand::TakeOff,
+                MissionAction::Hold => OperatorCommand::SwitchTask(Task::Waypoint),
+                MissionAction::Consensus => OperatorCommand::SwitchTask(Task::Consensus),
+                MissionAction::Land => OperatorCommand::Land,
+            },
+        })
+        .collect();
+    Ok(Stages {
+        graph,
+        tick,
+        script: MissionScript::new(entries)?,
+        leader: Leader {
+            pos_m: leader_xy,
+            vel_mps: Vector2::zeros(),
+            acc_mps2: Vector2::zeros(),
+        },
+    })
+}
+
+/// Yaw (rad, counter-clockwise positive about z up) of a unit quaternion.
+pub fn yaw_of(q: &vicon::Quat) -> f64 {
+    (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+}
+
+/// What one UAV reports to the preflight gate besides mocap.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UavHealth {
+    /// Link up and of acceptable quality.
+    pub link_ok: bool,
+    /// Battery voltage if known, V.
+    pub battery_v: Option<f64>,
+}
+
+/// The inputs the control tick consumed, kept for the run record and replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickInputsRecord {
+    /// Tick time.
+    pub now: Instant,
+    /// Per-UAV measurements.
+    pub mocap: Vec<UavMeasurement>,
+    /// Per-UAV link health.
+    pub links: Vec<LinkHealth>,
+    /// Events of this tick.
+    pub events: Vec<Event>,
+    /// Leader.
+    pub leader: Leader,
+}
+
+/// The ground-station pipeline for one swarm.
+pub struct GroundStation {
+    tick: Tick,
+    state: TickState,
+    quality: vicon::PoseQuality,
+    mocap_names: Vec<String>,
+    battery_low_v: Vec<f64>,
+    script: MissionScript,
+    runner: ScriptRunner,
+    leader: Leader,
+    inputs: TickInputsRecord,
+    pending: Vec<Event>,
+}
+
+impl GroundStation {
+    /// Build the pipeline for `c`, starting its clock (mission script time zero) at `now`.
+    pub fn new(
+        c: &Config,
+        quality: vicon::QualityConfig,
+        now: Instant,
+    ) -> Result<Self, GroundError> {
+        let s = stages(c)?;
+        let tick = Tick::new(&s.graph, s.tick)?;
+        let state = tick.new_state(now);
+        let n = c.robots.len();
+        Ok(GroundStation {
+            tick,
+            state,
+            quality: vicon::PoseQuality::new(quality),
+            mocap_names: c.robots.iter().map(|r| r.mocap_name.clone()).collect(),
+            battery_low_v: c.robots.iter().map(|r| r.battery_low_v).collect(),
+            script: s.script,
+            runner: ScriptRunner::new(now),
+            leader: s.leader,
+            inputs: TickInputsRecord {
+                now,
+                mocap: vec![UavMeasurement::default(); n],
+                links: vec![LinkHealth::default(); n],
+                events: Vec::with_capacity(MAX_EVENTS_PER_TICK),
+                leader: s.leader,
+            },
+            pending: Vec::with_capacity(MAX_EVENTS_PER_TICK),
+        })
+    }
+
+    /// Step 2, ingest: digest one mocap frame.
+    pub fn on_mocap_frame(&mut self, now: Instant, frame: &vicon::MocapFrame) {
+        self.quality.step(now, frame);
+    }
+
+    /// Queue an operator event for the next tick (dropped if the queue is full).
+    pub fn push_event(&mut self, e: Event) {
+        if self.pending.len() < MAX_EVENTS_PER_TICK {
+            self.pending.push(e);
+        }
+    }
+
+    /// The control tick's stage (graph, config).
+    pub fn tick_stage(&self) -> &Tick {
+        &self.tick
+    }
+
+    /// The mutable control state (mission, trust weights).
+    pub fn state(&self) -> &TickState {
+        &self.state
+    }
+
+    /// Pose-quality counters.
+    pub fn quality(&self) -> &vicon::PoseQuality {
+        &self.quality
+    }
+
+    /// The inputs of the last tick.
+    pub fn last_inputs(&self) -> &TickInputsRecord {
+        &self.inputs
+    }
+
+    /// Steps 1–4 at `now`: measurements from the latest mocap, link health, script and operator
+    /// events, the preflight gate, then the control tick. Returns the tick's output.
+    pub fn step(
+        &mut self,
+        now: Instant,
+        health: &[UavHealth],
+    ) -> crate::control::tick::TickOutput<'_> {
+        let est = self.quality.tick(now);
+        for (i, name) in self.mocap_names.iter().enumerate() {
+            let m = est.iter().find(|b| b.name.as_str() == name);
+            let meas = match m {
+                Some(b) if b.status.is_valid() => UavMeasurement {
+                    pos_m: b.pos_m.into(),
+                    vel_mps: b.vel_mps.into(),
+                    yaw_rad: yaw_of(&b.quat),
+                    valid: true,
+                },
+                _ => UavMeasurement::default(),
+            };
+            if let Some(slot) = self.inputs.mocap.get_mut(i) {
+                *slot = meas;
+            }
+        }
+        for (i, slot) in self.inputs.links.iter_mut().enumerate() {
+            let h = health.get(i).copied().unwrap_or_default();
+            let low = self.battery_low_v.get(i).copied().unwrap_or(0.0);
+            *slot = LinkHealth {
+                link_ok: h.link_ok,
+                battery_low: h.battery_v.is_some_and(|v| v < low),
+            };
+        }
+        self.inputs.now = now;
+        self.inputs.leader = self.leader;
+        self.inputs.events.clear();
+        self.inputs.events.append(&mut self.pending);
+        while let Some(cmd) = self.runner.next_due(&self.script, now) {
+            if self.inputs.events.len() < MAX_EVENTS_PER_TICK {
+                self.inputs.events.push(Event::Operator(cmd));
+            }
+        }
+        let out = self.tick.step(
+            now,
+            &TickInputs {
+                mocap: &self.inputs.mocap,
+                links: &self.inputs.links,
+                events: &self.inputs.events,
+                leader: self.inputs.leader,
+            },
+            &mut self.state,
+        );
+        if out.record.actions.contains(Action::RunPreflight) {
+            let verdict = preflight(
+                &self.inputs.mocap,
+                &self.inputs.links,
+                health,
+                &self.battery_low_v,
+            );
+            if self.pending.len() < MAX_EVENTS_PER_TICK {
+                self.pending.push(verdict);
+            }
+        }
+        out
+    }
+}
+
+/// The preflight gate: every enabled UAV connected, seen by mocap and above its battery
+/// threshold (the radio budget was checked when the config loaded). The first failure is reported.
+pub fn preflight(
+    mocap: &[UavMeasurement],
+    links: &[LinkHealth],
+    health: &[UavHealth],
+    battery_low_v: &[f64],
+) -> Event {
+    for (i, l) in links.iter().enumerate() {
+        if !l.link_ok {
+            return Event::PreflightFailed(PreflightFailure::NotConnected(i));
+        }
+        if !mocap.get(i).is_some_and(|m| m.valid) {
+            return Event::PreflightFailed(PreflightFailure::NotTracked(i));
+        }
+        let low = battery_low_v.get(i).copied().unwrap_or(0.0);
+        if health
+            .get(i)
+            .and_then(|h| h.battery_v)
+            .is_some_and(|v| v < low)
+            || l.battery_low
+        {
+            return Event::PreflightFailed(PreflightFailure::BatteryLow(i));
+        }
+    }
+    Event::PreflightPassed
+}
+
+/// Every reason preflight fails, for the operator (the state machine takes the first).
+pub fn preflight_reasons(
+    mocap: &[UavMeasurement],
+    links: &[LinkHealth],
+    names: &[String],
+) -> Vec<String> {
+    let mut out = Vec::new();
+    for (i, l) in links.iter().enumerate() {
+        let name = names.get(i).map_or("?", String::as_str);
+        if !l.link_ok {
+            out.push(format!("{name}: not connected"));
+        }
+        if !mocap.get(i).is_some_and(|m| m.valid) {
+            out.push(format!("{name}: not seen by mocap"));
+        }
+        if l.battery_low {
+            out.push(format!("{name}: battery low"));
+        }
+    }
+    out
+}
