@@ -280,7 +280,15 @@ impl<C: Clock> DataStreamSource<C> {
             }
             self.connect()?;
         }
-        let remaining = deadline.saturating_duration_since(self.clock.now());
+        let mut remaining = deadline.saturating_duration_since(self.clock.now());
+        if self
+            .conn
+            .as_ref()
+            .is_some_and(|c| c.frames == 0 || c.pulling)
+        {
+            // Wake up in time to fall back to (or re-send) a pull request.
+            remaining = remaining.min(self.cfg.pull_fallback_after);
+        }
         match self.next_packet(remaining)? {
             Some((at, len)) => {
                 if self.digest(at, len)? == PacketKind::Frame {

@@ -123,15 +123,18 @@ impl DataStreamServer {
         c.stream.write_all(w.finish())?;
         // Selection, then the first RequestFrame.
         while c.selected.is_empty() || (!c.push && c.pending_pulls == 0 && !c.push_ignored) {
-            c.read_requests(true)?;
+            if !c.read_requests(true)? {
+                return Err(Error::Io(std::io::ErrorKind::TimedOut.into()));
+            }
         }
         Ok(Some(c))
     }
 }
 
 impl ServerConn {
-    /// Read and apply client packets; with `block`, wait for at least one.
-    fn read_requests(&mut self, block: bool) -> Result<(), Error> {
+    /// Read and apply client packets; with `block`, wait (up to the read timeout) for data.
+    /// Returns false when nothing was read.
+    fn read_requests(&mut self, block: bool) -> Result<bool, Error> {
         self.stream.set_nonblocking(!block)?;
         let mut tmp = [0u8; 4096];
         let r = self.stream.read(&mut tmp);
@@ -145,7 +148,7 @@ impl ServerConn {
                     std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
                 ) =>
             {
-                return Ok(())
+                return Ok(false)
             }
             Err(e) => return Err(e.into()),
         }
@@ -189,7 +192,7 @@ impl ServerConn {
             };
             self.rx.drain(..consumed);
         }
-        Ok(())
+        Ok(true)
     }
 
     /// True when the client asked for ServerPush (and it was honoured).
@@ -207,7 +210,9 @@ impl ServerConn {
     ) -> Result<(), Error> {
         self.read_requests(false)?;
         while !self.push && self.pending_pulls == 0 {
-            self.read_requests(true)?;
+            if !self.read_requests(true)? {
+                return Err(Error::Io(std::io::ErrorKind::TimedOut.into()));
+            }
         }
         self.pending_pulls = self.pending_pulls.saturating_sub(1);
         let mut changed = false;

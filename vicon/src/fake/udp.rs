@@ -70,6 +70,11 @@ impl UdpSender {
         })
     }
 
+    /// Change the destination.
+    pub fn set_dest(&mut self, dest: SocketAddr) {
+        self.dest = dest;
+    }
+
     /// The local address datagrams come from.
     pub fn local_addr(&self) -> Result<SocketAddr, Error> {
         Ok(self.socket.local_addr()?)

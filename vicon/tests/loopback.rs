@@ -1,0 +1,370 @@
+//! Fake Vicon → real receivers over loopback sockets (port 0 only). Deterministic: the UDP tests run
+//! sender and receiver in lock-step in one thread (send, then block on the receive with a generous
+//! timeout), the DataStream tests rely on TCP flow control; nothing sleeps for timing.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use flocktime::{Duration, SystemClock};
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use vicon::capture::{CaptureWriter, Protocol, ReplaySource};
+use vicon::ds::client::{DataStreamConfig, DataStreamSource, StreamMode};
+use vicon::fake::ds_server::DataStreamServer;
+use vicon::fake::udp::UdpSender;
+use vicon::fake::{FakeVicon, NoiseModel, OutFrame, Scripted};
+use vicon::quality::{PoseQuality, QualityConfig};
+use vicon::udp::source::{UdpObjectSource, UdpSourceConfig};
+use vicon::{Bodies, MocapSource};
+
+const FRAMES: u32 = 2000; // 10 s at 200 Hz
+const WAIT: Duration = Duration::from_secs(5);
+
+fn lo() -> SocketAddr {
+    SocketAddr::from(([127, 0, 0, 1], 0))
+}
+
+fn poses_match(got: &Bodies, want: &Bodies) -> bool {
+    got.len() == want.len()
+        && want.as_slice().iter().all(|w| {
+            got.find(w.name.as_str()).is_some_and(|g| {
+                !g.occluded
+                    && (0..3).all(|i| (g.pos_m[i] - w.pos_m[i]).abs() < 1e-9)
+                    && g.quat.angle_to(w.quat) < 1e-7
+            })
+        })
+}
+
+/// A receiver that accepts only the returned sender.
+fn udp_pair() -> (UdpObjectSource<SystemClock>, UdpSender) {
+    let mut tx = UdpSender::bind(lo(), lo()).unwrap();
+    let cfg = UdpSourceConfig {
+        bind: lo(),
+        sender_port: Some(tx.local_addr().unwrap().port()),
+        ..Default::default()
+    };
+    let rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
+    tx.set_dest(rx.local_addr().unwrap());
+    (rx, tx)
+}
+
+#[test]
+fn udp_2000_frames_3_bodies_all_correct() {
+    let (mut rx, mut tx) = udp_pair();
+    let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, 7);
+    let mut q = PoseQuality::new(QualityConfig::default());
+    let mut out = Vec::new();
+    let (mut good, mut sent) = (0u32, 0u32);
+    for _ in 0..FRAMES {
+        gen.step(&mut out);
+        for f in &out {
+            tx.send(f.frame_no, &f.bodies).unwrap();
+            sent += 1;
+            if let Some(got) = rx.recv_timeout(WAIT).unwrap() {
+                let got = *got;
+                q.step(got.rx_time, &got);
+                if got.frame_no == f.frame_no && poses_match(&got.bodies, gen.truth()) {
+                    good += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(sent, FRAMES);
+    assert!(
+        f64::from(good) >= 0.999 * f64::from(FRAMES),
+        "{good}/{FRAMES}"
+    );
+    assert_eq!(q.stats().gaps, 0);
+    assert!(q.estimates().iter().all(|e| e.status.is_valid()));
+    println!(
+        "UDP: {good}/{FRAMES} frames with correct poses; rx {:?}",
+        rx.stats()
+    );
+}
+
+#[test]
+fn udp_20_percent_dropped_equals_gap_count() {
+    let (mut rx, mut tx) = udp_pair();
+    let noise = NoiseModel {
+        frame_drop_prob: 0.2,
+        ..Default::default()
+    };
+    let mut gen = FakeVicon::new(Scripted::circles(3), noise, 200.0, u32::MAX - 500, 99); // crosses the wrap
+    let mut q = PoseQuality::new(QualityConfig::default());
+    let mut out: Vec<OutFrame> = Vec::new();
+    let mut dropped_inside = 0u64;
+    let mut pending_drops = 0u64;
+    let mut got_first = false;
+    for _ in 0..FRAMES {
+        gen.step(&mut out);
+        if out.is_empty() {
+            pending_drops += 1;
+            continue;
+        }
+        for f in &out {
+            tx.send(f.frame_no, &f.bodies).unwrap();
+            let got = *rx.recv_timeout(WAIT).unwrap().expect("lock-step receive");
+            assert_eq!(got.frame_no, f.frame_no);
+            q.step(got.rx_time, &got);
+        }
+        if got_first {
+            dropped_inside += pending_drops;
+        }
+        got_first = true;
+        pending_drops = 0;
+    }
+    let dropped = gen.stats().dropped;
+    assert!((300..500).contains(&dropped), "{dropped}");
+    assert_eq!(q.stats().gaps, dropped_inside);
+    assert_eq!(q.stats().frames, u64::from(FRAMES) - dropped);
+    println!(
+        "dropped {dropped} (inside the received span {dropped_inside}), gap counter {}",
+        q.stats().gaps
+    );
+}
+
+#[test]
+fn spoofed_and_garbage_datagrams_are_rejected_and_counted() {
+    let (mut rx, mut tx) = udp_pair();
+    let mut spoof = UdpSender::bind(lo(), rx.local_addr().unwrap()).unwrap();
+    let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, 3);
+    let mut out = Vec::new();
+    for k in 0..100u32 {
+        gen.step(&mut out);
+        let f = out[0];
+        let mut fake = f.bodies;
+        fake.as_mut_slice()[0].pos_m = [9.0, 9.0, 9.0];
+        spoof.send(f.frame_no + 1, &fake).unwrap();
+        if k % 2 == 0 {
+            tx.send_raw(&[0xde, 0xad, 0xbe, 0xef, 13, 0]).unwrap(); // truncated
+        }
+        tx.send(f.frame_no, &f.bodies).unwrap();
+        let got = rx.recv_timeout(WAIT).unwrap().expect("legit frame");
+        assert_eq!(got.frame_no, f.frame_no);
+        assert!(poses_match(&got.bodies, gen.truth()));
+    }
+    let s = rx.stats();
+    assert_eq!(s.bad_sender, 100);
+    assert_eq!(s.item_count, 50);
+    assert_eq!(s.frames, 100);
+    // A spoof from a different IP-port pair on the same host only: still rejected when alone.
+    spoof.send(1, &out[0].bodies).unwrap();
+    assert!(rx
+        .recv_timeout(Duration::from_millis(200))
+        .unwrap()
+        .is_none());
+    assert_eq!(rx.stats().bad_sender, 101);
+}
+
+#[test]
+fn udp_capture_replays_identically() {
+    let (mut rx, mut tx) = udp_pair();
+    let w = Arc::new(Mutex::new(
+        CaptureWriter::new(Vec::new(), Protocol::UdpObjectStream).unwrap(),
+    ));
+    let w2 = Arc::clone(&w);
+    rx.set_tap(Box::new(move |t, b| {
+        w2.lock().unwrap().record(t, b).unwrap()
+    }));
+    let mut gen = FakeVicon::new(
+        Scripted::circles(3),
+        NoiseModel {
+            gaussian_sigma_m: 1e-4,
+            ..Default::default()
+        },
+        200.0,
+        1,
+        5,
+    );
+    let mut out = Vec::new();
+    let mut live = Vec::new();
+    for _ in 0..200 {
+        gen.step(&mut out);
+        tx.send(out[0].frame_no, &out[0].bodies).unwrap();
+        live.push(*rx.recv_timeout(WAIT).unwrap().unwrap());
+    }
+    drop(rx);
+    let bytes = Arc::try_unwrap(w)
+        .unwrap()
+        .into_inner()
+        .unwrap()
+        .finish()
+        .unwrap();
+    let mut rep = ReplaySource::new(bytes).unwrap();
+    for l in &live {
+        assert_eq!(rep.recv_timeout(Duration::ZERO).unwrap().unwrap(), l);
+    }
+    assert!(rep.recv_timeout(Duration::ZERO).is_err());
+}
+
+fn ds_client(addr: SocketAddr) -> DataStreamSource<SystemClock> {
+    let cfg = DataStreamConfig {
+        server: addr,
+        backoff_initial: Duration::from_millis(10),
+        backoff_max: Duration::from_millis(50),
+        ..Default::default()
+    };
+    DataStreamSource::new(cfg, SystemClock::new())
+}
+
+/// Serve `frames` frames of the seeded generator, push or pull as the client asks.
+fn serve(server: DataStreamServer, frames: u32, seed: u64) -> std::thread::JoinHandle<bool> {
+    std::thread::spawn(move || {
+        let Some(mut c) = server.accept_timeout(WAIT).unwrap() else {
+            return false;
+        };
+        let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, seed);
+        let mut out = Vec::new();
+        for _ in 0..frames {
+            gen.step(&mut out);
+            c.send_frame(
+                out[0].frame_no,
+                &out[0].bodies,
+                Some(Duration::from_millis(3)),
+            )
+            .unwrap();
+        }
+        c.is_push()
+    })
+}
+
+fn expect_frames(client: &mut DataStreamSource<SystemClock>, frames: u32, seed: u64) -> u32 {
+    let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, seed);
+    let mut out = Vec::new();
+    let mut good = 0;
+    for _ in 0..frames {
+        gen.step(&mut out);
+        let Some(f) = client.recv_timeout(WAIT).unwrap() else {
+            break;
+        };
+        if f.frame_no == out[0].frame_no
+            && poses_match(&f.bodies, gen.truth())
+            && f.frame_period == Some(Duration::from_millis(5))
+            && f.server_latency == Some(Duration::from_millis(3))
+        {
+            good += 1;
+        }
+    }
+    good
+}
+
+#[test]
+fn datastream_2000_frames_server_push() {
+    let server = DataStreamServer::bind(lo(), false).unwrap();
+    let addr = server.local_addr().unwrap();
+    let h = serve(server, FRAMES, 11);
+    let mut client = ds_client(addr);
+    let good = expect_frames(&mut client, FRAMES, 11);
+    assert!(h.join().unwrap(), "server saw ServerPush");
+    assert!(
+        f64::from(good) >= 0.999 * f64::from(FRAMES),
+        "{good}/{FRAMES}"
+    );
+    let s = client.stats();
+    assert_eq!(
+        (s.connects, s.pull_fallbacks, s.rejected()),
+        (1, 0, 0),
+        "{s:?}"
+    );
+    println!("DataStream: {good}/{FRAMES} frames with correct poses; {s:?}");
+}
+
+#[test]
+fn datastream_falls_back_to_client_pull() {
+    let server = DataStreamServer::bind(lo(), true).unwrap();
+    let addr = server.local_addr().unwrap();
+    let h = serve(server, 300, 12);
+    let mut client = DataStreamSource::new(
+        DataStreamConfig {
+            server: addr,
+            pull_fallback_after: Duration::from_millis(50),
+            ..Default::default()
+        },
+        SystemClock::new(),
+    );
+    let good = expect_frames(&mut client, 300, 12);
+    assert!(!h.join().unwrap(), "push was ignored");
+    assert_eq!(good, 300);
+    assert!(client.is_pulling());
+    assert_eq!(client.stats().pull_fallbacks, 1);
+}
+
+#[test]
+fn datastream_client_pull_mode() {
+    let server = DataStreamServer::bind(lo(), false).unwrap();
+    let addr = server.local_addr().unwrap();
+    let h = serve(server, 200, 13);
+    let cfg = DataStreamConfig {
+        server: addr,
+        mode: StreamMode::ClientPull,
+        ..Default::default()
+    };
+    let mut client = DataStreamSource::new(cfg, SystemClock::new());
+    assert_eq!(expect_frames(&mut client, 200, 13), 200);
+    assert!(!h.join().unwrap());
+}
+
+#[test]
+fn datastream_y_up_server_is_refused() {
+    let mut server = DataStreamServer::bind(lo(), false).unwrap();
+    server.axis = 1;
+    let addr = server.local_addr().unwrap();
+    let h = std::thread::spawn(move || {
+        let mut c = server.accept_timeout(WAIT).unwrap().unwrap();
+        let mut b = Bodies::new();
+        Scripted::circles(1).bodies.iter().for_each(|(n, _)| {
+            b.push(vicon::Body {
+                name: *n,
+                quat: vicon::Quat::IDENTITY,
+                ..Default::default()
+            })
+            .unwrap()
+        });
+        let _ = c.send_frame(1, &b, None);
+    });
+    let mut client = ds_client(addr);
+    let e = client.recv_timeout(WAIT).unwrap_err();
+    assert!(matches!(e, vicon::Error::YUpServer));
+    assert!(e.to_string().contains("Y-up"), "{e}");
+    assert_eq!(client.stats().y_up, 1);
+    h.join().unwrap();
+}
+
+#[test]
+fn datastream_reconnects_after_loss_and_garbage() {
+    let server = DataStreamServer::bind(lo(), false).unwrap();
+    let addr = server.local_addr().unwrap();
+    let h = std::thread::spawn(move || {
+        // Session 1: 20 frames, then garbage (bad tag) -> client must drop and reconnect.
+        let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, 1);
+        let mut out = Vec::new();
+        let mut c = server.accept_timeout(WAIT).unwrap().unwrap();
+        for _ in 0..20 {
+            gen.step(&mut out);
+            c.send_frame(out[0].frame_no, &out[0].bodies, None).unwrap();
+        }
+        c.send_raw(&[0xff; 64]).unwrap();
+        // Session 2 after the client reconnects: 20 more frames, then the server closes.
+        let mut c = server.accept_timeout(WAIT).unwrap().unwrap();
+        for _ in 0..20 {
+            gen.step(&mut out);
+            c.send_frame(out[0].frame_no, &out[0].bodies, None).unwrap();
+        }
+    });
+    let mut client = ds_client(addr);
+    let mut frames = Vec::new();
+    while frames.len() < 40 {
+        if let Some(f) = client.recv_timeout(WAIT).unwrap() {
+            frames.push(f.frame_no);
+        } else {
+            break;
+        }
+    }
+    h.join().unwrap();
+    assert_eq!(frames, (1..=40).collect::<Vec<u32>>());
+    let s = client.stats();
+    assert_eq!((s.connects, s.bad_tag), (2, 1), "{s:?}");
+}
