@@ -3,7 +3,10 @@
 //! The formats are documented in README.md ("Record format") and pinned by tests.
 
 pub mod csv;
+pub mod inputs;
 pub mod plot;
+pub mod run;
+pub mod summary;
 
 pub use csv::{
     EventsWriter, TickRow, TicksWriter, TrustRow, TrustWriter, TICKS_HEADER, TRUST_HEADER,

@@ -1,0 +1,265 @@
+//! The run-folder writer shared by `flockd sim` and `flockd run`: feeds every control tick into
+//! `ticks.csv`, `trust.csv`, `inputs.bin` and the summary, logs mission state changes to
+//! `events.jsonl`, and at the end writes `summary.json` and the PNG plots.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+use serde_json::json;
+
+use super::csv::{EventsWriter, TickRow, TicksWriter, TrustRow, TrustWriter};
+use super::inputs::InputsWriter;
+use super::plot::{line_plot, Marker, PlotSpec, Series};
+use super::summary::{PushWindow, SummaryAcc, UavSummary};
+use super::{write_json, RecordError};
+use crate::control::tick::TickRecord;
+use crate::ground::TickInputsRecord;
+use crate::mission::MissionState;
+
+/// What the recorder needs to know about the swarm.
+#[derive(Debug, Clone)]
+pub struct RunMeta {
+    /// UAV names in config order.
+    pub names: Vec<String>,
+    /// Edges (i, j) in the order of the tick record's per-edge fields.
+    pub edges: Vec<(usize, usize)>,
+    /// Formation offsets Δ_i (x, y), m.
+    pub offsets_xy_m: Vec<[f64; 2]>,
+    /// Leader x_0 (x, y), m.
+    pub leader_xy_m: [f64; 2],
+    /// The scripted push the summary reports on, if any.
+    pub push: Option<PushWindow>,
+    /// Plot title prefix, e.g. the config file name.
+    pub title: String,
+}
+
+/// Plot samples are kept at most this often, s (plots need no more than 50 Hz).
+const PLOT_EVERY_S: f64 = 0.02;
+
+/// Writes one run folder.
+pub struct RunRecorder {
+    dir: PathBuf,
+    meta: RunMeta,
+    ticks: TicksWriter,
+    trust: TrustWriter,
+    events: EventsWriter,
+    inputs: InputsWriter,
+    summary: SummaryAcc,
+    last_state: Option<MissionState>,
+    last_plot_s: f64,
+    xs: Vec<Series>,
+    ys: Vec<Series>,
+    ds: Vec<Series>,
+    rows: u64,
+}
+
+impl RunRecorder {
+    /// Create the run folder `dir`, copy the config text into it and open the files.
+    pub fn create(dir: &Path, config_text: &str, meta: RunMeta) -> Result<Self, RecordError> {
+        super::create_run_dir(dir)?;
+        let cfg = dir.join("config.yaml");
+        std::fs::write(&cfg, config_text).map_err(|e| RecordError::io(&cfg, e))?;
+        let series = |prefix: &str| -> Vec<Series> {
+            meta.names
+                .iter()
+                .map(|n| Series {
+                    label: format!("{prefix}{n}"),
+                    points: Vec::new(),
+                })
+                .collect()
+        };
+        let ds = meta
+            .edges
+            .iter()
+            .map(|&(i, j)| Series {
+                label: format!(
+                    "d {}<-{}",
+                    meta.names.get(i).map_or("?", String::as_str),
+                    meta.names.get(j).map_or("?", String::as_str)
+                ),
+                points: Vec::new(),
+            })
+            .collect();
+        Ok(RunRecorder {
+            ticks: TicksWriter::create(&dir.join("ticks.csv"))?,
+            trust: TrustWriter::create(&dir.join("trust.csv"))?,
+            events: EventsWriter::create(&dir.join("events.jsonl"))?,
+            inputs: InputsWriter::create(&dir.join("inputs.bin"), meta.names.len())?,
+            summary: SummaryAcc::new(meta.names.clone(), meta.push),
+            xs: series(""),
+            ys: series(""),
+            ds,
+            last_state: None,
+            last_plot_s: f64::NEG_INFINITY,
+            rows: 0,
+            dir: dir.to_path_buf(),
+            meta,
+        })
+    }
+
+    /// The run folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Record an event.
+    pub fn event(
+        &mut self,
+        t_s: f64,
+        kind: &str,
+        fields: serde_json::Value,
+    ) -> Result<(), RecordError> {
+        self.events.write(t_s, kind, fields)
+    }
+
+    /// Record one control tick: its inputs, its record, the true positions (simulation) and the
+    /// link quality per UAV.
+    pub fn write_tick(
+        &mut self,
+        rec: &TickRecord,
+        inputs: &TickInputsRecord,
+        truth: Option<&[Vector3<f64>]>,
+        link_quality: &[f64],
+    ) -> Result<(), RecordError> {
+        let t_s = rec.now.as_secs_f64();
+        self.inputs.write(inputs)?;
+        if self.last_state != Some(rec.state) {
+            let from = self.last_state.map_or("start", MissionState::name);
+            self.events
+                .write(t_s, "state", json!({"from": from, "to": rec.state.name()}))?;
+            self.last_state = Some(rec.state);
+        }
+        for a in rec.actions.iter() {
+            self.events
+                .write(t_s, "action", json!({"action": format!("{a:?}")}))?;
+        }
+        let plot = t_s - self.last_plot_s >= PLOT_EVERY_S - 1e-9;
+        if plot {
+            self.last_plot_s = t_s;
+        }
+        let consensus = rec.state == MissionState::Consensus;
+        for (i, u) in rec.uavs.iter().enumerate() {
+            let true_pos = truth.and_then(|t| t.get(i)).map(|p| [p.x, p.y, p.z]);
+            self.ticks.write(&TickRow {
+                t_s,
+                uav: i,
+                state: rec.state.name(),
+                pos_m: [u.pos_m.x, u.pos_m.y, u.pos_m.z],
+                vel_mps: [u.vel_mps.x, u.vel_mps.y, u.vel_mps.z],
+                true_pos_m: true_pos,
+                e_m: [u.e_m.x, u.e_m.y],
+                r_mps: [u.r_mps.x, u.r_mps.y],
+                u_mps2: [u.u_mps2.x, u.u_mps2.y],
+                roll_deg: u.cmd.roll_deg,
+                pitch_deg: u.cmd.pitch_deg,
+                yawrate_dps: u.cmd.yaw_rate_dps,
+                thrust_pwm: f64::from(u.cmd.thrust_pwm),
+                link_quality: link_quality.get(i).copied().unwrap_or(0.0),
+            })?;
+            self.rows += 1;
+            let p = true_pos.unwrap_or([u.pos_m.x, u.pos_m.y, u.pos_m.z]);
+            let off = self.meta.offsets_xy_m.get(i).copied().unwrap_or([0.0; 2]);
+            let ex = p[0] - off[0] - self.meta.leader_xy_m[0];
+            let ey = p[1] - off[1] - self.meta.leader_xy_m[1];
+            self.summary.add(t_s, i, ex.hypot(ey), consensus);
+            if plot {
+                if let Some(s) = self.xs.get_mut(i) {
+                    s.points.push((t_s, p[0]));
+                }
+                if let Some(s) = self.ys.get_mut(i) {
+                    s.points.push((t_s, p[1]));
+                }
+            }
+        }
+        for (k, &(i, j)) in self.meta.edges.iter().enumerate() {
+            let tau = rec.edge_tau.get(k).copied().unwrap_or(f64::NAN);
+            let d = rec.edge_d.get(k).copied().unwrap_or(f64::NAN);
+            self.trust.write(&TrustRow { t_s, i, j, tau, d })?;
+            if plot {
+                if let Some(s) = self.ds.get_mut(k) {
+                    s.points.push((t_s, d));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Rows written to `ticks.csv` so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// The per-UAV summary so far.
+    pub fn uav_summary(&self) -> Vec<UavSummary> {
+        self.summary.finish()
+    }
+
+    /// Close every file, write `summary.json` (the per-UAV results merged into `extra`) and the
+    /// plots. Returns the per-UAV results.
+    pub fn finish(self, extra: serde_json::Value) -> Result<Vec<UavSummary>, RecordError> {
+        self.ticks.finish()?;
+        self.trust.finish()?;
+        self.events.finish()?;
+        self.inputs.finish()?;
+        let uavs = self.summary.finish();
+        let mut obj = match extra {
+            serde_json::Value::Object(m) => m,
+            _ => serde_json::Map::new(),
+        };
+        obj.insert("uavs".into(), json!(uavs));
+        obj.insert("push".into(), json!(self.meta.push));
+        write_json(
+            &self.dir.join("summary.json"),
+            &serde_json::Value::Object(obj),
+        )?;
+        let markers: Vec<Marker> = self
+            .meta
+            .push
+            .map(|p| {
+                let who = self.meta.names.get(p.uav).map_or("?", String::as_str);
+                vec![
+                    Marker {
+                        t_s: p.start_s,
+                        label: format!("push {who}"),
+                    },
+                    Marker {
+                        t_s: p.end_s,
+                        label: "release".into(),
+                    },
+                ]
+            })
+            .unwrap_or_default();
+        let title = &self.meta.title;
+        line_plot(
+            &self.dir.join("positions_x.png"),
+            &PlotSpec {
+                title: &format!("{title}: x positions"),
+                y_label: "x [m]",
+                series: &self.xs,
+                markers: &markers,
+                y_range: None,
+            },
+        )?;
+        line_plot(
+            &self.dir.join("positions_y.png"),
+            &PlotSpec {
+                title: &format!("{title}: y positions"),
+                y_label: "y [m]",
+                series: &self.ys,
+                markers: &markers,
+                y_range: None,
+            },
+        )?;
+        line_plot(
+            &self.dir.join("trust.png"),
+            &PlotSpec {
+                title: &format!("{title}: trust weights d_ij"),
+                y_label: "d_ij",
+                series: &self.ds,
+                markers: &markers,
+                y_range: Some((0.0, 1.05)),
+            },
+        )?;
+        Ok(uavs)
+    }
+}
