@@ -1,5 +1,7 @@
 //! The built-in simulator: the airframe plant, the emulated Crazyflie firmware, and the world that
 //! flies N of them under scripted noise, faults and disturbances in lock-step simulated time.
 
+pub mod cf;
 pub mod firmware;
 pub mod plant;
+pub mod udp_server;
