@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 
 use super::error::{ConfigError, Problem};
 use super::graph::Graph;
-use super::raw::{self, Finite};
+use super::raw::{self, FaultKind, Finite};
 use super::types::*;
 use super::validate::{
     finite_range, index_of, order, seconds, vec3, DEFAULT_HOVER_HOLD_S, DEFAULT_LAND_DURATION_S,
@@ -187,6 +187,18 @@ pub(crate) fn scenario_section(
                 .sigma_vel_mps
                 .map(|v| finite_range("scenario.noise.sigma_vel_mps", v, 0.0, 10.0))
                 .transpose()?,
+            bounded_m: opt_range("scenario.noise.bounded_m", n.bounded_m, 0.0, 1.0)?,
+            outlier_prob: opt_range("scenario.noise.outlier_prob", n.outlier_prob, 0.0, 1.0)?,
+            outlier_m: opt_range("scenario.noise.outlier_m", n.outlier_m, 0.0, 10.0)?,
+            dropout_prob: opt_range("scenario.noise.dropout_prob", n.dropout_prob, 0.0, 1.0)?,
+            frame_drop_prob: opt_range(
+                "scenario.noise.frame_drop_prob",
+                n.frame_drop_prob,
+                0.0,
+                1.0,
+            )?,
+            delay_prob: opt_range("scenario.noise.delay_prob", n.delay_prob, 0.0, 1.0)?,
+            delay_frames: n.delay_frames.unwrap_or(1).clamp(1, 100),
         }),
         None => None,
     };
@@ -257,10 +269,77 @@ pub(crate) fn scenario_section(
             duration,
         });
     }
+    let mut faults = Vec::new();
+    for (k, f) in s.faults.unwrap_or_default().into_iter().enumerate() {
+        let key = format!("scenario.faults[{k}]");
+        let at = seconds(&format!("{key}.at_s"), Some(f.at_s), 0.0, 86_400.0)?;
+        let uav = f
+            .uav
+            .as_deref()
+            .map(|u| index_of(&format!("{key}.uav"), names, u))
+            .transpose()?;
+        let needs_uav = !matches!(f.kind, FaultKind::MocapStop);
+        if needs_uav && uav.is_none() {
+            return Err(ConfigError::invalid(format!("{key}.uav"), Problem::Missing));
+        }
+        let duration = f
+            .duration_s
+            .map(|d| seconds(&format!("{key}.duration_s"), Some(d), 0.0, 86_400.0))
+            .transpose()?;
+        let offset = |f: &raw::RawFault| {
+            f.offset_m
+                .map(vec3)
+                .ok_or_else(|| ConfigError::invalid(format!("{key}.offset_m"), Problem::Missing))
+        };
+        let effect = match f.kind {
+            FaultKind::LinkOutage => FaultEffect::LinkOutage,
+            FaultKind::LinkLoss => FaultEffect::LinkLoss {
+                loss: f
+                    .loss
+                    .map(|v| finite_range(&format!("{key}.loss"), v, 0.0, 1.0))
+                    .transpose()?
+                    .ok_or_else(|| ConfigError::invalid(format!("{key}.loss"), Problem::Missing))?,
+            },
+            FaultKind::MocapBias => FaultEffect::MocapBias {
+                offset_m: offset(&f)?,
+            },
+            FaultKind::Stubborn => FaultEffect::Stubborn {
+                offset_m: offset(&f)?,
+            },
+            FaultKind::MocapStop => FaultEffect::MocapStop,
+            FaultKind::DongleUnplug => FaultEffect::DongleUnplug,
+        };
+        faults.push(Fault {
+            at,
+            uav,
+            effect,
+            duration,
+        });
+    }
+    let mocap_rate_hz = match s.mocap_rate_hz {
+        None => 100,
+        Some(r) if (1..=1000).contains(&r) => r,
+        Some(r) => {
+            return Err(ConfigError::invalid(
+                "scenario.mocap_rate_hz",
+                Problem::IntOutOfRange {
+                    value: u64::from(r),
+                    min: 1,
+                    max: 1000,
+                },
+            ))
+        }
+    };
     Ok(ScenarioConfig {
         seed: s.seed,
+        mocap_rate_hz,
+        faults,
         duration,
         noise,
         disturbances,
     })
+}
+
+fn opt_range(key: &str, v: Option<raw::Finite>, min: f64, max: f64) -> Result<f64, ConfigError> {
+    v.map_or(Ok(0.0), |v| finite_range(key, v, min, max))
 }

@@ -365,8 +365,40 @@ pub struct RawRecording {
 pub struct RawScenario {
     pub seed: Option<u64>,
     pub duration_s: Option<Finite>,
+    pub mocap_rate_hz: Option<u32>,
     pub noise: Option<RawScenarioNoise>,
     pub disturbances: Option<Vec<RawDisturbance>>,
+    pub faults: Option<Vec<RawFault>>,
+}
+
+/// Kind of scripted fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// The UAV's radio link is cut (no packet either way).
+    LinkOutage,
+    /// The UAV's radio link loses `loss` of the packets each way.
+    LinkLoss,
+    /// The UAV's mocap measurement is offset by `offset_m` (a biased agent).
+    MocapBias,
+    /// The UAV ignores its commands and holds its slot + `offset_m` (a stubborn agent).
+    Stubborn,
+    /// The whole mocap stream stops (no frames for anyone).
+    MocapStop,
+    /// The UAV's dongle is unplugged (every UAV on it loses its link).
+    DongleUnplug,
+}
+
+/// One scripted fault.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFault {
+    pub at_s: Finite,
+    pub uav: Option<String>,
+    pub kind: FaultKind,
+    pub duration_s: Option<Finite>,
+    pub loss: Option<Finite>,
+    pub offset_m: Option<Vec3>,
 }
 
 /// Simulated measurement noise.
@@ -375,6 +407,13 @@ pub struct RawScenario {
 pub struct RawScenarioNoise {
     pub sigma_pos_m: Option<Finite>,
     pub sigma_vel_mps: Option<Finite>,
+    pub bounded_m: Option<Finite>,
+    pub outlier_prob: Option<Finite>,
+    pub outlier_m: Option<Finite>,
+    pub dropout_prob: Option<Finite>,
+    pub frame_drop_prob: Option<Finite>,
+    pub delay_prob: Option<Finite>,
+    pub delay_frames: Option<u32>,
 }
 
 /// Kind of scripted disturbance.

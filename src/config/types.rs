@@ -318,6 +318,59 @@ pub struct ScenarioNoise {
     pub sigma_pos_m: Option<f64>,
     /// Velocity noise σ, m/s.
     pub sigma_vel_mps: Option<f64>,
+    /// Uniform position noise in ±this per axis, m.
+    pub bounded_m: f64,
+    /// Probability per body per frame of an outlier.
+    pub outlier_prob: f64,
+    /// Outlier jump per axis, m.
+    pub outlier_m: f64,
+    /// Probability per body per frame of being left out (occlusion).
+    pub dropout_prob: f64,
+    /// Probability per frame that the whole frame is lost.
+    pub frame_drop_prob: f64,
+    /// Probability per frame of being delayed by `delay_frames`.
+    pub delay_prob: f64,
+    /// Frames a delayed frame is held back.
+    pub delay_frames: u32,
+}
+
+/// What a scripted fault does (see `raw::FaultKind`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultEffect {
+    /// Radio link cut.
+    LinkOutage,
+    /// Radio packets lost with this probability each way.
+    LinkLoss {
+        /// Loss probability 0..=1.
+        loss: f64,
+    },
+    /// Mocap measurement offset.
+    MocapBias {
+        /// Offset, m.
+        offset_m: Vector3<f64>,
+    },
+    /// Ignores commands, holds slot + offset.
+    Stubborn {
+        /// Offset from its slot, m.
+        offset_m: Vector3<f64>,
+    },
+    /// All mocap frames stop.
+    MocapStop,
+    /// The UAV's dongle is unplugged.
+    DongleUnplug,
+}
+
+/// One scripted fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    /// Start, from mission start.
+    pub at: Duration,
+    /// Agent index, when the fault concerns one.
+    pub uav: Option<usize>,
+    /// What it does.
+    pub effect: FaultEffect,
+    /// How long (`None`: until the end of the run).
+    pub duration: Option<Duration>,
 }
 
 /// What a disturbance does.
@@ -353,6 +406,10 @@ pub struct Disturbance {
 pub struct ScenarioConfig {
     /// RNG seed.
     pub seed: Option<u64>,
+    /// Rate of the simulated Vicon, Hz (default 100, the Tracker UDP stream's usual rate).
+    pub mocap_rate_hz: u32,
+    /// Scripted faults.
+    pub faults: Vec<Fault>,
     /// Simulated duration.
     pub duration: Option<Duration>,
     /// Measurement noise.
