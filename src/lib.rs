@@ -6,6 +6,8 @@ pub mod config;
 pub mod ground;
 pub mod control;
 pub mod mission;
+pub mod operator;
 pub mod record;
+pub mod runtime;
 pub mod scan;
 pub mod sim;

@@ -1,0 +1,1 @@
+//! The operator side of the live daemon (placeholder; filled in below).

@@ -1,0 +1,160 @@
+//! The radio thread for `udp://host:port` Crazyflies (cflib's SITL wire format: one CRTP packet
+//! per datagram, no acks). [`UdpCore`] sends each batch's setpoints as datagrams, acts on the kill
+//! epoch directly (an emergency-stop datagram to every peer, three times), turns received
+//! datagrams into liveness (the link is lost after `link_lost_after` without any datagram) and
+//! hands console lines to the log. It uses one batch slot like a dongle's radio thread.
+
+use flocktime::{Clock, Duration, Instant};
+use radio::crtp::intent::ProtocolVersion;
+use radio::crtp::{dispatch::Downlink, CrtpPacket};
+use radio::link::udp::UdpLink;
+use radio::link::Frame;
+
+use super::radio::{estop_frame, RadioBatch, RuntimeRadioError};
+use super::shared::{Shared, UavLink};
+
+/// Send a null packet to each peer at least this often, so a peer that answers polls shows life.
+const UDP_POLL_PERIOD: Duration = Duration::from_millis(10);
+
+/// One `udp://` Crazyflie.
+#[derive(Debug)]
+pub struct UdpPeer {
+    /// UAV index.
+    pub uav: usize,
+    /// The link.
+    pub link: UdpLink,
+}
+
+/// The UDP radio loop state.
+#[derive(Debug)]
+pub struct UdpCore {
+    index: usize,
+    peers: Vec<UdpPeer>,
+    last_rx: Vec<Option<Instant>>,
+    last_tx: Vec<Option<Instant>>,
+    batch_seen: u64,
+    batch: RadioBatch,
+    kill_seen: u64,
+    estop: Frame,
+    link_lost_after: Duration,
+    local: Vec<UavLink>,
+    console: Vec<String>,
+}
+
+impl UdpCore {
+    /// Batch slot `index`, serving `peers`.
+    pub fn new(
+        index: usize,
+        peers: Vec<UdpPeer>,
+        proto: ProtocolVersion,
+        link_lost_after: Duration,
+    ) -> Result<Self, RuntimeRadioError> {
+        let n = peers.len();
+        Ok(UdpCore {
+            index,
+            peers,
+            last_rx: vec![None; n],
+            last_tx: vec![None; n],
+            batch_seen: 0,
+            batch: RadioBatch::with_links(n),
+            kill_seen: 0,
+            estop: estop_frame(proto).map_err(RuntimeRadioError::Encode)?,
+            link_lost_after,
+            local: vec![UavLink::default(); n],
+            console: vec![String::new(); n],
+        })
+    }
+
+    /// One step: kill, batch, a null packet where due, drain what arrived, publish link status.
+    pub fn service(&mut self, shared: &Shared, clock: &dyn Clock) {
+        let epoch = shared.kill_epoch();
+        if epoch != self.kill_seen {
+            self.kill_seen = epoch;
+            for _ in 0..3 {
+                for p in &self.peers {
+                    let _ = p.link.send(self.estop.bytes());
+                }
+            }
+            tracing::warn!("emergency stop sent to every udp:// Crazyflie");
+        }
+        let now = clock.now();
+        if let Some(slot) = shared.batches.get(self.index) {
+            if slot.read_if_newer(&mut self.batch_seen, &mut self.batch)
+                && self.batch.kill_epoch >= self.kill_seen
+            {
+                for (k, (p, sp)) in self
+                    .peers
+                    .iter()
+                    .zip(self.batch.setpoints.iter())
+                    .enumerate()
+                {
+                    if let Some(f) = sp {
+                        if p.link.send(f.bytes()).is_ok() {
+                            if let Some(t) = self.last_tx.get_mut(k) {
+                                *t = Some(now);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for (k, p) in self.peers.iter().enumerate() {
+            let due = self
+                .last_tx
+                .get(k)
+                .copied()
+                .flatten()
+                .map_or(true, |t| now - t >= UDP_POLL_PERIOD);
+            if due && p.link.send(&[0xFF]).is_ok() {
+                if let Some(t) = self.last_tx.get_mut(k) {
+                    *t = Some(now);
+                }
+            }
+            while let Ok(Some(f)) = p.link.recv(Duration::from_micros(1)) {
+                if let Some(t) = self.last_rx.get_mut(k) {
+                    *t = Some(now);
+                }
+                if let (Ok(pkt), Some(buf)) =
+                    (CrtpPacket::parse(f.bytes()), self.console.get_mut(k))
+                {
+                    if let Ok(Downlink::Console(t)) = Downlink::decode(&pkt) {
+                        buf.push_str(&String::from_utf8_lossy(t.text.as_bytes()));
+                        while let Some(pos) = buf.find('\n') {
+                            let line: String = buf.drain(..=pos).collect();
+                            tracing::info!(uav = p.uav, "console: {}", line.trim_end());
+                        }
+                        if buf.len() > 512 {
+                            buf.clear();
+                        }
+                    }
+                }
+            }
+        }
+        for (k, l) in self.local.iter_mut().enumerate() {
+            let rx = self.last_rx.get(k).copied().flatten();
+            let alive = rx.is_some_and(|t| now - t < self.link_lost_after);
+            l.connected = l.connected || rx.is_some();
+            l.link_ok = alive;
+            l.quality = if alive { 1.0 } else { 0.0 };
+        }
+        let peers = &self.peers;
+        let local = &self.local;
+        shared.links.update(|all| {
+            for (p, l) in peers.iter().zip(local.iter()) {
+                if let Some(d) = all.get_mut(p.uav) {
+                    *d = *l;
+                }
+            }
+        });
+    }
+}
+
+/// The UDP radio thread body.
+pub fn run_udp_thread(mut core: UdpCore, shared: &Shared, clock: &dyn Clock) {
+    while !shared.stopping() {
+        core.service(shared, clock);
+        if let Some(b) = shared.radio_bell(core.index) {
+            b.wait(Duration::from_millis(1));
+        }
+    }
+}

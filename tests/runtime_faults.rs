@@ -1,0 +1,192 @@
+//! Failsafes of the live daemon's cores under simulated time (lock-step over emulated Crazyradio
+//! 2.0 dongles with safelink Crazyflies and a synthetic mocap feed): link cut → landing within
+//! 300 ms; Vicon stopped → hold, then land; dongle unplugged → the rest land; kill → every
+//! Crazyflie hears an emergency stop within 20 ms, also with the control thread stuck; battery
+//! low → land; preflight refusal lists every reason.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+mod runtime_support;
+
+use flockd::control::tick::UavStatus;
+use flockd::mission::{MissionState, OperatorCommand};
+use runtime_support::*;
+
+#[test]
+fn link_cut_at_20s_starts_landing_within_300ms() {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    assert_eq!(rig.ls.control.state(), MissionState::Consensus);
+    rig.cfs[1].lock().unwrap().cf.silent = true;
+    let cut = rig.now();
+    let landing = rig
+        .run_until(at(21.0), |r| r.ls.control.state() == MissionState::Landing)
+        .expect("landing starts");
+    let dt = landing - cut;
+    println!(
+        "link cut at {cut}, landing at {landing} (+{} ms)",
+        dt.as_millis()
+    );
+    assert!(dt.as_millis() <= 300, "landing after {dt:?}");
+    // The other two keep receiving setpoints while landing.
+    let before: Vec<u64> = rig
+        .cfs
+        .iter()
+        .map(|c| c.lock().unwrap().setpoints)
+        .collect();
+    rig.run_to(at(21.5));
+    for i in [0, 2] {
+        assert!(rig.cfs[i].lock().unwrap().setpoints > before[i] + 20);
+    }
+}
+
+#[test]
+fn vicon_stopped_holds_then_lands() {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    rig.mocap.running = false;
+    let stop = rig.now();
+    let hold = rig
+        .run_until(at(21.0), |r| {
+            r.ls.control.ground().tick_stage().len() == 3
+                && r.ls
+                    .control
+                    .ground()
+                    .last_inputs()
+                    .mocap
+                    .iter()
+                    .all(|m| !m.valid)
+        })
+        .expect("poses go stale");
+    assert_eq!(
+        rig.ls.control.state(),
+        MissionState::Consensus,
+        "holds first"
+    );
+    let landing = rig
+        .run_until(at(21.0), |r| r.ls.control.state() == MissionState::Landing)
+        .expect("then lands");
+    println!(
+        "vicon stopped at {stop}: stale at +{} ms (hold), landing at +{} ms",
+        (hold - stop).as_millis(),
+        (landing - stop).as_millis()
+    );
+    assert!(landing > hold);
+    let hold_ms = c.failsafe.mocap_stale_hold.as_millis();
+    assert!((landing - stop).as_millis() <= hold_ms + 100);
+    let _ = UavStatus::Holding;
+}
+
+#[test]
+fn dongle_unplugged_loses_its_links_and_the_rest_land() {
+    let c = config(3, |i| usize::from(i == 2));
+    let mut rig = Rig::new(&c, 2, |i| usize::from(i == 2));
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    rig.ls.radios[1]
+        .radio_mut()
+        .backend_mut()
+        .set_plugged(false);
+    let t = rig.now();
+    let landing = rig
+        .run_until(at(21.0), |r| r.ls.control.state() == MissionState::Landing)
+        .expect("landing starts");
+    println!(
+        "dongle 1 unplugged at {t}: landing at +{} ms",
+        (landing - t).as_millis()
+    );
+    assert!((landing - t).as_millis() <= 300);
+    assert!(!rig.ls.radios[1].dongle_ok());
+    let before: Vec<u64> = rig
+        .cfs
+        .iter()
+        .map(|c| c.lock().unwrap().setpoints)
+        .collect();
+    rig.run_to(at(21.5));
+    for i in [0, 1] {
+        assert!(
+            rig.cfs[i].lock().unwrap().setpoints > before[i] + 20,
+            "cf{} landed under control",
+            i + 1
+        );
+    }
+}
+
+fn kill_reaches_everyone(stalled: bool) {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    rig.ls.control_stalled = stalled;
+    let t = rig.now();
+    rig.ls.shared.command(OperatorCommand::Kill);
+    rig.run_to(at(20.1));
+    for (i, cf) in rig.cfs.iter().enumerate() {
+        let got = cf.lock().unwrap().estop_at.expect("e-stop heard");
+        let dt = got - t;
+        println!(
+            "stalled={stalled}: cf{} heard the e-stop after {} us",
+            i + 1,
+            dt.as_micros()
+        );
+        assert!(dt.as_millis() < 20);
+    }
+    if !stalled {
+        assert_eq!(rig.ls.control.state(), MissionState::Killed);
+    }
+}
+
+#[test]
+fn kill_reaches_every_crazyflie_within_20ms() {
+    kill_reaches_everyone(false);
+}
+
+#[test]
+fn kill_reaches_every_crazyflie_within_20ms_with_control_stuck() {
+    kill_reaches_everyone(true);
+}
+
+#[test]
+fn battery_low_lands() {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    // Telemetry log block: [block][ts 3 bytes][vbat f32][supervisor u16] on port 5 ch 2.
+    let mut pkt = vec![0x52, flockd::runtime::radio::TELEMETRY_BLOCK_ID, 1, 0, 0];
+    pkt.extend_from_slice(&3.0f32.to_le_bytes());
+    pkt.extend_from_slice(&0u16.to_le_bytes());
+    rig.cfs[0].lock().unwrap().cf.push_downlink(&pkt);
+    let t = rig.now();
+    let landing = rig
+        .run_until(at(21.0), |r| r.ls.control.state() == MissionState::Landing)
+        .expect("landing starts");
+    println!(
+        "battery 3.0 V reported at {t}: landing at +{} ms",
+        (landing - t).as_millis()
+    );
+}
+
+#[test]
+fn preflight_refusal_lists_every_reason() {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.cfs[2].lock().unwrap().cf.silent = true;
+    rig.mocap.running = false;
+    rig.run_to(at(0.5));
+    rig.ls.shared.command(OperatorCommand::TakeOff);
+    rig.run_to(at(1.0));
+    assert_eq!(rig.ls.control.state(), MissionState::Idle);
+    let reasons = rig.ls.control.last_refusal().to_vec();
+    println!("refused: {reasons:?}");
+    assert!(reasons.iter().any(|r| r == "cf3: not connected"));
+    assert!(reasons.iter().any(|r| r == "cf1: not seen by mocap"));
+}
