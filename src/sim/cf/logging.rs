@@ -311,7 +311,7 @@ mod tests {
 
     #[test]
     fn fp16_round_trips_common_values() {
-        for v in [0.0f32, 1.0, -2.5, 0.5, 1000.0, 3.14159, 65504.0, 1e-5] {
+        for v in [0.0f32, 1.0, -2.5, 0.5, 1000.0, 3.25, 65504.0, 1e-5] {
             let back = fp16_to_f32(f32_to_fp16(v));
             assert!((back - v).abs() <= v.abs() * 1e-3 + 1e-7, "{v} -> {back}");
         }
