@@ -35,6 +35,40 @@ enum Command {
         #[arg(long = "address", value_parser = flockd::scan::parse_address, default_values = ["E7E7E7E7E7"])]
         addresses: Vec<[u8; 5]>,
     },
+    /// Fly the swarm live: radio threads, 200 Hz control loop, failsafes, keys, control socket.
+    Run {
+        /// The flockd YAML config.
+        config: PathBuf,
+        /// No terminal view; status goes to the log (stderr).
+        #[arg(long)]
+        headless: bool,
+        /// Control socket path (default $XDG_RUNTIME_DIR/flockd.sock or /tmp/flockd.sock).
+        #[arg(long)]
+        socket: Option<PathBuf>,
+        /// Ignore the config's mission script: only the operator's keys/commands fly.
+        #[arg(long)]
+        no_script: bool,
+        /// Emulated dongles and mocap (no hardware; the Crazyflies do not fly).
+        #[arg(long)]
+        emulated: bool,
+        /// Run the control tick as soon as a mocap frame arrives (deadlines still apply).
+        #[arg(long)]
+        mocap_trigger: bool,
+        /// Run folder (default: recording.out_dir/run-<unix time>).
+        #[arg(long)]
+        record_dir: Option<PathBuf>,
+        /// Log file while the terminal view is shown.
+        #[arg(long, default_value = "flockd.log")]
+        log: PathBuf,
+    },
+    /// Send one command to a running `flockd run` over its control socket.
+    Ctl {
+        /// takeoff | land | emergency-land | kill | waypoint | consensus | quit | reset | status
+        command: String,
+        /// Control socket path.
+        #[arg(long)]
+        socket: Option<PathBuf>,
+    },
 }
 
 fn init_tracing() {
@@ -64,9 +98,47 @@ fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn init_tracing_file(path: &PathBuf) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    match std::fs::File::create(path) {
+        Ok(f) => {
+            let _ = tracing_subscriber::fmt()
+                .with_env_filter(filter)
+                .with_ansi(false)
+                .with_writer(std::sync::Mutex::new(f))
+                .try_init();
+        }
+        Err(_) => init_tracing(),
+    }
+}
+
+fn run(config: &PathBuf, opts: flockd::operator::OperatorOptions) -> anyhow::Result<()> {
+    let report = flockd::operator::run_live(config, &opts)
+        .with_context(|| format!("flockd run {} failed", config.display()))?;
+    eprintln!("flockd run ended: {:?}", report.reason);
+    if let Some(l) = report.loop_stats {
+        eprintln!(
+            "control loop: {} ticks, period p50 {} us p99 {} us, jitter p99 {} us max {} us, {} deadline misses",
+            l.ticks, l.period.p50_us, l.period.p99_us, l.jitter.p99_us, l.jitter.max_us, l.deadline_misses
+        );
+    }
+    match report.panicked {
+        Some(t) => anyhow::bail!("thread {t} panicked"),
+        None => Ok(()),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_tracing();
+    match &cli.command {
+        Command::Run {
+            headless: false,
+            log,
+            ..
+        } => init_tracing_file(log),
+        _ => init_tracing(),
+    }
     let result = match &cli.command {
         Command::Check { config } => check(config),
         Command::Scan {
@@ -78,6 +150,36 @@ fn main() -> ExitCode {
             rates: rates.clone(),
             addresses: addresses.clone(),
         }),
+        Command::Run {
+            config,
+            headless,
+            socket,
+            no_script,
+            emulated,
+            mocap_trigger,
+            record_dir,
+            log: _,
+        } => run(
+            config,
+            flockd::operator::OperatorOptions {
+                headless: *headless,
+                socket: socket
+                    .clone()
+                    .unwrap_or_else(flockd::operator::socket::default_socket_path),
+                no_script: *no_script,
+                emulated: *emulated,
+                mocap_trigger: *mocap_trigger,
+                record_dir: record_dir.clone(),
+            },
+        ),
+        Command::Ctl { command, socket } => {
+            let path = socket
+                .clone()
+                .unwrap_or_else(flockd::operator::socket::default_socket_path);
+            flockd::operator::socket::ctl(&path, command)
+                .map(|r| print!("{r}"))
+                .with_context(|| format!("flockd ctl {command} ({})", path.display()))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,1 +1,47 @@
-//! The operator side of the live daemon (placeholder; filled in below).
+//! The operator side of the live daemon: keys ([`keys`], a pure key → command map), the status
+//! text ([`view`], pure), the terminal ([`term`], the only module that touches the terminal:
+//! crossterm raw mode, restored on exit and on panic), the local control socket ([`socket`]:
+//! Unix, mode 0600, connections from another user refused; and the `flockd ctl` client), and
+//! [`run`]: the tokio side (socket server, Ctrl-C / SIGTERM: first lands then exits, second kills)
+//! around a running `runtime::DaemonHandle`, plus the `flockd run` entry point.
+
+pub mod keys;
+pub mod run;
+pub mod socket;
+pub mod term;
+pub mod view;
+
+pub use run::{run_live, supervise, OperatorOptions};
+
+/// Errors of the operator side.
+#[derive(Debug, thiserror::Error)]
+pub enum OperatorError {
+    /// The config could not be loaded.
+    #[error("config {path}: {source}")]
+    Config {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: crate::config::ConfigError,
+    },
+    /// The daemon could not be built or started.
+    #[error(transparent)]
+    Runtime(#[from] crate::runtime::RuntimeError),
+    /// The control socket failed.
+    #[error("control socket {}", path.display())]
+    Socket {
+        /// The socket path.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The terminal could not be set up.
+    #[error("terminal: {0}")]
+    Terminal(std::io::Error),
+    /// The tokio runtime could not be built.
+    #[error("async runtime: {0}")]
+    Tokio(std::io::Error),
+    /// The daemon replied with an error.
+    #[error("daemon refused: {0}")]
+    Refused(String),
+}

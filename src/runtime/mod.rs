@@ -14,6 +14,7 @@
 
 pub mod control;
 pub mod daemon;
+pub mod emulated;
 pub mod lockstep;
 pub mod mocap;
 pub mod radio;

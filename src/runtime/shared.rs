@@ -315,7 +315,8 @@ impl Shared {
     }
 
     /// A thread panicked: record it and make the others safe. A control-thread panic kills
-    /// (nobody can fly a closed-loop landing any more); any other panic lands the swarm.
+    /// (nobody can fly a closed-loop landing any more); any other panic lands the swarm and then
+    /// exits (`Quit`).
     pub fn on_panic(&self, thread: &str, is_control: bool) {
         {
             let mut g = lock(&self.panicked);
@@ -327,7 +328,7 @@ impl Shared {
         if is_control {
             self.kill();
         } else {
-            self.command(OperatorCommand::Land);
+            self.command(OperatorCommand::Quit);
         }
     }
 

@@ -1,0 +1,67 @@
+//! The status text (pure): per UAV state, data health, position, link quality and RSSI,
+//! battery, trust in each neighbour; loop period and jitter, deadline misses, mocap rate, dropped
+//! records, the last take-off refusal. The terminal, the control socket's `status` and the
+//! headless log all show this text.
+
+use std::fmt::Write as _;
+
+use crate::runtime::StatusView;
+
+/// Render `s` as lines (no trailing newline on the last).
+pub fn render(s: &StatusView) -> Vec<String> {
+    let mut out = Vec::with_capacity(s.uavs.len() + 8);
+    let l = &s.loop_stats;
+    out.push(format!(
+        "flockd  t={:.1}s  state: {}  loop: period p50 {} us p99 {} us  jitter p99 {} us max {} us  misses {}  mocap {:.0} Hz  dropped records {}",
+        s.t_s,
+        s.state,
+        l.period.p50_us,
+        l.period.p99_us,
+        l.jitter.p99_us,
+        l.jitter.max_us,
+        l.deadline_misses,
+        s.mocap_rate_hz,
+        s.records_dropped
+    ));
+    out.push(format!(
+        "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6}  trust d_ij",
+        "uav", "mocap", "x_m", "y_m", "z_m", "link", "qual", "rssi", "vbat"
+    ));
+    for u in &s.uavs {
+        let mut trust = String::new();
+        for (j, d) in &u.trust {
+            let name = s.uavs.get(*j).map_or("?", |r| r.name.as_str());
+            let _ = write!(trust, "{name}:{d:.2} ");
+        }
+        out.push(format!(
+            "{:<8} {:<6} {:>7.3} {:>7.3} {:>7.3}  {:<5} {:>5.2} {:>6} {:>6}  {}",
+            u.name,
+            u.data,
+            u.pos_m[0],
+            u.pos_m[1],
+            u.pos_m[2],
+            if u.link.link_ok {
+                "ok"
+            } else if u.link.connected {
+                "LOST"
+            } else {
+                "none"
+            },
+            u.link.quality,
+            u.link
+                .rssi_dbm
+                .map_or_else(|| "-".to_owned(), |r| format!("{r:.0}")),
+            u.link
+                .battery_v
+                .map_or_else(|| "-".to_owned(), |v| format!("{v:.2}")),
+            trust.trim_end()
+        ));
+    }
+    if !s.last_refusal.is_empty() {
+        out.push(format!("take-off refused: {}", s.last_refusal.join("; ")));
+    }
+    if let Some(p) = &s.panicked {
+        out.push(format!("THREAD PANICKED: {p} (the others land or kill)"));
+    }
+    out
+}

@@ -1,0 +1,134 @@
+//! Emulated seams for running the real daemon threads without hardware (`flockd run
+//! --emulated`, the tmux key test, the latency bench): one emulated Crazyradio 2.0 per dongle
+//! the config names, a safelink Crazyflie radio per robot on it, and [`StandingMocap`], a mocap
+//! source that reports every robot standing at its initial position (with a sub-millimetre
+//! dither so the frozen-body check stays quiet) at a fixed rate, paced by the host clock.
+//! The emulated Crazyflies do not fly: this exercises threads, keys, failsafes and timing, not
+//! physics (that is `flockd sim`).
+
+use flocktime::{Clock, Duration, Instant, SimClock, SystemClock};
+use radio::dongle::{
+    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode, SafelinkCf,
+};
+use radio::uri::{DataRate, DongleSelector, Uri};
+
+use super::RuntimeError;
+use crate::config::Config;
+
+/// One emulated CR2 per dongle the robots use, each with a safelink Crazyflie per robot.
+pub fn emulated_dongles(
+    c: &Config,
+    seed: u64,
+) -> Result<Vec<(DongleSelector, Crazyradio<EmulatedCrazyradio>)>, RuntimeError> {
+    let mut out: Vec<(DongleSelector, EmulatedCrazyradio)> = Vec::new();
+    for r in &c.robots {
+        let Uri::Radio(u) = &r.uri else { continue };
+        let k = match out.iter().position(|(s, _)| *s == u.dongle) {
+            Some(k) => k,
+            None => {
+                let emu = EmulatedCrazyradio::new(
+                    DongleModel::CR2_LATEST,
+                    SimClock::new(),
+                    seed + out.len() as u64,
+                );
+                out.push((u.dongle, emu));
+                out.len() - 1
+            }
+        };
+        let rate = match u.rate {
+            DataRate::Dr250K => RateCode::R250K,
+            DataRate::Dr1M => RateCode::R1M,
+            DataRate::Dr2M => RateCode::R2M,
+        };
+        if let Some((_, emu)) = out.get_mut(k) {
+            emu.add_peer(
+                Box::new(SafelinkCf::new(u.channel.get(), rate, u.address.bytes())),
+                LinkModel::PERFECT,
+            );
+        }
+    }
+    out.into_iter()
+        .map(|(sel, emu)| {
+            Crazyradio::open(emu, DriverConfig::default())
+                .map(|r| (sel, r))
+                .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))
+        })
+        .collect()
+}
+
+/// Every robot standing at its initial position, `rate_hz` frames per second.
+pub struct StandingMocap {
+    clock: SystemClock,
+    period: Duration,
+    next: Instant,
+    frame: vicon::MocapFrame,
+    pos: Vec<(vicon::BodyName, [f64; 3])>,
+}
+
+impl std::fmt::Debug for StandingMocap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StandingMocap")
+            .field("bodies", &self.pos.len())
+            .finish()
+    }
+}
+
+impl StandingMocap {
+    /// For the robots of `c`, stamped with `clock`.
+    pub fn new(c: &Config, clock: SystemClock, rate_hz: u32) -> Self {
+        let pos = c
+            .robots
+            .iter()
+            .filter_map(|r| {
+                let p = r.initial_position_m;
+                vicon::BodyName::from_str(&r.mocap_name)
+                    .ok()
+                    .map(|n| (n, [p.x, p.y, p.z]))
+            })
+            .collect();
+        let next = clock.now();
+        StandingMocap {
+            clock,
+            period: Duration::from_micros(1_000_000 / u64::from(rate_hz.max(1))),
+            next,
+            frame: vicon::MocapFrame::default(),
+            pos,
+        }
+    }
+}
+
+impl vicon::MocapSource for StandingMocap {
+    fn recv_timeout(
+        &mut self,
+        timeout: Duration,
+    ) -> Result<Option<&vicon::MocapFrame>, vicon::Error> {
+        let now = self.clock.now();
+        if self.next > now + timeout {
+            self.clock.sleep_until(now + timeout);
+            return Ok(None);
+        }
+        self.clock.sleep_until(self.next);
+        self.next = self.next + self.period;
+        let no = self.frame.frame_no.wrapping_add(1);
+        self.frame.frame_no = no;
+        self.frame.rx_time = self.clock.now();
+        self.frame.bodies.clear();
+        let d = 1e-4 * f64::from(no % 7);
+        for (name, p) in &self.pos {
+            let _ = self.frame.bodies.push(vicon::Body {
+                name: *name,
+                pos_m: [p[0] + d, p[1], p[2] + d],
+                quat: vicon::Quat::IDENTITY,
+                occluded: false,
+            });
+        }
+        Ok(Some(&self.frame))
+    }
+
+    fn stats(&self) -> vicon::RxStats {
+        vicon::RxStats {
+            frames: u64::from(self.frame.frame_no),
+            ..vicon::RxStats::default()
+        }
+    }
+}
