@@ -231,6 +231,12 @@ impl GroundStation {
         })
     }
 
+    /// Start the mission script's clock at `t` instead of at construction (the simulator lets
+    /// links and mocap settle first, as an operator would before pressing take-off).
+    pub fn set_script_start(&mut self, t: Instant) {
+        self.runner = ScriptRunner::new(t);
+    }
+
     /// Step 2, ingest: digest one mocap frame.
     pub fn on_mocap_frame(&mut self, now: Instant, frame: &vicon::MocapFrame) {
         self.quality.step(now, frame);
@@ -256,6 +262,11 @@ impl GroundStation {
     /// Pose-quality counters.
     pub fn quality(&self) -> &vicon::PoseQuality {
         &self.quality
+    }
+
+    /// The output of the last tick.
+    pub fn last_output(&self) -> crate::control::tick::TickOutput<'_> {
+        self.tick.last_output()
     }
 
     /// The inputs of the last tick.

@@ -23,6 +23,21 @@ enum Command {
         /// The flockd YAML config.
         config: PathBuf,
     },
+    /// Fly the config's swarm in the built-in simulator (lock-step simulated time) and write a
+    /// run folder (ticks.csv, trust.csv, events.jsonl, summary.json, plots).
+    Sim {
+        /// The flockd YAML config (e.g. config/experiment-1.yaml).
+        config: PathBuf,
+        /// Run folder (default: <recording.out_dir>/<config name>-seed<seed>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// RNG seed (default: the scenario's, else 1).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Run the live threads in real time instead (not available yet).
+        #[arg(long)]
+        realtime: bool,
+    },
     /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
     Scan {
         /// Channels to probe, e.g. `0-125` or `80`; omit to only list dongles.
@@ -92,6 +107,31 @@ fn check(path: &PathBuf) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn sim(
+    path: &PathBuf,
+    out: Option<PathBuf>,
+    seed: Option<u64>,
+    realtime: bool,
+) -> anyhow::Result<()> {
+    if realtime {
+        anyhow::bail!("--realtime needs the live daemon, which is not wired into `sim` yet; run without it for lock-step simulation");
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    let base = path.parent().unwrap_or_else(|| std::path::Path::new("."));
+    let config = Config::from_yaml_str(&text, base)
+        .with_context(|| format!("config {} is invalid", path.display()))?;
+    let name = flockd::sim::run::default_name(path);
+    let opts = flockd::sim::run::SimOptions {
+        out_dir: out,
+        seed,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
+    let r = flockd::sim::run::run(&config, &text, &name, &opts).context("simulation failed")?;
+    print!("{}", flockd::sim::run::report(&name, &r));
+    Ok(())
+}
+
 fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
     let out = flockd::scan::run(&req).context("scan failed")?;
     print!("{out}");
@@ -141,6 +181,12 @@ fn main() -> ExitCode {
     }
     let result = match &cli.command {
         Command::Check { config } => check(config),
+        Command::Sim {
+            config,
+            out,
+            seed,
+            realtime,
+        } => sim(config, out.clone(), *seed, *realtime),
         Command::Scan {
             channels,
             rates,

@@ -280,6 +280,14 @@ impl Tick {
         )
     }
 
+    /// The output of the latest [`Tick::step`] (commands and record), borrowed again.
+    pub fn last_output(&self) -> TickOutput<'_> {
+        TickOutput {
+            commands: &self.commands,
+            record: &self.record,
+        }
+    }
+
     /// The graph in CSR form (edge order of the record's per-edge fields).
     pub fn csr(&self) -> &Csr {
         &self.csr

@@ -31,6 +31,15 @@ pub struct RunMeta {
     pub push: Option<PushWindow>,
     /// Plot title prefix, e.g. the config file name.
     pub title: String,
+    /// Mission start: every time in the run folder is relative to it (the simulator's warm-up,
+    /// before the mission starts, has negative times).
+    pub t0: flocktime::Instant,
+}
+
+/// Seconds from `t0` to `t` (negative before `t0`), exact to the microsecond.
+pub fn rel_s(t: flocktime::Instant, t0: flocktime::Instant) -> f64 {
+    let d = i128::from(t.as_micros()) - i128::from(t0.as_micros());
+    d as f64 * 1e-6
 }
 
 /// Plot samples are kept at most this often, s (plots need no more than 50 Hz).
@@ -121,7 +130,7 @@ impl RunRecorder {
         truth: Option<&[Vector3<f64>]>,
         link_quality: &[f64],
     ) -> Result<(), RecordError> {
-        let t_s = rec.now.as_secs_f64();
+        let t_s = rel_s(rec.now, self.meta.t0);
         self.inputs.write(inputs)?;
         if self.last_state != Some(rec.state) {
             let from = self.last_state.map_or("start", MissionState::name);

@@ -4,4 +4,6 @@
 pub mod cf;
 pub mod firmware;
 pub mod plant;
+pub mod run;
 pub mod udp_server;
+pub mod world;
