@@ -8,6 +8,7 @@ pub mod control;
 pub mod mission;
 pub mod operator;
 pub mod record;
+pub mod replay;
 pub mod runtime;
 pub mod scan;
 pub mod sim;

@@ -38,6 +38,12 @@ enum Command {
         #[arg(long)]
         realtime: bool,
     },
+    /// Feed a run folder's recorded inputs through the controller and mission again and report
+    /// whether every output matches the recording exactly.
+    Replay {
+        /// The run folder (from `flockd sim` or `flockd run`).
+        run_dir: PathBuf,
+    },
     /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
     Scan {
         /// Channels to probe, e.g. `0-125` or `80`; omit to only list dongles.
@@ -132,6 +138,28 @@ fn sim(
     Ok(())
 }
 
+fn replay(dir: &std::path::Path) -> anyhow::Result<()> {
+    let r =
+        flockd::replay::replay(dir).with_context(|| format!("cannot replay {}", dir.display()))?;
+    println!(
+        "replay {}: {} ticks, {} tick rows and {} trust rows compared, {} mismatches",
+        dir.display(),
+        r.ticks,
+        r.rows,
+        r.trust_rows,
+        r.mismatches
+    );
+    if let Some(m) = &r.first_mismatch {
+        println!("  first mismatch: {m}");
+    }
+    if r.exact() {
+        println!("  EXACT MATCH");
+        Ok(())
+    } else {
+        anyhow::bail!("replay does not match the recording")
+    }
+}
+
 fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
     let out = flockd::scan::run(&req).context("scan failed")?;
     print!("{out}");
@@ -181,6 +209,7 @@ fn main() -> ExitCode {
     }
     let result = match &cli.command {
         Command::Check { config } => check(config),
+        Command::Replay { run_dir } => replay(run_dir),
         Command::Sim {
             config,
             out,

@@ -125,13 +125,15 @@ fn draw(path: &Path, spec: &PlotSpec<'_>) -> Result<(), String> {
                 style,
             ))
             .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                m.label.clone(),
-                (m.t_s, y1),
-                ("sans-serif", 13).into_font(),
-            )))
-            .map_err(|e| e.to_string())?;
+        if !m.label.is_empty() {
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    m.label.clone(),
+                    (m.t_s, y1),
+                    ("sans-serif", 13).into_font(),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
     }
     for (k, s) in spec.series.iter().enumerate() {
         let color = COLORS.get(k % COLORS.len()).copied().unwrap_or(BLACK);

@@ -58,6 +58,7 @@ pub struct RunRecorder {
     last_plot_s: f64,
     xs: Vec<Series>,
     ys: Vec<Series>,
+    zs: Vec<Series>,
     ds: Vec<Series>,
     rows: u64,
 }
@@ -97,6 +98,7 @@ impl RunRecorder {
             summary: SummaryAcc::new(meta.names.clone(), meta.push),
             xs: series(""),
             ys: series(""),
+            zs: series(""),
             ds,
             last_state: None,
             last_plot_s: f64::NEG_INFINITY,
@@ -178,6 +180,9 @@ impl RunRecorder {
                 if let Some(s) = self.ys.get_mut(i) {
                     s.points.push((t_s, p[1]));
                 }
+                if let Some(s) = self.zs.get_mut(i) {
+                    s.points.push((t_s, p[2]));
+                }
             }
         }
         for (k, &(i, j)) in self.meta.edges.iter().enumerate() {
@@ -204,19 +209,24 @@ impl RunRecorder {
     }
 
     /// Close every file, write `summary.json` (the per-UAV results merged into `extra`) and the
-    /// plots. Returns the per-UAV results.
-    pub fn finish(self, extra: serde_json::Value) -> Result<Vec<UavSummary>, RecordError> {
+    /// plots. Returns the per-UAV results and the followers' joint RMS after the push.
+    pub fn finish(
+        self,
+        extra: serde_json::Value,
+    ) -> Result<(Vec<UavSummary>, Option<f64>), RecordError> {
         self.ticks.finish()?;
         self.trust.finish()?;
         self.events.finish()?;
         self.inputs.finish()?;
         let uavs = self.summary.finish();
+        let followers = self.summary.followers_rms_after_push_m();
         let mut obj = match extra {
             serde_json::Value::Object(m) => m,
             _ => serde_json::Map::new(),
         };
         obj.insert("uavs".into(), json!(uavs));
         obj.insert("push".into(), json!(self.meta.push));
+        obj.insert("followers_rms_after_push_m".into(), json!(followers));
         write_json(
             &self.dir.join("summary.json"),
             &serde_json::Value::Object(obj),
@@ -233,7 +243,7 @@ impl RunRecorder {
                     },
                     Marker {
                         t_s: p.end_s,
-                        label: "release".into(),
+                        label: String::new(),
                     },
                 ]
             })
@@ -260,6 +270,16 @@ impl RunRecorder {
             },
         )?;
         line_plot(
+            &self.dir.join("positions_z.png"),
+            &PlotSpec {
+                title: &format!("{title}: altitude (take-off, hover, landing)"),
+                y_label: "z [m]",
+                series: &self.zs,
+                markers: &markers,
+                y_range: None,
+            },
+        )?;
+        line_plot(
             &self.dir.join("trust.png"),
             &PlotSpec {
                 title: &format!("{title}: trust weights d_ij"),
@@ -269,6 +289,6 @@ impl RunRecorder {
                 y_range: Some((0.0, 1.05)),
             },
         )?;
-        Ok(uavs)
+        Ok((uavs, followers))
     }
 }

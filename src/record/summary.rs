@@ -62,6 +62,8 @@ pub struct SummaryAcc {
     push: Option<PushWindow>,
     accs: Vec<Acc>,
     last_t_s: f64,
+    followers_sum2: f64,
+    followers_n: u64,
 }
 
 impl SummaryAcc {
@@ -73,6 +75,8 @@ impl SummaryAcc {
             push,
             accs,
             last_t_s: 0.0,
+            followers_sum2: 0.0,
+            followers_n: 0,
         }
     }
 
@@ -98,6 +102,10 @@ impl SummaryAcc {
                 if consensus {
                     a.sum2_after += err_m * err_m;
                     a.n_after += 1;
+                    if uav != p.uav {
+                        self.followers_sum2 += err_m * err_m;
+                        self.followers_n += 1;
+                    }
                 }
                 if t_s <= p.end_s + PEAK_WINDOW_S {
                     a.peak = Some(a.peak.map_or(err_m, |pk: f64| pk.max(err_m)));
@@ -107,6 +115,12 @@ impl SummaryAcc {
                 }
             }
         }
+    }
+
+    /// RMS slot error of every UAV but the pushed one, over all of them and every consensus
+    /// tick from the push start on: √(mean over ticks of Σ_followers |δ_i|² / n_followers), m.
+    pub fn followers_rms_after_push_m(&self) -> Option<f64> {
+        (self.followers_n > 0).then(|| (self.followers_sum2 / self.followers_n as f64).sqrt())
     }
 
     /// The per-UAV results.

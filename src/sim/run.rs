@@ -54,6 +54,8 @@ pub struct SimResult {
     pub dir: PathBuf,
     /// Per-UAV summary.
     pub uavs: Vec<UavSummary>,
+    /// Joint RMS slot error of the UAVs that were not pushed, from the push start on, m.
+    pub followers_rms_after_push_m: Option<f64>,
     /// Ticks simulated.
     pub ticks: u64,
     /// Wall time taken.
@@ -238,10 +240,11 @@ pub fn run(
             "rejected_volume": q.outlier_volume,
         },
     });
-    let uavs = rec.finish(extra)?;
+    let (uavs, followers_rms_after_push_m) = rec.finish(extra)?;
     Ok(SimResult {
         dir,
         uavs,
+        followers_rms_after_push_m,
         ticks: n_ticks,
         wall,
         final_state,
@@ -279,6 +282,12 @@ pub fn report(name: &str, r: &SimResult) -> String {
             u.settling_time_s
                 .map_or("never".to_owned(), |v| format!("{v:.2} s")),
             u.final_error_m
+        );
+    }
+    if let Some(f) = r.followers_rms_after_push_m {
+        let _ = writeln!(
+            o,
+            "  followers (not pushed), joint rms after the push: {f:.4} m"
         );
     }
     o
