@@ -44,6 +44,25 @@ enum Command {
         /// The run folder (from `flockd sim` or `flockd run`).
         run_dir: PathBuf,
     },
+    /// Serve the simulated world alone, paced to the wall clock: each emulated Crazyflie on
+    /// udp://127.0.0.1:<port>+i (cflib's SITL format) and the fake Vicon streaming to the config's
+    /// mocap address. Fly it with `flockd run` from another process, or cflib.
+    World {
+        /// The flockd YAML config.
+        config: PathBuf,
+        /// First UDP port.
+        #[arg(long, default_value_t = 19850)]
+        port: u16,
+        /// Where the fake Vicon sends (default: the config's mocap bind address).
+        #[arg(long)]
+        vicon_dest: Option<std::net::SocketAddr>,
+        /// Stop after this many seconds (default: until interrupted).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// RNG seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
     Scan {
         /// Channels to probe, e.g. `0-125` or `80`; omit to only list dongles.
@@ -160,6 +179,38 @@ fn replay(dir: &std::path::Path) -> anyhow::Result<()> {
     }
 }
 
+fn world(
+    path: &std::path::Path,
+    port: u16,
+    vicon_dest: Option<std::net::SocketAddr>,
+    seconds: Option<f64>,
+    seed: u64,
+) -> anyhow::Result<()> {
+    let config =
+        Config::load(path).with_context(|| format!("config {} is invalid", path.display()))?;
+    let opts = flockd::sim::serve::WorldOptions {
+        base_port: port,
+        vicon_dest,
+        duration: seconds.map(flocktime::Duration::from_secs_f64),
+        seed,
+        ..Default::default()
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let names: Vec<String> = config.robots.iter().map(|r| r.name.clone()).collect();
+    let stats = flockd::sim::serve::serve(&config, &opts, &stop, |addrs, dest| {
+        for (name, a) in names.iter().zip(addrs) {
+            println!("{name}: udp://{a}");
+        }
+        println!("fake Vicon -> {dest}");
+    })
+    .context("world failed")?;
+    println!(
+        "world stopped after {:.1} s, {} Vicon datagrams sent",
+        stats.seconds, stats.vicon_sent
+    );
+    Ok(())
+}
+
 fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
     let out = flockd::scan::run(&req).context("scan failed")?;
     print!("{out}");
@@ -209,6 +260,13 @@ fn main() -> ExitCode {
     }
     let result = match &cli.command {
         Command::Check { config } => check(config),
+        Command::World {
+            config,
+            port,
+            vicon_dest,
+            seconds,
+            seed,
+        } => world(config, *port, *vicon_dest, *seconds, *seed),
         Command::Replay { run_dir } => replay(run_dir),
         Command::Sim {
             config,

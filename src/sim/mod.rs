@@ -5,5 +5,6 @@ pub mod cf;
 pub mod firmware;
 pub mod plant;
 pub mod run;
+pub mod serve;
 pub mod udp_server;
 pub mod world;

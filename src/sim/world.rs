@@ -31,7 +31,7 @@ use vicon::fake::{FakeVicon, NoiseModel, OutFrame, PoseProvider};
 use vicon::{Bodies, Body, BodyName, MocapFrame, Quat};
 
 use super::cf::nrf::Nrf51;
-use super::cf::{CfConfig, EmulatedCrazyflie};
+use super::cf::{CfConfig, CrtpDevice, EmulatedCrazyflie};
 use super::plant::{AirframeParams, GRAVITY_MPS2};
 use crate::config::{
     Config, DisturbanceEffect, DongleKind, FaultEffect, PoseStreaming, ScenarioConfig,
@@ -41,6 +41,22 @@ use crate::ground::UavHealth;
 
 /// One emulated Crazyflie behind its nRF51, shared by the world (physics) and its dongle (air).
 pub type SharedCf = Arc<Mutex<Nrf51<EmulatedCrazyflie>>>;
+
+/// A world Crazyflie seen without its radio: CRTP straight to the STM32 side, as cflib's SITL UDP
+/// format carries it (no safelink, no null-packet side channel).
+#[derive(Debug, Clone)]
+pub struct UdpFacing(pub SharedCf);
+
+impl CrtpDevice for UdpFacing {
+    fn uplink(&mut self, now: Instant, frame: &[u8]) {
+        if let Ok(mut g) = self.0.lock() {
+            g.device_mut().uplink(now, frame);
+        }
+    }
+    fn downlink(&mut self) -> Option<radio::crtp::CrtpPacket> {
+        self.0.lock().ok()?.device_mut().downlink()
+    }
+}
 
 /// Why the world could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -123,6 +139,8 @@ pub struct World {
     counters: WorldCounters,
     killed: bool,
     mission_start: Instant,
+    keep_datagrams: bool,
+    datagrams: Vec<Vec<u8>>,
 }
 
 fn model_of(c: &Config, sel: Option<&DongleSelector>) -> DongleModel {
@@ -149,6 +167,22 @@ impl World {
     /// Build the world for `c` with RNG `seed`, everything on the floor at the initial positions.
     /// Scripted disturbance and fault times count from `mission_start`.
     pub fn new(c: &Config, seed: u64, mission_start: Instant) -> Result<Self, WorldError> {
+        Self::build(c, seed, mission_start, true)
+    }
+
+    /// A world whose Crazyflies are not on emulated dongles: the harness serves them some other
+    /// way (`flockd world` serves each on UDP through [`UdpFacing`]) and mocap frames are also
+    /// kept as raw Tracker datagrams ([`World::take_datagrams`]).
+    pub fn standalone(c: &Config, seed: u64) -> Result<Self, WorldError> {
+        Self::build(c, seed, Instant::ZERO, false)
+    }
+
+    fn build(
+        c: &Config,
+        seed: u64,
+        mission_start: Instant,
+        attach_radio: bool,
+    ) -> Result<Self, WorldError> {
         let scenario = c.scenario.clone().unwrap_or(ScenarioConfig {
             seed: None,
             mocap_rate_hz: 100,
@@ -199,6 +233,14 @@ impl World {
                 now,
             );
             let shared: SharedCf = Arc::new(Mutex::new(Nrf51::new(cf, channel, rate, address)));
+            names.push(
+                BodyName::from_str(&r.mocap_name).map_err(|_| WorldError::Name(r.name.clone()))?,
+            );
+            if !attach_radio {
+                cfs.push(shared);
+                route.push((usize::MAX, usize::MAX));
+                continue;
+            }
             let d_idx = match dongles.iter().position(|d| d.selector == selector) {
                 Some(k) => k,
                 None => {
@@ -258,9 +300,6 @@ impl World {
             d.members.push((i, link, peer));
             route.push((d_idx, link));
             cfs.push(shared);
-            names.push(
-                BodyName::from_str(&r.mocap_name).map_err(|_| WorldError::Name(r.name.clone()))?,
-            );
         }
         let sigma = scenario
             .noise
@@ -319,6 +358,8 @@ impl World {
             counters: WorldCounters::default(),
             killed: false,
             mission_start,
+            keep_datagrams: !attach_radio,
+            datagrams: Vec::new(),
         };
         w.handshake();
         Ok(w)
@@ -484,6 +525,12 @@ impl World {
                 let _ = d.sched.emergency_stop(bytes, Some(bytes));
             }
         }
+    }
+
+    /// Raw Tracker UDP datagrams generated since the last call (standalone worlds only).
+    pub fn take_datagrams(&mut self, out: &mut Vec<Vec<u8>>) {
+        out.clear();
+        out.append(&mut self.datagrams);
     }
 
     /// Mocap frames that have arrived (rx time ≤ the world time); drained by the caller.
@@ -710,9 +757,18 @@ impl World {
                     }
                 })
                 .collect();
-            let ok = vicon::udp::wire::emit(of.frame_no, &items, None, &mut self.datagram)
+            let bytes = vicon::udp::wire::emit(of.frame_no, &items, None, &mut self.datagram)
                 .ok()
-                .and_then(|n| self.datagram.get(..n))
+                .and_then(|n| self.datagram.get(..n));
+            if self.keep_datagrams {
+                if let Some(b) = bytes {
+                    if self.datagrams.len() < 64 {
+                        self.datagrams.push(b.to_vec());
+                    }
+                }
+                continue;
+            }
+            let ok = bytes
                 .and_then(|bytes| vicon::udp::wire::ObjectStream::parse(bytes).ok())
                 .and_then(|stream| {
                     let mut frame = MocapFrame::default();

@@ -1,0 +1,139 @@
+//! `flockd world CONFIG`: the simulated world alone, paced to the wall clock — each emulated
+//! Crazyflie served on `udp://127.0.0.1:<base>+i` (cflib's SITL format) and the fake Vicon
+//! streaming Tracker UDP datagrams to the config's mocap address — so any client (`flockd run`
+//! in another process, cflib, cfclient) can fly it. Sockets for the Vicon side live here.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use flocktime::{Clock, Duration, SystemClock};
+
+use super::udp_server::{UdpCfServer, UdpServerConfig};
+use super::world::{UdpFacing, World, WorldError};
+use crate::config::{Config, MocapSource};
+
+/// Options of `flockd world`.
+#[derive(Debug, Clone)]
+pub struct WorldOptions {
+    /// First UDP port (Crazyflie i is on `base_port + i`).
+    pub base_port: u16,
+    /// Address to serve on.
+    pub bind_ip: IpAddr,
+    /// Where the fake Vicon sends; default the config's `mocap.bind` (for `vicon-udp`).
+    pub vicon_dest: Option<SocketAddr>,
+    /// Stop after this long (`None`: until interrupted).
+    pub duration: Option<Duration>,
+    /// RNG seed.
+    pub seed: u64,
+}
+
+impl Default for WorldOptions {
+    fn default() -> Self {
+        WorldOptions {
+            base_port: 19850,
+            bind_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            vicon_dest: None,
+            duration: None,
+            seed: 1,
+        }
+    }
+}
+
+/// Why the world could not be served.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// Building the world failed.
+    #[error("{0}")]
+    World(#[from] WorldError),
+    /// A socket could not be opened.
+    #[error("{what}: {source}")]
+    Socket {
+        /// Which socket.
+        what: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The UDP server failed.
+    #[error("{0}")]
+    Server(#[from] super::udp_server::UdpServerError),
+}
+
+/// What `serve` reports when it stops.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ServeStats {
+    /// Wall seconds served.
+    pub seconds: f64,
+    /// Vicon datagrams sent.
+    pub vicon_sent: u64,
+    /// Vicon datagrams that failed to send.
+    pub vicon_errors: u64,
+}
+
+/// Where the fake Vicon sends by default: the config's receiver address (a wildcard bind becomes
+/// loopback).
+pub fn default_vicon_dest(c: &Config) -> SocketAddr {
+    match &c.mocap.source {
+        MocapSource::ViconUdp { bind, .. } => {
+            let ip = if bind.ip().is_unspecified() {
+                IpAddr::V4(Ipv4Addr::LOCALHOST)
+            } else {
+                bind.ip()
+            };
+            SocketAddr::new(ip, bind.port())
+        }
+        _ => SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 51001),
+    }
+}
+
+/// Serve the world until `stop` is set (or the duration ends); `on_ready` gets the UDP addresses
+/// of the Crazyflies and the Vicon destination once the sockets are bound.
+pub fn serve(
+    c: &Config,
+    opts: &WorldOptions,
+    stop: &AtomicBool,
+    on_ready: impl FnOnce(&[SocketAddr], SocketAddr),
+) -> Result<ServeStats, ServeError> {
+    let mut world = World::standalone(c, opts.seed)?;
+    let devices: Vec<UdpFacing> = world.crazyflies().iter().cloned().map(UdpFacing).collect();
+    let mut server = UdpCfServer::bind(
+        UdpServerConfig {
+            bind_ip: opts.bind_ip,
+            base_port: opts.base_port,
+        },
+        devices,
+    )?;
+    let dest = opts.vicon_dest.unwrap_or_else(|| default_vicon_dest(c));
+    let vicon =
+        UdpSocket::bind(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 0)).map_err(|e| {
+            ServeError::Socket {
+                what: "fake Vicon socket".into(),
+                source: e,
+            }
+        })?;
+    on_ready(&server.local_addrs(), dest);
+    let clock = SystemClock::new();
+    let mut stats = ServeStats::default();
+    let mut datagrams = Vec::new();
+    while !stop.load(Ordering::Relaxed) {
+        let now = clock.now();
+        if opts
+            .duration
+            .is_some_and(|d| now - flocktime::Instant::ZERO >= d)
+        {
+            break;
+        }
+        server.pump(now);
+        world.advance_to(now);
+        world.take_datagrams(&mut datagrams);
+        for d in &datagrams {
+            match vicon.send_to(d, dest) {
+                Ok(_) => stats.vicon_sent += 1,
+                Err(_) => stats.vicon_errors += 1,
+            }
+        }
+        server.pump(clock.now());
+        clock.sleep_until(now + Duration::from_millis(1));
+    }
+    stats.seconds = clock.now().as_secs_f64();
+    Ok(stats)
+}
