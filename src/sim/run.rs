@@ -122,11 +122,11 @@ pub fn run(
     let period = c.controller.rate_hz.period();
     let n_ticks = ((duration + WARMUP).as_micros() / period.as_micros().max(1)) as u64;
     let t0 = Instant::ZERO + WARMUP;
-    let dir = opts.out_dir.clone().unwrap_or_else(|| {
-        c.base_dir
-            .join(&c.recording.out_dir)
-            .join(format!("{name}-seed{seed}"))
-    });
+    // `recording.out_dir` is relative to the working directory (as lab.yaml documents).
+    let dir = opts
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| c.recording.out_dir.join(format!("{name}-seed{seed}")));
 
     let mut world = World::new(c, seed, t0)?;
     let mut gs = GroundStation::new(c, quality_config(c), Instant::ZERO)?;
