@@ -63,6 +63,58 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// A fake Vicon: stream scripted bodies (circles) with seeded noise as the Tracker UDP object
+    /// stream, or serve them as a DataStream server.
+    FakeVicon {
+        /// `udp` (send to --dest) or `datastream` (listen on --listen).
+        #[arg(long, default_value = "udp")]
+        protocol: String,
+        /// UDP receiver address.
+        #[arg(long, default_value = "127.0.0.1:51001")]
+        dest: std::net::SocketAddr,
+        /// DataStream listen address.
+        #[arg(long, default_value = "127.0.0.1:8801")]
+        listen: std::net::SocketAddr,
+        /// Frame rate, Hz.
+        #[arg(long, default_value_t = 200.0)]
+        rate_hz: f64,
+        /// Number of bodies (cf1, cf2, ... flying circles).
+        #[arg(long, default_value_t = 3)]
+        bodies: usize,
+        /// Gaussian position noise sigma, m.
+        #[arg(long, default_value_t = 0.0)]
+        noise_m: f64,
+        /// Probability that a frame is dropped.
+        #[arg(long, default_value_t = 0.0)]
+        drop: f64,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// RNG seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Record raw Vicon datagrams (UDP) or packets (DataStream) with receive times, for replay.
+    Capture {
+        /// `udp` (listen on --bind) or `datastream` (connect to --server).
+        #[arg(long, default_value = "udp")]
+        protocol: String,
+        /// UDP bind address.
+        #[arg(long, default_value = "127.0.0.1:51001")]
+        bind: std::net::SocketAddr,
+        /// Accept UDP datagrams only from this IP.
+        #[arg(long, default_value = "127.0.0.1")]
+        sender: std::net::IpAddr,
+        /// DataStream server.
+        #[arg(long, default_value = "127.0.0.1:801")]
+        server: std::net::SocketAddr,
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        seconds: Option<f64>,
+    },
     /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
     Scan {
         /// Channels to probe, e.g. `0-125` or `80`; omit to only list dongles.
@@ -211,6 +263,86 @@ fn world(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn fake_vicon(
+    protocol: &str,
+    dest: std::net::SocketAddr,
+    listen: std::net::SocketAddr,
+    rate_hz: f64,
+    bodies: usize,
+    noise_m: f64,
+    drop: f64,
+    seconds: Option<f64>,
+    seed: u64,
+) -> anyhow::Result<()> {
+    use vicon::fake::{FakeProtocol, FakeViconArgs, NoiseModel, Scripted};
+    let protocol = match protocol {
+        "udp" => FakeProtocol::Udp {
+            bind: std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
+            dest,
+        },
+        "datastream" => FakeProtocol::DataStream {
+            listen,
+            ignore_push: false,
+        },
+        other => anyhow::bail!("--protocol {other}: expected udp or datastream"),
+    };
+    if !(0.0..=1.0).contains(&drop) || !noise_m.is_finite() || noise_m < 0.0 {
+        anyhow::bail!("--drop must be in 0..=1 and --noise-m finite and >= 0");
+    }
+    let args = FakeViconArgs {
+        protocol,
+        rate_hz,
+        duration: seconds.map(std::time::Duration::from_secs_f64),
+        bodies: Scripted::circles(bodies),
+        noise: NoiseModel {
+            gaussian_sigma_m: noise_m,
+            frame_drop_prob: drop,
+            ..NoiseModel::default()
+        },
+        seed,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let stats = vicon::fake::run_fake_vicon(&args, &stop).context("fake Vicon failed")?;
+    println!(
+        "fake Vicon: {} frames generated, {} sent, {} dropped",
+        stats.frames, stats.sent, stats.dropped
+    );
+    Ok(())
+}
+
+fn capture(
+    protocol: &str,
+    bind: std::net::SocketAddr,
+    sender: std::net::IpAddr,
+    server: std::net::SocketAddr,
+    out: &std::path::Path,
+    seconds: Option<f64>,
+) -> anyhow::Result<()> {
+    use vicon::capture::{CaptureArgs, CaptureInput};
+    let input = match protocol {
+        "udp" => CaptureInput::Udp(vicon::udp::source::UdpSourceConfig {
+            bind,
+            sender_ip: sender,
+            sender_port: None,
+        }),
+        "datastream" => CaptureInput::DataStream(vicon::ds::client::DataStreamConfig {
+            server,
+            ..Default::default()
+        }),
+        other => anyhow::bail!("--protocol {other}: expected udp or datastream"),
+    };
+    let args = CaptureArgs {
+        input,
+        out: out.to_path_buf(),
+        duration: seconds.map(std::time::Duration::from_secs_f64),
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let stats = vicon::capture::run_capture(&args, &stop).context("capture failed")?;
+    println!("capture: {stats:?} -> {}", out.display());
+    Ok(())
+}
+
 fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
     let out = flockd::scan::run(&req).context("scan failed")?;
     print!("{out}");
@@ -260,6 +392,27 @@ fn main() -> ExitCode {
     }
     let result = match &cli.command {
         Command::Check { config } => check(config),
+        Command::FakeVicon {
+            protocol,
+            dest,
+            listen,
+            rate_hz,
+            bodies,
+            noise_m,
+            drop,
+            seconds,
+            seed,
+        } => fake_vicon(
+            protocol, *dest, *listen, *rate_hz, *bodies, *noise_m, *drop, *seconds, *seed,
+        ),
+        Command::Capture {
+            protocol,
+            bind,
+            sender,
+            server,
+            out,
+            seconds,
+        } => capture(protocol, *bind, *sender, *server, out, *seconds),
         Command::World {
             config,
             port,
