@@ -3,8 +3,8 @@
 
 pub mod check;
 pub mod config;
-pub mod ground;
 pub mod control;
+pub mod ground;
 pub mod mission;
 pub mod operator;
 pub mod record;
