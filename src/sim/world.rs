@@ -545,8 +545,10 @@ impl World {
     }
 
     fn apply_faults(&mut self) {
-        let faults = self.scenario.faults.clone();
-        for f in &faults {
+        for k in 0..self.scenario.faults.len() {
+            let Some(&f) = self.scenario.faults.get(k) else {
+                continue;
+            };
             let on = self.active(f.at, f.duration);
             let Some(uav) = f.uav else { continue };
             let Some(&(d, _)) = self.route.get(uav) else {
