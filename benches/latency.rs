@@ -1,1 +1,428 @@
-fn main() {}
+//! Live-daemon latency bench: the real threads (mocap, control, radio per dongle) with a fake
+//! Vicon sending Tracker UDP datagrams over loopback at 200 Hz and emulated Crazyradio 2.0
+//! dongles (inline mode, safelink Crazyflies) behind a timestamping USB wrapper.
+//! Measures, per N = 3, 10, 30 (5 UAVs per dongle, what the radio budget allows at 100 Hz), with and without a competing CPU load
+//! (two busy-loop `sh` processes on this 2-core machine):
+//! * mocap datagram received by the mocap thread → first / last of the N setpoint packets handed
+//!   to the USB layer (`bulk_out`), p50/p99/p99.9, with the loop woken by each mocap frame;
+//! * control loop period jitter (lateness against `t0 + k·period`), deadline-driven loop;
+//! * CPU (% of one core) and RSS of a `flockd run --emulated --headless` process at N = 3 over
+//!   `SOAK_S` seconds (default 60; the issue asks for 600).
+//!
+//! The emulated dongle answers instantly, so the latency is the daemon's software path only;
+//! a real Crazyradio 2.0 adds ≈0.35 ms per bulk OUT (protocol notes §7.4). Run with
+//! `cargo bench -p flockd --bench latency` (env `RUN_S` seconds per case, default 8).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use std::net::UdpSocket;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use flockd::config::Config;
+use flockd::runtime::stats::Histogram;
+use flockd::runtime::{Daemon, DaemonOptions, Trigger};
+use flocktime::SystemClock;
+use radio::dongle::usb::{DeviceDescriptor, UsbBackend, UsbError};
+use radio::dongle::wire::INLINE_OUT_HEADER_LEN;
+use radio::dongle::{
+    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode, SafelinkCf,
+};
+use radio::uri::DongleSelector;
+
+/// Crazyflies per emulated dongle.
+const PER_DONGLE: usize = 5;
+
+#[derive(Default)]
+struct Probe {
+    rx: Option<Instant>,
+    seen: usize,
+    n: usize,
+    first: Option<Histogram>,
+    last: Option<Histogram>,
+}
+
+type SharedProbe = Arc<Mutex<Probe>>;
+
+struct Timed {
+    inner: EmulatedCrazyradio,
+    probe: SharedProbe,
+}
+
+impl UsbBackend for Timed {
+    fn descriptor(&self) -> &DeviceDescriptor {
+        self.inner.descriptor()
+    }
+    fn control_out(
+        &mut self,
+        r: u8,
+        v: u16,
+        i: u16,
+        d: &[u8],
+        t: Duration,
+    ) -> Result<(), UsbError> {
+        self.inner.control_out(r, v, i, d, t)
+    }
+    fn control_in(
+        &mut self,
+        r: u8,
+        v: u16,
+        i: u16,
+        b: &mut [u8],
+        t: Duration,
+    ) -> Result<usize, UsbError> {
+        self.inner.control_in(r, v, i, b, t)
+    }
+    fn bulk_out(&mut self, data: &[u8], t: Duration) -> Result<usize, UsbError> {
+        let now = Instant::now();
+        // Inline mode: 8-byte header, then the CRTP frame; port 3 = legacy RPYT setpoint.
+        if data
+            .get(INLINE_OUT_HEADER_LEN)
+            .is_some_and(|h| h >> 4 == 3 && data.len() == INLINE_OUT_HEADER_LEN + 15)
+        {
+            let mut p = self.probe.lock().unwrap();
+            if let Some(rx) = p.rx {
+                p.seen += 1;
+                let us = (now - rx).as_micros() as u64;
+                if p.seen == 1 {
+                    p.first.as_mut().unwrap().record(us);
+                }
+                if p.seen == p.n {
+                    p.last.as_mut().unwrap().record(us);
+                    p.rx = None;
+                }
+            }
+        }
+        self.inner.bulk_out(data, t)
+    }
+    fn bulk_in(&mut self, b: &mut [u8], t: Duration) -> Result<usize, UsbError> {
+        self.inner.bulk_in(b, t)
+    }
+}
+
+/// Records the host time each frame left the socket.
+struct TimedSource {
+    inner: vicon::udp::source::UdpObjectSource<SystemClock>,
+    probe: SharedProbe,
+    last_frame: u32,
+}
+
+impl vicon::MocapSource for TimedSource {
+    fn recv_timeout(
+        &mut self,
+        timeout: flocktime::Duration,
+    ) -> Result<Option<&vicon::MocapFrame>, vicon::Error> {
+        let r = self.inner.recv_timeout(timeout)?;
+        if let Some(f) = r {
+            // Only the first datagram of a frame (N > 10 needs several: 1024-byte datagrams).
+            if f.frame_no != self.last_frame {
+                self.last_frame = f.frame_no;
+                let mut p = self.probe.lock().unwrap();
+                p.rx = Some(Instant::now());
+                p.seen = 0;
+            }
+        }
+        Ok(r)
+    }
+    fn stats(&self) -> vicon::RxStats {
+        self.inner.stats()
+    }
+}
+
+fn config(n: usize) -> Config {
+    let mut y = String::from("robots:\n");
+    for i in 0..n {
+        let (x, yy) = (-1.4 + 0.4 * (i % 8) as f64, -1.4 + 0.4 * (i / 8) as f64);
+        y += &format!(
+            "  cf{}:\n    uri: radio://{}/80/2M/E7E7E7E7{:02X}\n    initial_position_m: [{x:.1}, {yy:.1}, 0.0]\n    offset_m: [{x:.1}, {yy:.1}, 0.0]\n",
+            i + 1,
+            i / PER_DONGLE,
+            0x10 + i
+        );
+    }
+    y += "radio:\n  dongles:\n";
+    for d in 0..n.div_ceil(PER_DONGLE) {
+        y += &format!("    - {{ dongle: {d}, kind: crazyradio2, inline_mode: true }}\n");
+    }
+    y += "mocap:\n  kind: vicon-udp\n  bind: 127.0.0.1:0\ngraph:\n  adjacency:\n";
+    for i in 0..n {
+        let row: Vec<&str> = (0..n)
+            .map(|j| {
+                if j != i && (j == (i + 1) % n || i == (j + 1) % n) {
+                    "1"
+                } else {
+                    "0"
+                }
+            })
+            .collect();
+        y += &format!("    - [{}]\n", row.join(", "));
+    }
+    y += &format!(
+        "  pinning: [{}]\n  leader_m: [0.0, 0.0, 0.7]\n",
+        vec!["1"; n].join(", ")
+    );
+    let mut c = Config::from_yaml_str(&y, ".").expect("bench config");
+    c.mission.script.clear();
+    c
+}
+
+struct CaseResult {
+    first: Histogram,
+    last: Histogram,
+    jitter_p99_us: u64,
+    jitter_max_us: u64,
+    misses: u64,
+    frames: u64,
+}
+
+fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
+    let c = config(n);
+    let probe: SharedProbe = Arc::new(Mutex::new(Probe {
+        n,
+        first: Some(Histogram::new(20_000)),
+        last: Some(Histogram::new(20_000)),
+        ..Probe::default()
+    }));
+    let mut dongles = Vec::new();
+    for d in 0..n.div_ceil(PER_DONGLE) {
+        let mut emu = EmulatedCrazyradio::new(
+            DongleModel::CR2_LATEST,
+            flocktime::SimClock::new(),
+            d as u64 + 1,
+        );
+        for i in (d * PER_DONGLE)..((d + 1) * PER_DONGLE).min(n) {
+            emu.add_peer(
+                Box::new(SafelinkCf::new(
+                    80,
+                    RateCode::R2M,
+                    [0xE7, 0xE7, 0xE7, 0xE7, 0x10 + i as u8],
+                )),
+                LinkModel::PERFECT,
+            );
+        }
+        let radio = Crazyradio::open(
+            Timed {
+                inner: emu,
+                probe: Arc::clone(&probe),
+            },
+            DriverConfig::default(),
+        )
+        .unwrap();
+        dongles.push((DongleSelector::Index(d as u8), radio));
+    }
+    let clock = SystemClock::new();
+    let src = vicon::udp::source::UdpObjectSource::bind(
+        vicon::udp::source::UdpSourceConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            ..Default::default()
+        },
+        clock.clone(),
+    )
+    .unwrap();
+    let addr = src.local_addr().unwrap();
+    let mocap = Box::new(TimedSource {
+        inner: src,
+        probe: Arc::clone(&probe),
+        last_frame: 0,
+    });
+    let opts = DaemonOptions {
+        trigger,
+        ..DaemonOptions::default()
+    };
+    let handle = Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &opts)
+        .unwrap()
+        .spawn()
+        .unwrap();
+    // Fake Vicon: 200 Hz on absolute deadlines.
+    let stop = Arc::new(AtomicBool::new(false));
+    let st = Arc::clone(&stop);
+    let names: Vec<String> = c.robots.iter().map(|r| r.mocap_name.clone()).collect();
+    let pos: Vec<[f64; 3]> = c
+        .robots
+        .iter()
+        .map(|r| {
+            [
+                r.initial_position_m.x * 1000.0,
+                r.initial_position_m.y * 1000.0,
+                0.0,
+            ]
+        })
+        .collect();
+    let sender = std::thread::spawn(move || {
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let t0 = Instant::now();
+        let mut buf = [0u8; vicon::udp::wire::MAX_DATAGRAM_LEN];
+        let mut k = 0u32;
+        while !st.load(Ordering::SeqCst) {
+            k += 1;
+            let d = f64::from(k % 7) * 0.1;
+            let items: Vec<vicon::udp::wire::ObjectItem<'_>> = names
+                .iter()
+                .zip(pos.iter())
+                .map(|(nm, p)| vicon::udp::wire::ObjectItem {
+                    name: nm,
+                    trans_mm: [p[0] + d, p[1], p[2] + d],
+                    rot_xyz_rad: [0.0, 0.0, 0.0],
+                })
+                .collect();
+            for chunk in items.chunks(10) {
+                let len = vicon::udp::wire::emit(k, chunk, None, &mut buf).unwrap();
+                let _ = sock.send_to(&buf[..len], addr);
+            }
+            let next = t0 + Duration::from_micros(5000 * u64::from(k));
+            if let Some(w) = next.checked_duration_since(Instant::now()) {
+                std::thread::sleep(w);
+            }
+        }
+    });
+    std::thread::sleep(Duration::from_secs(secs));
+    let frames = handle.shared().mocap_frames.load(Ordering::Relaxed);
+    stop.store(true, Ordering::SeqCst);
+    sender.join().unwrap();
+    let report = handle.shutdown();
+    let l = report.loop_stats.unwrap_or_default();
+    let mut p = probe.lock().unwrap();
+    CaseResult {
+        first: p.first.take().unwrap(),
+        last: p.last.take().unwrap(),
+        jitter_p99_us: l.jitter.p99_us,
+        jitter_max_us: l.jitter.max_us,
+        misses: l.deadline_misses,
+        frames,
+    }
+}
+
+fn busy_load(on: bool) -> Vec<std::process::Child> {
+    if !on {
+        return Vec::new();
+    }
+    (0..2)
+        .map(|_| {
+            std::process::Command::new("sh")
+                .args(["-c", "while :; do :; done"])
+                .spawn()
+                .unwrap()
+        })
+        .collect()
+}
+
+fn proc_cpu_ticks(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = s.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+fn proc_rss_kb(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+fn soak(secs: u64) {
+    let dir = std::env::temp_dir().join(format!("flockd-soak-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_flockd"))
+        .args([
+            "run",
+            &format!("{root}/config/lab.yaml"),
+            "--emulated",
+            "--headless",
+            "--no-script",
+        ])
+        .arg("--socket")
+        .arg(dir.join("s.sock"))
+        .arg("--record-dir")
+        .arg(dir.join("run"))
+        .env("RUST_LOG", "warn")
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    std::thread::sleep(Duration::from_secs(3));
+    let hz = 100.0; // USER_HZ
+    let c0 = proc_cpu_ticks(pid).unwrap_or(0);
+    let t0 = Instant::now();
+    let mut rss = Vec::new();
+    let step = (secs / 10).max(1);
+    for _ in 0..10 {
+        std::thread::sleep(Duration::from_secs(step));
+        rss.push(proc_rss_kb(pid).unwrap_or(0));
+    }
+    let c1 = proc_cpu_ticks(pid).unwrap_or(0);
+    let cpu = (c1 - c0) as f64 / hz / t0.elapsed().as_secs_f64() * 100.0;
+    let _ = std::process::Command::new("kill")
+        .arg(pid.to_string())
+        .status();
+    let _ = child.wait();
+    println!(
+        "\nflockd run --emulated --headless, N = 3, {} s: CPU {:.1} % of one core; RSS (MB) every {} s: {}",
+        t0.elapsed().as_secs(),
+        cpu,
+        step,
+        rss.iter()
+            .map(|k| format!("{:.1}", *k as f64 / 1024.0))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn main() {
+    let secs: u64 = std::env::var("RUN_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(8);
+    let soak_s: u64 = std::env::var("SOAK_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60);
+    println!("live daemon latency, {secs} s per case, fake Vicon 200 Hz over loopback UDP, emulated CR2 inline");
+    println!(
+        "{:<5} {:>3} | {:>24} | {:>24} | {:>18} | {:>6}",
+        "load",
+        "N",
+        "rx→first setpoint p50/p99/p99.9 us",
+        "rx→last setpoint",
+        "jitter p99/max us",
+        "misses"
+    );
+    for load in [false, true] {
+        let mut kids = busy_load(load);
+        for n in [3usize, 10, 30] {
+            let a = run_case(n, Trigger::MocapOrDeadline, secs);
+            let b = run_case(n, Trigger::Deadline, secs);
+            let (f, l) = (a.first.percentiles(), a.last.percentiles());
+            println!(
+                "{:<5} {:>3} | {:>6}/{:>6}/{:>6} (n={:>4}) | {:>6}/{:>6}/{:>6} | {:>8}/{:>8} | {:>6}   (frames {})",
+                if load { "busy" } else { "idle" },
+                n,
+                f.p50_us,
+                f.p99_us,
+                f.p999_us,
+                f.count,
+                l.p50_us,
+                l.p99_us,
+                l.p999_us,
+                b.jitter_p99_us,
+                b.jitter_max_us,
+                b.misses,
+                a.frames
+            );
+        }
+        for k in &mut kids {
+            let _ = k.kill();
+            let _ = k.wait();
+        }
+    }
+    soak(soak_s);
+}

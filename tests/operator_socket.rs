@@ -21,10 +21,10 @@ fn sock_path(tag: &str) -> PathBuf {
 }
 
 /// Serve `path` on a background tokio runtime; returns the shared state.
-fn serve(path: &PathBuf, chmod: Option<u32>) -> Arc<Shared> {
+fn serve(path: &std::path::Path, chmod: Option<u32>) -> Arc<Shared> {
     let shared = Arc::new(Shared::new(3, 1));
     let sh = Arc::clone(&shared);
-    let p = path.clone();
+    let p = path.to_path_buf();
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         let rt = tokio::runtime::Builder::new_current_thread()

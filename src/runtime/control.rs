@@ -413,7 +413,9 @@ pub fn run_control_thread(
     let period = core.s.period;
     let t0 = clock.now();
     let mut k: u64 = 1;
+    // Mocap-triggered: a tick already ran in this deadline slot / a frame is waiting for one.
     let mut ran_in_slot = false;
+    let mut pending = false;
     while !shared.stopping() {
         while shared.control_stalled() && !shared.stopping() {
             // Fault injection: a stuck control thread (the radio threads must still kill).
@@ -422,33 +424,33 @@ pub fn run_control_thread(
         let deadline = t0 + period * (k as u32);
         let now = clock.now();
         if now < deadline {
-            let woke = match trigger {
-                Trigger::Deadline => {
-                    clock.sleep_until(deadline);
-                    false
+            match trigger {
+                Trigger::Deadline => clock.sleep_until(deadline),
+                Trigger::MocapOrDeadline => {
+                    if shared.control_bell().wait(deadline - now) {
+                        if ran_in_slot {
+                            pending = true;
+                        } else {
+                            let start = clock.now();
+                            core.stats.on_tick_start(start, start);
+                            core.tick(shared, start, false);
+                            core.stats.on_tick_end(clock.now() - start);
+                            ran_in_slot = true;
+                        }
+                        continue;
+                    }
                 }
-                Trigger::MocapOrDeadline => shared.control_bell().wait(deadline - now),
-            };
-            if woke && !ran_in_slot {
-                let start = clock.now();
-                core.stats.on_tick_start(start, start);
-                core.tick(shared, start, false);
-                let end = clock.now();
-                core.stats.on_tick_end(end - start);
-                ran_in_slot = true;
-                continue;
-            }
-            if woke {
-                continue;
             }
         }
-        let start = clock.now();
-        if ran_in_slot {
-            // The tick of this slot already ran on the mocap trigger.
+        if ran_in_slot && !pending {
+            // This slot's tick already ran on the mocap trigger.
             ran_in_slot = false;
             k += 1;
             continue;
         }
+        ran_in_slot = false;
+        pending = false;
+        let start = clock.now();
         let miss = core.on_tick_start(deadline, start);
         core.tick(shared, start, miss);
         let end = clock.now();

@@ -8,7 +8,8 @@
 
 use flocktime::{Clock, Duration, Instant, SimClock, SystemClock};
 use radio::dongle::{
-    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode, SafelinkCf,
+    AirFrame, AirPeer, AirReply, Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio,
+    LinkModel, RateCode, SafelinkCf,
 };
 use radio::uri::{DataRate, DongleSelector, Uri};
 
@@ -42,7 +43,11 @@ pub fn emulated_dongles(
         };
         if let Some((_, emu)) = out.get_mut(k) {
             emu.add_peer(
-                Box::new(SafelinkCf::new(u.channel.get(), rate, u.address.bytes())),
+                Box::new(BoundedCf(SafelinkCf::new(
+                    u.channel.get(),
+                    rate,
+                    u.address.bytes(),
+                ))),
                 LinkModel::PERFECT,
             );
         }
@@ -54,6 +59,22 @@ pub fn emulated_dongles(
                 .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))
         })
         .collect()
+}
+
+/// A safelink Crazyflie radio whose record of heard packets stays bounded (a long run would
+/// otherwise grow without end).
+struct BoundedCf(SafelinkCf);
+
+impl AirPeer for BoundedCf {
+    fn receive(&mut self, now: Instant, f: &AirFrame<'_>) -> Option<AirReply> {
+        let r = self.0.receive(now, f);
+        for v in [&mut self.0.delivered, &mut self.0.broadcasts] {
+            if v.len() > 64 {
+                v.drain(..32);
+            }
+        }
+        r
+    }
 }
 
 /// Every robot standing at its initial position, `rate_hz` frames per second.
