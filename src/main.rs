@@ -349,7 +349,7 @@ fn scan(req: flockd::scan::ScanRequest) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn init_tracing_file(path: &PathBuf) {
+fn init_tracing_file(path: &std::path::Path) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     match std::fs::File::create(path) {
@@ -364,7 +364,7 @@ fn init_tracing_file(path: &PathBuf) {
     }
 }
 
-fn run(config: &PathBuf, opts: flockd::operator::OperatorOptions) -> anyhow::Result<()> {
+fn run(config: &std::path::Path, opts: flockd::operator::OperatorOptions) -> anyhow::Result<()> {
     let report = flockd::operator::run_live(config, &opts)
         .with_context(|| format!("flockd run {} failed", config.display()))?;
     eprintln!("flockd run ended: {:?}", report.reason);
