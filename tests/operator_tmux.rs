@@ -17,6 +17,10 @@ fn keyboard_through_tmux_send_keys() {
         .expect("bash runs");
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
-    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(text.contains("tmux key test passed") || text.contains("skipped"));
 }
