@@ -115,6 +115,9 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
         takeoff_ramp_start_s: 0.0,
         takeoff_ramp_end_s: takeoff_s,
         landing_ramp_s: c.mission.land_duration.as_secs_f64(),
+        // Open-loop level descent (emergency land, or a UAV without mocap): 85 % of hover,
+        // i.e. about 1.5 m/s² downward at first, so it never climbs whatever the airframe.
+        descent_pwm: 0.85 * hover_pwm,
         ..HoldParams::default()
     };
     let mission = MissionParams {
@@ -171,8 +174,9 @@ pub struct UavHealth {
     pub battery_v: Option<f64>,
 }
 
-/// The inputs the control tick consumed, kept for the run record and replay.
-#[derive(Debug, Clone, PartialEq)]
+/// The inputs the control tick consumed, kept for the run record and replay. `clone_from`
+/// reuses the vectors' storage (no allocation on the control path).
+#[derive(Debug, PartialEq)]
 pub struct TickInputsRecord {
     /// Tick time.
     pub now: Instant,
@@ -186,6 +190,26 @@ pub struct TickInputsRecord {
     pub leader: Leader,
 }
 
+impl Clone for TickInputsRecord {
+    fn clone(&self) -> Self {
+        TickInputsRecord {
+            now: self.now,
+            mocap: self.mocap.clone(),
+            links: self.links.clone(),
+            events: self.events.clone(),
+            leader: self.leader,
+        }
+    }
+
+    fn clone_from(&mut self, o: &Self) {
+        self.now = o.now;
+        self.mocap.clone_from(&o.mocap);
+        self.links.clone_from(&o.links);
+        self.events.clone_from(&o.events);
+        self.leader = o.leader;
+    }
+}
+
 /// The ground-station pipeline for one swarm.
 pub struct GroundStation {
     tick: Tick,
@@ -194,7 +218,11 @@ pub struct GroundStation {
     mocap_names: Vec<String>,
     battery_low_v: Vec<f64>,
     script: MissionScript,
-    runner: ScriptRunner,
+    /// `None` until every UAV is connected and tracked: the script's clock starts then (or at
+    /// `script_origin`, whichever is later), so a scripted take-off never fires into a swarm that
+    /// is not up yet.
+    runner: Option<ScriptRunner>,
+    script_origin: Instant,
     leader: Leader,
     inputs: TickInputsRecord,
     pending: Vec<Event>,
@@ -218,7 +246,8 @@ impl GroundStation {
             mocap_names: c.robots.iter().map(|r| r.mocap_name.clone()).collect(),
             battery_low_v: c.robots.iter().map(|r| r.battery_low_v).collect(),
             script: s.script,
-            runner: ScriptRunner::new(now),
+            runner: None,
+            script_origin: now,
             leader: s.leader,
             inputs: TickInputsRecord {
                 now,
@@ -234,7 +263,13 @@ impl GroundStation {
     /// Start the mission script's clock at `t` instead of at construction (the simulator lets
     /// links and mocap settle first, as an operator would before pressing take-off).
     pub fn set_script_start(&mut self, t: Instant) {
-        self.runner = ScriptRunner::new(t);
+        self.script_origin = t;
+        self.runner = None;
+    }
+
+    /// The script clock's origin once it has started (`None` while waiting for the swarm).
+    pub fn script_started_at(&self) -> Option<Instant> {
+        self.runner.as_ref().map(|_| self.script_origin)
     }
 
     /// Step 2, ingest: digest one mocap frame.
@@ -242,10 +277,24 @@ impl GroundStation {
         self.quality.step(now, frame);
     }
 
-    /// Queue an operator event for the next tick (dropped if the queue is full).
+    /// Queue an operator event for the next tick. When the queue is full, an ordinary event is
+    /// dropped, but a kill, emergency land or land replaces the newest queued event instead:
+    /// the safety commands are never lost.
     pub fn push_event(&mut self, e: Event) {
         if self.pending.len() < MAX_EVENTS_PER_TICK {
             self.pending.push(e);
+            return;
+        }
+        let critical = matches!(
+            e,
+            Event::Operator(
+                OperatorCommand::Kill | OperatorCommand::EmergencyLand | OperatorCommand::Land
+            )
+        );
+        if critical {
+            if let Some(last) = self.pending.last_mut() {
+                *last = e;
+            }
         }
     }
 
@@ -309,9 +358,21 @@ impl GroundStation {
         self.inputs.leader = self.leader;
         self.inputs.events.clear();
         self.inputs.events.append(&mut self.pending);
-        while let Some(cmd) = self.runner.next_due(&self.script, now) {
-            if self.inputs.events.len() < MAX_EVENTS_PER_TICK {
-                self.inputs.events.push(Event::Operator(cmd));
+        if self.runner.is_none() {
+            let ready = self.inputs.links.iter().all(|l| l.link_ok)
+                && self.inputs.mocap.iter().all(|m| m.valid);
+            if ready {
+                self.script_origin = self.script_origin.max(now);
+                self.runner = Some(ScriptRunner::new(self.script_origin));
+            }
+        }
+        if let Some(runner) = self.runner.as_mut() {
+            // Release at most what fits this tick; the rest waits for the next one.
+            while self.inputs.events.len() < MAX_EVENTS_PER_TICK {
+                match runner.next_due(&self.script, now) {
+                    Some(cmd) => self.inputs.events.push(Event::Operator(cmd)),
+                    None => break,
+                }
             }
         }
         let out = self.tick.step(

@@ -57,7 +57,7 @@ enum Command {
         #[arg(long)]
         vicon_dest: Option<std::net::SocketAddr>,
         /// Stop after this many seconds (default: until interrupted).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seconds)]
         seconds: Option<f64>,
         /// RNG seed.
         #[arg(long, default_value_t = 1)]
@@ -76,7 +76,7 @@ enum Command {
         #[arg(long, default_value = "127.0.0.1:8801")]
         listen: std::net::SocketAddr,
         /// Frame rate, Hz.
-        #[arg(long, default_value_t = 200.0)]
+        #[arg(long, default_value_t = 200.0, value_parser = parse_rate_hz)]
         rate_hz: f64,
         /// Number of bodies (cf1, cf2, ... flying circles).
         #[arg(long, default_value_t = 3)]
@@ -88,7 +88,7 @@ enum Command {
         #[arg(long, default_value_t = 0.0)]
         drop: f64,
         /// Stop after this many seconds.
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seconds)]
         seconds: Option<f64>,
         /// RNG seed.
         #[arg(long, default_value_t = 1)]
@@ -112,7 +112,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Stop after this many seconds.
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seconds)]
         seconds: Option<f64>,
     },
     /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
@@ -161,6 +161,26 @@ enum Command {
         #[arg(long)]
         socket: Option<PathBuf>,
     },
+}
+
+/// A duration in seconds: finite and >= 0 (anything else would panic `Duration::from_secs_f64`).
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() && (0.0..=1e9).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} s is not a duration (0..=1e9)"))
+    }
+}
+
+/// A frame rate in Hz: 1..=10000.
+fn parse_rate_hz(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() && (1.0..=10_000.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} Hz is out of 1..=10000"))
+    }
 }
 
 fn init_tracing() {

@@ -258,7 +258,20 @@ fn invalid_measurement_is_held_then_dropped_and_never_poisons_neighbours() {
         &mut st,
     );
     assert_eq!(out.record.uavs[1].status, UavStatus::Holding);
-    assert_eq!(out.commands[1], before, "holds its last command");
+    // Holding keeps the last thrust but levels out (a held tilt would keep accelerating it).
+    assert_eq!(
+        out.commands[1].thrust_pwm, before.thrust_pwm,
+        "holds its thrust"
+    );
+    assert_eq!(
+        (
+            out.commands[1].roll_deg,
+            out.commands[1].pitch_deg,
+            out.commands[1].yaw_rate_dps
+        ),
+        (0.0, 0.0, 0.0),
+        "levels out while holding"
+    );
     assert_eq!(out.record.state, MissionState::Consensus);
     // A valid-flagged but non-finite sample is also rejected.
     ms[1].valid = true;

@@ -15,7 +15,8 @@
 //!
 //! **Invalid measurements.** A UAV whose measurement is flagged invalid or is not finite is
 //! never used as valid. For up to `hold_timeout` after its last valid sample it is *Holding*: it
-//! repeats its last command, and its neighbours use its last valid alias and velocity. After that
+//! keeps its last thrust but levels out (roll = pitch = yaw rate = 0), and its neighbours use its
+//! last valid alias and velocity. After that
 //! it is *Lost*: its edges are dropped from its neighbours' sums (no NaN can reach them), it gets
 //! an open-loop level descent while the swarm is flying, and the mission receives `MocapStale`
 //! (which lands the swarm).
@@ -33,6 +34,10 @@ use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionStat
 
 /// Below this height a landing UAV whose ramp has ended is switched off \[m\].
 pub const TOUCHDOWN_M: f64 = 0.08;
+
+/// How long a take-off sends zero thrust first (the thrust-lock unlock; at 200 Hz, 40 setpoints,
+/// so one reaches the Crazyflie even over a lossy link) \[s\].
+pub const THRUST_UNLOCK_S: f64 = 0.2;
 
 /// One UAV's mocap measurement for this tick (world frame, z up).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -560,7 +565,15 @@ impl Tick {
             };
             match status {
                 UavStatus::Holding => {
-                    *cmd = st.last_cmd.get(i).copied().unwrap_or(descend);
+                    // Keep the thrust, but level out: a held tilt would keep accelerating the
+                    // UAV blind for the whole hold timeout.
+                    let last = st.last_cmd.get(i).copied().unwrap_or(descend);
+                    *cmd = Command {
+                        roll_deg: 0.0,
+                        pitch_deg: 0.0,
+                        yaw_rate_dps: 0.0,
+                        ..last
+                    };
                     continue;
                 }
                 UavStatus::Lost => {
@@ -626,9 +639,10 @@ impl Tick {
             let (roll_deg, pitch_deg) =
                 attitude_from_accel(u, m.yaw_rad, cp.convention, cp.tilt_limit_deg);
             // Vertical: take-off ramp, hold, or landing ramp.
+            let ground = st.ground_z.get(i).copied().unwrap_or(0.0);
             let z_ref = if landing {
                 let z0 = st.land_z.get(i).copied().unwrap_or(0.0);
-                cosine_ramp(t_in, 0.0, hp.landing_ramp_s, z0, 0.0)
+                cosine_ramp(t_in, 0.0, hp.landing_ramp_s, z0, ground)
             } else if mode == Horizontal::Level {
                 let g = st.ground_z.get(i).copied().unwrap_or(0.0);
                 cosine_ramp(
@@ -647,11 +661,16 @@ impl Tick {
             // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
             let integrate = !landing && mode != Horizontal::Level;
             let a_z = alt.accel(&hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
-            let thrust = if landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= TOUCHDOWN_M {
-                0
-            } else {
-                thrust_pwm(&hp, a_z, roll_deg, pitch_deg)
-            };
+            let thrust =
+                if landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M {
+                    0
+                } else if mode == Horizontal::Level && t_in < THRUST_UNLOCK_S {
+                    // The first ticks of a take-off send zero thrust: the Crazyflie's thrust lock
+                    // opens only on a zero-thrust setpoint, which must arrive before any thrust.
+                    0
+                } else {
+                    thrust_pwm(&hp, a_z, roll_deg, pitch_deg)
+                };
             *cmd = Command {
                 roll_deg,
                 pitch_deg,

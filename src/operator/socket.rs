@@ -156,10 +156,11 @@ pub fn ctl(path: &Path, word: &str) -> Result<String, OperatorError> {
     let mut s = std::os::unix::net::UnixStream::connect(path).map_err(|e| sock_err(path, e))?;
     s.set_read_timeout(Some(std::time::Duration::from_secs(5)))
         .map_err(|e| sock_err(path, e))?;
-    s.write_all(format!("{}\n", word.trim()).as_bytes())
-        .map_err(|e| sock_err(path, e))?;
-    s.shutdown(std::net::Shutdown::Write)
-        .map_err(|e| sock_err(path, e))?;
+    // A daemon that refuses this peer answers and closes before reading, so a failed write is
+    // not the end: read its reply first, and report the write error only if there is none.
+    let sent = s
+        .write_all(format!("{}\n", word.trim()).as_bytes())
+        .and_then(|()| s.shutdown(std::net::Shutdown::Write));
     let mut out = String::new();
     let mut rd = BufReader::new(s);
     loop {
@@ -173,8 +174,16 @@ pub fn ctl(path: &Path, word: &str) -> Result<String, OperatorError> {
                     break;
                 }
             }
-            Err(e) => return Err(sock_err(path, e)),
+            Err(e) => {
+                if out.is_empty() {
+                    return Err(sock_err(path, sent.err().unwrap_or(e)));
+                }
+                break;
+            }
         }
+    }
+    if let (Err(e), true) = (&sent, out.is_empty()) {
+        return Err(sock_err(path, std::io::Error::new(e.kind(), e.to_string())));
     }
     if out.starts_with("err") {
         return Err(OperatorError::Refused(out.trim_end().to_owned()));

@@ -93,6 +93,13 @@ pub fn estop_frame(proto: ProtocolVersion) -> Result<Frame, EncodeError> {
     frame_of(&p)
 }
 
+/// The emergency stop in the pre-2026 form (localization port 6 type 3), which every firmware
+/// since 2020 still accepts. It goes out as the broadcast, the `proto` form as the unicast, so a
+/// kill stops a Crazyflie whatever protocol version it actually runs.
+pub fn estop_legacy_frame() -> Result<Frame, EncodeError> {
+    estop_frame(ProtocolVersion(11))
+}
+
 /// True when `payload` (as an emulated Crazyflie receives it, link bits set) is the emergency
 /// stop of `proto`.
 pub fn is_estop(payload: &[u8], proto: ProtocolVersion) -> bool {
@@ -144,6 +151,7 @@ pub struct RadioCore<B: UsbBackend> {
     batch: RadioBatch,
     kill_seen: u64,
     estop: Frame,
+    estop_legacy: Frame,
     dongle_ok: bool,
     local: Vec<UavLink>,
     console: Vec<String>,
@@ -191,6 +199,7 @@ impl<B: UsbBackend> RadioCore<B> {
             batch: RadioBatch::with_links(links.len()),
             kill_seen: 0,
             estop: estop_frame(proto).map_err(RuntimeRadioError::Encode)?,
+            estop_legacy: estop_legacy_frame().map_err(RuntimeRadioError::Encode)?,
             dongle_ok: true,
             local: vec![UavLink::default(); links.len()],
             console: vec![String::new(); links.len()],
@@ -229,8 +238,8 @@ impl<B: UsbBackend> RadioCore<B> {
         if epoch != self.kill_seen {
             self.kill_seen = epoch;
             self.counters.kills += 1;
-            let f = self.estop;
-            if let Err(e) = self.sched.emergency_stop(f.bytes(), Some(f.bytes())) {
+            let (f, b) = (self.estop, self.estop_legacy);
+            if let Err(e) = self.sched.emergency_stop(f.bytes(), Some(b.bytes())) {
                 tracing::error!(radio = self.index, error = %e, "emergency stop not queued");
             }
             tracing::warn!(

@@ -10,7 +10,7 @@ use radio::crtp::{dispatch::Downlink, CrtpPacket};
 use radio::link::udp::UdpLink;
 use radio::link::Frame;
 
-use super::radio::{estop_frame, RadioBatch, RuntimeRadioError};
+use super::radio::{estop_frame, estop_legacy_frame, RadioBatch, RuntimeRadioError};
 use super::shared::{Shared, UavLink};
 
 /// Send a null packet to each peer at least this often, so a peer that answers polls shows life.
@@ -36,6 +36,7 @@ pub struct UdpCore {
     batch: RadioBatch,
     kill_seen: u64,
     estop: Frame,
+    estop_legacy: Frame,
     link_lost_after: Duration,
     local: Vec<UavLink>,
     console: Vec<String>,
@@ -59,6 +60,7 @@ impl UdpCore {
             batch: RadioBatch::with_links(n),
             kill_seen: 0,
             estop: estop_frame(proto).map_err(RuntimeRadioError::Encode)?,
+            estop_legacy: estop_legacy_frame().map_err(RuntimeRadioError::Encode)?,
             link_lost_after,
             local: vec![UavLink::default(); n],
             console: vec![String::new(); n],
@@ -72,7 +74,9 @@ impl UdpCore {
             self.kill_seen = epoch;
             for _ in 0..3 {
                 for p in &self.peers {
+                    // Both forms: the running firmware's protocol version is not known here.
                     let _ = p.link.send(self.estop.bytes());
+                    let _ = p.link.send(self.estop_legacy.bytes());
                 }
             }
             tracing::warn!("emergency stop sent to every udp:// Crazyflie");

@@ -515,14 +515,21 @@ impl World {
     /// Emergency stop: every dongle broadcasts and unicasts it at once, ahead of anything else.
     pub fn emergency_stop(&mut self) {
         self.killed = true;
-        let Ok(pkt) = SafetyIntent::EmergencyStop.encode(self.proto) else {
+        // Unicast in the firmware's protocol form, broadcast in the legacy localization form that
+        // every firmware accepts (as the live radio thread does).
+        let (Ok(uni), Ok(legacy)) = (
+            SafetyIntent::EmergencyStop.encode(self.proto),
+            SafetyIntent::EmergencyStop.encode(ProtocolVersion(11)),
+        ) else {
             return;
         };
-        let mut buf = [0u8; 32];
-        let Ok(n) = pkt.emit(&mut buf) else { return };
-        if let Some(bytes) = buf.get(..n) {
+        let (mut ub, mut bb) = ([0u8; 32], [0u8; 32]);
+        let (Ok(un), Ok(bn)) = (uni.emit(&mut ub), legacy.emit(&mut bb)) else {
+            return;
+        };
+        if let (Some(u), Some(b)) = (ub.get(..un), bb.get(..bn)) {
             for d in &mut self.dongles {
-                let _ = d.sched.emergency_stop(bytes, Some(bytes));
+                let _ = d.sched.emergency_stop(u, Some(b));
             }
         }
     }

@@ -64,15 +64,13 @@ impl AirPeer for RecCf {
         if self.cf.silent {
             return r;
         }
+        let any_estop =
+            |p: &[u8]| is_estop(p, ProtocolVersion::LATEST) || is_estop(p, ProtocolVersion(11));
         let heard_estop = if f.address == radio::dongle::BROADCAST_ADDRESS {
-            is_estop(f.payload, ProtocolVersion::LATEST)
+            any_estop(f.payload)
         } else {
             self.cf.delivered.len() > before
-                && self
-                    .cf
-                    .delivered
-                    .last()
-                    .is_some_and(|p| is_estop(p, ProtocolVersion::LATEST))
+                && self.cf.delivered.last().is_some_and(|p| any_estop(p))
         };
         if heard_estop && self.estop_at.is_none() {
             self.estop_at = Some(now);

@@ -34,7 +34,16 @@ pub struct Volume {
 }
 
 impl Volume {
-    /// True when `p` is inside (bounds included).
+    /// The volume grown by `m` on every side (for measurement noise at its walls and floor).
+    pub fn grown(&self, m: f64) -> Volume {
+        let m = if m.is_finite() { m.max(0.0) } else { 0.0 };
+        Volume {
+            min_m: self.min_m.map(|v| v - m),
+            max_m: self.max_m.map(|v| v + m),
+        }
+    }
+
+    /// True when `p` lies inside (walls included).
     pub fn contains(&self, p: [f64; 3]) -> bool {
         (0..3).all(|i| {
             let (v, lo, hi) = (p.get(i), self.min_m.get(i), self.max_m.get(i));
@@ -53,6 +62,11 @@ pub struct QualityConfig {
     /// Outlier gate: a sample implying a speed above this relative to the last accepted one is
     /// rejected.
     pub max_speed_mps: f64,
+    /// Allowance for measurement noise in both gates, m: a sample is an outlier when it lies more
+    /// than `max_speed_mps · dt + jump_tolerance_m` from the last accepted one, or outside the
+    /// volume grown by this much (a body resting on the floor measures z < 0 half the time).
+    /// Without it, 5 mm of noise at 200 Hz alone implies ~2.4 m/s and trips a 3 m/s gate.
+    pub jump_tolerance_m: f64,
     /// Samples outside this volume are rejected.
     pub volume: Option<Volume>,
     /// After this many consecutive bit-identical repeats a body is frozen (invalid); `None` = off.
@@ -71,6 +85,7 @@ impl Default for QualityConfig {
             stale_after_frames: 3,
             frame_period: Duration::from_millis(5),
             max_speed_mps: 3.0,
+            jump_tolerance_m: 0.02,
             volume: None,
             frozen_after_repeats: Some(2),
             resync_after_frames: 1000,
@@ -344,7 +359,10 @@ impl PoseQuality {
             t.est.status = BodyStatus::Frozen;
             return;
         }
-        if cfg.volume.is_some_and(|v| !v.contains(b.pos_m)) {
+        if cfg
+            .volume
+            .is_some_and(|v| !v.grown(cfg.jump_tolerance_m).contains(b.pos_m))
+        {
             stats.outlier_volume += 1;
             t.est.rejected = true;
             return;
@@ -361,7 +379,7 @@ impl PoseQuality {
                 .zip(&t.est.pos_m)
                 .map(|(a, c)| (a - c).powi(2))
                 .sum();
-            if d2.sqrt() > cfg.max_speed_mps * dt {
+            if d2.sqrt() > cfg.max_speed_mps * dt + cfg.jump_tolerance_m {
                 stats.outlier_speed += 1;
                 t.est.rejected = true;
                 return;
