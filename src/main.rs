@@ -34,7 +34,7 @@ enum Command {
         /// RNG seed (default: the scenario's, else 1).
         #[arg(long)]
         seed: Option<u64>,
-        /// Run the live threads in real time instead (not available yet).
+        /// Fly the world through the live daemon's real threads in real time (over loopback).
         #[arg(long)]
         realtime: bool,
     },
@@ -211,7 +211,38 @@ fn sim(
     realtime: bool,
 ) -> anyhow::Result<()> {
     if realtime {
-        anyhow::bail!("--realtime needs the live daemon, which is not wired into `sim` yet; run without it for lock-step simulation");
+        let config =
+            Config::load(path).with_context(|| format!("config {} is invalid", path.display()))?;
+        let seed = seed
+            .or(config.scenario.as_ref().and_then(|s| s.seed))
+            .unwrap_or(1);
+        let name = flockd::sim::run::default_name(path);
+        let opts = flockd::operator::OperatorOptions {
+            headless: true,
+            socket: std::env::temp_dir().join(format!("flockd-sim-{}.sock", std::process::id())),
+            no_script: false,
+            emulated: false,
+            mocap_trigger: false,
+            record_dir: Some(out.unwrap_or_else(|| {
+                config
+                    .recording
+                    .out_dir
+                    .join(format!("{name}-realtime-seed{seed}"))
+            })),
+        };
+        let report = flockd::sim::realtime::run(&config, seed, &opts)
+            .context("real-time simulation failed")?;
+        println!("flockd sim --realtime ended: {:?}", report.reason);
+        if let Some(l) = report.loop_stats {
+            println!(
+                "control loop: {} ticks, period p50 {} us p99 {} us, jitter p99 {} us max {} us, {} deadline misses",
+                l.ticks, l.period.p50_us, l.period.p99_us, l.jitter.p99_us, l.jitter.max_us, l.deadline_misses
+            );
+        }
+        return match report.panicked {
+            Some(t) => anyhow::bail!("thread {t} panicked"),
+            None => Ok(()),
+        };
     }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read config {}", path.display()))?;

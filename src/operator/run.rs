@@ -151,10 +151,18 @@ fn record_dir(c: &Config, opts: &OperatorOptions) -> Option<PathBuf> {
 
 /// `flockd run <config>`.
 pub fn run_live(config_path: &Path, opts: &OperatorOptions) -> Result<DaemonReport, OperatorError> {
-    let mut c = Config::load(config_path).map_err(|source| OperatorError::Config {
+    let c = Config::load(config_path).map_err(|source| OperatorError::Config {
         path: config_path.to_path_buf(),
         source,
     })?;
+    run_live_config(c, opts)
+}
+
+/// [`run_live`] for an already loaded config.
+pub fn run_live_config(
+    mut c: Config,
+    opts: &OperatorOptions,
+) -> Result<DaemonReport, OperatorError> {
     if opts.no_script {
         c.mission.script.clear();
     }

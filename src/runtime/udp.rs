@@ -31,6 +31,7 @@ pub struct UdpCore {
     index: usize,
     peers: Vec<UdpPeer>,
     last_rx: Vec<Option<Instant>>,
+    last_poll: Vec<Option<Instant>>,
     last_tx: Vec<Option<Instant>>,
     batch_seen: u64,
     batch: RadioBatch,
@@ -55,6 +56,7 @@ impl UdpCore {
             index,
             peers,
             last_rx: vec![None; n],
+            last_poll: vec![None; n],
             last_tx: vec![None; n],
             batch_seen: 0,
             batch: RadioBatch::with_links(n),
@@ -103,14 +105,17 @@ impl UdpCore {
             }
         }
         for (k, p) in self.peers.iter().enumerate() {
+            // Poll on its own period: setpoints get no answer over UDP (no acks), so a peer that
+            // is streamed setpoints faster than the poll period would otherwise never be polled
+            // and its link would be declared lost.
             let due = self
-                .last_tx
+                .last_poll
                 .get(k)
                 .copied()
                 .flatten()
                 .map_or(true, |t| now - t >= UDP_POLL_PERIOD);
             if due && p.link.send(&[0xFF]).is_ok() {
-                if let Some(t) = self.last_tx.get_mut(k) {
+                if let Some(t) = self.last_poll.get_mut(k) {
                     *t = Some(now);
                 }
             }

@@ -4,6 +4,7 @@
 pub mod cf;
 pub mod firmware;
 pub mod plant;
+pub mod realtime;
 pub mod run;
 pub mod serve;
 pub mod udp_server;
