@@ -230,7 +230,8 @@ fn sim(
                     .join(format!("{name}-realtime-seed{seed}"))
             })),
         };
-        let report = flockd::sim::realtime::run(&config, seed, &opts)
+        let text = std::fs::read_to_string(path).ok();
+        let report = flockd::sim::realtime::run(&config, text, seed, &opts)
             .context("real-time simulation failed")?;
         println!("flockd sim --realtime ended: {:?}", report.reason);
         if let Some(l) = report.loop_stats {

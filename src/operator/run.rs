@@ -155,12 +155,14 @@ pub fn run_live(config_path: &Path, opts: &OperatorOptions) -> Result<DaemonRepo
         path: config_path.to_path_buf(),
         source,
     })?;
-    run_live_config(c, opts)
+    let text = std::fs::read_to_string(config_path).ok();
+    run_live_config(c, text, opts)
 }
 
-/// [`run_live`] for an already loaded config.
+/// [`run_live`] for an already loaded config (`config_text` is copied into the run folder).
 pub fn run_live_config(
     mut c: Config,
+    config_text: Option<String>,
     opts: &OperatorOptions,
 ) -> Result<DaemonReport, OperatorError> {
     if opts.no_script {
@@ -173,6 +175,7 @@ pub fn run_live_config(
             Trigger::Deadline
         },
         record_dir: record_dir(&c, opts),
+        config_text,
         ..DaemonOptions::default()
     };
     let clock = SystemClock::new();

@@ -30,6 +30,7 @@ use super::udp::{run_udp_thread, UdpCore, UdpPeer};
 use super::RuntimeError;
 use crate::config::{Config, DongleInfo, DongleKind, MocapSource as MocapKind, PoseStreaming};
 use crate::ground::GroundStation;
+use crate::record::run::RunMeta;
 
 /// Options of a live run.
 #[derive(Debug, Clone)]
@@ -42,6 +43,8 @@ pub struct DaemonOptions {
     pub proto: ProtocolVersion,
     /// Frames in the recorder feed.
     pub record_capacity: usize,
+    /// The config's YAML text, copied into the run folder.
+    pub config_text: Option<String>,
 }
 
 impl Default for DaemonOptions {
@@ -51,6 +54,7 @@ impl Default for DaemonOptions {
             record_dir: None,
             proto: ProtocolVersion::LATEST,
             record_capacity: 256,
+            config_text: None,
         }
     }
 }
@@ -78,7 +82,7 @@ fn rate_code(r: DataRate) -> RateCode {
 }
 
 /// The recorder's feed, run folder and edge list.
-pub(crate) type RecorderParts = (RecordReceiver, PathBuf, Vec<(usize, usize)>);
+pub(crate) type RecorderParts = (RecordReceiver, PathBuf, RunMeta, String);
 
 /// Every daemon thread's core, built and not yet running.
 pub struct Daemon<B: UsbBackend> {
@@ -276,7 +280,26 @@ impl<B: UsbBackend> Daemon<B> {
             None => (None, None),
         };
         let control = ControlCore::new(ground, settings, sender, now);
-        let recorder = recorder.map(|(rx, dir)| (rx, dir, control.edges().to_vec()));
+        let recorder = recorder.map(|(rx, dir)| {
+            let leader = c.graph.leader_m();
+            let meta = RunMeta {
+                names: c.robots.iter().map(|r| r.name.clone()).collect(),
+                edges: control.edges().to_vec(),
+                offsets_xy_m: c
+                    .robots
+                    .iter()
+                    .map(|r| [r.offset_m.x, r.offset_m.y])
+                    .collect(),
+                leader_xy_m: [leader.x, leader.y],
+                push: None,
+                title: "live".to_owned(),
+                t0: now,
+            };
+            let text = opts.config_text.clone().unwrap_or_else(|| {
+                "# the config text was not available to the daemon\n".to_owned()
+            });
+            (rx, dir, meta, text)
+        });
         Ok(Daemon {
             shared,
             control,
@@ -349,11 +372,11 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
                 })
             })?);
         }
-        if let Some((rx, dir, edges)) = self.recorder {
+        if let Some((rx, dir, meta, text)) = self.recorder {
             let sh = Arc::clone(&shared);
             threads.push(spawn_named("flockd-recorder", move || {
                 guarded("flockd-recorder", &sh, false, || match run_recorder_thread(
-                    rx, &dir, &edges,
+                    rx, &dir, meta, &text,
                 ) {
                     Ok(s) => {
                         tracing::info!(dir = %s.dir.display(), ticks = s.ticks, "run recorded")

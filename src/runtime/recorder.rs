@@ -1,8 +1,8 @@
 //! The recorder thread and its bounded, allocation-free feed. The control thread takes a
 //! preallocated [`TickFrame`] from a free pool, fills it with `clone_from` and hands it over; when
 //! the pool is empty (recorder behind) the tick is dropped and counted — control never blocks.
-//! The recorder writes the run folder: `ticks.csv`, `trust.csv`, `events.jsonl` (state changes
-//! and mission actions), with the writers of `crate::record`.
+//! The recorder writes the run folder with `crate::record::run::RunRecorder`, exactly as
+//! `flockd sim` does (README "Record format"), so a live run can be replayed.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -11,28 +11,20 @@ use crossbeam::channel::{self, Receiver, RecvTimeoutError, Sender};
 use flocktime::Duration;
 
 use super::shared::UavLink;
-use crate::control::tick::{TickRecord, UavRecord};
+use crate::control::tick::TickRecord;
 use crate::ground::TickInputsRecord;
-use crate::mission::{Actions, MissionState};
-use crate::record::{EventsWriter, RecordError, TickRow, TicksWriter, TrustRow, TrustWriter};
+use crate::record::run::{RunMeta, RunRecorder};
+use crate::record::RecordError;
 
 /// One tick as the recorder gets it.
 #[derive(Debug, Clone)]
 pub struct TickFrame {
     /// Time since the run started, s.
     pub t_s: f64,
-    /// Mission state.
-    pub state: MissionState,
-    /// Actions of this tick.
-    pub actions: Actions,
-    /// Per UAV.
-    pub uavs: Vec<UavRecord>,
+    /// The tick's record (state, actions, per-UAV and per-edge values).
+    pub record: TickRecord,
     /// Per UAV link quality.
     pub link_quality: Vec<f64>,
-    /// Per edge τ.
-    pub edge_tau: Vec<f64>,
-    /// Per edge d.
-    pub edge_d: Vec<f64>,
     /// The tick's inputs.
     pub inputs: TickInputsRecord,
 }
@@ -73,6 +65,7 @@ pub fn record_channel(template: &TickFrame, capacity: usize) -> (RecordSender, R
 
 impl RecordSender {
     /// Take a free frame and fill it from the tick's record (or count a drop in `dropped`).
+    /// Copies reuse the frame's storage: nothing is allocated on the control thread.
     pub fn begin(
         &mut self,
         t_s: f64,
@@ -85,11 +78,12 @@ impl RecordSender {
             return None;
         };
         f.t_s = t_s;
-        f.state = rec.state;
-        f.actions = rec.actions;
-        f.uavs.clone_from(&rec.uavs);
-        f.edge_tau.clone_from(&rec.edge_tau);
-        f.edge_d.clone_from(&rec.edge_d);
+        f.record.now = rec.now;
+        f.record.state = rec.state;
+        f.record.actions = rec.actions;
+        f.record.uavs.clone_from(&rec.uavs);
+        f.record.edge_tau.clone_from(&rec.edge_tau);
+        f.record.edge_d.clone_from(&rec.edge_d);
         f.link_quality.clear();
         f.link_quality
             .extend(links.iter().map(|l| f64::from(l.quality)));
@@ -114,12 +108,8 @@ impl RecordSender {
 pub fn template_frame(rec: &TickRecord, inputs: &TickInputsRecord) -> TickFrame {
     TickFrame {
         t_s: 0.0,
-        state: rec.state,
-        actions: Actions::new(),
-        uavs: rec.uavs.clone(),
+        record: rec.clone(),
         link_quality: vec![0.0; rec.uavs.len()],
-        edge_tau: rec.edge_tau.clone(),
-        edge_d: rec.edge_d.clone(),
         inputs: inputs.clone(),
     }
 }
@@ -131,92 +121,27 @@ pub struct RecorderSummary {
     pub dir: PathBuf,
     /// Ticks written.
     pub ticks: u64,
-    /// Events written.
-    pub events: u64,
 }
 
-struct Writers {
-    ticks: TicksWriter,
-    trust: TrustWriter,
-    events: EventsWriter,
-}
-
-fn write_frame(
-    w: &mut Writers,
-    f: &TickFrame,
-    edges: &[(usize, usize)],
-    last_state: &mut Option<MissionState>,
-) -> Result<u64, RecordError> {
-    let mut events = 0;
-    for (i, u) in f.uavs.iter().enumerate() {
-        w.ticks.write(&TickRow {
-            t_s: f.t_s,
-            uav: i,
-            state: f.state.name(),
-            pos_m: [u.pos_m.x, u.pos_m.y, u.pos_m.z],
-            vel_mps: [u.vel_mps.x, u.vel_mps.y, u.vel_mps.z],
-            true_pos_m: None,
-            e_m: [u.e_m.x, u.e_m.y],
-            r_mps: [u.r_mps.x, u.r_mps.y],
-            u_mps2: [u.u_mps2.x, u.u_mps2.y],
-            roll_deg: u.cmd.roll_deg,
-            pitch_deg: u.cmd.pitch_deg,
-            yawrate_dps: u.cmd.yaw_rate_dps,
-            thrust_pwm: f64::from(u.cmd.thrust_pwm),
-            link_quality: f.link_quality.get(i).copied().unwrap_or(0.0),
-        })?;
-    }
-    for (e, &(i, j)) in edges.iter().enumerate() {
-        w.trust.write(&TrustRow {
-            t_s: f.t_s,
-            i,
-            j,
-            tau: f.edge_tau.get(e).copied().unwrap_or(1.0),
-            d: f.edge_d.get(e).copied().unwrap_or(1.0),
-        })?;
-    }
-    if *last_state != Some(f.state) {
-        w.events.write(
-            f.t_s,
-            "state",
-            serde_json::json!({ "state": f.state.name() }),
-        )?;
-        *last_state = Some(f.state);
-        events += 1;
-    }
-    for a in f.actions.iter() {
-        w.events.write(
-            f.t_s,
-            "action",
-            serde_json::json!({ "action": format!("{a:?}") }),
-        )?;
-        events += 1;
-    }
-    Ok(events)
-}
-
-/// The recorder thread body: write frames into `dir` until the control side hangs up. Edges
-/// are (i, j) per CSR edge.
+/// The recorder thread body: write frames into the run folder `dir` (the same format as
+/// `flockd sim`: ticks, trust, events, inputs for replay, summary, plots) until the control side
+/// hangs up.
 pub fn run_recorder_thread(
     rx: RecordReceiver,
     dir: &Path,
-    edges: &[(usize, usize)],
+    meta: RunMeta,
+    config_text: &str,
 ) -> Result<RecorderSummary, RecordError> {
-    crate::record::create_run_dir(dir)?;
-    let mut w = Writers {
-        ticks: TicksWriter::create(&dir.join("ticks.csv"))?,
-        trust: TrustWriter::create(&dir.join("trust.csv"))?,
-        events: EventsWriter::create(&dir.join("events.jsonl"))?,
-    };
+    let mut rec = RunRecorder::create(dir, config_text, meta)?;
+    rec.event(0.0, "run", serde_json::json!({ "mode": "live" }))?;
     let mut summary = RecorderSummary {
         dir: dir.to_path_buf(),
         ..RecorderSummary::default()
     };
-    let mut last_state = None;
     loop {
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
-                summary.events += write_frame(&mut w, &f, edges, &mut last_state)?;
+                rec.write_tick(&f.record, &f.inputs, None, &f.link_quality)?;
                 summary.ticks += 1;
                 let _ = rx.free.try_send(f);
             }
@@ -224,8 +149,6 @@ pub fn run_recorder_thread(
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
-    w.ticks.finish()?;
-    w.trust.finish()?;
-    w.events.finish()?;
+    rec.finish(serde_json::json!({ "mode": "live", "ticks": summary.ticks }))?;
     Ok(summary)
 }

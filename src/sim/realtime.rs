@@ -47,7 +47,12 @@ pub fn live_config(c: &Config, cf_addrs: &[SocketAddr], vicon: SocketAddr) -> Co
 }
 
 /// Run `c` in real time through the live threads; the run folder goes to `opts.record_dir`.
-pub fn run(c: &Config, seed: u64, opts: &OperatorOptions) -> Result<DaemonReport, RealtimeError> {
+pub fn run(
+    c: &Config,
+    config_text: Option<String>,
+    seed: u64,
+    opts: &OperatorOptions,
+) -> Result<DaemonReport, RealtimeError> {
     // The daemon binds the Vicon receiver; find it a free loopback port.
     let vicon = UdpSocket::bind(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 0))
         .and_then(|s| s.local_addr())
@@ -97,7 +102,7 @@ pub fn run(c: &Config, seed: u64, opts: &OperatorOptions) -> Result<DaemonReport
             }
             let _ = crate::operator::socket::ctl(Path::new(&socket), "quit");
         });
-    let report = run_live_config(live, opts);
+    let report = run_live_config(live, config_text, opts);
     stop.store(true, Ordering::Relaxed);
     let _ = world.join();
     Ok(report?)
