@@ -372,6 +372,11 @@ impl Scheduler {
 
     fn want(s: &Slot, now: Instant, poll: bool) -> Option<Class> {
         if s.link.has_pending() {
+            // The unacked frame must go again first (exactly-once), but at e-stop priority when an
+            // e-stop waits behind it, so it is not queued behind poses and params.
+            if s.estop.is_some() {
+                return Some(Class::EmergencyStop);
+            }
             return Some(s.inflight_class);
         }
         if !s.link.accepts_data() {
