@@ -172,6 +172,23 @@ pub struct UavHealth {
     pub link_ok: bool,
     /// Battery voltage if known, V.
     pub battery_v: Option<f64>,
+    /// The supervisor state bitfield if known (port 9 layout: bit 3 can fly, bit 6 locked,
+    /// bit 7 crashed).
+    pub supervisor: Option<u16>,
+}
+
+/// Supervisor bits: can fly.
+pub const SUPERVISOR_CAN_FLY: u16 = 1 << 3;
+/// Supervisor bits: locked (needs a reboot).
+pub const SUPERVISOR_LOCKED: u16 = 1 << 6;
+/// Supervisor bits: crashed.
+pub const SUPERVISOR_CRASHED: u16 = 1 << 7;
+
+/// True when a known supervisor state forbids flight.
+pub fn supervisor_blocks(bits: Option<u16>) -> bool {
+    bits.is_some_and(|b| {
+        b & (SUPERVISOR_LOCKED | SUPERVISOR_CRASHED) != 0 || b & SUPERVISOR_CAN_FLY == 0
+    })
 }
 
 /// The inputs the control tick consumed, kept for the run record and replay. `clone_from`
@@ -424,6 +441,9 @@ pub fn preflight(
         {
             return Event::PreflightFailed(PreflightFailure::BatteryLow(i));
         }
+        if supervisor_blocks(health.get(i).and_then(|h| h.supervisor)) {
+            return Event::PreflightFailed(PreflightFailure::Locked(i));
+        }
     }
     Event::PreflightPassed
 }
@@ -448,4 +468,45 @@ pub fn preflight_reasons(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn preflight_refuses_a_locked_or_crashed_crazyflie() {
+        let m = [UavMeasurement {
+            valid: true,
+            ..Default::default()
+        }];
+        let l = [LinkHealth {
+            link_ok: true,
+            battery_low: false,
+        }];
+        let h = |sup| {
+            [UavHealth {
+                link_ok: true,
+                battery_v: Some(4.0),
+                supervisor: sup,
+            }]
+        };
+        let ready = 1 | 1 << 1 | 1 << 2 | SUPERVISOR_CAN_FLY;
+        assert_eq!(
+            preflight(&m, &l, &h(Some(ready)), &[3.3]),
+            Event::PreflightPassed
+        );
+        assert_eq!(preflight(&m, &l, &h(None), &[3.3]), Event::PreflightPassed);
+        for bad in [1 << 2 | SUPERVISOR_LOCKED, ready | SUPERVISOR_CRASHED, 0] {
+            assert_eq!(
+                preflight(&m, &l, &h(Some(bad)), &[3.3]),
+                Event::PreflightFailed(PreflightFailure::Locked(0)),
+                "{bad:#x}"
+            );
+        }
+        assert_eq!(
+            preflight(&m, &l, &h(Some(ready)), &[4.1]),
+            Event::PreflightFailed(PreflightFailure::BatteryLow(0))
+        );
+    }
 }

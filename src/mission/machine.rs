@@ -135,6 +135,8 @@ pub enum PreflightFailure {
     NotTracked(usize),
     /// A UAV's battery is below threshold (index).
     BatteryLow(usize),
+    /// A UAV's supervisor reports it locked, crashed or unable to fly (index): it needs a reboot.
+    Locked(usize),
     /// The radio budget does not fit.
     RadioBudget,
     /// No result within the preflight timeout.

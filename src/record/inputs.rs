@@ -58,6 +58,7 @@ fn encode_event(e: &Event) -> [u8; 6] {
                 PreflightFailure::RadioBudget => (3, 0),
                 PreflightFailure::Timeout => (4, 0),
                 PreflightFailure::FaultDuringPreflight => (5, 0),
+                PreflightFailure::Locked(i) => (6, i),
             };
             (9, c, u32::try_from(i).unwrap_or(u32::MAX))
         }
@@ -96,6 +97,7 @@ fn decode_event(b: [u8; 6]) -> Option<Event> {
             3 => PreflightFailure::RadioBudget,
             4 => PreflightFailure::Timeout,
             5 => PreflightFailure::FaultDuringPreflight,
+            6 => PreflightFailure::Locked(idx),
             _ => return None,
         }),
         _ => return None,
@@ -328,6 +330,7 @@ mod tests {
             PreflightFailure::RadioBudget,
             PreflightFailure::Timeout,
             PreflightFailure::FaultDuringPreflight,
+            PreflightFailure::Locked(2),
         ] {
             all.push(Event::PreflightFailed(f));
         }

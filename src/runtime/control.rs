@@ -214,6 +214,7 @@ impl ControlCore {
             *h = UavHealth {
                 link_ok: l.link_ok || masked,
                 battery_v: l.battery_v,
+                supervisor: l.supervisor,
             };
         }
         if kill_epoch != self.kill_seen {

@@ -432,13 +432,20 @@ impl World {
                 .map(|link| {
                     link.health(now.max(self.dongles.get(d).map_or(now, |d| d.clock.now())))
                 });
-            let battery = self
+            let (battery, supervisor) = self
                 .cfs
                 .get(i)
-                .and_then(|c| c.lock().ok().map(|c| c.device().battery_v()));
+                .and_then(|c| {
+                    c.lock().ok().map(|c| {
+                        let d = c.device();
+                        (d.battery_v(), d.firmware().state_bitfield())
+                    })
+                })
+                .map_or((None, None), |(b, s)| (Some(b), Some(s)));
             out.push(UavHealth {
                 link_ok: h.is_some_and(|h| !h.lost),
                 battery_v: battery,
+                supervisor,
             });
             quality.push(h.map_or(0.0, |h| f64::from(h.quality)));
         }
