@@ -17,6 +17,8 @@ robots:
     mocap_name: cf1                        # Vicon object name (default: the robot name)
     type: cf21                             # see robot_types (default: built-in defaults)
     enabled: true                          # default true; disabled robots are not in the graph
+    firmware_params:                       # optional: set at connect, override the top-level ones
+      locSrv.extPosStdDev: 0.01
   cf2:
     uri: radio://0/80/2M/E7E7E7E7E2
     initial_position_m: [0.5, 0.5, 0.0]
@@ -27,6 +29,11 @@ robots:
     initial_position_m: [-0.5, -0.5, 0.0]
     offset_m: [-0.5, -0.5, 0.0]
     type: cf21
+
+# Crazyflie parameters written at every connect (as Crazyswarm2's firmware_params), "group.name":
+# number; the type comes from the Crazyflie's param TOC. Optional (default: none).
+firmware_params:
+  stabilizer.estimator: 2     # 2 = Kalman (fuses the mocap positions)
 
 robot_types:
   cf21:

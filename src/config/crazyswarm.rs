@@ -125,6 +125,7 @@ pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
                 offset_m: None,
                 mocap_name: None,
                 robot_type: robot.robot_type,
+                firmware_params: None,
             },
             name,
             mocap_enabled,

@@ -256,6 +256,12 @@ pub enum Problem {
         /// What is wrong inside it.
         source: super::crazyswarm::CrazyswarmError,
     },
+    /// A `firmware_params` key that is not `group.name`.
+    #[error("{name:?} is not a parameter name of the form group.name (each part 1..=26 bytes)")]
+    BadParamName {
+        /// The key as written.
+        name: String,
+    },
     /// A crazyflies.yaml robot flockd cannot fly.
     #[error("robot {robot} has motion_capture.enabled: false in {file}; flockd needs motion capture for every enabled robot")]
     NoMotionCapture {

@@ -137,6 +137,8 @@ pub struct RawConfig {
     pub recording: Option<RawRecording>,
     /// Simulator scenario.
     pub scenario: Option<RawScenario>,
+    /// Crazyflie parameters set at connect, `group.name` → number (every robot).
+    pub firmware_params: Option<OrderedMap<Finite>>,
 }
 
 /// One robot.
@@ -150,6 +152,8 @@ pub struct RawRobot {
     pub mocap_name: Option<String>,
     #[serde(rename = "type")]
     pub robot_type: Option<String>,
+    /// Crazyflie parameters set at connect for this robot (override the top-level ones).
+    pub firmware_params: Option<OrderedMap<Finite>>,
 }
 
 /// One robot type.

@@ -140,6 +140,7 @@ fn imported(
                     offset_m: o.offset_m.or(r.raw.offset_m),
                     mocap_name: o.mocap_name.clone().or(r.raw.mocap_name),
                     robot_type: o.robot_type.clone().or(r.raw.robot_type),
+                    firmware_params: o.firmware_params.clone().or(r.raw.firmware_params),
                 },
             };
             Candidate {
@@ -200,7 +201,10 @@ fn robot(
         },
     };
 
+    let firmware_params =
+        super::validate::firmware_params(&format!("{key}.firmware_params"), c.raw.firmware_params)?;
     Ok(Robot {
+        firmware_params,
         mocap_name: c.raw.mocap_name.unwrap_or_else(|| c.name.clone()),
         initial_position_m: c
             .raw

@@ -77,6 +77,9 @@ pub struct Robot {
     pub robot_type: RobotType,
     /// Land when the battery drops below this, V.
     pub battery_low_v: f64,
+    /// Crazyflie parameters set at connect (`group.name`, value): the top-level
+    /// `firmware_params` overridden by the robot's own, in first-seen order.
+    pub firmware_params: Vec<(String, f64)>,
 }
 
 /// Physical parameters of a robot type.

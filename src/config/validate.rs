@@ -181,6 +181,43 @@ fn rate(
     Ok(RateHz(hz))
 }
 
+/// A `firmware_params` map checked: keys `group.name` (each part 1..=26 bytes, no NUL).
+pub(crate) fn firmware_params(
+    key: &str,
+    m: Option<raw::OrderedMap<raw::Finite>>,
+) -> Result<Vec<(String, f64)>, ConfigError> {
+    let mut out = Vec::new();
+    for (name, v) in m.map(|m| m.0).unwrap_or_default() {
+        let ok = match name.split_once('.') {
+            Some((g, n)) => {
+                let part = |p: &str| (1..=26).contains(&p.len()) && !p.contains(['\0', '.']);
+                part(g) && part(n)
+            }
+            None => false,
+        };
+        if !ok {
+            return Err(ConfigError::invalid(
+                format!("{key}.{name}"),
+                Problem::BadParamName { name },
+            ));
+        }
+        out.push((name, v.0));
+    }
+    Ok(out)
+}
+
+/// `base` with `over`'s entries replacing same-named ones (appended when new).
+fn merge_params(base: &[(String, f64)], over: &[(String, f64)]) -> Vec<(String, f64)> {
+    let mut out = base.to_vec();
+    for (n, v) in over {
+        match out.iter_mut().find(|(m, _)| m == n) {
+            Some(e) => e.1 = *v,
+            None => out.push((n.clone(), *v)),
+        }
+    }
+    out
+}
+
 pub(crate) fn order(key: &str, msg: String) -> ConfigError {
     ConfigError::invalid(key, Problem::Order(msg))
 }
@@ -209,6 +246,11 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         hover_pwm,
         failsafe.battery_low_v,
     )?;
+    let top_params = firmware_params("firmware_params", raw.firmware_params)?;
+    let mut robots = robots;
+    for r in &mut robots {
+        r.firmware_params = merge_params(&top_params, &r.firmware_params);
+    }
     let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
     let graph = graph_section(raw.graph, &names)?;
     super::analysis::check_lemma1(&graph)?;

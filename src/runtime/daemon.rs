@@ -45,6 +45,9 @@ pub struct DaemonOptions {
     pub record_capacity: usize,
     /// The config's YAML text, copied into the run folder.
     pub config_text: Option<String>,
+    /// Where fetched Crazyflie TOCs are cached by CRC (`None`: in memory only; `flockd run`
+    /// should pass [`super::toc_cache::default_cache_dir`]).
+    pub toc_cache_dir: Option<PathBuf>,
 }
 
 impl Default for DaemonOptions {
@@ -55,6 +58,7 @@ impl Default for DaemonOptions {
             proto: ProtocolVersion::LATEST,
             record_capacity: 256,
             config_text: None,
+            toc_cache_dir: None,
         }
     }
 }
@@ -150,6 +154,9 @@ impl<B: UsbBackend> Daemon<B> {
         let now = clock.now();
         let n = c.robots.len();
         let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
+        let toc_cache = Arc::new(super::toc_cache::TocCache::new(opts.toc_cache_dir.clone()));
+        let fw_params: Vec<Vec<(String, f64)>> =
+            c.robots.iter().map(|r| r.firmware_params.clone()).collect();
         let takeoff_refusal = budget_refusal(c, &dongles);
         let udp_index = dongles.len();
         let mut routes = Vec::with_capacity(n);
@@ -230,7 +237,8 @@ impl<B: UsbBackend> Daemon<B> {
             };
             radios.push(
                 RadioCore::new(d, radio, specs, sched, opts.proto, &names, now)
-                    .map_err(RuntimeError::Radio)?,
+                    .map_err(RuntimeError::Radio)?
+                    .with_services(Arc::clone(&toc_cache), &fw_params),
             );
         }
         let udp = if udp_peers.is_empty() {

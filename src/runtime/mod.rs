@@ -8,7 +8,8 @@
 //!
 //! Layout: [`shared`] (slots, doorbells, shared state), [`stats`] (histograms, loop stats),
 //! [`control`], [`radio`], [`udp`], [`mocap`], [`recorder`] (thread cores and bodies),
-//! [`daemon`] (build with injected seams, spawn, shutdown; the real seams), [`lockstep`] (the same
+//! [`services`] + [`toc_cache`] (the Crazyflie services at connect: firmware parameters,
+//! the telemetry log block, TOCs cached on disk by CRC), [`daemon`] (build with injected seams, spawn, shutdown; the real seams), [`lockstep`] (the same
 //! cores stepped deterministically under a `SimClock`). The operator side lives in
 //! `crate::operator`.
 
@@ -19,8 +20,10 @@ pub mod lockstep;
 pub mod mocap;
 pub mod radio;
 pub mod recorder;
+pub mod services;
 pub mod shared;
 pub mod stats;
+pub mod toc_cache;
 pub mod udp;
 
 pub use control::{ControlCore, Trigger};

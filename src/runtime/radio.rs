@@ -6,6 +6,8 @@
 //! [`RadioCore::service`] call, handles the downlink (console lines into the log, the telemetry
 //! log block) and publishes each UAV's link status. [`run_radio_thread`] is the thread body.
 
+use std::sync::Arc;
+
 use flocktime::{Clock, Duration, Instant};
 use radio::crtp::intent::{ProtocolVersion, SafetyIntent, SetpointIntent};
 use radio::crtp::{commander::RpytSetpoint, dispatch::Downlink, CrtpPacket};
@@ -13,7 +15,9 @@ use radio::dongle::{Crazyradio, ErrorKind, RadioTarget, UsbBackend};
 use radio::link::scheduler::{execute, PoseItem, Scheduler, SchedulerConfig, Transfer};
 use radio::link::{Frame, LinkConfig, LinkState};
 
+use super::services::LinkServices;
 use super::shared::{Shared, UavLink};
+use super::toc_cache::TocCache;
 use crate::control::Command;
 
 /// Log block id the daemon uses for its telemetry block (`pm.vbat` as float, then
@@ -157,6 +161,8 @@ pub struct RadioCore<B: UsbBackend> {
     console: Vec<String>,
     last_publish: Option<Instant>,
     counters: RadioCounters,
+    services: Vec<LinkServices>,
+    relink: Vec<bool>,
 }
 
 impl<B: UsbBackend> std::fmt::Debug for RadioCore<B> {
@@ -205,7 +211,50 @@ impl<B: UsbBackend> RadioCore<B> {
             console: vec![String::new(); links.len()],
             last_publish: None,
             counters: RadioCounters::default(),
+            services: Vec::new(),
+            relink: vec![false; links.len()],
         })
+    }
+
+    /// Run the Crazyflie services at connect on every link (log reset, TOCs through `cache`,
+    /// `params[uav]` written by name, the telemetry block; see [`super::services`]). Without
+    /// this call no services run (battery and supervisor stay unknown).
+    pub fn with_services(mut self, cache: Arc<TocCache>, params: &[Vec<(String, f64)>]) -> Self {
+        self.services = self
+            .uav_of_link
+            .iter()
+            .map(|&u| {
+                let name = self.names.get(u).map_or("?", String::as_str);
+                let p = params.get(u).cloned().unwrap_or_default();
+                LinkServices::new(name, p, Arc::clone(&cache))
+            })
+            .collect();
+        self
+    }
+
+    /// The services of link `link`, if running.
+    pub fn services(&self, link: usize) -> Option<&LinkServices> {
+        self.services.get(link)
+    }
+
+    fn pump_services(&mut self, now: Instant) {
+        for (k, s) in self.services.iter_mut().enumerate() {
+            if s.idle() {
+                continue;
+            }
+            if let Some(p) = s.poll(now) {
+                match frame_of(&p) {
+                    Ok(f) => {
+                        if let Err(e) = self.sched.submit_param(k, f.bytes()) {
+                            tracing::debug!(radio = self.index, link = k, error = %e, "service request not queued (retried later)");
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!(radio = self.index, error = %e, "service request does not encode")
+                    }
+                }
+            }
+        }
     }
 
     /// The UAV index of each link.
@@ -282,6 +331,7 @@ impl<B: UsbBackend> RadioCore<B> {
             self.publish(shared, now, true);
             return false;
         }
+        self.pump_services(now);
         let Some(t) = self.sched.next(now) else {
             self.publish(shared, now, false);
             return false;
@@ -320,6 +370,9 @@ impl<B: UsbBackend> RadioCore<B> {
         let Ok(d) = Downlink::decode(&p) else {
             return;
         };
+        if let Some(s) = self.services.get_mut(link) {
+            s.on_downlink(&d);
+        }
         match d {
             Downlink::Console(t) => {
                 let Some(buf) = self.console.get_mut(link) else {
@@ -378,6 +431,17 @@ impl<B: UsbBackend> RadioCore<B> {
             let up = matches!(link.state(), LinkState::Up { .. });
             l.connected = l.connected || (up && acked_once);
             l.link_ok = self.dongle_ok && up && acked_once && !h.lost;
+            if let Some(r) = self.relink.get_mut(k) {
+                if l.connected && !l.link_ok {
+                    *r = true;
+                } else if *r && l.link_ok {
+                    // Back after a loss: the Crazyflie may have rebooted; set it up again.
+                    *r = false;
+                    if let Some(s) = self.services.get_mut(k) {
+                        s.restart();
+                    }
+                }
+            }
             l.quality = if self.dongle_ok { h.quality } else { 0.0 };
             l.rssi_dbm = h.rssi_dbm;
         }

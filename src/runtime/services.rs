@@ -1,0 +1,460 @@
+//! Crazyflie services at connect, per link, as a pure state machine ([`LinkServices`]): log
+//! reset, log TOC info (v2), the TOC items unless the [`TocCache`] holds a TOC with that CRC, then
+//! (when the config sets `firmware_params`) the param TOC the same way and one set-by-name per
+//! parameter with the TOC's type, then the telemetry log block
+//! ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` as float, `supervisor.info` as u16) created and started at
+//! [`TELEMETRY_PERIOD_MS`]. One request is outstanding at a time; [`LinkServices::poll`] hands out
+//! the next packet to queue as param/log traffic, or the same one again after [`SERVICE_RETRY`]
+//! without its reply (replies are lost when the link drops), and gives up after
+//! [`SERVICE_TRIES`] tries, saying so in the log. Nothing here blocks control.
+
+use std::sync::Arc;
+
+use flocktime::{Duration, Instant};
+use radio::crtp::dispatch::Downlink;
+use radio::crtp::log::{LogCommand, LogControl, LogControlReply, LogType, LogVar, LogVarList};
+use radio::crtp::param::{ParamSetByName, ParamTypeByte, ParamValue, ParamValueType, RawValue};
+use radio::crtp::text::NamePair;
+use radio::crtp::toc::{TocPort, TocReply, TocRequest};
+use radio::crtp::{CrtpError, CrtpPacket, FwStatus, Message};
+
+use super::radio::TELEMETRY_BLOCK_ID;
+use super::toc_cache::{CachedToc, TocCache, TocEntry};
+
+/// Resend a request after this long without its reply.
+pub const SERVICE_RETRY: Duration = Duration::from_millis(200);
+/// Give up a request after this many sends.
+pub const SERVICE_TRIES: u32 = 5;
+/// Period of the telemetry block, ms.
+pub const TELEMETRY_PERIOD_MS: u16 = 100;
+
+/// Where the connect sequence is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ServiceStep {
+    /// Deleting all log blocks.
+    LogReset,
+    /// Asking for the log TOC's count and CRC.
+    LogInfo,
+    /// Fetching log TOC items.
+    LogItems,
+    /// Asking for the param TOC's count and CRC.
+    ParamInfo,
+    /// Fetching param TOC items.
+    ParamItems,
+    /// Writing `firmware_params`.
+    SetParams,
+    /// Creating the telemetry block.
+    CreateBlock,
+    /// Starting it.
+    StartBlock,
+    /// Telemetry is streaming.
+    Done,
+    /// Gave up (see the log).
+    Failed(FailedStep),
+}
+
+/// The step a failed sequence gave up in (a copy of [`ServiceStep`] without `Done`/`Failed`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailedStep {
+    /// See [`ServiceStep::LogReset`].
+    LogReset,
+    /// See [`ServiceStep::LogInfo`].
+    LogInfo,
+    /// See [`ServiceStep::LogItems`].
+    LogItems,
+    /// See [`ServiceStep::ParamInfo`].
+    ParamInfo,
+    /// See [`ServiceStep::ParamItems`].
+    ParamItems,
+    /// See [`ServiceStep::SetParams`].
+    SetParams,
+    /// See [`ServiceStep::CreateBlock`].
+    CreateBlock,
+    /// See [`ServiceStep::StartBlock`].
+    StartBlock,
+}
+
+/// Counters of one link's services.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ServiceCounters {
+    /// Requests handed out (first sends and retries).
+    pub sent: u64,
+    /// Retries.
+    pub retries: u64,
+    /// TOC item requests (first sends).
+    pub toc_item_requests: u64,
+    /// TOCs taken from the cache.
+    pub cache_hits: u64,
+    /// Parameters the Crazyflie accepted.
+    pub params_set: u64,
+    /// Parameters refused or unknown.
+    pub params_failed: u64,
+}
+
+#[derive(Debug, Default)]
+struct Fetch {
+    crc32: u32,
+    count: u16,
+    items: Vec<TocEntry>,
+    toc: Option<CachedToc>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    pkt: CrtpPacket,
+    sent_at: Instant,
+    tries: u32,
+}
+
+/// The connect sequence of one link.
+#[derive(Debug)]
+pub struct LinkServices {
+    name: String,
+    params: Vec<(String, f64)>,
+    param_next: usize,
+    cache: Arc<TocCache>,
+    step: ServiceStep,
+    pending: Option<Pending>,
+    log: Fetch,
+    param: Fetch,
+    counters: ServiceCounters,
+}
+
+fn packet<M: Message>(m: &M) -> Option<CrtpPacket> {
+    m.to_packet().ok()
+}
+
+/// `v` as a value of param type `ty` (integers rounded; `None` out of range).
+pub fn param_value(ty: ParamValueType, v: f64) -> Option<ParamValue> {
+    let r = v.round();
+    let int = |lo: f64, hi: f64| (v.is_finite() && r >= lo && r <= hi).then_some(r);
+    Some(match ty {
+        ParamValueType::F32 => ParamValue::F32(v as f32),
+        ParamValueType::F64 => ParamValue::F64(v),
+        ParamValueType::I8 => ParamValue::I8(int(-128.0, 127.0)? as i8),
+        ParamValueType::I16 => ParamValue::I16(int(-32768.0, 32767.0)? as i16),
+        ParamValueType::I32 => ParamValue::I32(int(-2_147_483_648.0, 2_147_483_647.0)? as i32),
+        ParamValueType::U8 => ParamValue::U8(int(0.0, 255.0)? as u8),
+        ParamValueType::U16 => ParamValue::U16(int(0.0, 65535.0)? as u16),
+        ParamValueType::U32 => ParamValue::U32(int(0.0, 4_294_967_295.0)? as u32),
+        _ => return None,
+    })
+}
+
+impl LinkServices {
+    /// The sequence for the Crazyflie `name` (for the log), writing `params` at connect.
+    pub fn new(name: &str, params: Vec<(String, f64)>, cache: Arc<TocCache>) -> Self {
+        LinkServices {
+            name: name.to_owned(),
+            params,
+            param_next: 0,
+            cache,
+            step: ServiceStep::LogReset,
+            pending: None,
+            log: Fetch::default(),
+            param: Fetch::default(),
+            counters: ServiceCounters::default(),
+        }
+    }
+
+    /// Where it is.
+    pub fn step(&self) -> ServiceStep {
+        self.step
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> ServiceCounters {
+        self.counters
+    }
+
+    /// The log TOC, once known.
+    pub fn log_toc(&self) -> Option<&CachedToc> {
+        self.log.toc.as_ref()
+    }
+
+    /// Start over (after a reconnect: the Crazyflie may have rebooted).
+    pub fn restart(&mut self) {
+        self.step = ServiceStep::LogReset;
+        self.pending = None;
+        self.param_next = 0;
+        self.log = Fetch::default();
+        self.param = Fetch::default();
+    }
+
+    /// True once finished or given up (nothing more to send).
+    pub fn idle(&self) -> bool {
+        matches!(self.step, ServiceStep::Done | ServiceStep::Failed(_))
+    }
+
+    /// The packet to queue now, if any: the next request, or a retry of the outstanding one.
+    pub fn poll(&mut self, now: Instant) -> Option<CrtpPacket> {
+        if self.idle() {
+            return None;
+        }
+        if let Some(p) = self.pending.as_mut() {
+            if now - p.sent_at < SERVICE_RETRY {
+                return None;
+            }
+            if p.tries >= SERVICE_TRIES {
+                let step = self.step;
+                self.fail(&format!("no reply after {SERVICE_TRIES} tries in {step:?}"));
+                return None;
+            }
+            p.tries += 1;
+            p.sent_at = now;
+            self.counters.sent += 1;
+            self.counters.retries += 1;
+            tracing::debug!(cf = %self.name, step = ?self.step, tries = p.tries, "service request retried");
+            return Some(p.pkt);
+        }
+        let pkt = self.request()?;
+        self.pending = Some(Pending {
+            pkt,
+            sent_at: now,
+            tries: 1,
+        });
+        self.counters.sent += 1;
+        Some(pkt)
+    }
+
+    fn fail(&mut self, why: &str) {
+        let s = match self.step {
+            ServiceStep::LogReset => FailedStep::LogReset,
+            ServiceStep::LogInfo => FailedStep::LogInfo,
+            ServiceStep::LogItems => FailedStep::LogItems,
+            ServiceStep::ParamInfo => FailedStep::ParamInfo,
+            ServiceStep::ParamItems => FailedStep::ParamItems,
+            ServiceStep::SetParams => FailedStep::SetParams,
+            ServiceStep::CreateBlock => FailedStep::CreateBlock,
+            ServiceStep::StartBlock => FailedStep::StartBlock,
+            ServiceStep::Done | ServiceStep::Failed(_) => return,
+        };
+        tracing::warn!(cf = %self.name, step = ?s, "Crazyflie services gave up: {why}; no battery/supervisor telemetry on this link");
+        self.step = ServiceStep::Failed(s);
+        self.pending = None;
+    }
+
+    /// Build the request of the current step (moving past steps that need none).
+    fn request(&mut self) -> Option<CrtpPacket> {
+        loop {
+            match self.step {
+                ServiceStep::LogReset => return packet(&LogControl::Reset),
+                ServiceStep::LogInfo => return TocPort::Log.packet(&TocRequest::Info).ok(),
+                ServiceStep::ParamInfo => return TocPort::Param.packet(&TocRequest::Info).ok(),
+                ServiceStep::LogItems | ServiceStep::ParamItems => {
+                    let (port, f) = self.fetch();
+                    let index = f.items.len() as u16;
+                    self.counters.toc_item_requests += 1;
+                    return port.packet(&TocRequest::Item { index }).ok();
+                }
+                ServiceStep::SetParams => match self.set_param_packet() {
+                    Ok(Some(p)) => return Some(p),
+                    Ok(None) => self.step = ServiceStep::CreateBlock,
+                    Err(()) => {
+                        self.counters.params_failed += 1;
+                        self.param_next += 1;
+                    }
+                },
+                ServiceStep::CreateBlock => match self.create_packet() {
+                    Ok(p) => return Some(p),
+                    Err(why) => {
+                        self.fail(why);
+                        return None;
+                    }
+                },
+                ServiceStep::StartBlock => {
+                    return packet(&LogControl::Start {
+                        block_id: TELEMETRY_BLOCK_ID,
+                        period_10ms: (TELEMETRY_PERIOD_MS / 10) as u8,
+                    })
+                }
+                ServiceStep::Done | ServiceStep::Failed(_) => return None,
+            }
+        }
+    }
+
+    fn fetch(&mut self) -> (TocPort, &mut Fetch) {
+        if matches!(self.step, ServiceStep::ParamInfo | ServiceStep::ParamItems) {
+            (TocPort::Param, &mut self.param)
+        } else {
+            (TocPort::Log, &mut self.log)
+        }
+    }
+
+    /// `Ok(None)`: no parameters left. `Err`: this one cannot be sent (logged).
+    fn set_param_packet(&mut self) -> Result<Option<CrtpPacket>, ()> {
+        let Some((full, v)) = self.params.get(self.param_next) else {
+            return Ok(None);
+        };
+        let entry = self.param.toc.as_ref().and_then(|t| t.find(full));
+        let Some(e) = entry else {
+            tracing::warn!(cf = %self.name, param = %full, "firmware_params: no such parameter in the Crazyflie's TOC");
+            return Err(());
+        };
+        let ty = ParamTypeByte(e.type_byte);
+        let Some(value) = param_value(ty.value_type(), *v) else {
+            tracing::warn!(cf = %self.name, param = %full, value = v, "firmware_params: value does not fit the parameter's type");
+            return Err(());
+        };
+        let built: Result<CrtpPacket, CrtpError> = (|| {
+            let names = NamePair::new(e.group.as_bytes(), e.name.as_bytes())?;
+            ParamSetByName {
+                names,
+                type_byte: ParamTypeByte(e.type_byte & 0x0F),
+                value: RawValue::from_value(value),
+            }
+            .to_packet()
+        })();
+        built.map(Some).map_err(|_| ())
+    }
+
+    fn create_packet(&self) -> Result<CrtpPacket, &'static str> {
+        let toc = self.log.toc.as_ref().ok_or("no log TOC")?;
+        let vbat = toc.find("pm.vbat").ok_or("no pm.vbat in the log TOC")?;
+        let sup = toc
+            .find("supervisor.info")
+            .ok_or("no supervisor.info in the log TOC")?;
+        let vars = LogVarList::new(&[
+            LogVar {
+                storage: LogType::from(vbat.type_byte & 0x0F),
+                fetch_as: LogType::F32,
+                ..LogVar::toc(vbat.index, LogType::F32)
+            },
+            LogVar {
+                storage: LogType::from(sup.type_byte & 0x0F),
+                fetch_as: LogType::U16,
+                ..LogVar::toc(sup.index, LogType::U16)
+            },
+        ])
+        .map_err(|_| "log block does not fit")?;
+        packet(&LogControl::CreateV2 {
+            block_id: TELEMETRY_BLOCK_ID,
+            vars,
+        })
+        .ok_or("log block does not encode")
+    }
+
+    /// Feed one decoded downlink packet of this link.
+    pub fn on_downlink(&mut self, d: &Downlink) {
+        if self.pending.is_none() {
+            return;
+        }
+        match (self.step, d) {
+            (ServiceStep::LogReset, Downlink::LogControl(r)) if r.command == LogCommand::Reset => {
+                self.advance(ServiceStep::LogInfo);
+            }
+            (ServiceStep::LogInfo, Downlink::Toc(TocPort::Log, TocReply::Info(i)))
+            | (ServiceStep::ParamInfo, Downlink::Toc(TocPort::Param, TocReply::Info(i))) => {
+                let (port, f) = self.fetch();
+                f.crc32 = i.crc32;
+                f.count = i.count;
+                if let Some(t) = self.cache.load(port, i.crc32) {
+                    self.counters.cache_hits += 1;
+                    tracing::debug!(cf = %self.name, ?port, crc = i.crc32, "TOC from cache");
+                    self.fetch().1.toc = Some(t);
+                    self.after_toc(port);
+                } else if i.count == 0 {
+                    self.finish_fetch(port);
+                } else {
+                    let next = if port == TocPort::Log {
+                        ServiceStep::LogItems
+                    } else {
+                        ServiceStep::ParamItems
+                    };
+                    self.advance(next);
+                }
+            }
+            (ServiceStep::LogItems, Downlink::Toc(TocPort::Log, r))
+            | (ServiceStep::ParamItems, Downlink::Toc(TocPort::Param, r)) => {
+                let (port, f) = self.fetch();
+                match r {
+                    TocReply::Item(it) if usize::from(it.index) == f.items.len() => {
+                        f.items.push(TocEntry {
+                            index: it.index,
+                            type_byte: it.type_byte,
+                            group: String::from_utf8_lossy(it.names.group()).into_owned(),
+                            name: String::from_utf8_lossy(it.names.name()).into_owned(),
+                        });
+                        if f.items.len() >= usize::from(f.count) {
+                            self.finish_fetch(port);
+                        } else {
+                            self.pending = None;
+                        }
+                    }
+                    TocReply::ItemOutOfRange => self.finish_fetch(port),
+                    _ => {}
+                }
+            }
+            (ServiceStep::SetParams, Downlink::ParamSetByName(r)) => {
+                let Some((full, _)) = self.params.get(self.param_next) else {
+                    return;
+                };
+                let same = full.split_once('.').is_some_and(|(g, n)| {
+                    r.names.group() == g.as_bytes() && r.names.name() == n.as_bytes()
+                });
+                if !same {
+                    return;
+                }
+                if r.status == FwStatus::Ok {
+                    self.counters.params_set += 1;
+                    tracing::info!(cf = %self.name, param = %full, "firmware parameter set");
+                } else {
+                    self.counters.params_failed += 1;
+                    tracing::warn!(cf = %self.name, param = %full, status = ?r.status, "firmware parameter refused");
+                }
+                self.param_next += 1;
+                self.pending = None;
+            }
+            (ServiceStep::CreateBlock, Downlink::LogControl(r))
+                if is_reply(r, LogCommand::CreateV2) =>
+            {
+                if matches!(r.status, FwStatus::Ok | FwStatus::Exists) {
+                    self.advance(ServiceStep::StartBlock);
+                } else {
+                    let why = format!("telemetry block refused: {:?}", r.status);
+                    self.fail(&why);
+                }
+            }
+            (ServiceStep::StartBlock, Downlink::LogControl(r))
+                if is_reply(r, LogCommand::Start) =>
+            {
+                if r.status == FwStatus::Ok {
+                    tracing::info!(cf = %self.name, "telemetry log block started");
+                    self.advance(ServiceStep::Done);
+                } else {
+                    let why = format!("telemetry block not started: {:?}", r.status);
+                    self.fail(&why);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn advance(&mut self, to: ServiceStep) {
+        self.step = to;
+        self.pending = None;
+    }
+
+    fn finish_fetch(&mut self, port: TocPort) {
+        let (_, f) = self.fetch();
+        let toc = CachedToc::new(port, f.crc32, std::mem::take(&mut f.items));
+        if let Err(e) = self.cache.store(&toc) {
+            tracing::warn!(cf = %self.name, error = %e, "TOC not cached");
+        }
+        self.fetch().1.toc = Some(toc);
+        self.after_toc(port);
+    }
+
+    fn after_toc(&mut self, port: TocPort) {
+        let next = match port {
+            TocPort::Log if !self.params.is_empty() => ServiceStep::ParamInfo,
+            TocPort::Log => ServiceStep::CreateBlock,
+            TocPort::Param => ServiceStep::SetParams,
+        };
+        self.advance(next);
+    }
+}
+
+fn is_reply(r: &LogControlReply, c: LogCommand) -> bool {
+    r.command == c && r.block_id == TELEMETRY_BLOCK_ID
+}

@@ -1,0 +1,201 @@
+//! The live daemon's Crazyflie services at connect, against the emulated Crazyflie (real TOCs)
+//! behind its nRF51 over the emulated Crazyradio, in simulated time: the telemetry block brings
+//! battery voltage and supervisor bits into the link status, a second connect with the same TOC
+//! CRC takes the TOC from the disk cache, and `firmware_params` change the Crazyflie's params.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+mod runtime_support;
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use flockd::runtime::lockstep::LockStep;
+use flockd::runtime::services::{ServiceStep, SERVICE_TRIES};
+use flockd::runtime::{Daemon, DaemonOptions};
+use flockd::sim::cf::nrf::Nrf51;
+use flockd::sim::cf::{CfConfig, EmulatedCrazyflie};
+use flocktime::{Clock, Instant, SimClock};
+use nalgebra::Vector3;
+use radio::dongle::{
+    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode,
+};
+use radio::uri::DongleSelector;
+
+type Cf = Arc<Mutex<Nrf51<EmulatedCrazyflie>>>;
+
+struct Run {
+    ls: LockStep<EmulatedCrazyradio>,
+    cf: Cf,
+}
+
+fn cache_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("flockd-services-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn start(params: Vec<(String, f64)>, cache: Option<PathBuf>, link: LinkModel) -> Run {
+    let mut c = runtime_support::config(1, |_| 0);
+    c.robots[0].firmware_params = params;
+    let clock = SimClock::new();
+    clock.set(Instant::from_millis(1));
+    let mut emu = EmulatedCrazyradio::new(DongleModel::CR2_LATEST, clock.clone(), 11);
+    let cfg = CfConfig {
+        address: 0xE7_E7E7_E7E1,
+        ..CfConfig::default()
+    };
+    let cf = Arc::new(Mutex::new(Nrf51::new(
+        EmulatedCrazyflie::new(cfg, clock.now()),
+        80,
+        RateCode::R2M,
+        cfg.address_bytes(),
+    )));
+    emu.add_peer(Box::new(cf.clone()), link);
+    let radio = Crazyradio::open(emu, DriverConfig::default()).unwrap();
+    let opts = DaemonOptions {
+        toc_cache_dir: cache,
+        ..DaemonOptions::default()
+    };
+    let d = Daemon::build(
+        &c,
+        Arc::new(clock.clone()),
+        vec![(DongleSelector::Index(0), radio)],
+        None,
+        &opts,
+    )
+    .unwrap();
+    let period = c.controller.rate_hz.period();
+    Run {
+        ls: LockStep::new(d, clock, period),
+        cf,
+    }
+}
+
+impl Run {
+    fn run_to(&mut self, t_s: f64) {
+        let cf = self.cf.clone();
+        let mut last: Option<Instant> = None;
+        self.ls
+            .run_until(Instant::from_secs_f64(t_s), move |now, _| {
+                let dt = last.map_or(0.005, |l| (now - l).as_secs_f64().max(1e-4));
+                last = Some(now);
+                cf.lock()
+                    .unwrap()
+                    .device_mut()
+                    .step(now, dt, Vector3::zeros());
+            });
+    }
+    fn step(&self) -> ServiceStep {
+        self.ls.radios[0].services(0).unwrap().step()
+    }
+    fn counters(&self) -> flockd::runtime::services::ServiceCounters {
+        self.ls.radios[0].services(0).unwrap().counters()
+    }
+}
+
+#[test]
+fn telemetry_block_brings_battery_and_supervisor_into_link_status() {
+    let mut r = start(Vec::new(), None, LinkModel::PERFECT);
+    r.run_to(2.0);
+    assert_eq!(r.step(), ServiceStep::Done, "{:?}", r.counters());
+    let l = r.ls.shared.links.get()[0];
+    let v = l.battery_v.expect("battery voltage in link status");
+    let truth = r.cf.lock().unwrap().device().battery_v();
+    assert!(
+        (v - truth).abs() < 0.01 && (4.0..4.3).contains(&v),
+        "{v} vs {truth}"
+    );
+    let sup = l.supervisor.expect("supervisor bits in link status");
+    let cf_sup =
+        r.cf.lock()
+            .unwrap()
+            .device()
+            .log_value("supervisor.info")
+            .unwrap();
+    assert_eq!(f64::from(sup), cf_sup);
+    assert!(r.counters().toc_item_requests > 0);
+    assert_eq!(r.cf.lock().unwrap().device().log_blocks().0, 1);
+}
+
+#[test]
+fn second_connect_with_same_crc_uses_the_disk_cache() {
+    let dir = cache_dir("cache");
+    let mut a = start(Vec::new(), Some(dir.clone()), LinkModel::PERFECT);
+    a.run_to(2.0);
+    assert_eq!(a.step(), ServiceStep::Done);
+    assert!(a.counters().toc_item_requests > 0);
+    let (log_crc, _) = a.cf.lock().unwrap().device().toc_crcs();
+    assert!(dir.join(format!("log-{log_crc:08x}.json")).exists());
+
+    let mut b = start(Vec::new(), Some(dir.clone()), LinkModel::PERFECT);
+    let t0 = b.ls.now();
+    let mut done_at = None;
+    for k in 1..=200 {
+        b.run_to(0.001 + 0.005 * f64::from(k));
+        if b.step() == ServiceStep::Done {
+            done_at = Some(b.ls.now());
+            break;
+        }
+    }
+    let done_at = done_at.expect("second connect finishes");
+    assert_eq!(b.counters().toc_item_requests, 0, "{:?}", b.counters());
+    assert_eq!(b.counters().cache_hits, 1);
+    assert!(
+        done_at - t0 < flocktime::Duration::from_millis(250),
+        "{:?}",
+        done_at - t0
+    );
+    b.run_to(1.5);
+    assert!(b.ls.shared.links.get()[0].battery_v.is_some());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn firmware_params_are_written_by_name_with_the_toc_type() {
+    let mut r = start(
+        vec![
+            ("stabilizer.estimator".into(), 1.0),
+            ("locSrv.extPosStdDev".into(), 0.02),
+            ("no.suchParam".into(), 1.0),
+        ],
+        None,
+        LinkModel::PERFECT,
+    );
+    assert_eq!(
+        r.cf.lock().unwrap().device().param("stabilizer.estimator"),
+        Some(2.0)
+    );
+    r.run_to(3.0);
+    assert_eq!(r.step(), ServiceStep::Done);
+    let cf = r.cf.lock().unwrap();
+    assert_eq!(cf.device().param("stabilizer.estimator"), Some(1.0));
+    let sd = cf.device().param("locSrv.extPosStdDev").unwrap();
+    assert!((sd - 0.02).abs() < 1e-6, "{sd}");
+    assert_eq!(r.counters().params_set, 2);
+    assert_eq!(r.counters().params_failed, 1);
+}
+
+#[test]
+fn lossy_link_still_connects_and_a_silent_cf_gives_up() {
+    let mut r = start(Vec::new(), None, LinkModel::lossy(0.2, 0.2));
+    r.run_to(4.0);
+    assert_eq!(r.step(), ServiceStep::Done, "{:?}", r.counters());
+    assert!(r.ls.shared.links.get()[0].battery_v.is_some());
+
+    // The recording safelink CFs of the other runtime tests never answer CRTP services.
+    let c = runtime_support::config(1, |_| 0);
+    let mut rig = runtime_support::Rig::new(&c, 1, |_| 0);
+    rig.run_to(Instant::from_secs_f64(2.0));
+    let s = rig.ls.radios[0].services(0).unwrap();
+    assert!(matches!(s.step(), ServiceStep::Failed(_)), "{:?}", s.step());
+    assert_eq!(s.counters().sent, u64::from(SERVICE_TRIES));
+    assert!(
+        rig.ls.shared.links.get()[0].link_ok,
+        "control link unaffected"
+    );
+}
