@@ -108,6 +108,13 @@ impl RunRecorder {
         })
     }
 
+    /// Write `config.resolved.txt`: the typed config after defaults and validation, as the run
+    /// used it (`config.yaml` is the text as written).
+    pub fn write_resolved(&self, resolved: &str) -> Result<(), RecordError> {
+        let p = self.dir.join("config.resolved.txt");
+        std::fs::write(&p, resolved).map_err(|e| RecordError::io(&p, e))
+    }
+
     /// The run folder.
     pub fn dir(&self) -> &Path {
         &self.dir

@@ -155,6 +155,7 @@ pub fn run(
         t0,
     };
     let mut rec = RunRecorder::create(&dir, config_text, meta)?;
+    rec.write_resolved(&format!("{c:#?}\n"))?;
     rec.event(
         0.0,
         "run",
