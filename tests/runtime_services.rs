@@ -199,3 +199,64 @@ fn lossy_link_still_connects_and_a_silent_cf_gives_up() {
         "control link unaffected"
     );
 }
+
+#[test]
+fn udp_links_get_the_same_services() {
+    use flockd::runtime::services::ServiceStep as S;
+    use flockd::runtime::toc_cache::TocCache;
+    use flockd::runtime::udp::{UdpCore, UdpPeer};
+    use flockd::runtime::Shared;
+    use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
+    use radio::crtp::intent::ProtocolVersion;
+    use radio::link::udp::UdpLink;
+    use std::net::{IpAddr, Ipv4Addr};
+
+    let clock = SimClock::new();
+    clock.set(Instant::from_millis(1));
+    let cf = Arc::new(Mutex::new(EmulatedCrazyflie::new(
+        CfConfig::default(),
+        clock.now(),
+    )));
+    let mut server = UdpCfServer::bind(
+        UdpServerConfig {
+            bind_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            base_port: 0,
+        },
+        vec![cf.clone()],
+    )
+    .unwrap();
+    let link = UdpLink::connect(&server.local_addrs()[0].to_string()).unwrap();
+    let mut core = UdpCore::new(
+        0,
+        vec![UdpPeer { uav: 0, link }],
+        ProtocolVersion::LATEST,
+        flocktime::Duration::from_millis(250),
+    )
+    .unwrap()
+    .with_services(
+        Arc::new(TocCache::new(None)),
+        &[vec![("stabilizer.controller".into(), 2.0)]],
+        &["cf1".into()],
+    );
+    let shared = Shared::new(1, 1);
+    for i in 0..20_000u32 {
+        clock.set(Instant::from_millis(1 + u64::from(i)));
+        let now = clock.now();
+        server.pump(now);
+        core.service(&shared, &clock);
+        server.pump(now);
+        if i % 5 == 0 {
+            cf.lock().unwrap().step(now, 0.005, Vector3::zeros());
+        }
+        if core.services(0).unwrap().step() == S::Done && shared.links.get()[0].battery_v.is_some()
+        {
+            break;
+        }
+        std::thread::yield_now();
+    }
+    assert_eq!(core.services(0).unwrap().step(), S::Done);
+    let l = shared.links.get()[0];
+    assert!((4.0..4.3).contains(&l.battery_v.unwrap()));
+    assert!(l.supervisor.is_some());
+    assert_eq!(cf.lock().unwrap().param("stabilizer.controller"), Some(2.0));
+}

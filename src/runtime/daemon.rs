@@ -246,7 +246,8 @@ impl<B: UsbBackend> Daemon<B> {
         } else {
             Some(
                 UdpCore::new(udp_index, udp_peers, opts.proto, c.radio.link_lost_timeout)
-                    .map_err(RuntimeError::Radio)?,
+                    .map_err(RuntimeError::Radio)?
+                    .with_services(Arc::clone(&toc_cache), &fw_params, &names),
             )
         };
         let mut links_per_radio: Vec<usize> = per_radio.iter().map(Vec::len).collect();

@@ -390,23 +390,9 @@ impl<B: UsbBackend> RadioCore<B> {
                     buf.clear();
                 }
             }
-            Downlink::LogData(ld) if ld.block_id == TELEMETRY_BLOCK_ID => {
-                let v = ld.value_bytes();
-                let vbat = v
-                    .get(0..4)
-                    .and_then(|b| <[u8; 4]>::try_from(b).ok())
-                    .map(f32::from_le_bytes);
-                let sup = v
-                    .get(4..6)
-                    .and_then(|b| <[u8; 2]>::try_from(b).ok())
-                    .map(u16::from_le_bytes);
+            Downlink::LogData(ld) => {
                 if let Some(l) = self.local.get_mut(link) {
-                    if let Some(vb) = vbat.filter(|x| x.is_finite()) {
-                        l.battery_v = Some(f64::from(vb));
-                    }
-                    if sup.is_some() {
-                        l.supervisor = sup;
-                    }
+                    apply_telemetry(&ld, l);
                 }
             }
             _ => {}
@@ -454,6 +440,29 @@ impl<B: UsbBackend> RadioCore<B> {
                 }
             }
         });
+    }
+}
+
+/// If `ld` is the telemetry block ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` f32, `supervisor.info`
+/// u16), update the battery voltage and supervisor bits of `l`.
+pub fn apply_telemetry(ld: &radio::crtp::log::LogData, l: &mut UavLink) {
+    if ld.block_id != TELEMETRY_BLOCK_ID {
+        return;
+    }
+    let v = ld.value_bytes();
+    let vbat = v
+        .get(0..4)
+        .and_then(|b| <[u8; 4]>::try_from(b).ok())
+        .map(f32::from_le_bytes);
+    let sup = v
+        .get(4..6)
+        .and_then(|b| <[u8; 2]>::try_from(b).ok())
+        .map(u16::from_le_bytes);
+    if let Some(vb) = vbat.filter(|x| x.is_finite()) {
+        l.battery_v = Some(f64::from(vb));
+    }
+    if sup.is_some() {
+        l.supervisor = sup;
     }
 }
 

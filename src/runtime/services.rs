@@ -458,3 +458,102 @@ impl LinkServices {
 fn is_reply(r: &LogControlReply, c: LogCommand) -> bool {
     r.command == c && r.block_id == TELEMETRY_BLOCK_ID
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radio::crtp::log::LogControlReply;
+    use radio::crtp::toc::TocInfo;
+    use radio::crtp::Payload;
+
+    fn reset_reply() -> Downlink {
+        Downlink::LogControl(LogControlReply {
+            command: LogCommand::Reset,
+            block_id: 0,
+            status: FwStatus::Ok,
+        })
+    }
+
+    #[test]
+    fn retries_after_200_ms_and_gives_up_after_the_last_try() {
+        let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
+        let t0 = Instant::from_millis(10);
+        let first = s.poll(t0).unwrap();
+        assert_eq!(first.data(), &[0x05]);
+        assert!(s.poll(t0 + Duration::from_millis(199)).is_none());
+        for k in 1..SERVICE_TRIES {
+            let t = t0 + SERVICE_RETRY * k;
+            assert_eq!(s.poll(t).map(|p| p.data().to_vec()), Some(vec![0x05]));
+        }
+        assert!(s.poll(t0 + SERVICE_RETRY * (SERVICE_TRIES + 1)).is_none());
+        assert_eq!(s.step(), ServiceStep::Failed(FailedStep::LogReset));
+        assert_eq!(s.counters().sent, u64::from(SERVICE_TRIES));
+        assert!(s.idle());
+    }
+
+    #[test]
+    fn a_reply_advances_and_a_cached_crc_skips_the_items() {
+        let cache = Arc::new(TocCache::new(None));
+        let toc = CachedToc::new(
+            TocPort::Log,
+            0xabcd,
+            vec![
+                TocEntry {
+                    index: 0,
+                    type_byte: 7,
+                    group: "pm".into(),
+                    name: "vbat".into(),
+                },
+                TocEntry {
+                    index: 1,
+                    type_byte: 2,
+                    group: "supervisor".into(),
+                    name: "info".into(),
+                },
+            ],
+        );
+        cache.store(&toc).unwrap();
+        let mut s = LinkServices::new("cf", Vec::new(), cache);
+        let t = Instant::from_millis(1);
+        s.poll(t).unwrap();
+        s.on_downlink(&reset_reply());
+        assert_eq!(s.step(), ServiceStep::LogInfo);
+        let info = s.poll(t).unwrap();
+        assert_eq!(info.data(), &[0x03]);
+        s.on_downlink(&Downlink::Toc(
+            TocPort::Log,
+            TocReply::Info(TocInfo {
+                count: 2,
+                crc32: 0xabcd,
+                log_limits: None,
+            }),
+        ));
+        assert_eq!(s.step(), ServiceStep::CreateBlock);
+        let create = s.poll(t).unwrap();
+        let mut buf = [0u8; 32];
+        let n = LogControl::parse(create.data())
+            .unwrap()
+            .emit(&mut buf)
+            .unwrap();
+        assert_eq!(&buf[..n], &[0x06, 0x42, 0x77, 0, 0, 0x22, 1, 0]);
+        assert_eq!(s.counters().toc_item_requests, 0);
+        assert_eq!(s.counters().cache_hits, 1);
+    }
+
+    #[test]
+    fn param_values_follow_the_toc_type() {
+        assert_eq!(
+            param_value(ParamValueType::U8, 2.0),
+            Some(ParamValue::U8(2))
+        );
+        assert_eq!(param_value(ParamValueType::U8, 256.0), None);
+        assert_eq!(
+            param_value(ParamValueType::I16, -3.4),
+            Some(ParamValue::I16(-3))
+        );
+        assert_eq!(
+            param_value(ParamValueType::F32, 0.5),
+            Some(ParamValue::F32(0.5))
+        );
+    }
+}

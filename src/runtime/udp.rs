@@ -2,7 +2,10 @@
 //! per datagram, no acks). [`UdpCore`] sends each batch's setpoints as datagrams, acts on the kill
 //! epoch directly (an emergency-stop datagram to every peer, three times), turns received
 //! datagrams into liveness (the link is lost after `link_lost_after` without any datagram) and
-//! hands console lines to the log. It uses one batch slot like a dongle's radio thread.
+//! hands console lines to the log. It uses one batch slot like a dongle's radio thread. The
+//! Crazyflie services at connect ([`super::services`]) run per peer as on a radio link; their
+//! requests go out as datagrams (no acks: a lost reply is retried) and the telemetry block
+//! updates battery and supervisor state.
 
 use flocktime::{Clock, Duration, Instant};
 use radio::crtp::intent::ProtocolVersion;
@@ -10,8 +13,14 @@ use radio::crtp::{dispatch::Downlink, CrtpPacket};
 use radio::link::udp::UdpLink;
 use radio::link::Frame;
 
-use super::radio::{estop_frame, estop_legacy_frame, RadioBatch, RuntimeRadioError};
+use std::sync::Arc;
+
+use super::radio::{
+    apply_telemetry, estop_frame, estop_legacy_frame, RadioBatch, RuntimeRadioError,
+};
+use super::services::LinkServices;
 use super::shared::{Shared, UavLink};
+use super::toc_cache::TocCache;
 
 /// Send a null packet to each peer at least this often, so a peer that answers polls shows life.
 const UDP_POLL_PERIOD: Duration = Duration::from_millis(10);
@@ -41,6 +50,8 @@ pub struct UdpCore {
     link_lost_after: Duration,
     local: Vec<UavLink>,
     console: Vec<String>,
+    services: Vec<LinkServices>,
+    was_alive: Vec<bool>,
 }
 
 impl UdpCore {
@@ -66,7 +77,39 @@ impl UdpCore {
             link_lost_after,
             local: vec![UavLink::default(); n],
             console: vec![String::new(); n],
+            services: Vec::new(),
+            was_alive: vec![false; n],
         })
+    }
+
+    /// Run the Crazyflie services at connect for every peer (`params` and `names` indexed by
+    /// UAV); see [`super::radio::RadioCore::with_services`].
+    pub fn with_services(
+        mut self,
+        cache: Arc<TocCache>,
+        params: &[Vec<(String, f64)>],
+        names: &[String],
+    ) -> Self {
+        self.services = self
+            .peers
+            .iter()
+            .map(|p| {
+                let name = names.get(p.uav).map_or("?", String::as_str);
+                let fp = params.get(p.uav).cloned().unwrap_or_default();
+                LinkServices::new(name, fp, Arc::clone(&cache))
+            })
+            .collect();
+        self
+    }
+
+    /// The services of peer `k`, if running.
+    pub fn services(&self, k: usize) -> Option<&LinkServices> {
+        self.services.get(k)
+    }
+
+    /// The link status of peer `k` as last published.
+    pub fn link(&self, k: usize) -> Option<&UavLink> {
+        self.local.get(k)
     }
 
     /// One step: kill, batch, a null packet where due, drain what arrived, publish link status.
@@ -104,6 +147,17 @@ impl UdpCore {
                 }
             }
         }
+        for (p, s) in self.peers.iter().zip(self.services.iter_mut()) {
+            if s.idle() {
+                continue;
+            }
+            if let Some(pkt) = s.poll(now) {
+                let mut buf = [0u8; 32];
+                if let Ok(n) = pkt.emit(&mut buf) {
+                    let _ = p.link.send(buf.get(..n).unwrap_or(&[]));
+                }
+            }
+        }
         for (k, p) in self.peers.iter().enumerate() {
             // Poll on its own period: setpoints get no answer over UDP (no acks), so a peer that
             // is streamed setpoints faster than the poll period would otherwise never be polled
@@ -123,10 +177,17 @@ impl UdpCore {
                 if let Some(t) = self.last_rx.get_mut(k) {
                     *t = Some(now);
                 }
-                if let (Ok(pkt), Some(buf)) =
-                    (CrtpPacket::parse(f.bytes()), self.console.get_mut(k))
-                {
-                    if let Ok(Downlink::Console(t)) = Downlink::decode(&pkt) {
+                let Ok(d) = CrtpPacket::parse(f.bytes()).and_then(|p| Downlink::decode(&p)) else {
+                    continue;
+                };
+                if let Some(s) = self.services.get_mut(k) {
+                    s.on_downlink(&d);
+                }
+                if let (Downlink::LogData(ld), Some(l)) = (&d, self.local.get_mut(k)) {
+                    apply_telemetry(ld, l);
+                }
+                if let Some(buf) = self.console.get_mut(k) {
+                    if let Downlink::Console(t) = d {
                         buf.push_str(&String::from_utf8_lossy(t.text.as_bytes()));
                         while let Some(pos) = buf.find('\n') {
                             let line: String = buf.drain(..=pos).collect();
@@ -144,6 +205,16 @@ impl UdpCore {
             let alive = rx.is_some_and(|t| now - t < self.link_lost_after);
             l.connected = l.connected || rx.is_some();
             l.link_ok = alive;
+            if let Some(w) = self.was_alive.get_mut(k) {
+                if alive && !*w {
+                    // Back after a loss (or first contact after the services gave up): set the
+                    // Crazyflie up again.
+                    if let Some(s) = self.services.get_mut(k).filter(|s| s.idle()) {
+                        s.restart();
+                    }
+                }
+                *w = alive;
+            }
             l.quality = if alive { 1.0 } else { 0.0 };
         }
         let peers = &self.peers;
