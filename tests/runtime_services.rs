@@ -260,3 +260,36 @@ fn udp_links_get_the_same_services() {
     assert!(l.supervisor.is_some());
     assert_eq!(cf.lock().unwrap().param("stabilizer.controller"), Some(2.0));
 }
+
+#[test]
+fn firmware_params_come_from_crazyflies_yaml_and_the_flockd_file() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let c =
+        flockd::config::Config::load(&root.join("fixtures/config/ok/robots-from-crazyswarm.yaml"))
+            .unwrap();
+    let p = |i: usize| c.robots[i].firmware_params.clone();
+    // all: stabilizer.{estimator,controller}; cf3 adds kalman.pNAcc_xy.
+    assert_eq!(
+        p(0),
+        vec![
+            ("stabilizer.estimator".to_owned(), 2.0),
+            ("stabilizer.controller".to_owned(), 1.0)
+        ]
+    );
+    assert!(p(2).contains(&("kalman.pNAcc_xy".to_owned(), 1.0)));
+    assert!(p(2).contains(&("stabilizer.estimator".to_owned(), 2.0)));
+
+    let lab = flockd::config::Config::load(&root.join("config/lab.yaml")).unwrap();
+    // top level stabilizer.estimator, cf1 adds locSrv.extPosStdDev.
+    assert_eq!(
+        lab.robots[0].firmware_params,
+        vec![
+            ("stabilizer.estimator".to_owned(), 2.0),
+            ("locSrv.extPosStdDev".to_owned(), 0.01)
+        ]
+    );
+    assert_eq!(
+        lab.robots[1].firmware_params,
+        vec![("stabilizer.estimator".to_owned(), 2.0)]
+    );
+}

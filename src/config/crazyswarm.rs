@@ -1,8 +1,10 @@
 //! Reading a Crazyswarm2 `crazyflies.yaml` as the source of the robot list (`robots_from:`).
 //! Only the keys flockd uses are typed (`enabled`, `uri`, `initial_position`, `type`,
-//! `motion_capture`, `battery`); Crazyswarm2's other keys (`firmware_params`, `firmware_logging`,
+//! `motion_capture`, `battery`, `firmware_params`); Crazyswarm2's other keys (`firmware_logging`,
 //! `broadcasts`, `role`, ...) are accepted and ignored because they belong to Crazyswarm2's schema.
-//! Precedence for `motion_capture` and `battery`: robot > type > `all`.
+//! Precedence for `motion_capture` and `battery`: robot > type > `all`. `firmware_params`
+//! (`group: { name: number }`) are merged per parameter with the same precedence; values that are
+//! not numbers or booleans are ignored.
 
 use serde::Deserialize;
 
@@ -35,6 +37,35 @@ struct CfRobot {
 struct CfSettings {
     motion_capture: Option<CfMocap>,
     battery: Option<CfBattery>,
+    firmware_params: Option<OrderedMap<OrderedMap<serde_yaml::Value>>>,
+}
+
+/// `firmware_params` of `layers` (highest precedence first) as `group.name` → number.
+fn firmware_params(layers: &[Option<&CfSettings>]) -> Option<OrderedMap<Finite>> {
+    let mut out: Vec<(String, Finite)> = Vec::new();
+    for s in layers.iter().rev().flatten() {
+        let Some(groups) = &s.firmware_params else {
+            continue;
+        };
+        for (g, names) in &groups.0 {
+            for (n, v) in &names.0 {
+                let x = match v {
+                    serde_yaml::Value::Number(x) => x.as_f64(),
+                    serde_yaml::Value::Bool(b) => Some(f64::from(u8::from(*b))),
+                    _ => None,
+                };
+                let Some(x) = x.filter(|x| x.is_finite()) else {
+                    continue;
+                };
+                let key = format!("{g}.{n}");
+                match out.iter_mut().find(|(k, _)| *k == key) {
+                    Some(e) => e.1 = Finite(x),
+                    None => out.push((key, Finite(x))),
+                }
+            }
+        }
+    }
+    (!out.is_empty()).then_some(OrderedMap(out))
 }
 
 #[derive(Debug, Deserialize)]
@@ -124,8 +155,8 @@ pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
                 initial_position_m: robot.initial_position,
                 offset_m: None,
                 mocap_name: None,
+                firmware_params: firmware_params(&layers),
                 robot_type: robot.robot_type,
-                firmware_params: None,
             },
             name,
             mocap_enabled,

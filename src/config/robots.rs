@@ -10,7 +10,7 @@ use radio::uri::{DataRate, Uri};
 
 use super::crazyswarm::{self, ImportedRobot};
 use super::error::{ConfigError, Problem};
-use super::raw::{OrderedMap, PoseStreaming, RawRobot, RawRobotType};
+use super::raw::{Finite, OrderedMap, PoseStreaming, RawRobot, RawRobotType};
 use super::types::{RadioConfig, Robot, RobotType};
 use super::validate::{finite_range, vec3};
 
@@ -90,6 +90,24 @@ pub(crate) fn build(
     Ok((enabled, disabled))
 }
 
+/// Imported `firmware_params` with a flockd overlay's entries replacing same-named ones.
+fn overlay_params(
+    base: Option<OrderedMap<Finite>>,
+    over: Option<&OrderedMap<Finite>>,
+) -> Option<OrderedMap<Finite>> {
+    let Some(over) = over else {
+        return base;
+    };
+    let mut out = base.unwrap_or_default();
+    for (k, v) in &over.0 {
+        match out.0.iter_mut().find(|(n, _)| n == k) {
+            Some(e) => e.1 = *v,
+            None => out.0.push((k.clone(), *v)),
+        }
+    }
+    Some(out)
+}
+
 fn imported(
     file: &str,
     overlays: OrderedMap<RawRobot>,
@@ -140,7 +158,10 @@ fn imported(
                     offset_m: o.offset_m.or(r.raw.offset_m),
                     mocap_name: o.mocap_name.clone().or(r.raw.mocap_name),
                     robot_type: o.robot_type.clone().or(r.raw.robot_type),
-                    firmware_params: o.firmware_params.clone().or(r.raw.firmware_params),
+                    firmware_params: overlay_params(
+                        r.raw.firmware_params,
+                        o.firmware_params.as_ref(),
+                    ),
                 },
             };
             Candidate {
