@@ -265,7 +265,7 @@ fn udp_links_get_the_same_services() {
 fn firmware_params_come_from_crazyflies_yaml_and_the_flockd_file() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let c =
-        flockd::config::Config::load(&root.join("fixtures/config/ok/robots-from-crazyswarm.yaml"))
+        flockd::config::Config::load(root.join("fixtures/config/ok/robots-from-crazyswarm.yaml"))
             .unwrap();
     let p = |i: usize| c.robots[i].firmware_params.clone();
     // all: stabilizer.{estimator,controller}; cf3 adds kalman.pNAcc_xy.
@@ -279,7 +279,7 @@ fn firmware_params_come_from_crazyflies_yaml_and_the_flockd_file() {
     assert!(p(2).contains(&("kalman.pNAcc_xy".to_owned(), 1.0)));
     assert!(p(2).contains(&("stabilizer.estimator".to_owned(), 2.0)));
 
-    let lab = flockd::config::Config::load(&root.join("config/lab.yaml")).unwrap();
+    let lab = flockd::config::Config::load(root.join("config/lab.yaml")).unwrap();
     // top level stabilizer.estimator, cf1 adds locSrv.extPosStdDev.
     assert_eq!(
         lab.robots[0].firmware_params,
