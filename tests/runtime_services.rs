@@ -126,7 +126,15 @@ fn telemetry_block_brings_battery_and_supervisor_into_link_status() {
 fn second_connect_with_same_crc_uses_the_disk_cache() {
     let dir = cache_dir("cache");
     let mut a = start(Vec::new(), Some(dir.clone()), LinkModel::PERFECT);
-    a.run_to(2.0);
+    let a0 = a.ls.now();
+    let mut first_done = None;
+    for k in 1..=400 {
+        a.run_to(0.001 + 0.005 * f64::from(k));
+        if first_done.is_none() && a.step() == ServiceStep::Done {
+            first_done = Some(a.ls.now() - a0);
+        }
+    }
+    let first_done = first_done.expect("first connect finishes");
     assert_eq!(a.step(), ServiceStep::Done);
     assert!(a.counters().toc_item_requests > 0);
     let (log_crc, _) = a.cf.lock().unwrap().device().toc_crcs();
@@ -145,6 +153,11 @@ fn second_connect_with_same_crc_uses_the_disk_cache() {
     let done_at = done_at.expect("second connect finishes");
     assert_eq!(b.counters().toc_item_requests, 0, "{:?}", b.counters());
     assert_eq!(b.counters().cache_hits, 1);
+    eprintln!(
+        "connect to telemetry started: {first_done:?} fetching the TOC, {:?} from the cache",
+        done_at - t0
+    );
+    assert!(done_at - t0 < first_done);
     assert!(
         done_at - t0 < flocktime::Duration::from_millis(250),
         "{:?}",
@@ -292,4 +305,24 @@ fn firmware_params_come_from_crazyflies_yaml_and_the_flockd_file() {
         lab.robots[1].firmware_params,
         vec![("stabilizer.estimator".to_owned(), 2.0)]
     );
+}
+
+#[test]
+fn services_run_again_after_the_link_comes_back() {
+    let mut r = start(Vec::new(), None, LinkModel::PERFECT);
+    r.run_to(1.0);
+    assert_eq!(r.step(), ServiceStep::Done);
+    let sent = r.counters().sent;
+    r.cf.lock().unwrap().silent = true;
+    r.run_to(2.0);
+    assert!(
+        !r.ls.shared.links.get()[0].link_ok,
+        "link lost while silent"
+    );
+    r.cf.lock().unwrap().silent = false;
+    r.run_to(3.0);
+    assert!(r.ls.shared.links.get()[0].link_ok);
+    assert_eq!(r.step(), ServiceStep::Done);
+    assert!(r.counters().sent > sent, "set up again: {:?}", r.counters());
+    assert_eq!(r.cf.lock().unwrap().device().log_blocks().0, 1);
 }
