@@ -3,10 +3,11 @@
 //! (when the config sets `firmware_params`) the param TOC the same way and one set-by-name per
 //! parameter with the TOC's type, then the telemetry log block
 //! ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` as float, `supervisor.info` as u16) created and started at
-//! [`TELEMETRY_PERIOD_MS`]. One request is outstanding at a time; [`LinkServices::poll`] hands out
-//! the next packet to queue as param/log traffic, or the same one again after [`SERVICE_RETRY`]
-//! without its reply (replies are lost when the link drops), and gives up after
-//! [`SERVICE_TRIES`] tries, saying so in the log. Nothing here blocks control.
+//! [`TELEMETRY_PERIOD_MS`]. One request is outstanding at a time (TOC items: up to
+//! [`TOC_WINDOW`], matched by index); [`LinkServices::poll`] hands out the next packet to queue as
+//! param/log traffic, or the same one again after [`SERVICE_RETRY`] without its reply (replies
+//! are lost when the link drops), and gives up after [`SERVICE_TRIES`] tries, saying so in the
+//! log. Nothing here blocks control.
 
 use std::sync::Arc;
 
@@ -16,7 +17,7 @@ use radio::crtp::log::{LogCommand, LogControl, LogControlReply, LogType, LogVar,
 use radio::crtp::param::{ParamSetByName, ParamTypeByte, ParamValue, ParamValueType, RawValue};
 use radio::crtp::text::NamePair;
 use radio::crtp::toc::{TocPort, TocReply, TocRequest};
-use radio::crtp::{CrtpError, CrtpPacket, FwStatus, Message};
+use radio::crtp::{CrtpError, CrtpPacket, FwStatus, Message, Payload};
 
 use super::radio::TELEMETRY_BLOCK_ID;
 use super::toc_cache::{CachedToc, TocCache, TocEntry};
@@ -25,6 +26,8 @@ use super::toc_cache::{CachedToc, TocCache, TocEntry};
 pub const SERVICE_RETRY: Duration = Duration::from_millis(200);
 /// Give up a request after this many sends.
 pub const SERVICE_TRIES: u32 = 5;
+/// TOC item requests outstanding at once (replies are matched by index).
+pub const TOC_WINDOW: usize = 4;
 /// Period of the telemetry block, ms.
 pub const TELEMETRY_PERIOD_MS: u16 = 100;
 
@@ -95,7 +98,13 @@ pub struct ServiceCounters {
 struct Fetch {
     crc32: u32,
     count: u16,
-    items: Vec<TocEntry>,
+    /// Received entries by index.
+    got: Vec<Option<TocEntry>>,
+    received: usize,
+    /// Next index never requested.
+    next_index: u16,
+    /// Item requests in flight (index in `pkt`'s place).
+    inflight: Vec<Pending>,
     toc: Option<CachedToc>,
 }
 
@@ -104,6 +113,28 @@ struct Pending {
     pkt: CrtpPacket,
     sent_at: Instant,
     tries: u32,
+}
+
+impl Pending {
+    fn new(pkt: CrtpPacket, now: Instant) -> Self {
+        Pending {
+            pkt,
+            sent_at: now,
+            tries: 1,
+        }
+    }
+    /// `None`: not due. `Some(Err)`: out of tries. `Some(Ok)`: resend it now.
+    fn retry(&mut self, now: Instant) -> Option<Result<CrtpPacket, ()>> {
+        if now - self.sent_at < SERVICE_RETRY {
+            return None;
+        }
+        if self.tries >= SERVICE_TRIES {
+            return Some(Err(()));
+        }
+        self.tries += 1;
+        self.sent_at = now;
+        Some(Ok(self.pkt))
+    }
 }
 
 /// The connect sequence of one link.
@@ -191,28 +222,56 @@ impl LinkServices {
         if self.idle() {
             return None;
         }
+        if matches!(self.step, ServiceStep::LogItems | ServiceStep::ParamItems) {
+            return self.poll_items(now);
+        }
         if let Some(p) = self.pending.as_mut() {
-            if now - p.sent_at < SERVICE_RETRY {
-                return None;
-            }
-            if p.tries >= SERVICE_TRIES {
-                let step = self.step;
-                self.fail(&format!("no reply after {SERVICE_TRIES} tries in {step:?}"));
-                return None;
-            }
-            p.tries += 1;
-            p.sent_at = now;
-            self.counters.sent += 1;
-            self.counters.retries += 1;
-            tracing::debug!(cf = %self.name, step = ?self.step, tries = p.tries, "service request retried");
-            return Some(p.pkt);
+            let r = p.retry(now);
+            return self.retried(r);
         }
         let pkt = self.request()?;
-        self.pending = Some(Pending {
-            pkt,
-            sent_at: now,
-            tries: 1,
-        });
+        self.pending = Some(Pending::new(pkt, now));
+        self.counters.sent += 1;
+        Some(pkt)
+    }
+
+    fn retried(&mut self, r: Option<Result<CrtpPacket, ()>>) -> Option<CrtpPacket> {
+        match r? {
+            Ok(p) => {
+                self.counters.sent += 1;
+                self.counters.retries += 1;
+                tracing::debug!(cf = %self.name, step = ?self.step, "service request retried");
+                Some(p)
+            }
+            Err(()) => {
+                let step = self.step;
+                self.fail(&format!("no reply after {SERVICE_TRIES} tries in {step:?}"));
+                None
+            }
+        }
+    }
+
+    /// Item requests: a due retry first, else a new index while fewer than [`TOC_WINDOW`] are
+    /// in flight.
+    fn poll_items(&mut self, now: Instant) -> Option<CrtpPacket> {
+        let due = self
+            .fetch()
+            .1
+            .inflight
+            .iter_mut()
+            .find_map(|p| p.retry(now));
+        if let Some(r) = due {
+            return self.retried(Some(r));
+        }
+        let (port, f) = self.fetch();
+        if f.inflight.len() >= TOC_WINDOW || f.next_index >= f.count {
+            return None;
+        }
+        let index = f.next_index;
+        let pkt = port.packet(&TocRequest::Item { index }).ok()?;
+        f.next_index += 1;
+        f.inflight.push(Pending::new(pkt, now));
+        self.counters.toc_item_requests += 1;
         self.counters.sent += 1;
         Some(pkt)
     }
@@ -241,12 +300,7 @@ impl LinkServices {
                 ServiceStep::LogReset => return packet(&LogControl::Reset),
                 ServiceStep::LogInfo => return TocPort::Log.packet(&TocRequest::Info).ok(),
                 ServiceStep::ParamInfo => return TocPort::Param.packet(&TocRequest::Info).ok(),
-                ServiceStep::LogItems | ServiceStep::ParamItems => {
-                    let (port, f) = self.fetch();
-                    let index = f.items.len() as u16;
-                    self.counters.toc_item_requests += 1;
-                    return port.packet(&TocRequest::Item { index }).ok();
-                }
+                ServiceStep::LogItems | ServiceStep::ParamItems => return None,
                 ServiceStep::SetParams => match self.set_param_packet() {
                     Ok(Some(p)) => return Some(p),
                     Ok(None) => self.step = ServiceStep::CreateBlock,
@@ -336,7 +390,8 @@ impl LinkServices {
 
     /// Feed one decoded downlink packet of this link.
     pub fn on_downlink(&mut self, d: &Downlink) {
-        if self.pending.is_none() {
+        let items = matches!(self.step, ServiceStep::LogItems | ServiceStep::ParamItems);
+        if self.pending.is_none() && !items {
             return;
         }
         match (self.step, d) {
@@ -348,6 +403,7 @@ impl LinkServices {
                 let (port, f) = self.fetch();
                 f.crc32 = i.crc32;
                 f.count = i.count;
+                f.got = vec![None; usize::from(i.count)];
                 if let Some(t) = self.cache.load(port, i.crc32) {
                     self.counters.cache_hits += 1;
                     tracing::debug!(cf = %self.name, ?port, crc = i.crc32, "TOC from cache");
@@ -368,21 +424,30 @@ impl LinkServices {
             | (ServiceStep::ParamItems, Downlink::Toc(TocPort::Param, r)) => {
                 let (port, f) = self.fetch();
                 match r {
-                    TocReply::Item(it) if usize::from(it.index) == f.items.len() => {
-                        f.items.push(TocEntry {
+                    TocReply::Item(it) => {
+                        let Some(slot @ None) = f.got.get_mut(usize::from(it.index)) else {
+                            return;
+                        };
+                        *slot = Some(TocEntry {
                             index: it.index,
                             type_byte: it.type_byte,
                             group: String::from_utf8_lossy(it.names.group()).into_owned(),
                             name: String::from_utf8_lossy(it.names.name()).into_owned(),
                         });
-                        if f.items.len() >= usize::from(f.count) {
+                        f.received += 1;
+                        f.inflight.retain(|p| {
+                            TocRequest::parse(p.pkt.data())
+                                != Ok(TocRequest::Item { index: it.index })
+                        });
+                        if f.received >= usize::from(f.count) {
                             self.finish_fetch(port);
-                        } else {
-                            self.pending = None;
                         }
                     }
-                    TocReply::ItemOutOfRange => self.finish_fetch(port),
-                    _ => {}
+                    TocReply::ItemOutOfRange => {
+                        let why = "the Crazyflie has fewer TOC items than its info said";
+                        self.fail(why);
+                    }
+                    TocReply::Info(_) => {}
                 }
             }
             (ServiceStep::SetParams, Downlink::ParamSetByName(r)) => {
@@ -437,7 +502,9 @@ impl LinkServices {
 
     fn finish_fetch(&mut self, port: TocPort) {
         let (_, f) = self.fetch();
-        let toc = CachedToc::new(port, f.crc32, std::mem::take(&mut f.items));
+        let items: Vec<TocEntry> = std::mem::take(&mut f.got).into_iter().flatten().collect();
+        f.inflight.clear();
+        let toc = CachedToc::new(port, f.crc32, items);
         if let Err(e) = self.cache.store(&toc) {
             tracing::warn!(cf = %self.name, error = %e, "TOC not cached");
         }
@@ -464,7 +531,6 @@ mod tests {
     use super::*;
     use radio::crtp::log::LogControlReply;
     use radio::crtp::toc::TocInfo;
-    use radio::crtp::Payload;
 
     fn reset_reply() -> Downlink {
         Downlink::LogControl(LogControlReply {
@@ -538,6 +604,58 @@ mod tests {
         assert_eq!(&buf[..n], &[0x06, 0x42, 0x77, 0, 0, 0x22, 1, 0]);
         assert_eq!(s.counters().toc_item_requests, 0);
         assert_eq!(s.counters().cache_hits, 1);
+    }
+
+    #[test]
+    fn toc_items_are_fetched_in_a_window_and_matched_by_index() {
+        let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
+        let t = Instant::from_millis(1);
+        s.poll(t).unwrap();
+        s.on_downlink(&reset_reply());
+        s.poll(t).unwrap();
+        s.on_downlink(&Downlink::Toc(
+            TocPort::Log,
+            TocReply::Info(TocInfo {
+                count: 6,
+                crc32: 7,
+                log_limits: None,
+            }),
+        ));
+        assert_eq!(s.step(), ServiceStep::LogItems);
+        let idx = |p: CrtpPacket| match TocRequest::parse(p.data()).unwrap() {
+            TocRequest::Item { index } => index,
+            TocRequest::Info => panic!("info"),
+        };
+        let first: Vec<u16> = (0..6).filter_map(|_| s.poll(t)).map(idx).collect();
+        assert_eq!(first, [0, 1, 2, 3], "window of {TOC_WINDOW}");
+        let item = |index: u16, g: &[u8], n: &[u8], ty: u8| {
+            Downlink::Toc(
+                TocPort::Log,
+                TocReply::Item(radio::crtp::toc::TocItem {
+                    index,
+                    type_byte: ty,
+                    names: NamePair::new(g, n).unwrap(),
+                }),
+            )
+        };
+        s.on_downlink(&item(2, b"g", b"c", 1));
+        s.on_downlink(&item(2, b"g", b"c", 1)); // a duplicate is ignored
+        assert_eq!(s.poll(t).map(idx), Some(4));
+        assert_eq!(s.poll(t), None);
+        // Index 0's reply is lost: it is asked again after the retry time.
+        for (i, n) in [(1, b"b"), (3, b"d"), (4, b"e")] {
+            s.on_downlink(&item(i, b"g", n, 1));
+        }
+        assert_eq!(s.poll(t).map(idx), Some(5));
+        assert_eq!(s.poll(t + SERVICE_RETRY).map(idx), Some(0));
+        s.on_downlink(&item(5, b"pm", b"vbat", 7));
+        s.on_downlink(&item(0, b"supervisor", b"info", 2));
+        assert_eq!(s.step(), ServiceStep::CreateBlock);
+        let toc = s.log_toc().unwrap();
+        let names: Vec<&str> = toc.items.iter().map(|e| e.name.as_str()).collect();
+        assert_eq!(names, ["info", "b", "c", "d", "e", "vbat"]);
+        assert_eq!(s.counters().toc_item_requests, 6);
+        assert_eq!(s.counters().retries, 1);
     }
 
     #[test]
