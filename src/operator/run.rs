@@ -176,6 +176,8 @@ pub fn run_live_config(
         },
         record_dir: record_dir(&c, opts),
         config_text,
+        // TOCs cached on disk by CRC, so reconnecting a swarm skips the item fetch.
+        toc_cache_dir: crate::runtime::toc_cache::default_cache_dir(),
         ..DaemonOptions::default()
     };
     let clock = SystemClock::new();
