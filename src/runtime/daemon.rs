@@ -376,6 +376,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
         if let Some(src) = self.mocap {
             let sh = Arc::clone(&shared);
             threads.push(spawn_named("flockd-mocap", move || {
+                super::priority::raise_current(super::priority::RtThread::Mocap);
                 guarded("flockd-mocap", &sh, false, || {
                     run_mocap_thread(src, &sh);
                 })
@@ -405,6 +406,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
             let (tx, rx) = crossbeam::channel::bounded(1);
             control_slot = Some(rx);
             threads.push(spawn_named("flockd-control", move || {
+                super::priority::raise_current(super::priority::RtThread::Control);
                 guarded("flockd-control", &sh, true, || {
                     let core = run_control_thread(control, &sh, ck.as_ref(), trigger);
                     let _ = tx.send(core.stats().summary());

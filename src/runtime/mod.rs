@@ -18,6 +18,7 @@ pub mod daemon;
 pub mod emulated;
 pub mod lockstep;
 pub mod mocap;
+pub mod priority;
 pub mod radio;
 pub mod recorder;
 pub mod services;

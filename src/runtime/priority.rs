@@ -1,0 +1,52 @@
+//! Real-time scheduling for the data-path threads that block between work items: the control
+//! thread (sleeps until its deadline) and the mocap thread (blocks on the socket). They ask for
+//! SCHED_FIFO so a competing CPU load cannot delay a tick; when the OS refuses (not root, no
+//! CAP_SYS_NICE or rtprio limit), they stay at normal priority and say so once. Radio threads are
+//! left at normal priority: with an instant (emulated) backend they can run back to back, and a
+//! FIFO thread that never blocks would starve the machine. The only module that touches
+//! `thread-priority`.
+
+use thread_priority::{
+    set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
+    ThreadPriorityValue, ThreadSchedulePolicy,
+};
+
+/// Which thread asks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RtThread {
+    /// The 200 Hz control thread (highest).
+    Control,
+    /// The mocap receive thread (just below control).
+    Mocap,
+}
+
+/// Switch the calling thread to SCHED_FIFO; returns whether it took effect. A refusal is logged
+/// once per thread at `warn` with what to change.
+pub fn raise_current(which: RtThread) -> bool {
+    let level: u8 = match which {
+        RtThread::Control => 60,
+        RtThread::Mocap => 55,
+    };
+    let Ok(value) = ThreadPriorityValue::try_from(level) else {
+        return false;
+    };
+    match set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    ) {
+        Ok(()) => {
+            tracing::info!(thread = ?which, priority = level, "real-time scheduling (SCHED_FIFO)");
+            true
+        }
+        Err(e) => {
+            tracing::warn!(
+                thread = ?which,
+                error = ?e,
+                "normal scheduling: SCHED_FIFO refused (run as root or grant CAP_SYS_NICE / an \
+                 rtprio limit); ticks may be late under CPU load"
+            );
+            false
+        }
+    }
+}
