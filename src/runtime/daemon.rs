@@ -360,6 +360,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
             let name = format!("flockd-radio-{}", threads.len());
             let n2 = name.clone();
             threads.push(spawn_named(&name, move || {
+                super::priority::raise_current(super::priority::RtThread::Radio);
                 guarded(&n2, &sh, false, || {
                     run_radio_thread(core, &sh, ck.as_ref());
                 })
@@ -368,6 +369,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
         if let Some(core) = self.udp {
             let (sh, ck) = (Arc::clone(&shared), Arc::clone(&clock));
             threads.push(spawn_named("flockd-udp", move || {
+                super::priority::raise_current(super::priority::RtThread::Radio);
                 guarded("flockd-udp", &sh, false, || {
                     run_udp_thread(core, &sh, ck.as_ref())
                 })

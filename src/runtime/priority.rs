@@ -1,10 +1,10 @@
 //! Real-time scheduling for the data-path threads that block between work items: the control
 //! thread (sleeps until its deadline) and the mocap thread (blocks on the socket). They ask for
 //! SCHED_FIFO so a competing CPU load cannot delay a tick; when the OS refuses (not root, no
-//! CAP_SYS_NICE or rtprio limit), they stay at normal priority and say so once. Radio threads are
-//! left at normal priority: with an instant (emulated) backend they can run back to back, and a
-//! FIFO thread that never blocks would starve the machine. The only module that touches
-//! `thread-priority`.
+//! CAP_SYS_NICE or rtprio limit), they stay at normal priority and say so once. Radio threads ask
+//! too, below them; their loop sleeps when idle and takes a short break after 2 ms of continuous
+//! work (`run_radio_thread`), so a FIFO radio thread can never starve the machine (the operator's
+//! kill key must always run). The only module that touches `thread-priority`.
 
 use thread_priority::{
     set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
@@ -18,6 +18,8 @@ pub enum RtThread {
     Control,
     /// The mocap receive thread (just below control).
     Mocap,
+    /// A radio thread (below mocap).
+    Radio,
 }
 
 /// Switch the calling thread to SCHED_FIFO; returns whether it took effect. A refusal is logged
@@ -26,6 +28,7 @@ pub fn raise_current(which: RtThread) -> bool {
     let level: u8 = match which {
         RtThread::Control => 60,
         RtThread::Mocap => 55,
+        RtThread::Radio => 50,
     };
     let Ok(value) = ThreadPriorityValue::try_from(level) else {
         return false;

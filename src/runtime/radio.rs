@@ -477,6 +477,11 @@ pub enum RuntimeRadioError {
     Encode(EncodeError),
 }
 
+/// Continuous work after which a radio thread sleeps for [`BUSY_BREAK`].
+const BUSY_BREAK_AFTER: Duration = Duration::from_millis(2);
+/// The break a busy radio thread takes.
+const BUSY_BREAK: std::time::Duration = std::time::Duration::from_micros(100);
+
 /// The radio thread body: service until stopped; when idle, wait for the doorbell (new batch,
 /// kill) at most 1 ms. On stop, flush for up to 50 ms so the last setpoints go out.
 pub fn run_radio_thread<B: UsbBackend>(
@@ -485,8 +490,22 @@ pub fn run_radio_thread<B: UsbBackend>(
     clock: &dyn Clock,
 ) -> RadioCounters {
     let idle_wait = Duration::from_millis(1);
+    let mut busy_since: Option<Instant> = None;
     while !shared.stopping() {
-        if !core.service(shared, clock) {
+        let worked = core.service(shared, clock);
+        if worked {
+            // Never run back to back for long: under SCHED_FIFO that would starve the rest of
+            // the machine (operator, recorder). Real USB transfers block; an instant backend not.
+            let now = clock.now();
+            let since = *busy_since.get_or_insert(now);
+            if now - since >= BUSY_BREAK_AFTER {
+                std::thread::sleep(BUSY_BREAK);
+                busy_since = None;
+            }
+            continue;
+        }
+        busy_since = None;
+        {
             if let Some(b) = shared.radio_bell(core.index) {
                 b.wait(if core.dongle_ok() {
                     idle_wait
