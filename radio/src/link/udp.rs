@@ -69,11 +69,18 @@ impl UdpLink {
         Ok(())
     }
 
-    /// Wait up to `timeout` for one datagram; `Ok(None)` on timeout. Empty or oversized
+    /// Wait up to `timeout` for one datagram (under 1 ms: do not wait at all); `Ok(None)` on
+    /// timeout. Empty or oversized
     /// datagrams are skipped (returned as `None`).
     pub fn recv(&self, timeout: Duration) -> Result<Option<Frame>, UdpError> {
-        self.socket
-            .set_read_timeout(Some(timeout.max(Duration::from_micros(1))))?;
+        // The OS rounds a socket read timeout up to a scheduler tick (ms), so a short timeout is
+        // a non-blocking read instead: draining an empty socket must not cost milliseconds.
+        if timeout < Duration::from_millis(1) {
+            self.socket.set_nonblocking(true)?;
+        } else {
+            self.socket.set_nonblocking(false)?;
+            self.socket.set_read_timeout(Some(timeout))?;
+        }
         let mut buf = [0u8; MAX_FRAME_LEN + 1];
         match self.socket.recv(&mut buf) {
             Ok(n) if (1..=MAX_UDP_FRAME).contains(&n) => {
