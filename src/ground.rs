@@ -160,6 +160,33 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
     })
 }
 
+/// The pose-quality settings for a config's mocap section, for a stream at `frame_period`.
+/// `frozen_detection` flags bit-identical repeats as a frozen tracker; a noise-free simulated
+/// body at rest repeats bit for bit, so the simulator turns it off when it adds no noise.
+pub fn quality_config(
+    c: &Config,
+    frame_period: Duration,
+    frozen_detection: bool,
+) -> vicon::QualityConfig {
+    let v = &c.mocap.flight_volume;
+    let defaults = vicon::QualityConfig::default();
+    vicon::QualityConfig {
+        stale_after_frames: c.mocap.stale_frames,
+        frame_period,
+        max_speed_mps: c.mocap.max_speed_mps,
+        volume: Some(vicon::quality::Volume {
+            min_m: [v.min_m.x, v.min_m.y, v.min_m.z],
+            max_m: [v.max_m.x, v.max_m.y, v.max_m.z],
+        }),
+        frozen_after_repeats: if frozen_detection {
+            defaults.frozen_after_repeats
+        } else {
+            None
+        },
+        ..defaults
+    }
+}
+
 /// Yaw (rad, counter-clockwise positive about z up) of a unit quaternion.
 pub fn yaw_of(q: &vicon::Quat) -> f64 {
     (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))

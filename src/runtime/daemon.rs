@@ -19,7 +19,7 @@ use radio::link::budget::PoseMode;
 use radio::link::scheduler::SchedulerConfig;
 use radio::link::udp::UdpLink;
 use radio::link::{LinkConfig, StatsConfig};
-use radio::uri::{DataRate, DongleSelector, Uri};
+use radio::uri::{DongleSelector, Uri};
 
 use super::control::{run_control_thread, ControlCore, ControlSettings, Route, Trigger};
 use super::mocap::run_mocap_thread;
@@ -63,26 +63,10 @@ impl Default for DaemonOptions {
     }
 }
 
-/// The pose-quality settings for a config.
+/// The pose-quality settings for a config (live: the default 200 Hz frame period, which the
+/// stream's own rate overrides when the source reports one; frozen-tracker detection on).
 pub fn quality_config(c: &Config) -> vicon::QualityConfig {
-    let v = c.mocap.flight_volume;
-    vicon::QualityConfig {
-        stale_after_frames: c.mocap.stale_frames,
-        max_speed_mps: c.mocap.max_speed_mps,
-        volume: Some(vicon::quality::Volume {
-            min_m: [v.min_m.x, v.min_m.y, v.min_m.z],
-            max_m: [v.max_m.x, v.max_m.y, v.max_m.z],
-        }),
-        ..vicon::QualityConfig::default()
-    }
-}
-
-fn rate_code(r: DataRate) -> RateCode {
-    match r {
-        DataRate::Dr250K => RateCode::R250K,
-        DataRate::Dr1M => RateCode::R1M,
-        DataRate::Dr2M => RateCode::R2M,
-    }
+    crate::ground::quality_config(c, vicon::QualityConfig::default().frame_period, true)
 }
 
 /// The recorder's feed, run folder and edge list.
@@ -189,7 +173,7 @@ impl<B: UsbBackend> Daemon<B> {
                         uav: i,
                         target: RadioTarget {
                             channel: u.channel.get(),
-                            rate: rate_code(u.rate),
+                            rate: RateCode::from(u.rate),
                             address: u.address.bytes(),
                         },
                         link: LinkConfig {

@@ -41,7 +41,6 @@ pub struct UdpCore {
     peers: Vec<UdpPeer>,
     last_rx: Vec<Option<Instant>>,
     last_poll: Vec<Option<Instant>>,
-    last_tx: Vec<Option<Instant>>,
     batch_seen: u64,
     batch: RadioBatch,
     kill_seen: u64,
@@ -68,7 +67,6 @@ impl UdpCore {
             peers,
             last_rx: vec![None; n],
             last_poll: vec![None; n],
-            last_tx: vec![None; n],
             batch_seen: 0,
             batch: RadioBatch::with_links(n),
             kill_seen: 0,
@@ -131,18 +129,10 @@ impl UdpCore {
             if slot.read_if_newer(&mut self.batch_seen, &mut self.batch)
                 && self.batch.kill_epoch >= self.kill_seen
             {
-                for (k, (p, sp)) in self
-                    .peers
-                    .iter()
-                    .zip(self.batch.setpoints.iter())
-                    .enumerate()
-                {
+                for (p, sp) in self.peers.iter().zip(self.batch.setpoints.iter()) {
                     if let Some(f) = sp {
-                        if p.link.send(f.bytes()).is_ok() {
-                            if let Some(t) = self.last_tx.get_mut(k) {
-                                *t = Some(now);
-                            }
-                        }
+                        // A failed send shows up as a silent link (no poll replies).
+                        let _ = p.link.send(f.bytes());
                     }
                 }
             }

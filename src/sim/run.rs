@@ -65,8 +65,7 @@ pub struct SimResult {
 }
 
 /// The pose-quality settings the simulator's ground station uses: those of the config, at the
-/// simulated Vicon's rate. Frozen-tracker detection is off when the scenario has no position
-/// noise (a noise-free simulated body at rest repeats bit for bit).
+/// simulated Vicon's rate, frozen-tracker detection off when the scenario adds no position noise.
 pub fn quality_config(c: &Config) -> vicon::QualityConfig {
     let rate = c.scenario.as_ref().map_or(100, |s| s.mocap_rate_hz).max(1);
     let noisy = c
@@ -74,18 +73,7 @@ pub fn quality_config(c: &Config) -> vicon::QualityConfig {
         .as_ref()
         .and_then(|s| s.noise.as_ref())
         .is_some_and(|n| n.sigma_pos_m.unwrap_or(0.0) > 0.0 || n.bounded_m > 0.0);
-    let v = &c.mocap.flight_volume;
-    vicon::QualityConfig {
-        stale_after_frames: c.mocap.stale_frames,
-        frame_period: Duration::from_secs_f64(1.0 / f64::from(rate)),
-        max_speed_mps: c.mocap.max_speed_mps,
-        volume: Some(vicon::quality::Volume {
-            min_m: [v.min_m.x, v.min_m.y, v.min_m.z],
-            max_m: [v.max_m.x, v.max_m.y, v.max_m.z],
-        }),
-        frozen_after_repeats: if noisy { Some(2) } else { None },
-        ..vicon::QualityConfig::default()
-    }
+    crate::ground::quality_config(c, Duration::from_secs_f64(1.0 / f64::from(rate)), noisy)
 }
 
 /// The first scripted push (what the summary reports on).

@@ -26,7 +26,7 @@ use radio::dongle::{
 use radio::link::budget::PoseMode;
 use radio::link::scheduler::{execute, PoseItem, Scheduler, SchedulerConfig};
 use radio::link::LinkConfig;
-use radio::uri::{DataRate, DongleSelector, Uri};
+use radio::uri::{DongleSelector, Uri};
 use vicon::fake::{FakeVicon, NoiseModel, OutFrame, PoseProvider};
 use vicon::{Bodies, Body, BodyName, MocapFrame, Quat};
 
@@ -155,14 +155,6 @@ fn model_of(c: &Config, sel: Option<&DongleSelector>) -> DongleModel {
     }
 }
 
-fn rate_code(r: DataRate) -> RateCode {
-    match r {
-        DataRate::Dr250K => RateCode::R250K,
-        DataRate::Dr1M => RateCode::R1M,
-        DataRate::Dr2M => RateCode::R2M,
-    }
-}
-
 impl World {
     /// Build the world for `c` with RNG `seed`, everything on the floor at the initial positions.
     /// Scripted disturbance and fault times count from `mission_start`.
@@ -201,7 +193,7 @@ impl World {
                 Uri::Radio(u) => (
                     Some(u.dongle),
                     u.channel.get(),
-                    rate_code(u.rate),
+                    RateCode::from(u.rate),
                     u.address.0,
                 ),
                 // udp:// and usb:// robots ride a virtual dongle in lock-step simulation.

@@ -414,6 +414,16 @@ pub fn emit_inline_reply(
     Ok(len)
 }
 
+impl From<crate::uri::DataRate> for RateCode {
+    fn from(r: crate::uri::DataRate) -> Self {
+        match r {
+            crate::uri::DataRate::Dr250K => RateCode::R250K,
+            crate::uri::DataRate::Dr1M => RateCode::R1M,
+            crate::uri::DataRate::Dr2M => RateCode::R2M,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
