@@ -134,6 +134,7 @@ pub struct World {
     slot_m: Vec<Vector3<f64>>,
     push_anchor: Vec<Option<Vector3<f64>>>,
     pose_every: u32,
+    setpoint_every: u32,
     pose_mode: PoseStreaming,
     tick_k: u64,
     counters: WorldCounters,
@@ -317,6 +318,7 @@ impl World {
         let mocap_period = vicon.period();
         let control = c.controller.rate_hz.get().max(1);
         let pose_every = (control / c.radio.pose_rate_hz.get().max(1)).max(1);
+        let setpoint_every = (control / c.radio.setpoint_rate_hz.get().max(1)).max(1);
         let slot_m = c
             .robots
             .iter()
@@ -345,6 +347,7 @@ impl World {
             slot_m,
             push_anchor: vec![None; n],
             pose_every,
+            setpoint_every,
             pose_mode: c.radio.pose_streaming,
             tick_k: 0,
             counters: WorldCounters::default(),
@@ -449,6 +452,15 @@ impl World {
         if self.killed {
             return;
         }
+        let k = self.tick_k;
+        self.tick_k += 1;
+        if self.pose_mode == PoseStreaming::PackedBroadcast && k % u64::from(self.pose_every) == 0 {
+            self.submit_poses();
+        }
+        // Setpoints at `radio.setpoint_rate_hz`, on the same ticks as the live control thread.
+        if k % u64::from(self.setpoint_every) != 0 {
+            return;
+        }
         for (i, c) in commands.iter().enumerate() {
             let Some(&(d, l)) = self.route.get(i) else {
                 continue;
@@ -469,12 +481,6 @@ impl World {
                     self.counters.setpoints += 1;
                 }
             }
-        }
-        self.tick_k += 1;
-        if self.pose_mode == PoseStreaming::PackedBroadcast
-            && self.tick_k % u64::from(self.pose_every) == 0
-        {
-            self.submit_poses();
         }
     }
 
