@@ -1,11 +1,11 @@
 //! The flockd daemon library: config loading, the controller, the mission state machine, the
 //! simulator and the runtime wiring that both `main.rs` and the integration tests use.
 
+pub use flockd_core::{control, mission};
+
 pub mod check;
 pub mod config;
-pub mod control;
 pub mod ground;
-pub mod mission;
 pub mod operator;
 pub mod record;
 pub mod replay;

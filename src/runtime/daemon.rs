@@ -29,7 +29,6 @@ use super::shared::{ExitReason, Shared};
 use super::udp::{run_udp_thread, UdpCore, UdpPeer};
 use super::RuntimeError;
 use crate::config::{Config, DongleInfo, DongleKind, MocapSource as MocapKind, PoseStreaming};
-use crate::ground::GroundStation;
 use crate::record::run::RunMeta;
 
 /// Options of a live run.
@@ -241,7 +240,7 @@ impl<B: UsbBackend> Daemon<B> {
         }
         let rate = u64::from(c.controller.rate_hz.get());
         let div = |hz: u32| rate.checked_div(u64::from(hz)).unwrap_or(1).max(1);
-        let mut ground = GroundStation::new(c, quality_config(c), now)
+        let mut ground = crate::ground::ground_station(c, quality_config(c), now)
             .map_err(|e| RuntimeError::Ground(e.to_string()))?;
         let settings = ControlSettings {
             mocap_names: c.robots.iter().map(|r| r.mocap_name.clone()).collect(),
@@ -265,7 +264,7 @@ impl<B: UsbBackend> Daemon<B> {
                 let rec = ground.step(now, &[]).record.clone();
                 let t = template_frame(&rec, ground.last_inputs());
                 // A fresh pipeline: the probe step above must not count as the first tick.
-                ground = GroundStation::new(c, quality_config(c), now)
+                ground = crate::ground::ground_station(c, quality_config(c), now)
                     .map_err(|e| RuntimeError::Ground(e.to_string()))?;
                 let (tx, rx) = record_channel(&t, opts.record_capacity);
                 (Some(tx), Some((rx, dir.clone())))

@@ -1,11 +1,11 @@
-//! The built-in simulator: the airframe plant, the emulated Crazyflie firmware, and the world that
-//! flies N of them under scripted noise, faults and disturbances in lock-step simulated time.
+//! The built-in simulator: the world that flies N emulated Crazyflies (crate `flockd-cfsim`,
+//! re-exported as [`cf`], [`firmware`], [`plant`], [`udp_server`]) under scripted noise, faults
+//! and disturbances, in lock-step simulated time or paced to the wall clock.
 
-pub mod cf;
-pub mod firmware;
-pub mod plant;
 pub mod realtime;
 pub mod run;
 pub mod serve;
-pub mod udp_server;
 pub mod world;
+
+pub use cfsim as cf;
+pub use cfsim::{firmware, plant, udp_server};

@@ -10,7 +10,7 @@ use serde_json::json;
 
 use super::world::{World, WorldError};
 use crate::config::{Config, DisturbanceEffect};
-use crate::ground::{GroundError, GroundStation, UavHealth};
+use crate::ground::{GroundError, UavHealth};
 use crate::mission::Action;
 use crate::record::run::{RunMeta, RunRecorder};
 use crate::record::summary::{PushWindow, UavSummary};
@@ -117,7 +117,7 @@ pub fn run(
         .unwrap_or_else(|| c.recording.out_dir.join(format!("{name}-seed{seed}")));
 
     let mut world = World::new(c, seed, t0)?;
-    let mut gs = GroundStation::new(c, quality_config(c), Instant::ZERO)?;
+    let mut gs = crate::ground::ground_station(c, quality_config(c), Instant::ZERO)?;
     gs.set_script_start(t0);
     let csr = gs.tick_stage().csr();
     let mut edges = Vec::new();

@@ -630,7 +630,7 @@ impl Firmware {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::plant::{Airframe, AirframeParams};
+    use crate::plant::{Airframe, AirframeParams};
 
     fn rpyt(thrust: u16) -> FirmwareInput {
         FirmwareInput::Rpyt {

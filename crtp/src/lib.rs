@@ -27,6 +27,8 @@
 //! (decode any packet by endpoint and direction), [`intent`]
 //! (protocol-dependent encoders), [`fuzz`] (never-panic bodies).
 
+#![deny(missing_docs)]
+
 /// Declares a `Copy` enum with an explicit `Unknown(u8)` variant and total `From<u8>` /
 /// `From<Enum> for u8` conversions (every byte maps to a variant).
 macro_rules! total_enum {
@@ -61,8 +63,8 @@ pub(crate) use total_enum;
 /// Implements [`Message`] for a payload type living on one port/channel.
 macro_rules! impl_message {
     ($t:ty, $port:expr, $ch:expr) => {
-        impl $crate::crtp::Message for $t {
-            const PORT: $crate::crtp::CrtpPort = $port;
+        impl $crate::Message for $t {
+            const PORT: $crate::CrtpPort = $port;
             const CHANNEL: u8 = $ch;
         }
     };

@@ -5,7 +5,7 @@
 //! address. This is the only module of the simulator that touches sockets. It never steps the
 //! physics: the caller owns the loop, paces it and calls [`UdpCfServer::pump`] with `now`.
 
-use super::cf::CrtpDevice;
+use crate::CrtpDevice;
 use flocktime::Instant;
 use std::io;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};

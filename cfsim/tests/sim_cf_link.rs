@@ -8,8 +8,8 @@
     clippy::indexing_slicing
 )]
 
-use flockd::sim::cf::nrf::Nrf51;
-use flockd::sim::cf::{CfConfig, EmulatedCrazyflie};
+use cfsim::nrf::Nrf51;
+use cfsim::{CfConfig, EmulatedCrazyflie};
 use flocktime::{Clock, SimClock};
 use nalgebra::Vector3;
 use radio::crtp::commander::RpytSetpoint;

@@ -1,4 +1,4 @@
-//! Golden tests for `radio::crtp`: every row of crtp-crazyradio.md §8 (fixtures in
+//! Golden tests for `crtp`: every row of crtp-crazyradio.md §8 (fixtures in
 //! `fixtures/crtp/`), both directions (emit gives the bytes; parse gives the value), plus the
 //! never-panic run over random and truncated inputs.
 #![allow(
@@ -11,21 +11,21 @@
 use std::fmt::Debug;
 use std::path::PathBuf;
 
-use radio::crtp::commander::RpytSetpoint;
-use radio::crtp::dispatch::{Downlink, Uplink};
-use radio::crtp::generic::*;
-use radio::crtp::hl::*;
-use radio::crtp::intent::*;
-use radio::crtp::link::*;
-use radio::crtp::localization::*;
-use radio::crtp::log::*;
-use radio::crtp::param::*;
-use radio::crtp::platform::*;
-use radio::crtp::quat::{CompressedQuat, Quat};
-use radio::crtp::supervisor::*;
-use radio::crtp::text::NamePair;
-use radio::crtp::toc::*;
-use radio::crtp::{fuzz, CrtpHeader, CrtpPacket, CrtpPort, Message, Payload, ProtocolVersion};
+use crtp::commander::RpytSetpoint;
+use crtp::dispatch::{Downlink, Uplink};
+use crtp::generic::*;
+use crtp::hl::*;
+use crtp::intent::*;
+use crtp::link::*;
+use crtp::localization::*;
+use crtp::log::*;
+use crtp::param::*;
+use crtp::platform::*;
+use crtp::quat::{CompressedQuat, Quat};
+use crtp::supervisor::*;
+use crtp::text::NamePair;
+use crtp::toc::*;
+use crtp::{fuzz, CrtpHeader, CrtpPacket, CrtpPort, Message, Payload, ProtocolVersion};
 use rand::{Rng, SeedableRng};
 
 fn dir() -> PathBuf {
@@ -75,7 +75,7 @@ fn check<M: Message + PartialEq + Debug>(frame: &[u8], expected: &M) {
     assert_eq!(bytes(&p), frame);
 }
 
-fn check_packet(frame: &[u8], p: Result<CrtpPacket, radio::crtp::CrtpError>) {
+fn check_packet(frame: &[u8], p: Result<CrtpPacket, crtp::CrtpError>) {
     assert_eq!(bytes(&p.unwrap()), frame);
 }
 

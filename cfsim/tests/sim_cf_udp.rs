@@ -8,8 +8,8 @@
     clippy::indexing_slicing
 )]
 
-use flockd::sim::cf::{toc, CfConfig, EmulatedCrazyflie};
-use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
+use cfsim::udp_server::{UdpCfServer, UdpServerConfig};
+use cfsim::{toc, CfConfig, EmulatedCrazyflie};
 use flocktime::{Duration, Instant};
 use nalgebra::Vector3;
 use radio::crtp::dispatch::Downlink;

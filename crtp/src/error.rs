@@ -28,7 +28,7 @@ pub enum CrtpError {
         /// Bytes the buffer has.
         have: usize,
     },
-    /// A CRTP payload longer than [`crate::crtp::MAX_PAYLOAD`] (30) bytes.
+    /// A CRTP payload longer than [`crate::MAX_PAYLOAD`] (30) bytes.
     #[error("payload too long: {len} bytes, max {max}")]
     PayloadTooLong {
         /// Offending length.
@@ -81,7 +81,7 @@ pub enum CrtpError {
     },
 }
 
-crate::crtp::total_enum! {
+crate::total_enum! {
     /// The firmware's result byte: 0 = ok, otherwise an errno (`errno.h` of newlib, as the
     /// Crazyflie firmware uses it). Total: any other byte is `Unknown`.
     pub enum FwStatus {

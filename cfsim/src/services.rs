@@ -5,7 +5,7 @@
 
 use super::toc::{self, ParamEffect, PARAM_GROUPMASK};
 use super::{CfRxError, EmulatedCrazyflie};
-use crate::sim::firmware::FirmwareInput;
+use crate::firmware::FirmwareInput;
 use flocktime::{Duration, Instant};
 use nalgebra::Vector3;
 use radio::crtp::dispatch::Uplink;

@@ -8,11 +8,11 @@
     clippy::indexing_slicing
 )]
 
-use flockd::control::{
+use flockd_core::control::{
     Command, GraphSpec, Leader, LinkHealth, Tick, TickConfig, TickInputs, TickState,
     UavMeasurement, UavStatus,
 };
-use flockd::mission::{Event, MissionState, OperatorCommand, Task};
+use flockd_core::mission::{Event, MissionState, OperatorCommand, Task};
 use flocktime::{Duration, Instant};
 use nalgebra::{DMatrix, Vector2, Vector3};
 use proptest::prelude::*;

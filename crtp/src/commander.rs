@@ -6,7 +6,7 @@ use super::{CrtpError, CrtpPort, Payload};
 
 /// Legacy RPYT setpoint (port 3, ch 0): `f32 roll, f32 pitch, f32 yaw, u16 thrust`.
 ///
-/// Conventions (see the module docs of [`crate::crtp`]):
+/// Conventions (see the module docs of [`crate`]):
 /// - `roll_deg`, `pitch_deg`: the firmware's attitude setpoint, sent **unchanged**. cflib's
 ///   `send_setpoint(pitch=p)` sends `-p`, so cflib pitch `-2.25` is our `pitch_deg = 2.25`.
 /// - `yaw_rate_dps`: counter-clockwise-positive (z up). The firmware negates this field

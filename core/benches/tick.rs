@@ -1,14 +1,14 @@
-//! Benchmark of one control tick (`flockd::control::Tick::step`) in the Consensus state with
+//! Benchmark of one control tick (`flockd_core::control::Tick::step`) in the Consensus state with
 //! trust on, for sparse (6 neighbours per UAV) and dense (complete) graphs. Plain `main`, timed
 //! with `std::time::Instant`; prints a Markdown table. Run: `cargo bench -p flockd --bench tick`.
 
 use std::hint::black_box;
 use std::time::Instant as WallInstant;
 
-use flockd::control::{
+use flockd_core::control::{
     Edge, GraphSpec, Leader, LinkHealth, Tick, TickConfig, TickInputs, TickState, UavMeasurement,
 };
-use flockd::mission::{Event, MissionState, OperatorCommand, Task};
+use flockd_core::mission::{Event, MissionState, OperatorCommand, Task};
 use flocktime::{Duration, Instant};
 use nalgebra::{Vector2, Vector3};
 

@@ -9,11 +9,13 @@
     clippy::indexing_slicing
 )]
 
-use flockd::control::{
+use flockd_core::control::{
     AttitudeConvention, Command, ControllerParams, GraphSpec, Leader, LinkHealth, Tick, TickConfig,
     TickInputs, TickState, UavMeasurement, GRAVITY_MPS2,
 };
-use flockd::mission::{Event, MissionScript, MissionState, OperatorCommand, ScriptRunner, Task};
+use flockd_core::mission::{
+    Event, MissionScript, MissionState, OperatorCommand, ScriptRunner, Task,
+};
 use flocktime::{Duration, Instant};
 use nalgebra::{DMatrix, Vector2, Vector3};
 

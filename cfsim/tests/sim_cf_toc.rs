@@ -10,8 +10,8 @@
     clippy::indexing_slicing
 )]
 
-use flockd::sim::cf::toc::{self, find_log, find_param_full};
-use flockd::sim::cf::{CfConfig, EmulatedCrazyflie};
+use cfsim::toc::{self, find_log, find_param_full};
+use cfsim::{CfConfig, EmulatedCrazyflie};
 use flocktime::Instant;
 use nalgebra::Vector3;
 use radio::crtp::dispatch::Downlink;

@@ -1,4 +1,4 @@
-//! Property tests for `radio::crtp`: `parse(emit(x)) == x` (and byte-stable re-emit) for every
+//! Property tests for `crtp`: `parse(emit(x)) == x` (and byte-stable re-emit) for every
 //! message type, truncations never panic, the quaternion codec is accurate, and the
 //! protocol-version encoders always produce something the dispatcher decodes back.
 #![allow(
@@ -10,24 +10,24 @@
 
 use std::fmt::Debug;
 
+use crtp::commander::RpytSetpoint;
+use crtp::console::ConsoleText;
+use crtp::dispatch::Uplink;
+use crtp::generic::*;
+use crtp::hl::*;
+use crtp::intent::*;
+use crtp::link::*;
+use crtp::localization::*;
+use crtp::log::*;
+use crtp::param::*;
+use crtp::platform::*;
+use crtp::quat::{CompressedQuat, Quat};
+use crtp::supervisor::*;
+use crtp::text::{Bytes30, NamePair};
+use crtp::toc::*;
+use crtp::{CrtpPacket, FwStatus, Message, Payload, ProtocolVersion};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use radio::crtp::commander::RpytSetpoint;
-use radio::crtp::console::ConsoleText;
-use radio::crtp::dispatch::Uplink;
-use radio::crtp::generic::*;
-use radio::crtp::hl::*;
-use radio::crtp::intent::*;
-use radio::crtp::link::*;
-use radio::crtp::localization::*;
-use radio::crtp::log::*;
-use radio::crtp::param::*;
-use radio::crtp::platform::*;
-use radio::crtp::quat::{CompressedQuat, Quat};
-use radio::crtp::supervisor::*;
-use radio::crtp::text::{Bytes30, NamePair};
-use radio::crtp::toc::*;
-use radio::crtp::{CrtpPacket, FwStatus, Message, Payload, ProtocolVersion};
 
 /// Finite floats only (normal, subnormal, ±0).
 fn f() -> impl Strategy<Value = f32> {
@@ -529,7 +529,7 @@ proptest! {
                            yaw_rad: if h { Some(w.1) } else { None }, duration_s: w.2 })] {
             match intent.encode(proto) {
                 Ok(p) => prop_assert!(matches!(Uplink::decode(&p).unwrap(), Uplink::Hl(_))),
-                Err(e) => prop_assert_eq!(e, radio::crtp::CrtpError::UnsupportedByProtocol { version: v }),
+                Err(e) => prop_assert_eq!(e, crtp::CrtpError::UnsupportedByProtocol { version: v }),
             }
         }
         for s in [SafetyIntent::Arm(a), SafetyIntent::Recover, SafetyIntent::EmergencyStop,

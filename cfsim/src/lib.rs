@@ -1,21 +1,27 @@
-//! One emulated Crazyflie as the ground station sees it over CRTP: the airframe plant and the
-//! flight firmware (`plant.rs`, `firmware.rs`) behind the STM32's CRTP services — setpoint and
+//! The emulated Crazyflie (crate `flockd-cfsim`): one Crazyflie as the ground station sees it
+//! over CRTP: the airframe plant and the flight firmware ([`plant`], [`firmware`]) behind the
+//! STM32's CRTP services — setpoint and
 //! HL decoding, localization, supervisor, platform, link, console, the param and log TOCs with
 //! their CRCs, log blocks — plus a bounded downlink queue. Pure and driven by `now`: no clock
-//! reads, no threads. The nRF51 radio link layer in front of it is [`nrf`]; sockets are in
-//! `sim::udp_server`.
+//! reads, no threads. The nRF51 radio link layer in front of it is [`nrf`]; the only sockets
+//! are in [`udp_server`] (cflib's SITL format).
 //!
 //! Submodules: [`toc`] (tables and CRC), [`params`] (param store), [`logging`] (log blocks),
 //! `services` (per-port request handling), [`nrf`] (safelink `AirPeer`).
 
+#![deny(missing_docs)]
+
+pub mod firmware;
 pub mod logging;
 pub mod nrf;
 pub mod params;
+pub mod plant;
 mod services;
 pub mod toc;
+pub mod udp_server;
 
-use super::firmware::{Firmware, FirmwareInput, FirmwareParams, SupervisorState};
-use super::plant::{Airframe, AirframeParams, AirframeState};
+use crate::firmware::{Firmware, FirmwareInput, FirmwareParams, SupervisorState};
+use crate::plant::{Airframe, AirframeParams, AirframeState};
 use flocktime::{Duration, Instant};
 use logging::LogBlocks;
 use nalgebra::Vector3;

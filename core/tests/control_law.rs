@@ -8,8 +8,8 @@
     clippy::indexing_slicing
 )]
 
-use flockd::control::law::{control, sliding, ErrorAcc, Leader};
-use flockd::control::{riccati_gain, GraphSpec};
+use flockd_core::control::law::{control, sliding, ErrorAcc, Leader};
+use flockd_core::control::{riccati_gain, GraphSpec};
 use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 fn exp1() -> GraphSpec {

@@ -9,8 +9,8 @@
     clippy::indexing_slicing
 )]
 
-use flockd::sim::cf::{toc, CfConfig, CfRxError, EmulatedCrazyflie};
-use flockd::sim::firmware::SupervisorState;
+use cfsim::firmware::SupervisorState;
+use cfsim::{toc, CfConfig, CfRxError, EmulatedCrazyflie};
 use flocktime::Instant;
 use nalgebra::Vector3;
 use radio::crtp::commander::RpytSetpoint;

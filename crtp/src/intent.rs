@@ -53,7 +53,7 @@ impl ProtocolVersion {
     }
 }
 
-/// A low-level setpoint as the daemon means it (firmware-sign values; see [`crate::crtp`]).
+/// A low-level setpoint as the daemon means it (firmware-sign values; see [`crate`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SetpointIntent {
     /// Port 3 legacy RPYT (same bytes in every version).

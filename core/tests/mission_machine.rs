@@ -7,7 +7,7 @@
     clippy::indexing_slicing
 )]
 
-use flockd::mission::{
+use flockd_core::mission::{
     Action, Event, Mission, MissionParams, MissionState as S, OperatorCommand as Op,
     PreflightFailure, Task,
 };

@@ -1,0 +1,410 @@
+//! The ground station's stages wired as one pure pipeline — Steps 1–4 of the paper — shared by the
+//! simulator, the live daemon and replay: mocap frames → pose quality and velocity (vicon) →
+//! per-UAV measurements; the mission script and operator events; the preflight gate; the control
+//! [`Tick`]. It never reads a clock or does I/O: `now` is an argument.
+//!
+//! Mapping from the config (documented once here): the mission script's `takeoff` / `consensus`
+//! / `land` become operator commands at their times; `hold` switches to waypoint tracking of the
+//! static leader (each UAV holds its slot). Take-off ramps z_ref over `takeoff_duration_s` and the
+//! swarm enters Hover 0.5 s after the ramp ends.
+
+use flocktime::Instant;
+
+use crate::control::tick::{LinkHealth, Tick, TickConfig, TickInputs, TickState, UavMeasurement};
+use crate::control::{GraphSpec, Leader, ParamError};
+use crate::mission::{
+    Action, Event, MissionScript, OperatorCommand, PreflightFailure, ScriptRunner,
+};
+
+/// Most events one tick carries (script, operator, preflight answer).
+pub const MAX_EVENTS_PER_TICK: usize = 16;
+
+/// Why the stages could not be built from a config.
+#[derive(Debug, thiserror::Error)]
+pub enum GroundError {
+    /// A controller, trust or hold parameter was refused.
+    #[error("controller parameters: {0}")]
+    Params(#[from] ParamError),
+    /// The mission script was refused.
+    #[error("mission script: {0}")]
+    Script(#[from] crate::mission::ScriptError),
+    /// The mission timing was refused.
+    #[error("mission timing: {0}")]
+    Mission(#[from] crate::mission::MissionParamError),
+}
+
+/// Everything the control stage needs, built once from a config.
+#[derive(Debug, Clone)]
+pub struct Stages {
+    /// The graph (adjacency, pinning, offsets, leader).
+    pub graph: GraphSpec,
+    /// Tick configuration.
+    pub tick: TickConfig,
+    /// The mission script.
+    pub script: MissionScript,
+    /// The static leader.
+    pub leader: Leader,
+    /// Per UAV (config order): what the pipeline needs besides the graph.
+    pub uavs: Vec<UavSpec>,
+}
+
+/// One UAV as the pipeline sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UavSpec {
+    /// Robot name (for messages).
+    pub name: String,
+    /// Its rigid body's name in the mocap stream.
+    pub mocap_name: String,
+    /// Below this battery voltage it may not take off, V.
+    pub battery_low_v: f64,
+}
+
+/// Yaw (rad, counter-clockwise positive about z up) of a unit quaternion.
+pub fn yaw_of(q: &vicon::Quat) -> f64 {
+    (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+}
+
+/// What one UAV reports to the preflight gate besides mocap.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UavHealth {
+    /// Link up and of acceptable quality.
+    pub link_ok: bool,
+    /// Battery voltage if known, V.
+    pub battery_v: Option<f64>,
+    /// The supervisor state bitfield if known (port 9 layout: bit 3 can fly, bit 6 locked,
+    /// bit 7 crashed).
+    pub supervisor: Option<u16>,
+}
+
+/// Supervisor bits: can fly.
+pub const SUPERVISOR_CAN_FLY: u16 = 1 << 3;
+/// Supervisor bits: locked (needs a reboot).
+pub const SUPERVISOR_LOCKED: u16 = 1 << 6;
+/// Supervisor bits: crashed.
+pub const SUPERVISOR_CRASHED: u16 = 1 << 7;
+
+/// True when a known supervisor state forbids flight.
+pub fn supervisor_blocks(bits: Option<u16>) -> bool {
+    bits.is_some_and(|b| {
+        b & (SUPERVISOR_LOCKED | SUPERVISOR_CRASHED) != 0 || b & SUPERVISOR_CAN_FLY == 0
+    })
+}
+
+/// The inputs the control tick consumed, kept for the run record and replay. `clone_from`
+/// reuses the vectors' storage (no allocation on the control path).
+#[derive(Debug, PartialEq)]
+pub struct TickInputsRecord {
+    /// Tick time.
+    pub now: Instant,
+    /// Per-UAV measurements.
+    pub mocap: Vec<UavMeasurement>,
+    /// Per-UAV link health.
+    pub links: Vec<LinkHealth>,
+    /// Events of this tick.
+    pub events: Vec<Event>,
+    /// Leader.
+    pub leader: Leader,
+}
+
+impl Clone for TickInputsRecord {
+    fn clone(&self) -> Self {
+        TickInputsRecord {
+            now: self.now,
+            mocap: self.mocap.clone(),
+            links: self.links.clone(),
+            events: self.events.clone(),
+            leader: self.leader,
+        }
+    }
+
+    fn clone_from(&mut self, o: &Self) {
+        self.now = o.now;
+        self.mocap.clone_from(&o.mocap);
+        self.links.clone_from(&o.links);
+        self.events.clone_from(&o.events);
+        self.leader = o.leader;
+    }
+}
+
+/// The ground-station pipeline for one swarm.
+pub struct GroundStation {
+    tick: Tick,
+    state: TickState,
+    quality: vicon::PoseQuality,
+    mocap_names: Vec<String>,
+    battery_low_v: Vec<f64>,
+    script: MissionScript,
+    /// `None` until every UAV is connected and tracked: the script's clock starts then (or at
+    /// `script_origin`, whichever is later), so a scripted take-off never fires into a swarm that
+    /// is not up yet.
+    runner: Option<ScriptRunner>,
+    script_origin: Instant,
+    leader: Leader,
+    inputs: TickInputsRecord,
+    pending: Vec<Event>,
+}
+
+impl GroundStation {
+    /// Build the pipeline from its stages, starting its clock (mission script time zero) at `now`.
+    pub fn new(
+        s: Stages,
+        quality: vicon::QualityConfig,
+        now: Instant,
+    ) -> Result<Self, GroundError> {
+        let tick = Tick::new(&s.graph, s.tick)?;
+        let state = tick.new_state(now);
+        let n = s.uavs.len();
+        Ok(GroundStation {
+            tick,
+            state,
+            quality: vicon::PoseQuality::new(quality),
+            mocap_names: s.uavs.iter().map(|u| u.mocap_name.clone()).collect(),
+            battery_low_v: s.uavs.iter().map(|u| u.battery_low_v).collect(),
+            script: s.script,
+            runner: None,
+            script_origin: now,
+            leader: s.leader,
+            inputs: TickInputsRecord {
+                now,
+                mocap: vec![UavMeasurement::default(); n],
+                links: vec![LinkHealth::default(); n],
+                events: Vec::with_capacity(MAX_EVENTS_PER_TICK),
+                leader: s.leader,
+            },
+            pending: Vec::with_capacity(MAX_EVENTS_PER_TICK),
+        })
+    }
+
+    /// Start the mission script's clock at `t` instead of at construction (the simulator lets
+    /// links and mocap settle first, as an operator would before pressing take-off).
+    pub fn set_script_start(&mut self, t: Instant) {
+        self.script_origin = t;
+        self.runner = None;
+    }
+
+    /// The script clock's origin once it has started (`None` while waiting for the swarm).
+    pub fn script_started_at(&self) -> Option<Instant> {
+        self.runner.as_ref().map(|_| self.script_origin)
+    }
+
+    /// Step 2, ingest: digest one mocap frame.
+    pub fn on_mocap_frame(&mut self, now: Instant, frame: &vicon::MocapFrame) {
+        self.quality.step(now, frame);
+    }
+
+    /// Queue an operator event for the next tick. When the queue is full, an ordinary event is
+    /// dropped, but a kill, emergency land or land replaces the newest queued event instead:
+    /// the safety commands are never lost.
+    pub fn push_event(&mut self, e: Event) {
+        if self.pending.len() < MAX_EVENTS_PER_TICK {
+            self.pending.push(e);
+            return;
+        }
+        let critical = matches!(
+            e,
+            Event::Operator(
+                OperatorCommand::Kill | OperatorCommand::EmergencyLand | OperatorCommand::Land
+            )
+        );
+        if critical {
+            if let Some(last) = self.pending.last_mut() {
+                *last = e;
+            }
+        }
+    }
+
+    /// The control tick's stage (graph, config).
+    pub fn tick_stage(&self) -> &Tick {
+        &self.tick
+    }
+
+    /// The mutable control state (mission, trust weights).
+    pub fn state(&self) -> &TickState {
+        &self.state
+    }
+
+    /// Pose-quality counters.
+    pub fn quality(&self) -> &vicon::PoseQuality {
+        &self.quality
+    }
+
+    /// The output of the last tick.
+    pub fn last_output(&self) -> crate::control::tick::TickOutput<'_> {
+        self.tick.last_output()
+    }
+
+    /// The inputs of the last tick.
+    pub fn last_inputs(&self) -> &TickInputsRecord {
+        &self.inputs
+    }
+
+    /// Steps 1–4 at `now`: measurements from the latest mocap, link health, script and operator
+    /// events, the preflight gate, then the control tick. Returns the tick's output.
+    pub fn step(
+        &mut self,
+        now: Instant,
+        health: &[UavHealth],
+    ) -> crate::control::tick::TickOutput<'_> {
+        let est = self.quality.tick(now);
+        for (i, name) in self.mocap_names.iter().enumerate() {
+            let m = est.iter().find(|b| b.name.as_str() == name);
+            let meas = match m {
+                Some(b) if b.status.is_valid() => UavMeasurement {
+                    pos_m: b.pos_m.into(),
+                    vel_mps: b.vel_mps.into(),
+                    yaw_rad: yaw_of(&b.quat),
+                    valid: true,
+                },
+                _ => UavMeasurement::default(),
+            };
+            if let Some(slot) = self.inputs.mocap.get_mut(i) {
+                *slot = meas;
+            }
+        }
+        for (i, slot) in self.inputs.links.iter_mut().enumerate() {
+            let h = health.get(i).copied().unwrap_or_default();
+            let low = self.battery_low_v.get(i).copied().unwrap_or(0.0);
+            *slot = LinkHealth {
+                link_ok: h.link_ok,
+                battery_low: h.battery_v.is_some_and(|v| v < low),
+            };
+        }
+        self.inputs.now = now;
+        self.inputs.leader = self.leader;
+        self.inputs.events.clear();
+        self.inputs.events.append(&mut self.pending);
+        if self.runner.is_none() {
+            let ready = self.inputs.links.iter().all(|l| l.link_ok)
+                && self.inputs.mocap.iter().all(|m| m.valid);
+            if ready {
+                self.script_origin = self.script_origin.max(now);
+                self.runner = Some(ScriptRunner::new(self.script_origin));
+            }
+        }
+        if let Some(runner) = self.runner.as_mut() {
+            // Release at most what fits this tick; the rest waits for the next one.
+            while self.inputs.events.len() < MAX_EVENTS_PER_TICK {
+                match runner.next_due(&self.script, now) {
+                    Some(cmd) => self.inputs.events.push(Event::Operator(cmd)),
+                    None => break,
+                }
+            }
+        }
+        let out = self.tick.step(
+            now,
+            &TickInputs {
+                mocap: &self.inputs.mocap,
+                links: &self.inputs.links,
+                events: &self.inputs.events,
+                leader: self.inputs.leader,
+            },
+            &mut self.state,
+        );
+        if out.record.actions.contains(Action::RunPreflight) {
+            let verdict = preflight(
+                &self.inputs.mocap,
+                &self.inputs.links,
+                health,
+                &self.battery_low_v,
+            );
+            if self.pending.len() < MAX_EVENTS_PER_TICK {
+                self.pending.push(verdict);
+            }
+        }
+        out
+    }
+}
+
+/// The preflight gate: every enabled UAV connected, seen by mocap and above its battery
+/// threshold (the radio budget was checked when the config loaded). The first failure is reported.
+pub fn preflight(
+    mocap: &[UavMeasurement],
+    links: &[LinkHealth],
+    health: &[UavHealth],
+    battery_low_v: &[f64],
+) -> Event {
+    for (i, l) in links.iter().enumerate() {
+        if !l.link_ok {
+            return Event::PreflightFailed(PreflightFailure::NotConnected(i));
+        }
+        if !mocap.get(i).is_some_and(|m| m.valid) {
+            return Event::PreflightFailed(PreflightFailure::NotTracked(i));
+        }
+        let low = battery_low_v.get(i).copied().unwrap_or(0.0);
+        if health
+            .get(i)
+            .and_then(|h| h.battery_v)
+            .is_some_and(|v| v < low)
+            || l.battery_low
+        {
+            return Event::PreflightFailed(PreflightFailure::BatteryLow(i));
+        }
+        if supervisor_blocks(health.get(i).and_then(|h| h.supervisor)) {
+            return Event::PreflightFailed(PreflightFailure::Locked(i));
+        }
+    }
+    Event::PreflightPassed
+}
+
+/// Every reason preflight fails, for the operator (the state machine takes the first).
+pub fn preflight_reasons(
+    mocap: &[UavMeasurement],
+    links: &[LinkHealth],
+    names: &[String],
+) -> Vec<String> {
+    let mut out = Vec::new();
+    for (i, l) in links.iter().enumerate() {
+        let name = names.get(i).map_or("?", String::as_str);
+        if !l.link_ok {
+            out.push(format!("{name}: not connected"));
+        }
+        if !mocap.get(i).is_some_and(|m| m.valid) {
+            out.push(format!("{name}: not seen by mocap"));
+        }
+        if l.battery_low {
+            out.push(format!("{name}: battery low"));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn preflight_refuses_a_locked_or_crashed_crazyflie() {
+        let m = [UavMeasurement {
+            valid: true,
+            ..Default::default()
+        }];
+        let l = [LinkHealth {
+            link_ok: true,
+            battery_low: false,
+        }];
+        let h = |sup| {
+            [UavHealth {
+                link_ok: true,
+                battery_v: Some(4.0),
+                supervisor: sup,
+            }]
+        };
+        let ready = 1 | 1 << 1 | 1 << 2 | SUPERVISOR_CAN_FLY;
+        assert_eq!(
+            preflight(&m, &l, &h(Some(ready)), &[3.3]),
+            Event::PreflightPassed
+        );
+        assert_eq!(preflight(&m, &l, &h(None), &[3.3]), Event::PreflightPassed);
+        for bad in [1 << 2 | SUPERVISOR_LOCKED, ready | SUPERVISOR_CRASHED, 0] {
+            assert_eq!(
+                preflight(&m, &l, &h(Some(bad)), &[3.3]),
+                Event::PreflightFailed(PreflightFailure::Locked(0)),
+                "{bad:#x}"
+            );
+        }
+        assert_eq!(
+            preflight(&m, &l, &h(Some(ready)), &[4.1]),
+            Event::PreflightFailed(PreflightFailure::BatteryLow(0))
+        );
+    }
+}
