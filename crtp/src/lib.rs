@@ -74,6 +74,7 @@ pub mod commander;
 pub mod console;
 pub mod dispatch;
 mod error;
+pub mod frame;
 pub mod fuzz;
 pub mod generic;
 pub mod header;
@@ -91,6 +92,7 @@ pub mod toc;
 mod wire;
 
 pub use error::{CrtpError, FwStatus};
+pub use frame::Frame;
 pub use header::{CrtpHeader, CrtpPacket, CrtpPort};
 pub use intent::ProtocolVersion;
 

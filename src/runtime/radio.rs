@@ -72,7 +72,7 @@ pub enum EncodeError {
 fn frame_of(p: &CrtpPacket) -> Result<Frame, EncodeError> {
     let mut buf = [0u8; 32];
     let n = p.emit(&mut buf).map_err(EncodeError::Crtp)?;
-    Frame::new(buf.get(..n).unwrap_or(&[])).map_err(EncodeError::Frame)
+    Frame::new(buf.get(..n).unwrap_or(&[])).map_err(|e| EncodeError::Frame(e.into()))
 }
 
 /// The legacy RPYT setpoint for a controller command (the encoder applies the wire negations).
