@@ -276,19 +276,20 @@ impl Firmware {
     /// Supervisor state bitfield as reported on port 9 (bit 0 can-be-armed, 1 armed, 2 auto-arm,
     /// 3 can fly, 4 flying, 6 locked, 8 HL flying).
     pub fn state_bitfield(&self) -> u16 {
+        use radio::crtp::supervisor::SupervisorState as Bits;
         let mut b = 0u16;
         if self.can_fly() {
-            b |= 1 | 1 << 1 | 1 << 3;
+            b |= Bits::CAN_BE_ARMED | Bits::IS_ARMED | Bits::CAN_FLY;
         }
-        b |= 1 << 2;
+        b |= Bits::AUTO_ARMED;
         if self.is_flying() {
-            b |= 1 << 4;
+            b |= Bits::IS_FLYING;
         }
         if self.state == SupervisorState::Locked {
-            b |= 1 << 6;
+            b |= Bits::IS_LOCKED;
         }
         if self.priority == Priority::HighLevel && self.hl_plan.is_some() {
-            b |= 1 << 8;
+            b |= Bits::HL_FLYING;
         }
         b
     }

@@ -8,6 +8,7 @@
 //! static leader (each UAV holds its slot). Take-off ramps z_ref over `takeoff_duration_s` and the
 //! swarm enters Hover 0.5 s after the ramp ends.
 
+use crtp::supervisor::SupervisorState;
 use flocktime::Instant;
 
 use crate::control::tick::{LinkHealth, Tick, TickConfig, TickInputs, TickState, UavMeasurement};
@@ -31,6 +32,16 @@ pub enum GroundError {
     /// The mission timing was refused.
     #[error("mission timing: {0}")]
     Mission(#[from] crate::mission::MissionParamError),
+    /// A mocap body name cannot appear in a mocap stream.
+    #[error("UAV {uav}: mocap body name {name:?} is not valid ({why})")]
+    BodyName {
+        /// The robot.
+        uav: String,
+        /// The name.
+        name: String,
+        /// Why.
+        why: vicon::body::NameError,
+    },
 }
 
 /// Everything the control stage needs, built once from a config.
@@ -76,18 +87,10 @@ pub struct UavHealth {
     pub supervisor: Option<u16>,
 }
 
-/// Supervisor bits: can fly.
-pub const SUPERVISOR_CAN_FLY: u16 = 1 << 3;
-/// Supervisor bits: locked (needs a reboot).
-pub const SUPERVISOR_LOCKED: u16 = 1 << 6;
-/// Supervisor bits: crashed.
-pub const SUPERVISOR_CRASHED: u16 = 1 << 7;
-
-/// True when a known supervisor state forbids flight.
+/// True when a known supervisor state forbids flight (locked, crashed or cannot fly; bit names
+/// in `crtp::supervisor::SupervisorState`).
 pub fn supervisor_blocks(bits: Option<u16>) -> bool {
-    bits.is_some_and(|b| {
-        b & (SUPERVISOR_LOCKED | SUPERVISOR_CRASHED) != 0 || b & SUPERVISOR_CAN_FLY == 0
-    })
+    bits.is_some_and(|b| SupervisorState::new(b).blocks_flight())
 }
 
 /// The inputs the control tick consumed, kept for the run record and replay. `clone_from`
@@ -131,7 +134,8 @@ pub struct GroundStation {
     tick: Tick,
     state: TickState,
     quality: vicon::PoseQuality,
-    mocap_names: Vec<String>,
+    /// Per UAV the attitude of its last valid measurement (for pose streaming).
+    quats: Vec<vicon::Quat>,
     battery_low_v: Vec<f64>,
     script: MissionScript,
     /// `None` until every UAV is connected and tracked: the script's clock starts then (or at
@@ -154,11 +158,22 @@ impl GroundStation {
         let tick = Tick::new(&s.graph, s.tick)?;
         let state = tick.new_state(now);
         let n = s.uavs.len();
+        let mut names = Vec::with_capacity(n);
+        for u in &s.uavs {
+            names.push(vicon::BodyName::from_str(&u.mocap_name).map_err(|why| {
+                GroundError::BodyName {
+                    uav: u.name.clone(),
+                    name: u.mocap_name.clone(),
+                    why,
+                }
+            })?);
+        }
         Ok(GroundStation {
             tick,
             state,
-            quality: vicon::PoseQuality::new(quality),
-            mocap_names: s.uavs.iter().map(|u| u.mocap_name.clone()).collect(),
+            // UAV i's body is track i: resolved once here, never by name per tick.
+            quality: vicon::PoseQuality::with_bodies(quality, &names),
+            quats: vec![vicon::Quat::IDENTITY; n],
             battery_low_v: s.uavs.iter().map(|u| u.battery_low_v).collect(),
             script: s.script,
             runner: None,
@@ -238,6 +253,11 @@ impl GroundStation {
         &self.inputs
     }
 
+    /// Per UAV the attitude of its last valid measurement (identity before the first).
+    pub fn attitudes(&self) -> &[vicon::Quat] {
+        &self.quats
+    }
+
     /// Steps 1–4 at `now`: measurements from the latest mocap, link health, script and operator
     /// events, the preflight gate, then the control tick. Returns the tick's output.
     pub fn step(
@@ -246,20 +266,25 @@ impl GroundStation {
         health: &[UavHealth],
     ) -> crate::control::tick::TickOutput<'_> {
         let est = self.quality.tick(now);
-        for (i, name) in self.mocap_names.iter().enumerate() {
-            let m = est.iter().find(|b| b.name.as_str() == name);
-            let meas = match m {
-                Some(b) if b.status.is_valid() => UavMeasurement {
-                    pos_m: b.pos_m.into(),
-                    vel_mps: b.vel_mps.into(),
-                    yaw_rad: yaw_of(&b.quat),
-                    valid: true,
-                },
+        for (i, (slot, q)) in self
+            .inputs
+            .mocap
+            .iter_mut()
+            .zip(self.quats.iter_mut())
+            .enumerate()
+        {
+            *slot = match est.get(i) {
+                Some(b) if b.status.is_valid() => {
+                    *q = b.quat;
+                    UavMeasurement {
+                        pos_m: b.pos_m.into(),
+                        vel_mps: b.vel_mps.into(),
+                        yaw_rad: yaw_of(&b.quat),
+                        valid: true,
+                    }
+                }
                 _ => UavMeasurement::default(),
             };
-            if let Some(slot) = self.inputs.mocap.get_mut(i) {
-                *slot = meas;
-            }
         }
         for (i, slot) in self.inputs.links.iter_mut().enumerate() {
             let h = health.get(i).copied().unwrap_or_default();
@@ -389,13 +414,20 @@ mod tests {
                 supervisor: sup,
             }]
         };
-        let ready = 1 | 1 << 1 | 1 << 2 | SUPERVISOR_CAN_FLY;
+        let ready = SupervisorState::CAN_BE_ARMED
+            | SupervisorState::IS_ARMED
+            | SupervisorState::AUTO_ARMED
+            | SupervisorState::CAN_FLY;
         assert_eq!(
             preflight(&m, &l, &h(Some(ready)), &[3.3]),
             Event::PreflightPassed
         );
         assert_eq!(preflight(&m, &l, &h(None), &[3.3]), Event::PreflightPassed);
-        for bad in [1 << 2 | SUPERVISOR_LOCKED, ready | SUPERVISOR_CRASHED, 0] {
+        for bad in [
+            SupervisorState::AUTO_ARMED | SupervisorState::IS_LOCKED,
+            ready | SupervisorState::IS_CRASHED,
+            0,
+        ] {
             assert_eq!(
                 preflight(&m, &l, &h(Some(bad)), &[3.3]),
                 Event::PreflightFailed(PreflightFailure::Locked(0)),

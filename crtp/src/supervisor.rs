@@ -193,56 +193,90 @@ pub struct SupervisorState {
 }
 
 impl SupervisorState {
-    fn bit(self, n: u32) -> bool {
-        self.bits >> n & 1 == 1
+    /// Bit 0: can be armed.
+    pub const CAN_BE_ARMED: u16 = 1 << 0;
+    /// Bit 1: armed.
+    pub const IS_ARMED: u16 = 1 << 1;
+    /// Bit 2: auto-arm build.
+    pub const AUTO_ARMED: u16 = 1 << 2;
+    /// Bit 3: can fly.
+    pub const CAN_FLY: u16 = 1 << 3;
+    /// Bit 4: flying.
+    pub const IS_FLYING: u16 = 1 << 4;
+    /// Bit 5: tumbled.
+    pub const IS_TUMBLED: u16 = 1 << 5;
+    /// Bit 6: locked until reboot.
+    pub const IS_LOCKED: u16 = 1 << 6;
+    /// Bit 7: crashed.
+    pub const IS_CRASHED: u16 = 1 << 7;
+    /// Bit 8: high-level commander flying.
+    pub const HL_FLYING: u16 = 1 << 8;
+    /// Bit 9: high-level trajectory finished.
+    pub const HL_TRAJECTORY_FINISHED: u16 = 1 << 9;
+    /// Bit 10: high-level commander disabled.
+    pub const HL_DISABLED: u16 = 1 << 10;
+    /// Bit 11: deck fault (unnamed in cflib).
+    pub const DECK_FAULT: u16 = 1 << 11;
+
+    /// The bits of a state, named by the constants above (the one place they are defined; the
+    /// firmware's `supervisor.c` `updateLogData` order).
+    pub fn new(bits: u16) -> Self {
+        SupervisorState { bits }
     }
-    /// Bit 0.
+    fn has(self, bit: u16) -> bool {
+        self.bits & bit != 0
+    }
+    /// Bit 0: can be armed.
     pub fn can_be_armed(self) -> bool {
-        self.bit(0)
+        self.has(Self::CAN_BE_ARMED)
     }
-    /// Bit 1.
+    /// Bit 1: armed.
     pub fn is_armed(self) -> bool {
-        self.bit(1)
+        self.has(Self::IS_ARMED)
     }
-    /// Bit 2 (auto-arm build).
+    /// Bit 2: auto-arm build.
     pub fn is_auto_armed(self) -> bool {
-        self.bit(2)
+        self.has(Self::AUTO_ARMED)
     }
-    /// Bit 3.
+    /// Bit 3: can fly.
     pub fn can_fly(self) -> bool {
-        self.bit(3)
+        self.has(Self::CAN_FLY)
     }
-    /// Bit 4.
+    /// Bit 4: flying.
     pub fn is_flying(self) -> bool {
-        self.bit(4)
+        self.has(Self::IS_FLYING)
     }
-    /// Bit 5.
+    /// Bit 5: tumbled.
     pub fn is_tumbled(self) -> bool {
-        self.bit(5)
+        self.has(Self::IS_TUMBLED)
     }
-    /// Bit 6 (locked until reboot).
+    /// Bit 6: locked until reboot.
     pub fn is_locked(self) -> bool {
-        self.bit(6)
+        self.has(Self::IS_LOCKED)
     }
-    /// Bit 7.
+    /// Bit 7: crashed.
     pub fn is_crashed(self) -> bool {
-        self.bit(7)
+        self.has(Self::IS_CRASHED)
     }
-    /// Bit 8: HL commander flying.
+    /// Bit 8: high-level commander flying.
     pub fn hl_flying(self) -> bool {
-        self.bit(8)
+        self.has(Self::HL_FLYING)
     }
-    /// Bit 9: HL trajectory finished.
+    /// Bit 9: high-level trajectory finished.
     pub fn hl_trajectory_finished(self) -> bool {
-        self.bit(9)
+        self.has(Self::HL_TRAJECTORY_FINISHED)
     }
-    /// Bit 10: HL commander disabled.
+    /// Bit 10: high-level commander disabled.
     pub fn hl_disabled(self) -> bool {
-        self.bit(10)
+        self.has(Self::HL_DISABLED)
     }
     /// Bit 11: deck fault (unnamed in cflib).
     pub fn deck_fault(self) -> bool {
-        self.bit(11)
+        self.has(Self::DECK_FAULT)
+    }
+    /// True when this state forbids a take-off: locked, crashed, or not able to fly.
+    pub fn blocks_flight(self) -> bool {
+        self.is_locked() || self.is_crashed() || !self.can_fly()
     }
 }
 

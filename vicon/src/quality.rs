@@ -227,6 +227,27 @@ impl PoseQuality {
         }
     }
 
+    /// A quality stage whose first tracks are `names`, in order, before any frame arrives: the
+    /// estimate of `names[i]` is then always `estimates()[i]`, so a caller can resolve its bodies
+    /// to indices once instead of comparing names every tick. Names beyond [`MAX_BODIES`] are
+    /// ignored (counted as untracked when they appear).
+    pub fn with_bodies(cfg: QualityConfig, names: &[BodyName]) -> Self {
+        let mut q = Self::new(cfg);
+        for name in names {
+            if q.n >= MAX_BODIES {
+                break;
+            }
+            if let Some(t) = q.tracks.get_mut(q.n) {
+                t.est.name = *name;
+            }
+            if let (Some(o), Some(t)) = (q.out.get_mut(q.n), q.tracks.get(q.n)) {
+                *o = t.est;
+            }
+            q.n += 1;
+        }
+        q
+    }
+
     /// Counters so far.
     pub fn stats(&self) -> QualityStats {
         self.stats
