@@ -281,7 +281,7 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
         }
     });
     std::thread::sleep(Duration::from_secs(secs));
-    let frames = handle.shared().mocap_frames.load(Ordering::Relaxed);
+    let frames = handle.counters().mocap_frames.load(Ordering::Relaxed);
     stop.store(true, Ordering::SeqCst);
     sender.join().unwrap();
     let report = handle.shutdown();

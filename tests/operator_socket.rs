@@ -14,16 +14,38 @@ use std::sync::Arc;
 
 use flockd::mission::{OperatorCommand, Task};
 use flockd::operator::socket::{ctl, ControlSocket};
-use flockd::runtime::Shared;
+use flockd::runtime::wires::{ControlPorts, Wiring};
+use flockd::runtime::OperatorPort;
+
+/// The daemon side the socket talks to: the operator's port and the control thread's ports.
+struct Served {
+    _wiring: Wiring,
+    control: ControlPorts,
+    op: OperatorPort,
+}
+
+impl Served {
+    fn next_command(&self) -> Option<OperatorCommand> {
+        self.control.commands.try_recv().ok()
+    }
+    fn kill_epoch(&self) -> u64 {
+        self.op.kill_epoch()
+    }
+}
 
 fn sock_path(tag: &str) -> PathBuf {
     std::env::temp_dir().join(format!("flockd-test-{tag}-{}.sock", std::process::id()))
 }
 
-/// Serve `path` on a background tokio runtime; returns the shared state.
-fn serve(path: &std::path::Path, chmod: Option<u32>) -> Arc<Shared> {
-    let shared = Arc::new(Shared::new(3, 1));
-    let sh = Arc::clone(&shared);
+/// Serve `path` on a background tokio runtime; returns the daemon side.
+fn serve(path: &std::path::Path, chmod: Option<u32>) -> Served {
+    let wiring = Wiring::new(&[3]);
+    let shared = Served {
+        control: wiring.control(),
+        op: wiring.operator(),
+        _wiring: wiring,
+    };
+    let sh = Arc::new(shared.op.clone());
     let p = path.to_path_buf();
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {

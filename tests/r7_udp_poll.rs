@@ -10,14 +10,15 @@
 )]
 
 use flockd::control::Command;
-use flockd::runtime::radio::{setpoint_frame, RadioBatch};
-use flockd::runtime::udp::{UdpCore, UdpPeer};
-use flockd::runtime::Shared;
+use flockd::runtime::radio::RadioCore;
+use flockd::runtime::wires::Wiring;
 use flockd::sim::cf::{CfConfig, EmulatedCrazyflie};
 use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
+use flockd_core::station::uplink::setpoint_frame;
+use flockd_core::station::RadioBatch;
 use flocktime::{Clock, Duration, Instant, SimClock};
 use radio::crtp::ProtocolVersion;
-use radio::link::udp::UdpLink;
+use radio::link::udp::{UdpLane, UdpLink};
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex};
 
@@ -37,14 +38,10 @@ fn r7_udp_link_stays_up_under_a_200_hz_setpoint_stream() {
     .unwrap();
     let addr = server.local_addrs()[0];
     let link = UdpLink::connect(&addr.to_string()).unwrap();
-    let shared = Shared::new(1, 1);
-    let mut core = UdpCore::new(
-        0,
-        vec![UdpPeer { uav: 0, link }],
-        ProtocolVersion::LATEST,
-        Duration::from_millis(250),
-    )
-    .unwrap();
+    let wiring = Wiring::new(&[1]);
+    let ports = wiring.radio(0).unwrap();
+    let lane = UdpLane::new(vec![link], Duration::from_millis(250));
+    let mut core = RadioCore::new(0, lane, vec!["cf1".into()], ProtocolVersion::LATEST).unwrap();
     let clock = SimClock::new();
     let mut batch = RadioBatch::with_links(1);
     let frame = setpoint_frame(&Command::OFF, ProtocolVersion::LATEST).unwrap();
@@ -55,16 +52,16 @@ fn r7_udp_link_stays_up_under_a_200_hz_setpoint_stream() {
         clock.set(now);
         batch.setpoints[0] = Some(frame);
         batch.created = now;
-        shared.batches[0].publish(&batch);
-        core.service(&shared, &clock);
+        ports.batch.publish(&batch);
+        while core.service(clock.now(), &ports) {}
         server.pump(clock.now());
         // Let the replies that the pump just sent be read on the next service.
-        core.service(&shared, &clock);
-        let l = shared.links.get()[0];
+        while core.service(clock.now(), &ports) {}
+        let l = ports.links.get()[0];
         if k > 20 && !l.link_ok && lost_at.is_none() {
             lost_at = Some(k);
         }
     }
     assert_eq!(lost_at, None, "udp link declared lost at tick {lost_at:?}");
-    assert!(shared.links.get()[0].connected);
+    assert!(ports.links.get()[0].connected);
 }

@@ -125,9 +125,9 @@ fn kill_reaches_everyone(stalled: bool) {
     let mut rig = Rig::new(&c, 1, |_| 0);
     rig.fly_consensus();
     rig.run_to(at(20.0));
-    rig.ls.control_stalled = stalled;
+    rig.ls.life().set_control_stalled(stalled);
     let t = rig.now();
-    rig.ls.shared.command(OperatorCommand::Kill);
+    rig.ls.operator().command(OperatorCommand::Kill);
     rig.run_to(at(20.1));
     for (i, cf) in rig.cfs.iter().enumerate() {
         let got = cf.lock().unwrap().estop_at.expect("e-stop heard");
@@ -182,7 +182,7 @@ fn preflight_refusal_lists_every_reason() {
     rig.cfs[2].lock().unwrap().cf.silent = true;
     rig.mocap.running = false;
     rig.run_to(at(0.5));
-    rig.ls.shared.command(OperatorCommand::TakeOff);
+    rig.ls.operator().command(OperatorCommand::TakeOff);
     rig.run_to(at(1.0));
     assert_eq!(rig.ls.control.state(), MissionState::Idle);
     let reasons = rig.ls.control.last_refusal().to_vec();

@@ -14,7 +14,7 @@ mod runtime_support;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
-use flockd::runtime::lockstep::LockStep;
+use flockd::runtime::lockstep::{LockStep, Participant};
 use flockd::runtime::services::{ServiceStep, SERVICE_TRIES};
 use flockd::runtime::{Daemon, DaemonOptions};
 use flockd::sim::cf::nrf::Nrf51;
@@ -44,7 +44,9 @@ fn start(params: Vec<(String, f64)>, cache: Option<PathBuf>, link: LinkModel) ->
     c.robots[0].firmware_params = params;
     let clock = SimClock::new();
     clock.set(Instant::from_millis(1));
-    let mut emu = EmulatedCrazyradio::new(DongleModel::CR2_LATEST, clock.clone(), 11);
+    let lane_clock = SimClock::new();
+    lane_clock.set(clock.now());
+    let mut emu = EmulatedCrazyradio::new(DongleModel::CR2_LATEST, lane_clock.clone(), 11);
     let cfg = CfConfig {
         address: 0xE7_E7E7_E7E1,
         ..CfConfig::default()
@@ -61,34 +63,55 @@ fn start(params: Vec<(String, f64)>, cache: Option<PathBuf>, link: LinkModel) ->
         toc_cache_dir: cache,
         ..DaemonOptions::default()
     };
-    let d = Daemon::build(
+    let d = Daemon::build_with_lane_clocks(
         &c,
         Arc::new(clock.clone()),
-        vec![(DongleSelector::Index(0), radio)],
+        vec![(
+            DongleSelector::Index(0),
+            radio,
+            Arc::new(lane_clock.clone()) as Arc<dyn Clock>,
+        )],
         None,
         &opts,
     )
     .unwrap();
-    let period = c.controller.rate_hz.period();
     Run {
-        ls: LockStep::new(d, clock, period),
+        ls: LockStep::new(d, clock, vec![lane_clock]).unwrap(),
         cf,
+    }
+}
+
+/// Steps the emulated Crazyflie's physics and firmware every 5 ms.
+struct CfStepper {
+    cf: Cf,
+    last: Option<Instant>,
+}
+
+impl Participant for CfStepper {
+    fn step(&mut self, now: Instant) -> Instant {
+        let dt = self
+            .last
+            .map_or(0.005, |l| (now - l).as_secs_f64().max(1e-4));
+        self.last = Some(now);
+        self.cf
+            .lock()
+            .unwrap()
+            .device_mut()
+            .step(now, dt, Vector3::zeros());
+        now + flocktime::Duration::from_millis(5)
     }
 }
 
 impl Run {
     fn run_to(&mut self, t_s: f64) {
-        let cf = self.cf.clone();
-        let mut last: Option<Instant> = None;
-        self.ls
-            .run_until(Instant::from_secs_f64(t_s), move |now, _| {
-                let dt = last.map_or(0.005, |l| (now - l).as_secs_f64().max(1e-4));
-                last = Some(now);
-                cf.lock()
-                    .unwrap()
-                    .device_mut()
-                    .step(now, dt, Vector3::zeros());
-            });
+        let mut stepper = CfStepper {
+            cf: self.cf.clone(),
+            last: None,
+        };
+        self.ls.run_until(Instant::from_secs_f64(t_s), &mut stepper);
+    }
+    fn link(&self) -> flockd_core::station::LinkStatus {
+        *self.ls.radios[0].core().link(0).unwrap()
     }
     fn step(&self) -> ServiceStep {
         self.ls.radios[0].services(0).unwrap().step()
@@ -103,7 +126,7 @@ fn telemetry_block_brings_battery_and_supervisor_into_link_status() {
     let mut r = start(Vec::new(), None, LinkModel::PERFECT);
     r.run_to(2.0);
     assert_eq!(r.step(), ServiceStep::Done, "{:?}", r.counters());
-    let l = r.ls.shared.links.get()[0];
+    let l = r.link();
     let v = l.battery_v.expect("battery voltage in link status");
     let truth = r.cf.lock().unwrap().device().battery_v();
     assert!(
@@ -164,7 +187,7 @@ fn second_connect_with_same_crc_uses_the_disk_cache() {
         done_at - t0
     );
     b.run_to(1.5);
-    assert!(b.ls.shared.links.get()[0].battery_v.is_some());
+    assert!(b.link().battery_v.is_some());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -198,7 +221,7 @@ fn lossy_link_still_connects_and_a_silent_cf_gives_up() {
     let mut r = start(Vec::new(), None, LinkModel::lossy(0.2, 0.2));
     r.run_to(4.0);
     assert_eq!(r.step(), ServiceStep::Done, "{:?}", r.counters());
-    assert!(r.ls.shared.links.get()[0].battery_v.is_some());
+    assert!(r.link().battery_v.is_some());
 
     // The recording safelink CFs of the other runtime tests never answer CRTP services.
     let c = runtime_support::config(1, |_| 0);
@@ -208,19 +231,20 @@ fn lossy_link_still_connects_and_a_silent_cf_gives_up() {
     assert!(matches!(s.step(), ServiceStep::Failed(_)), "{:?}", s.step());
     assert_eq!(s.counters().sent, u64::from(SERVICE_TRIES));
     assert!(
-        rig.ls.shared.links.get()[0].link_ok,
+        rig.ls.radios[0].core().link(0).unwrap().link_ok,
         "control link unaffected"
     );
 }
 
 #[test]
 fn udp_links_get_the_same_services() {
+    use flockd::runtime::radio::RadioCore;
     use flockd::runtime::services::ServiceStep as S;
     use flockd::runtime::toc_cache::TocCache;
-    use flockd::runtime::udp::{UdpCore, UdpPeer};
-    use flockd::runtime::Shared;
+    use flockd::runtime::wires::Wiring;
     use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
     use radio::crtp::intent::ProtocolVersion;
+    use radio::link::udp::UdpLane;
     use radio::link::udp::UdpLink;
     use std::net::{IpAddr, Ipv4Addr};
 
@@ -239,36 +263,31 @@ fn udp_links_get_the_same_services() {
     )
     .unwrap();
     let link = UdpLink::connect(&server.local_addrs()[0].to_string()).unwrap();
-    let mut core = UdpCore::new(
-        0,
-        vec![UdpPeer { uav: 0, link }],
-        ProtocolVersion::LATEST,
-        flocktime::Duration::from_millis(250),
-    )
-    .unwrap()
-    .with_services(
-        Arc::new(TocCache::new(None)),
-        &[vec![("stabilizer.controller".into(), 2.0)]],
-        &["cf1".into()],
-    );
-    let shared = Shared::new(1, 1);
+    let lane = UdpLane::new(vec![link], flocktime::Duration::from_millis(250));
+    let mut core = RadioCore::new(0, lane, vec!["cf1".into()], ProtocolVersion::LATEST)
+        .unwrap()
+        .with_services(
+            Arc::new(TocCache::new(None)),
+            vec![vec![("stabilizer.controller".into(), 2.0)]],
+        );
+    let wiring = Wiring::new(&[1]);
+    let ports = wiring.radio(0).unwrap();
     for i in 0..20_000u32 {
         clock.set(Instant::from_millis(1 + u64::from(i)));
         let now = clock.now();
         server.pump(now);
-        core.service(&shared, &clock);
+        while core.service(now, &ports) {}
         server.pump(now);
         if i % 5 == 0 {
             cf.lock().unwrap().step(now, 0.005, Vector3::zeros());
         }
-        if core.services(0).unwrap().step() == S::Done && shared.links.get()[0].battery_v.is_some()
-        {
+        if core.services(0).unwrap().step() == S::Done && ports.links.get()[0].battery_v.is_some() {
             break;
         }
         std::thread::yield_now();
     }
     assert_eq!(core.services(0).unwrap().step(), S::Done);
-    let l = shared.links.get()[0];
+    let l = ports.links.get()[0];
     assert!((4.0..4.3).contains(&l.battery_v.unwrap()));
     assert!(l.supervisor.is_some());
     assert_eq!(cf.lock().unwrap().param("stabilizer.controller"), Some(2.0));
@@ -315,13 +334,10 @@ fn services_run_again_after_the_link_comes_back() {
     let sent = r.counters().sent;
     r.cf.lock().unwrap().silent = true;
     r.run_to(2.0);
-    assert!(
-        !r.ls.shared.links.get()[0].link_ok,
-        "link lost while silent"
-    );
+    assert!(!r.link().link_ok, "link lost while silent");
     r.cf.lock().unwrap().silent = false;
     r.run_to(3.0);
-    assert!(r.ls.shared.links.get()[0].link_ok);
+    assert!(r.link().link_ok);
     assert_eq!(r.step(), ServiceStep::Done);
     assert!(r.counters().sent > sent, "set up again: {:?}", r.counters());
     assert_eq!(r.cf.lock().unwrap().device().log_blocks().0, 1);

@@ -17,7 +17,7 @@ use crate::config::Config;
 use crate::mission::OperatorCommand;
 use crate::runtime::daemon::{mocap_source, open_dongles};
 use crate::runtime::emulated::{emulated_dongles, StandingMocap};
-use crate::runtime::{Daemon, DaemonHandle, DaemonOptions, DaemonReport, Shared, Trigger};
+use crate::runtime::{Daemon, DaemonHandle, DaemonOptions, DaemonReport, OperatorPort, Trigger};
 
 /// Options of `flockd run`.
 #[derive(Debug, Clone)]
@@ -44,7 +44,7 @@ pub struct Interrupts {
 
 impl Interrupts {
     /// Handle one interrupt; returns what it did.
-    pub fn interrupt(&self, shared: &Shared) -> &'static str {
+    pub fn interrupt(&self, shared: &OperatorPort) -> &'static str {
         if self.n.fetch_add(1, Ordering::SeqCst) == 0 {
             shared.command(OperatorCommand::Quit);
             tracing::warn!("interrupt: landing, then exit (again to kill)");
@@ -63,7 +63,7 @@ pub fn supervise(
     handle: DaemonHandle,
     opts: &OperatorOptions,
 ) -> Result<DaemonReport, OperatorError> {
-    let shared = Arc::clone(handle.shared());
+    let shared = Arc::new(handle.operator().clone());
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -109,7 +109,7 @@ pub fn supervise(
                 break;
             }
             if opts.headless && ticks % 100 == 0 {
-                for l in render(&shared.status.get()) {
+                for l in render(&shared.status()) {
                     tracing::info!("{l}");
                 }
             }

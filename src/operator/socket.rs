@@ -15,7 +15,7 @@ use tokio::net::{UnixListener, UnixStream};
 use super::keys::{parse_word, word_of};
 use super::view::render;
 use super::OperatorError;
-use crate::runtime::Shared;
+use crate::runtime::OperatorPort;
 
 /// Longest command line accepted.
 const MAX_LINE: usize = 256;
@@ -78,7 +78,7 @@ impl ControlSocket {
     }
 
     /// Accept connections forever, one task each.
-    pub async fn serve(self, shared: Arc<Shared>) {
+    pub async fn serve(self, shared: Arc<OperatorPort>) {
         loop {
             match self.listener.accept().await {
                 Ok((stream, _)) => {
@@ -106,10 +106,10 @@ impl Drop for ControlSocket {
 }
 
 /// The reply to one command line.
-pub fn reply(line: &str, shared: &Shared) -> String {
+pub fn reply(line: &str, shared: &OperatorPort) -> String {
     let w = line.trim();
     if w == "status" {
-        let mut s = render(&shared.status.get()).join("\n");
+        let mut s = render(&shared.status()).join("\n");
         s.push_str("\n.\n");
         return s;
     }
@@ -128,7 +128,11 @@ pub fn reply(line: &str, shared: &Shared) -> String {
     }
 }
 
-async fn handle(stream: UnixStream, owner_uid: u32, shared: Arc<Shared>) -> std::io::Result<()> {
+async fn handle(
+    stream: UnixStream,
+    owner_uid: u32,
+    shared: Arc<OperatorPort>,
+) -> std::io::Result<()> {
     let peer = stream.peer_cred()?.uid();
     let (rd, mut wr) = stream.into_split();
     if peer != owner_uid {

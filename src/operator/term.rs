@@ -17,7 +17,7 @@ use super::keys::{action_for, Key, KeyAction, KEY_HELP};
 use super::run::Interrupts;
 use super::view::render;
 use super::OperatorError;
-use crate::runtime::Shared;
+use crate::runtime::OperatorPort;
 
 /// Redraw period (10 Hz).
 const REDRAW: Duration = Duration::from_millis(100);
@@ -63,7 +63,10 @@ fn draw(out: &mut impl Write, lines: &[String], last_key: &str) -> std::io::Resu
 }
 
 /// Enter raw mode and start the terminal thread; it ends when the daemon stops.
-pub fn start(shared: Arc<Shared>, ints: Arc<Interrupts>) -> Result<JoinHandle<()>, OperatorError> {
+pub fn start(
+    shared: Arc<OperatorPort>,
+    ints: Arc<Interrupts>,
+) -> Result<JoinHandle<()>, OperatorError> {
     terminal::enable_raw_mode().map_err(OperatorError::Terminal)?;
     RAW.store(true, Ordering::SeqCst);
     let prev = std::panic::take_hook();
@@ -85,7 +88,7 @@ pub fn start(shared: Arc<Shared>, ints: Arc<Interrupts>) -> Result<JoinHandle<()
             while !shared.stopping() {
                 let now = Instant::now();
                 if now >= next_draw {
-                    let _ = draw(&mut out, &render(&shared.status.get()), &last_key);
+                    let _ = draw(&mut out, &render(&shared.status()), &last_key);
                     next_draw = now + REDRAW;
                 }
                 let wait = next_draw.saturating_duration_since(Instant::now());

@@ -8,13 +8,13 @@ use nalgebra::Vector3;
 use serde_json::json;
 
 use super::csv::{EventsWriter, TickRow, TicksWriter, TrustRow, TrustWriter};
-use super::inputs::InputsWriter;
+use super::inputs::{InputsWriter, RunSetup};
 use super::plot::{line_plot, Marker, PlotSpec, Series};
 use super::summary::{PushWindow, SummaryAcc, UavSummary};
 use super::{write_json, RecordError};
 use crate::control::tick::TickRecord;
-use crate::ground::TickInputsRecord;
 use crate::mission::MissionState;
+use flockd_core::station::StationInputs;
 
 /// What the recorder needs to know about the swarm.
 #[derive(Debug, Clone)]
@@ -64,8 +64,14 @@ pub struct RunRecorder {
 }
 
 impl RunRecorder {
-    /// Create the run folder `dir`, copy the config text into it and open the files.
-    pub fn create(dir: &Path, config_text: &str, meta: RunMeta) -> Result<Self, RecordError> {
+    /// Create the run folder `dir`, copy the config text into it and open the files; `setup` is
+    /// how the control core was built (kept in `inputs.bin` for replay).
+    pub fn create(
+        dir: &Path,
+        config_text: &str,
+        meta: RunMeta,
+        setup: &RunSetup,
+    ) -> Result<Self, RecordError> {
         super::create_run_dir(dir)?;
         let cfg = dir.join("config.yaml");
         std::fs::write(&cfg, config_text).map_err(|e| RecordError::io(&cfg, e))?;
@@ -94,7 +100,7 @@ impl RunRecorder {
             ticks: TicksWriter::create(&dir.join("ticks.csv"))?,
             trust: TrustWriter::create(&dir.join("trust.csv"))?,
             events: EventsWriter::create(&dir.join("events.jsonl"))?,
-            inputs: InputsWriter::create(&dir.join("inputs.bin"), meta.names.len())?,
+            inputs: InputsWriter::create(dir, setup)?,
             summary: SummaryAcc::new(meta.names.clone(), meta.push),
             xs: series(""),
             ys: series(""),
@@ -130,17 +136,19 @@ impl RunRecorder {
         self.events.write(t_s, kind, fields)
     }
 
-    /// Record one control tick: its inputs, its record, the true positions (simulation) and the
-    /// link quality per UAV.
+    /// Record one control tick: the control core's inputs, its radio batches (`uplink`, as
+    /// `RadioBatch::encode_into` writes them), its record, the true positions (simulation) and
+    /// the link quality per UAV.
     pub fn write_tick(
         &mut self,
         rec: &TickRecord,
-        inputs: &TickInputsRecord,
+        inputs: &StationInputs,
+        uplink: &[u8],
         truth: Option<&[Vector3<f64>]>,
         link_quality: &[f64],
     ) -> Result<(), RecordError> {
         let t_s = rel_s(rec.now, self.meta.t0);
-        self.inputs.write(inputs)?;
+        self.inputs.write_encoded(inputs, uplink)?;
         if self.last_state != Some(rec.state) {
             let from = self.last_state.map_or("start", MissionState::name);
             self.events

@@ -1,25 +1,25 @@
-//! The control thread: [`ControlCore`] runs Steps 1–4 and 6–7 once per tick — newest mocap frame
-//! from its slot, link health and battery from the radio threads (Step 1 gate: link lost → the
-//! mission lands the swarm, or with `link_lost_action: uav` only the affected UAV is left to its
-//! firmware watchdog), operator commands, the [`GroundStation`] step, the mission's actions (kill →
-//! the shared kill epoch, exit, preflight refusals with every reason), the per-radio batches and
-//! the tick record for the recorder. [`run_control_thread`] drives it on absolute deadlines
-//! `t0 + k·period` (never `sleep(period)`), optionally also woken by a new mocap frame, and feeds
-//! deadline misses to the mission as loop overruns. No allocation per tick.
+//! The control thread's shell: [`ControlShell`] owns the pure control core
+//! (`flockd_core::station::ControlCore`, Steps 1–5) and wires it to its ports — the newest mocap
+//! frame from its slot, each lane's link status, operator commands, the kill switch — then
+//! publishes the tick's radio batches to the lanes (ringing their doorbells), feeds the record
+//! sink, acts on the core's kill/exit requests and keeps the status view. Its loop runs on
+//! absolute deadlines `t0 + k·period` (never `sleep(period)`), optionally also woken by a new
+//! mocap frame or command ([`Trigger::MocapOrDeadline`]); a tick that starts a whole period late
+//! is a deadline miss (→ `LoopOverrun`) and whole missed periods are skipped instead of
+//! bursting. No allocation per tick.
 
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+
+use flockd_core::station::{ControlCore, LinkStatus, TickIn, MAX_COMMANDS_PER_TICK};
 use flocktime::{Clock, Duration, Instant};
-use radio::crtp::intent::ProtocolVersion;
-use radio::crtp::quat::{CompressedQuat, Quat};
-use radio::link::scheduler::PoseItem;
 
-use super::radio::{setpoint_frame, RadioBatch};
-use super::recorder::RecordSender;
-use super::shared::{Shared, StatusView, UavLink, UavStatusRow};
+use super::recorder::{RecordSink, TickView};
+use super::shell::{Shell, Wake};
 use super::stats::LoopStats;
-use crate::config::LinkLostAction;
-use crate::control::tick::UavStatus;
-use crate::ground::{preflight_reasons, GroundStation, UavHealth};
-use crate::mission::{Action, Event, MissionState, OperatorCommand};
+use super::status::StatusBuilder;
+use super::wires::{ControlPorts, Doorbell};
+use crate::mission::{MissionState, OperatorCommand};
 
 /// How the control loop is woken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -32,145 +32,118 @@ pub enum Trigger {
     MocapOrDeadline,
 }
 
-/// Where one UAV's commands go.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Route {
-    /// Radio thread (batch slot) index.
-    pub radio: usize,
-    /// Link index within that radio thread.
-    pub link: usize,
-    /// CF id for packed pose broadcasts (last address byte).
-    pub cf_id: u8,
-}
+/// How often a stalled control thread looks again (fault injection only).
+const STALL_POLL: Duration = Duration::from_millis(1);
 
-/// Fixed settings of the control core.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ControlSettings {
-    /// Robot names (config order).
-    pub names: Vec<String>,
-    /// Mocap body name per UAV.
-    pub mocap_names: Vec<String>,
-    /// Per UAV: where its packets go.
-    pub routes: Vec<Route>,
-    /// Links per radio thread.
-    pub links_per_radio: Vec<usize>,
-    /// Who lands when a link is lost.
-    pub link_lost_action: LinkLostAction,
-    /// CRTP protocol version of the Crazyflies.
-    pub proto: ProtocolVersion,
-    /// Send a setpoint every this many ticks.
-    pub setpoint_every: u64,
-    /// Stream poses every this many ticks (0 = never).
-    pub pose_every: u64,
-    /// Publish the status view every this many ticks.
-    pub status_every: u64,
-    /// Control period.
-    pub period: Duration,
-    /// When set, take-off is refused with this reason (radio budget with the detected dongles).
-    pub takeoff_refusal: Option<String>,
-}
-
-/// The control loop's state (owned by the control thread).
-pub struct ControlCore {
-    ground: GroundStation,
-    s: ControlSettings,
+/// The control thread's loop state.
+pub struct ControlShell {
+    core: ControlCore,
+    ports: ControlPorts,
+    clock: Arc<dyn Clock>,
+    trigger: Trigger,
+    period: Duration,
+    /// The run's time zero (record times count from it).
     t0: Instant,
-    mocap_seen: u64,
-    frame: vicon::MocapFrame,
-    links_seen: u64,
-    links: Vec<UavLink>,
-    health: Vec<UavHealth>,
-    batches: Vec<RadioBatch>,
+    /// The deadline grid's origin (the first step).
+    grid_t0: Option<Instant>,
+    k: u64,
+    ran_in_slot: bool,
+    pending: bool,
     stats: LoopStats,
-    ticks: u64,
-    last_state: MissionState,
-    status: StatusView,
-    recorder: Option<RecordSender>,
-    edges: Vec<(usize, usize)>,
-    status_frames: u64,
-    status_t: Instant,
-    kill_seen: u64,
-    refusal: Vec<String>,
+    status: StatusBuilder,
+    status_every: u64,
+    /// Per UAV link status, merged from the lanes.
+    links: Vec<LinkStatus>,
+    lane_links: Vec<Vec<LinkStatus>>,
+    lane_seen: Vec<u64>,
+    /// Per lane: the UAV of each link.
+    uav_of: Vec<Vec<usize>>,
+    frame: vicon::MocapFrame,
+    mocap_seen: u64,
+    commands: Vec<OperatorCommand>,
+    sink: Option<Box<dyn RecordSink>>,
 }
 
-impl std::fmt::Debug for ControlCore {
+impl std::fmt::Debug for ControlShell {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ControlCore")
-            .field("ticks", &self.ticks)
-            .field("state", &self.last_state)
+        f.debug_struct("ControlShell")
+            .field("core", &self.core)
+            .field("k", &self.k)
             .finish()
     }
 }
 
-impl ControlCore {
-    /// A control core around `ground`, its clock started at `t0`.
+impl ControlShell {
+    /// The shell around `core`, started at `t0` on `clock`, ticking every `period`.
     pub fn new(
-        ground: GroundStation,
-        s: ControlSettings,
-        recorder: Option<RecordSender>,
+        core: ControlCore,
+        ports: ControlPorts,
+        clock: Arc<dyn Clock>,
+        trigger: Trigger,
+        period: Duration,
         t0: Instant,
     ) -> Self {
-        let n = s.names.len();
-        let csr = ground.tick_stage().csr();
-        let mut edges = Vec::with_capacity(csr.edge_count());
-        for i in 0..n {
-            for k in csr.row(i) {
-                edges.push((i, csr.col.get(k).copied().unwrap_or(0)));
+        let n = core.config().names.len();
+        let lanes = core.config().uplink.links_per_lane.clone();
+        let mut uav_of: Vec<Vec<usize>> = lanes.iter().map(|&l| vec![usize::MAX; l]).collect();
+        for (u, r) in core.config().uplink.routes.iter().enumerate() {
+            if let Some(slot) = uav_of.get_mut(r.lane).and_then(|v| v.get_mut(r.link)) {
+                *slot = u;
             }
         }
-        let uavs = s
-            .names
-            .iter()
-            .enumerate()
-            .map(|(i, name)| UavStatusRow {
-                name: name.clone(),
-                data: "lost",
-                trust: edges
-                    .iter()
-                    .filter(|e| e.0 == i)
-                    .map(|e| (e.1, 1.0))
-                    .collect(),
-                ..UavStatusRow::default()
-            })
-            .collect();
-        ControlCore {
-            batches: s
-                .links_per_radio
+        let rate_hz = u64::try_from(1_000_000 / period.as_micros().max(1)).unwrap_or(1);
+        ControlShell {
+            status: StatusBuilder::new(&core, t0),
+            status_every: (rate_hz / 10).max(1),
+            stats: LoopStats::new(period),
+            links: vec![LinkStatus::default(); n],
+            lane_links: lanes
                 .iter()
-                .map(|&l| RadioBatch::with_links(l))
+                .map(|&l| vec![LinkStatus::default(); l])
                 .collect(),
-            stats: LoopStats::new(s.period),
-            ground,
-            t0,
-            mocap_seen: 0,
+            lane_seen: vec![0; lanes.len()],
+            uav_of,
             frame: vicon::MocapFrame::default(),
-            links_seen: 0,
-            links: vec![UavLink::default(); n],
-            health: vec![UavHealth::default(); n],
-            ticks: 0,
-            last_state: MissionState::Idle,
-            status: StatusView {
-                uavs,
-                ..StatusView::default()
-            },
-            recorder,
-            edges,
-            status_frames: 0,
-            status_t: t0,
-            kill_seen: 0,
-            refusal: Vec::new(),
-            s,
+            mocap_seen: 0,
+            commands: Vec::with_capacity(MAX_COMMANDS_PER_TICK),
+            sink: None,
+            grid_t0: None,
+            k: 0,
+            ran_in_slot: false,
+            pending: false,
+            core,
+            ports,
+            clock,
+            trigger,
+            period,
+            t0,
         }
     }
 
-    /// The pipeline (for tests and the run summary).
-    pub fn ground(&self) -> &GroundStation {
-        &self.ground
+    /// Record every tick into `sink`.
+    pub fn with_sink(mut self, sink: Box<dyn RecordSink>) -> Self {
+        self.sink = Some(sink);
+        self
+    }
+
+    /// Record every tick into `sink` (replacing any other).
+    pub fn set_sink(&mut self, sink: Box<dyn RecordSink>) {
+        self.sink = Some(sink);
+    }
+
+    /// The control core.
+    pub fn core(&self) -> &ControlCore {
+        &self.core
+    }
+
+    /// The pipeline (mission, trust weights, pose quality) of the core.
+    pub fn ground(&self) -> &crate::ground::GroundStation {
+        self.core.ground()
     }
 
     /// The mission state after the last tick.
     pub fn state(&self) -> MissionState {
-        self.last_state
+        self.core.state()
     }
 
     /// Loop statistics.
@@ -178,292 +151,159 @@ impl ControlCore {
         &self.stats
     }
 
-    /// The last preflight refusal reasons.
+    /// The last take-off refusal reasons.
     pub fn last_refusal(&self) -> &[String] {
-        &self.refusal
+        self.core.refusal()
     }
 
-    /// Feed a tick-start time to the loop statistics; returns true for a deadline miss.
-    pub fn on_tick_start(&mut self, deadline: Instant, start: Instant) -> bool {
-        self.stats.on_tick_start(deadline, start)
+    /// The record sink (to finish it at the end of a run).
+    pub fn take_sink(&mut self) -> Option<Box<dyn RecordSink>> {
+        self.sink.take()
     }
 
-    /// Ingest the newest mocap frame, if there is one (also called between ticks when the loop
-    /// is mocap-triggered).
-    pub fn poll_mocap(&mut self, shared: &Shared, now: Instant) -> bool {
-        if shared
+    fn read_links(&mut self) {
+        for (lane, slot) in self.ports.links.iter().enumerate() {
+            let (Some(seen), Some(buf), Some(uavs)) = (
+                self.lane_seen.get_mut(lane),
+                self.lane_links.get_mut(lane),
+                self.uav_of.get(lane),
+            ) else {
+                continue;
+            };
+            if !slot.read_if_newer(seen, buf) {
+                continue;
+            }
+            for (l, &u) in buf.iter().zip(uavs) {
+                if let Some(dst) = self.links.get_mut(u) {
+                    *dst = *l;
+                }
+            }
+        }
+    }
+
+    /// One control tick at `now` (`overrun`: it started a whole period late).
+    pub fn tick(&mut self, now: Instant, overrun: bool) {
+        if self
+            .ports
             .mocap
             .read_if_newer(&mut self.mocap_seen, &mut self.frame)
         {
-            self.ground.on_mocap_frame(now, &self.frame);
-            return true;
+            self.core.on_mocap_frame(&self.frame);
         }
-        false
-    }
-
-    /// One control tick at `now` (`overrun`: this tick's start missed its deadline).
-    pub fn tick(&mut self, shared: &Shared, now: Instant, overrun: bool) {
-        self.poll_mocap(shared, now);
-        shared
-            .links
-            .read_if_newer(&mut self.links_seen, &mut self.links);
-        let kill_epoch = shared.kill_epoch();
-        let flying = self.last_state.is_flying();
-        for (h, l) in self.health.iter_mut().zip(self.links.iter()) {
-            let masked = !l.link_ok && flying && self.s.link_lost_action == LinkLostAction::Uav;
-            *h = UavHealth {
-                link_ok: l.link_ok || masked,
-                battery_v: l.battery_v,
-                supervisor: l.supervisor,
-            };
-        }
-        if kill_epoch != self.kill_seen {
-            self.kill_seen = kill_epoch;
-            self.ground
-                .push_event(Event::Operator(OperatorCommand::Kill));
-        }
-        while let Some(cmd) = shared.next_command() {
-            if cmd == OperatorCommand::Kill {
-                continue; // already pushed through the kill epoch
-            }
-            if cmd == OperatorCommand::TakeOff {
-                if let Some(why) = &self.s.takeoff_refusal {
-                    tracing::warn!(reason = %why, "take-off refused");
-                    self.refusal.clear();
-                    self.refusal.push(why.clone());
-                    continue;
-                }
-            }
-            self.ground.push_event(Event::Operator(cmd));
-        }
-        if overrun {
-            self.ground.push_event(Event::LoopOverrun);
-        }
-        let out = self.ground.step(now, &self.health);
-        let state = out.record.state;
-        let actions = out.record.actions;
-        let due_sp = self.ticks % self.s.setpoint_every.max(1) == 0;
-        let due_pose = self.s.pose_every > 0 && self.ticks % self.s.pose_every == 0;
-        for b in &mut self.batches {
-            b.kill_epoch = kill_epoch;
-            b.created = now;
-            b.setpoints.fill(None);
-            b.poses.clear();
-            b.send_poses = due_pose;
-        }
-        for (i, (cmd, rec)) in out.commands.iter().zip(out.record.uavs.iter()).enumerate() {
-            let Some(r) = self.s.routes.get(i) else {
-                continue;
-            };
-            let Some(b) = self.batches.get_mut(r.radio) else {
-                continue;
-            };
-            if due_sp {
-                if let (Some(slot), Ok(f)) = (
-                    b.setpoints.get_mut(r.link),
-                    setpoint_frame(cmd, self.s.proto),
-                ) {
-                    *slot = Some(f);
-                }
-            }
-            if due_pose && rec.status == UavStatus::Fresh {
-                let q = self
-                    .s
-                    .mocap_names
-                    .get(i)
-                    .and_then(|n| self.frame.bodies.find(n))
-                    .map_or(Quat::IDENTITY, |b| Quat {
-                        x: b.quat.x as f32,
-                        y: b.quat.y as f32,
-                        z: b.quat.z as f32,
-                        w: b.quat.w as f32,
-                    });
-                let mm = |v: f64| (v * 1000.0).round().clamp(-32768.0, 32767.0) as i16;
-                b.poses.push(PoseItem {
-                    id: r.cf_id,
-                    pos_mm: [mm(rec.pos_m.x), mm(rec.pos_m.y), mm(rec.pos_m.z)],
-                    quat_packed: CompressedQuat::compress(q).0,
-                });
+        self.read_links();
+        self.commands.clear();
+        while self.commands.len() < MAX_COMMANDS_PER_TICK {
+            match self.ports.commands.try_recv() {
+                Ok(c) => self.commands.push(c),
+                Err(_) => break,
             }
         }
-        let t_s = (now - self.t0).as_secs_f64();
-        let frame = self
-            .recorder
-            .as_mut()
-            .and_then(|r| r.begin(t_s, out.record, &self.links, &shared.records_dropped));
-        if let (Some(r), Some(f)) = (self.recorder.as_mut(), frame) {
-            r.finish(f, self.ground.last_inputs(), &shared.records_dropped);
-        }
-        for (slot, b) in shared.batches.iter().zip(self.batches.iter()) {
-            slot.publish(b);
-        }
-        shared.ring_radios();
-        self.handle_actions(shared, &actions, state);
-        if state != self.last_state {
-            tracing::info!(
-                from = self.last_state.name(),
-                to = state.name(),
-                "mission state"
+        let kill_epoch = self.ports.kill.epoch();
+        let (kill, exit) = {
+            let out = self.core.tick(
+                now,
+                &TickIn {
+                    links: &self.links,
+                    commands: &self.commands,
+                    kill_epoch,
+                    overrun,
+                },
             );
-            self.last_state = state;
+            (out.kill, out.exit)
+        };
+        for ((slot, bell), b) in self.ports.batches.iter().zip(self.core.uplink().batches()) {
+            slot.publish(b);
+            bell.ring();
         }
-        self.ticks += 1;
-        if self.ticks % self.s.status_every.max(1) == 0 {
-            self.publish_status(shared, now);
+        if let Some(sink) = self.sink.as_mut() {
+            let t_s = crate::record::run::rel_s(now, self.t0);
+            sink.record(&TickView {
+                t_s,
+                record: self.core.ground().last_output().record,
+                links: &self.links,
+                inputs: self.core.last_tick_inputs(),
+                station: self.core.inputs_record(),
+                batches: self.core.uplink().batches(),
+            });
+        }
+        if kill {
+            self.ports.kill.kill();
+            self.core.kill_acted(self.ports.kill.epoch());
+        }
+        if exit {
+            self.ports.life.request_exit();
+        }
+        if self.core.ticks() % self.status_every == 0 {
+            let dropped = self.ports.counters.records_dropped.load(Ordering::Relaxed);
+            let v = self.status.update(
+                &self.core,
+                now,
+                self.stats.summary(),
+                dropped,
+                self.ports.life.panicked(),
+            );
+            self.ports.status.publish(v);
         }
     }
 
-    fn handle_actions(
-        &mut self,
-        shared: &Shared,
-        actions: &crate::mission::Actions,
-        st: MissionState,
-    ) {
-        for a in actions.iter() {
-            match a {
-                Action::EmergencyStop if self.kill_seen == 0 => {
-                    // A kill the mission decided itself (not through the kill epoch): act on it.
-                    shared.kill();
-                    self.kill_seen = shared.kill_epoch();
-                }
-                Action::Exit => shared.request_exit(),
-                Action::PreflightFailed(why) => {
-                    let inp = self.ground.last_inputs();
-                    self.refusal = preflight_reasons(&inp.mocap, &inp.links, &self.s.names);
-                    if self.refusal.is_empty() {
-                        self.refusal.push(format!("{why:?}"));
-                    }
-                    tracing::warn!(reasons = ?self.refusal, "take-off refused by preflight");
-                }
-                Action::StartLanding | Action::StartEmergencyLand | Action::MotorsOff => {
-                    tracing::info!(action = ?a, state = st.name(), "mission action");
-                }
-                _ => {}
-            }
-        }
-    }
-
-    fn publish_status(&mut self, shared: &Shared, now: Instant) {
-        let frames = shared
-            .mocap_frames
-            .load(std::sync::atomic::Ordering::Relaxed);
-        let dt = (now - self.status_t).as_secs_f64();
-        if dt > 0.0 {
-            self.status.mocap_rate_hz = frames.saturating_sub(self.status_frames) as f64 / dt;
-        }
-        self.status_frames = frames;
-        self.status_t = now;
-        let st = self.ground.state();
-        let inputs = self.ground.last_inputs();
-        self.status.t_s = (now - self.t0).as_secs_f64();
-        self.status.state = self.last_state.name();
-        for (i, row) in self.status.uavs.iter_mut().enumerate() {
-            if let Some(m) = inputs.mocap.get(i) {
-                row.data = if m.valid { "fresh" } else { "stale" };
-                if m.valid {
-                    row.pos_m = [m.pos_m.x, m.pos_m.y, m.pos_m.z];
-                }
-            }
-            if let Some(l) = self.links.get(i) {
-                row.link = *l;
-            }
-            let mut k = 0;
-            for (e, &(ei, _)) in self.edges.iter().enumerate() {
-                if ei == i {
-                    if let (Some(t), Some(d)) = (row.trust.get_mut(k), st.d.get(e)) {
-                        t.1 = *d;
-                    }
-                    k += 1;
-                }
-            }
-        }
-        self.status.loop_stats = self.stats.summary();
-        self.status.records_dropped = shared
-            .records_dropped
-            .load(std::sync::atomic::Ordering::Relaxed);
-        if self.status.last_refusal != self.refusal {
-            self.status.last_refusal.clone_from(&self.refusal);
-        }
-        if self.status.panicked.is_none() {
-            self.status.panicked = shared.panicked();
-        }
-        shared.status.publish(&self.status);
-    }
-
-    /// The (i, j) of each CSR edge, in record order.
-    pub fn edges(&self) -> &[(usize, usize)] {
-        &self.edges
-    }
-
-    /// Flush the recorder (end of run).
-    pub fn into_recorder(self) -> Option<RecordSender> {
-        self.recorder
+    fn timed_tick(&mut self, deadline: Instant, start: Instant) {
+        let miss = self.stats.on_tick_start(deadline, start);
+        self.tick(start, miss);
+        self.stats.on_tick_end(self.clock.now() - start);
     }
 }
 
-/// The control thread body: ticks on `t0 + k·period`; with [`Trigger::MocapOrDeadline`] a new
-/// frame or an operator command runs the tick early (once per deadline slot). A tick that
-/// starts a whole period late counts as a deadline miss (→ `LoopOverrun`), and whole missed
-/// periods are skipped instead of bursting. Returns at stop.
-pub fn run_control_thread(
-    mut core: ControlCore,
-    shared: &Shared,
-    clock: &dyn Clock,
-    trigger: Trigger,
-) -> ControlCore {
-    let period = core.s.period;
-    let t0 = clock.now();
-    let mut k: u64 = 1;
-    // Mocap-triggered: a tick already ran in this deadline slot / a frame is waiting for one.
-    let mut ran_in_slot = false;
-    let mut pending = false;
-    while !shared.stopping() {
-        while shared.control_stalled() && !shared.stopping() {
-            // Fault injection: a stuck control thread (the radio threads must still kill).
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        let deadline = t0 + period * (k as u32);
-        let now = clock.now();
-        if now < deadline {
-            match trigger {
-                Trigger::Deadline => clock.sleep_until(deadline),
-                Trigger::MocapOrDeadline => {
-                    if shared.control_bell().wait(deadline - now) {
-                        if ran_in_slot {
-                            pending = true;
+impl Shell for ControlShell {
+    fn step(&mut self, rung: bool) -> Wake {
+        let mut rung = rung;
+        loop {
+            let now = self.clock.now();
+            if self.ports.life.control_stalled() {
+                // Fault injection: a stuck control thread (the radio threads must still kill).
+                return Wake::BellOrAt(now + STALL_POLL);
+            }
+            let t0 = *self.grid_t0.get_or_insert(now);
+            let deadline = t0 + self.period * u32::try_from(self.k).unwrap_or(u32::MAX);
+            if now < deadline {
+                match self.trigger {
+                    Trigger::Deadline => return Wake::At(deadline),
+                    Trigger::MocapOrDeadline if !rung => return Wake::BellOrAt(deadline),
+                    Trigger::MocapOrDeadline => {
+                        rung = false;
+                        if self.ran_in_slot {
+                            self.pending = true;
                         } else {
-                            let start = clock.now();
-                            core.stats.on_tick_start(start, start);
-                            core.tick(shared, start, false);
-                            core.stats.on_tick_end(clock.now() - start);
-                            ran_in_slot = true;
+                            // Early, on a new frame: the start is its own deadline (no miss).
+                            self.timed_tick(now, now);
+                            self.ran_in_slot = true;
                         }
                         continue;
                     }
                 }
             }
-        }
-        if ran_in_slot && !pending {
-            // This slot's tick already ran on the mocap trigger.
-            ran_in_slot = false;
-            k += 1;
-            continue;
-        }
-        ran_in_slot = false;
-        pending = false;
-        let start = clock.now();
-        let miss = core.on_tick_start(deadline, start);
-        core.tick(shared, start, miss);
-        let end = clock.now();
-        core.stats.on_tick_end(end - start);
-        k += 1;
-        // Skip whole periods we are behind, so a stall does not cause a burst of ticks.
-        let behind = (end - t0).as_micros() / period.as_micros().max(1);
-        let behind = u64::try_from(behind).unwrap_or(u64::MAX);
-        if behind >= k {
-            core.stats.on_skipped(behind + 1 - k);
-            k = behind + 1;
+            rung = false;
+            if self.ran_in_slot && !self.pending {
+                // This slot's tick already ran on the mocap trigger.
+                self.ran_in_slot = false;
+                self.k += 1;
+                continue;
+            }
+            self.ran_in_slot = false;
+            self.pending = false;
+            self.timed_tick(deadline, now);
+            self.k += 1;
+            // Skip whole periods we are behind, so a stall does not cause a burst of ticks.
+            let end = self.clock.now();
+            let behind = (end - t0).as_micros() / self.period.as_micros().max(1);
+            let behind = u64::try_from(behind).unwrap_or(u64::MAX);
+            if behind >= self.k {
+                self.stats.on_skipped(behind + 1 - self.k);
+                self.k = behind + 1;
+            }
         }
     }
-    core
+
+    fn bell(&self) -> &Doorbell {
+        &self.ports.bell
+    }
 }

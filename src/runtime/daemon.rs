@@ -1,42 +1,50 @@
-//! Wiring of the live daemon: [`Daemon::build`] turns a validated config plus injected seams (a
-//! `Clock`, opened dongles over any `UsbBackend`, a `MocapSource`) into the thread cores — one
-//! radio core per dongle, one UDP core for `udp://` robots, the control core, the mocap source and
-//! the recorder feed — and checks the radio budget with the dongle kinds actually detected.
-//! [`Daemon::spawn`] starts the named threads (each body under `catch_unwind`: a panicking control
-//! thread kills, any other panicking thread lands the swarm) and [`DaemonHandle::shutdown`] stops
-//! and joins them in order. The same cores run in lock-step under a `SimClock` in
-//! [`super::lockstep`]. [`open_dongles`] and [`mocap_source`] build the real seams.
+//! Wiring of the daemon: [`Daemon::build`] turns a validated config plus injected seams (a
+//! `Clock`, opened dongles over any `UsbBackend`, a `MocapSource`) into the thread shells — one
+//! radio shell per dongle lane, one for the `udp://` lane, the control shell around the pure
+//! control core, the mocap source and the recorder feed — connected by [`Wiring`], and checks
+//! the radio budget with the dongle kinds actually detected. [`Daemon::spawn`] starts the named
+//! threads (each body under `catch_unwind`: a panicking control thread kills, any other
+//! panicking thread lands the swarm) and [`DaemonHandle::shutdown`] stops and joins them in
+//! order. The simulator builds the very same daemon and steps its shells in simulated time
+//! (`super::lockstep`). [`open_dongles`] and [`mocap_source`] build the real seams.
 
 use std::panic::AssertUnwindSafe;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use flocktime::Clock;
+use flockd_core::station::{
+    ControlCore, LinkLostAction as CoreLinkLost, PoseStream, Route, StationConfig, UplinkConfig,
+};
+use flocktime::{Clock, Instant};
 use radio::crtp::intent::ProtocolVersion;
 use radio::dongle::{Crazyradio, DriverConfig, RadioTarget, RateCode, RusbBackend, UsbBackend};
 use radio::link::budget::PoseMode;
-use radio::link::scheduler::SchedulerConfig;
-use radio::link::udp::UdpLink;
-use radio::link::{LinkConfig, StatsConfig};
+use radio::link::scheduler::{Scheduler, SchedulerConfig};
+use radio::link::udp::{UdpLane, UdpLink};
+use radio::link::{DongleLane, LinkConfig, StatsConfig};
 use radio::uri::{DongleSelector, Uri};
 
-use super::control::{run_control_thread, ControlCore, ControlSettings, Route, Trigger};
+use super::control::{ControlShell, Trigger};
 use super::mocap::run_mocap_thread;
-use super::radio::{run_radio_thread, LinkSpec, RadioCore};
+use super::radio::{RadioCore, RadioShell};
 use super::recorder::{record_channel, run_recorder_thread, template_frame, RecordReceiver};
-use super::shared::{ExitReason, Shared};
-use super::udp::{run_udp_thread, UdpCore, UdpPeer};
+use super::shell::run_thread;
+use super::toc_cache::TocCache;
+use super::wires::{ExitReason, Lifecycle, OperatorPort, Wiring};
 use super::RuntimeError;
-use crate::config::{Config, DongleInfo, DongleKind, MocapSource as MocapKind, PoseStreaming};
+use crate::config::{
+    Config, DongleInfo, DongleKind, LinkLostAction, MocapSource as MocapKind, PoseStreaming,
+};
+use crate::record::inputs::RunSetup;
 use crate::record::run::RunMeta;
 
-/// Options of a live run.
+/// Options of a daemon.
 #[derive(Debug, Clone)]
 pub struct DaemonOptions {
     /// How the control loop is woken.
     pub trigger: Trigger,
-    /// Run folder to record into (`None`: no recording).
+    /// Run folder to record into (`None`: no recording thread).
     pub record_dir: Option<PathBuf>,
     /// The Crazyflies' CRTP protocol version.
     pub proto: ProtocolVersion,
@@ -47,6 +55,10 @@ pub struct DaemonOptions {
     /// Where fetched Crazyflie TOCs are cached by CRC (`None`: in memory only; `flockd run`
     /// should pass [`super::toc_cache::default_cache_dir`]).
     pub toc_cache_dir: Option<PathBuf>,
+    /// Pose-quality settings (default: the config's, for a live stream).
+    pub quality: Option<vicon::QualityConfig>,
+    /// The mission script's earliest start (default: when the daemon is built).
+    pub script_start: Option<Instant>,
 }
 
 impl Default for DaemonOptions {
@@ -58,6 +70,8 @@ impl Default for DaemonOptions {
             record_capacity: 256,
             config_text: None,
             toc_cache_dir: None,
+            quality: None,
+            script_start: None,
         }
     }
 }
@@ -68,19 +82,24 @@ pub fn quality_config(c: &Config) -> vicon::QualityConfig {
     crate::ground::quality_config(c, vicon::QualityConfig::default().frame_period, true)
 }
 
-/// The recorder's feed, run folder and edge list.
+/// The recorder's feed, run folder, metadata and config text.
 pub(crate) type RecorderParts = (RecordReceiver, PathBuf, RunMeta, String);
 
-/// Every daemon thread's core, built and not yet running.
+/// One opened dongle for [`Daemon::build_with_lane_clocks`]: its selector, the driver, and the
+/// clock its lane reads transfer completion times from.
+pub type DongleInput<B> = (DongleSelector, Crazyradio<B>, Arc<dyn Clock>);
+
+/// Every daemon thread's shell, built and not yet running.
 pub struct Daemon<B: UsbBackend> {
-    pub(crate) shared: Arc<Shared>,
-    pub(crate) control: ControlCore,
-    pub(crate) radios: Vec<RadioCore<B>>,
-    pub(crate) udp: Option<UdpCore>,
+    pub(crate) wiring: Wiring,
+    pub(crate) control: ControlShell,
+    pub(crate) radios: Vec<RadioShell<DongleLane<B>>>,
+    pub(crate) udp: Option<RadioShell<UdpLane>>,
     pub(crate) mocap: Option<Box<dyn vicon::MocapSource + Send>>,
     pub(crate) recorder: Option<RecorderParts>,
     pub(crate) clock: Arc<dyn Clock>,
-    pub(crate) trigger: Trigger,
+    setup: RunSetup,
+    meta: RunMeta,
 }
 
 impl<B: UsbBackend> std::fmt::Debug for Daemon<B> {
@@ -93,14 +112,11 @@ impl<B: UsbBackend> std::fmt::Debug for Daemon<B> {
 }
 
 /// The radio budget with the dongles as detected, or the reason take-off is refused.
-fn budget_refusal<B: UsbBackend>(
-    c: &Config,
-    dongles: &[(DongleSelector, Crazyradio<B>)],
-) -> Option<String> {
+fn budget_refusal<B: UsbBackend>(c: &Config, dongles: &[DongleInput<B>]) -> Option<String> {
     let mut radio_cfg = c.radio.clone();
     radio_cfg.dongles = dongles
         .iter()
-        .map(|(sel, r)| DongleInfo {
+        .map(|(sel, r, _)| DongleInfo {
             selector: *sel,
             kind: match r.kind() {
                 radio::dongle::DongleKind::CrazyradioPa => DongleKind::CrazyradioPa,
@@ -123,10 +139,35 @@ fn budget_refusal<B: UsbBackend>(
     (!bad.is_empty()).then(|| bad.join("; "))
 }
 
+/// The run folder's metadata for `c`.
+fn run_meta(c: &Config, core: &ControlCore, title: &str, t0: Instant) -> RunMeta {
+    let leader = c.graph.leader_m();
+    RunMeta {
+        names: c.robots.iter().map(|r| r.name.clone()).collect(),
+        edges: super::status::edges_of(core),
+        offsets_xy_m: c
+            .robots
+            .iter()
+            .map(|r| [r.offset_m.x, r.offset_m.y])
+            .collect(),
+        leader_xy_m: [leader.x, leader.y],
+        push: None,
+        title: title.to_owned(),
+        t0,
+    }
+}
+
+/// Build the control core for `c` as `setup` says (the daemon, the simulator and replay all
+/// build it here).
+pub fn build_core(c: &Config, setup: &RunSetup) -> Result<ControlCore, RuntimeError> {
+    let mut ground = crate::ground::ground_station(c, setup.quality, setup.pipeline_start)
+        .map_err(|e| RuntimeError::Ground(e.to_string()))?;
+    ground.set_script_start(setup.script_start);
+    ControlCore::new(ground, setup.station.clone()).map_err(|e| RuntimeError::Ground(e.to_string()))
+}
+
 impl<B: UsbBackend> Daemon<B> {
-    /// Build every core for `c`. `dongles` are opened radios with the selector the config's
-    /// URIs use; `mocap` is the pose source (`None`: frames are published into
-    /// `shared().mocap` by someone else, e.g. a lock-step harness). `udp://` robots get UDP links.
+    /// Build every shell for `c`; every lane reads `clock`. See [`Self::build_with_lane_clocks`].
     pub fn build(
         c: &Config,
         clock: Arc<dyn Clock>,
@@ -134,17 +175,34 @@ impl<B: UsbBackend> Daemon<B> {
         mocap: Option<Box<dyn vicon::MocapSource + Send>>,
         opts: &DaemonOptions,
     ) -> Result<Self, RuntimeError> {
+        let dongles = dongles
+            .into_iter()
+            .map(|(s, r)| (s, r, Arc::clone(&clock)))
+            .collect();
+        Self::build_with_lane_clocks(c, clock, dongles, mocap, opts)
+    }
+
+    /// Build every shell for `c`. `dongles` are opened radios with the selector the config's
+    /// URIs use and the clock of their lane; `mocap` is the pose source (`None`: frames are
+    /// published into the mocap slot by someone else, e.g. the simulated world). `udp://`
+    /// robots get UDP links.
+    pub fn build_with_lane_clocks(
+        c: &Config,
+        clock: Arc<dyn Clock>,
+        dongles: Vec<DongleInput<B>>,
+        mocap: Option<Box<dyn vicon::MocapSource + Send>>,
+        opts: &DaemonOptions,
+    ) -> Result<Self, RuntimeError> {
         let now = clock.now();
         let n = c.robots.len();
-        let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
-        let toc_cache = Arc::new(super::toc_cache::TocCache::new(opts.toc_cache_dir.clone()));
-        let fw_params: Vec<Vec<(String, f64)>> =
-            c.robots.iter().map(|r| r.firmware_params.clone()).collect();
+        let toc_cache = Arc::new(TocCache::new(opts.toc_cache_dir.clone()));
         let takeoff_refusal = budget_refusal(c, &dongles);
-        let udp_index = dongles.len();
+        let udp_lane = dongles.len();
         let mut routes = Vec::with_capacity(n);
-        let mut per_radio: Vec<Vec<LinkSpec>> = vec![Vec::new(); dongles.len()];
-        let mut udp_peers = Vec::new();
+        // Per dongle lane: (uav, target, link config) of each link.
+        let mut per_lane: Vec<Vec<(usize, RadioTarget, LinkConfig)>> =
+            vec![Vec::new(); dongles.len()];
+        let mut udp_peers: Vec<(usize, UdpLink)> = Vec::new();
         let stats = StatsConfig {
             link_lost_after: c.radio.link_lost_timeout,
             arc: DriverConfig::default().arc,
@@ -155,42 +213,42 @@ impl<B: UsbBackend> Daemon<B> {
                 Uri::Radio(u) => {
                     let d = dongles
                         .iter()
-                        .position(|(sel, _)| *sel == u.dongle)
+                        .position(|(sel, _, _)| *sel == u.dongle)
                         .ok_or_else(|| RuntimeError::NoDongleFor {
                             robot: r.name.clone(),
                             dongle: u.dongle.to_string(),
                         })?;
-                    let specs = per_radio
+                    let links = per_lane
                         .get_mut(d)
                         .ok_or(RuntimeError::Internal("dongle index"))?;
                     routes.push(Route {
-                        radio: d,
-                        link: specs.len(),
+                        lane: d,
+                        link: links.len(),
                         cf_id: u.address.cf_id(),
                     });
-                    specs.push(LinkSpec {
-                        uav: i,
-                        target: RadioTarget {
+                    links.push((
+                        i,
+                        RadioTarget {
                             channel: u.channel.get(),
                             rate: RateCode::from(u.rate),
                             address: u.address.bytes(),
                         },
-                        link: LinkConfig {
+                        LinkConfig {
                             safelink: u.safelink,
                             stats,
                             ..LinkConfig::default()
                         },
-                    });
+                    ));
                 }
                 Uri::Udp(u) => {
                     let link = UdpLink::connect(&format!("{}:{}", u.host, u.port))
                         .map_err(|e| RuntimeError::Udp(r.name.clone(), e))?;
                     routes.push(Route {
-                        radio: udp_index,
+                        lane: udp_lane,
                         link: udp_peers.len(),
                         cf_id: 0,
                     });
-                    udp_peers.push(UdpPeer { uav: i, link });
+                    udp_peers.push((i, link));
                 }
                 other => {
                     return Err(RuntimeError::UnsupportedUri {
@@ -200,124 +258,196 @@ impl<B: UsbBackend> Daemon<B> {
                 }
             }
         }
-        let n_threads = dongles.len() + usize::from(!udp_peers.is_empty());
-        let shared = Arc::new(Shared::new(n, n_threads));
-        let pose_mode = match c.radio.pose_streaming {
-            PoseStreaming::PackedBroadcast => PoseMode::PackedPose,
-            PoseStreaming::Unicast => PoseMode::None,
+        let mut links_per_lane: Vec<usize> = per_lane.iter().map(Vec::len).collect();
+        if !udp_peers.is_empty() {
+            links_per_lane.push(udp_peers.len());
+        }
+        let wiring = Wiring::new(&links_per_lane);
+        let names_of = |uavs: &mut dyn Iterator<Item = usize>| -> Vec<String> {
+            uavs.map(|u| {
+                c.robots
+                    .get(u)
+                    .map_or_else(|| "?".into(), |r| r.name.clone())
+            })
+            .collect()
+        };
+        let params_of = |uavs: &mut dyn Iterator<Item = usize>| -> Vec<Vec<(String, f64)>> {
+            uavs.map(|u| {
+                c.robots
+                    .get(u)
+                    .map_or_else(Vec::new, |r| r.firmware_params.clone())
+            })
+            .collect()
         };
         let mut radios = Vec::with_capacity(dongles.len());
-        for (d, ((_, radio), specs)) in dongles.into_iter().zip(per_radio.iter()).enumerate() {
-            let first = specs.first().map(|s| s.target);
-            let sched = SchedulerConfig {
-                max_links: specs.len().max(1),
+        for (d, ((_, radio, lane_clock), links)) in
+            dongles.into_iter().zip(per_lane.iter()).enumerate()
+        {
+            let first = links.first().map(|l| l.1);
+            let mut sched = Scheduler::new(SchedulerConfig {
+                max_links: links.len().max(1),
                 broadcast_repeats: c.radio.broadcast_repeats,
-                pose_mode,
+                // Poses arrive packed by the core's uplink; the scheduler only sends them.
+                pose_mode: PoseMode::PackedPose,
                 broadcast_channel: first.map_or(80, |t| t.channel),
                 broadcast_rate: first.map_or(RateCode::R2M, |t| t.rate),
                 pair_broadcasts: radio.pairs_in_one_transfer(),
                 ..SchedulerConfig::default()
-            };
-            radios.push(
-                RadioCore::new(d, radio, specs, sched, opts.proto, &names, now)
-                    .map_err(RuntimeError::Radio)?
-                    .with_services(Arc::clone(&toc_cache), &fw_params),
+            });
+            for (_, target, cfg) in links {
+                sched
+                    .add_link(*target, *cfg, lane_clock.now())
+                    .map_err(|e| RuntimeError::Radio(e.to_string()))?;
+            }
+            let lane = DongleLane::new(radio, sched, Arc::clone(&lane_clock));
+            let core = RadioCore::new(
+                d,
+                lane,
+                names_of(&mut links.iter().map(|l| l.0)),
+                opts.proto,
+            )
+            .map_err(|e| RuntimeError::Radio(e.to_string()))?
+            .with_services(
+                Arc::clone(&toc_cache),
+                params_of(&mut links.iter().map(|l| l.0)),
             );
+            let ports = wiring
+                .radio(d)
+                .ok_or(RuntimeError::Internal("radio ports"))?;
+            radios.push(RadioShell::new(core, ports, lane_clock));
         }
         let udp = if udp_peers.is_empty() {
             None
         } else {
-            Some(
-                UdpCore::new(udp_index, udp_peers, opts.proto, c.radio.link_lost_timeout)
-                    .map_err(RuntimeError::Radio)?
-                    .with_services(Arc::clone(&toc_cache), &fw_params, &names),
+            let uavs: Vec<usize> = udp_peers.iter().map(|p| p.0).collect();
+            let lane = UdpLane::new(
+                udp_peers.into_iter().map(|p| p.1).collect(),
+                c.radio.link_lost_timeout,
+            );
+            let core = RadioCore::new(
+                udp_lane,
+                lane,
+                names_of(&mut uavs.iter().copied()),
+                opts.proto,
             )
+            .map_err(|e| RuntimeError::Radio(e.to_string()))?
+            .with_services(Arc::clone(&toc_cache), params_of(&mut uavs.iter().copied()));
+            let ports = wiring
+                .radio(udp_lane)
+                .ok_or(RuntimeError::Internal("udp ports"))?;
+            Some(RadioShell::new(core, ports, Arc::clone(&clock)))
         };
-        let mut links_per_radio: Vec<usize> = per_radio.iter().map(Vec::len).collect();
-        if let Some(u) = &udp {
-            let _ = u;
-            links_per_radio.push(routes.iter().filter(|r| r.radio == udp_index).count());
-        }
         let rate = u64::from(c.controller.rate_hz.get());
         let div = |hz: u32| rate.checked_div(u64::from(hz)).unwrap_or(1).max(1);
-        let mut ground = crate::ground::ground_station(c, quality_config(c), now)
-            .map_err(|e| RuntimeError::Ground(e.to_string()))?;
-        let settings = ControlSettings {
-            mocap_names: c.robots.iter().map(|r| r.mocap_name.clone()).collect(),
-            names,
-            routes,
-            links_per_radio,
-            link_lost_action: c.failsafe.link_lost_action,
-            proto: opts.proto,
-            setpoint_every: div(c.radio.setpoint_rate_hz.get()),
-            pose_every: if pose_mode == PoseMode::None {
-                0
-            } else {
-                div(c.radio.pose_rate_hz.get())
-            },
-            status_every: (rate / 10).max(1),
-            period: c.controller.rate_hz.period(),
-            takeoff_refusal,
-        };
-        let (sender, recorder) = match &opts.record_dir {
-            Some(dir) => {
-                let rec = ground.step(now, &[]).record.clone();
-                let t = template_frame(&rec, ground.last_inputs());
-                // A fresh pipeline: the probe step above must not count as the first tick.
-                ground = crate::ground::ground_station(c, quality_config(c), now)
-                    .map_err(|e| RuntimeError::Ground(e.to_string()))?;
-                let (tx, rx) = record_channel(&t, opts.record_capacity);
-                (Some(tx), Some((rx, dir.clone())))
-            }
-            None => (None, None),
-        };
-        let control = ControlCore::new(ground, settings, sender, now);
-        let recorder = recorder.map(|(rx, dir)| {
-            let leader = c.graph.leader_m();
-            let meta = RunMeta {
+        let setup = RunSetup {
+            t_zero: now,
+            pipeline_start: now,
+            script_start: opts.script_start.unwrap_or(now),
+            quality: opts.quality.unwrap_or_else(|| quality_config(c)),
+            station: StationConfig {
                 names: c.robots.iter().map(|r| r.name.clone()).collect(),
-                edges: control.edges().to_vec(),
-                offsets_xy_m: c
-                    .robots
-                    .iter()
-                    .map(|r| [r.offset_m.x, r.offset_m.y])
-                    .collect(),
-                leader_xy_m: [leader.x, leader.y],
-                push: None,
-                title: "live".to_owned(),
-                t0: now,
-            };
-            let text = opts.config_text.clone().unwrap_or_else(|| {
-                "# the config text was not available to the daemon\n".to_owned()
-            });
-            (rx, dir, meta, text)
-        });
+                uplink: UplinkConfig {
+                    routes,
+                    links_per_lane,
+                    proto: opts.proto,
+                    setpoint_every: div(c.radio.setpoint_rate_hz.get()),
+                    pose_every: div(c.radio.pose_rate_hz.get()),
+                    pose: match c.radio.pose_streaming {
+                        PoseStreaming::PackedBroadcast => PoseStream::PackedBroadcast,
+                        PoseStreaming::Unicast => PoseStream::Unicast,
+                    },
+                },
+                link_lost_action: match c.failsafe.link_lost_action {
+                    LinkLostAction::Swarm => CoreLinkLost::Swarm,
+                    LinkLostAction::Uav => CoreLinkLost::Uav,
+                },
+                takeoff_refusal,
+            },
+        };
+        let core = build_core(c, &setup)?;
+        let meta = run_meta(c, &core, "live", now);
+        let mut control = ControlShell::new(
+            core,
+            wiring.control(),
+            Arc::clone(&clock),
+            opts.trigger,
+            c.controller.rate_hz.period(),
+            now,
+        );
+        let recorder = match &opts.record_dir {
+            Some(dir) => {
+                let probe = build_core(c, &setup)?;
+                let t = template_frame(probe.ground().last_output().record, n, n.max(1));
+                let (tx, rx) = record_channel(&t, opts.record_capacity, wiring.counters());
+                control = control.with_sink(Box::new(tx));
+                let text = opts.config_text.clone().unwrap_or_else(|| {
+                    "# the config text was not available to the daemon\n".to_owned()
+                });
+                Some((rx, dir.clone(), meta.clone(), text))
+            }
+            None => None,
+        };
         Ok(Daemon {
-            shared,
+            wiring,
             control,
             radios,
             udp,
             mocap,
             recorder,
             clock,
-            trigger: opts.trigger,
+            setup,
+            meta,
         })
     }
 
-    /// The shared state (commands, kill, status).
-    pub fn shared(&self) -> Arc<Shared> {
-        Arc::clone(&self.shared)
+    /// The operator's port (commands, kill, status).
+    pub fn operator(&self) -> OperatorPort {
+        self.wiring.operator()
     }
 
-    /// The radio cores (tests reach the emulated dongles through them).
-    pub fn radios_mut(&mut self) -> &mut [RadioCore<B>] {
+    /// How the control core was set up (kept in the run folder for replay).
+    pub fn setup(&self) -> &RunSetup {
+        &self.setup
+    }
+
+    /// The run folder's metadata.
+    pub fn meta(&self) -> &RunMeta {
+        &self.meta
+    }
+
+    /// The mocap ports (for a source other than the mocap thread, e.g. the simulated world).
+    pub fn mocap_ports(&self) -> super::wires::MocapPorts {
+        self.wiring.mocap()
+    }
+
+    /// The control shell.
+    pub fn control_mut(&mut self) -> &mut ControlShell {
+        &mut self.control
+    }
+
+    /// The dongle lanes' shells (tests reach the emulated dongles through them).
+    pub fn radios_mut(&mut self) -> &mut [RadioShell<DongleLane<B>>] {
         &mut self.radios
     }
 }
 
-fn guarded(name: &str, shared: &Arc<Shared>, is_control: bool, body: impl FnOnce()) {
+fn guarded(
+    name: &str,
+    life: &Arc<Lifecycle>,
+    op: &OperatorPort,
+    is_control: bool,
+    body: impl FnOnce(),
+) {
     if std::panic::catch_unwind(AssertUnwindSafe(body)).is_err() {
-        shared.on_panic(name, is_control);
+        life.note_panic(name);
+        tracing::error!(thread = name, "thread panicked");
+        // A control-thread panic kills (nobody can fly a closed-loop landing any more); any
+        // other panic lands the swarm and then exits.
+        if is_control {
+            op.command(crate::mission::OperatorCommand::Kill);
+        } else {
+            op.command(crate::mission::OperatorCommand::Quit);
+        }
     }
 }
 
@@ -335,74 +465,83 @@ fn spawn_named(
 impl<B: UsbBackend + Send + 'static> Daemon<B> {
     /// Start the threads.
     pub fn spawn(self) -> Result<DaemonHandle, RuntimeError> {
-        let shared = self.shared;
+        let life = self.wiring.life();
+        let op = self.wiring.operator();
         let clock = self.clock;
         let mut threads = Vec::new();
-        for core in self.radios {
-            let (sh, ck) = (Arc::clone(&shared), Arc::clone(&clock));
+        for mut shell in self.radios {
+            let (lf, o) = (Arc::clone(&life), op.clone());
             let name = format!("flockd-radio-{}", threads.len());
             let n2 = name.clone();
             threads.push(spawn_named(&name, move || {
                 super::priority::raise_current(super::priority::RtThread::Radio);
-                guarded(&n2, &sh, false, || {
-                    run_radio_thread(core, &sh, ck.as_ref());
+                guarded(&n2, &lf, &o, false, || {
+                    let ck = Arc::clone(shell.clock());
+                    run_thread(&mut shell, ck.as_ref(), &lf);
+                    shell.flush();
                 })
             })?);
         }
-        if let Some(core) = self.udp {
-            let (sh, ck) = (Arc::clone(&shared), Arc::clone(&clock));
+        if let Some(mut shell) = self.udp {
+            let (lf, o) = (Arc::clone(&life), op.clone());
             threads.push(spawn_named("flockd-udp", move || {
                 super::priority::raise_current(super::priority::RtThread::Radio);
-                guarded("flockd-udp", &sh, false, || {
-                    run_udp_thread(core, &sh, ck.as_ref())
+                guarded("flockd-udp", &lf, &o, false, || {
+                    let ck = Arc::clone(shell.clock());
+                    run_thread(&mut shell, ck.as_ref(), &lf);
                 })
             })?);
         }
         if let Some(src) = self.mocap {
-            let sh = Arc::clone(&shared);
+            let (lf, o) = (Arc::clone(&life), op.clone());
+            let ports = self.wiring.mocap();
             threads.push(spawn_named("flockd-mocap", move || {
                 super::priority::raise_current(super::priority::RtThread::Mocap);
-                guarded("flockd-mocap", &sh, false, || {
-                    run_mocap_thread(src, &sh);
+                guarded("flockd-mocap", &lf, &o, false, || {
+                    run_mocap_thread(src, &ports);
                 })
             })?);
         }
         if let Some((rx, dir, meta, text)) = self.recorder {
-            let sh = Arc::clone(&shared);
+            let (lf, o) = (Arc::clone(&life), op.clone());
+            let setup = self.setup.clone();
             threads.push(spawn_named("flockd-recorder", move || {
-                guarded("flockd-recorder", &sh, false, || match run_recorder_thread(
-                    rx, &dir, meta, &text,
-                ) {
-                    Ok(s) => {
-                        tracing::info!(dir = %s.dir.display(), ticks = s.ticks, "run recorded")
-                    }
-                    Err(e) => {
-                        tracing::error!(error = %e, "recorder failed; landing");
-                        sh.command(crate::mission::OperatorCommand::Land);
-                    }
-                })
+                guarded(
+                    "flockd-recorder",
+                    &lf,
+                    &o,
+                    false,
+                    || match run_recorder_thread(rx, &dir, meta, &setup, &text) {
+                        Ok(s) => {
+                            tracing::info!(dir = %s.dir.display(), ticks = s.ticks, "run recorded")
+                        }
+                        Err(e) => {
+                            tracing::error!(error = %e, "recorder failed; landing");
+                            o.command(crate::mission::OperatorCommand::Land);
+                        }
+                    },
+                )
             })?);
         }
-        let control_slot;
+        let (tx, rx) = crossbeam::channel::bounded(1);
         {
-            let (sh, ck) = (Arc::clone(&shared), Arc::clone(&clock));
-            let control = self.control;
-            let trigger = self.trigger;
-            let (tx, rx) = crossbeam::channel::bounded(1);
-            control_slot = Some(rx);
+            let (lf, o) = (Arc::clone(&life), op.clone());
+            let mut control = self.control;
             threads.push(spawn_named("flockd-control", move || {
                 super::priority::raise_current(super::priority::RtThread::Control);
-                guarded("flockd-control", &sh, true, || {
-                    let core = run_control_thread(control, &sh, ck.as_ref(), trigger);
-                    let _ = tx.send(core.stats().summary());
-                    drop(core); // hangs up the recorder feed
+                guarded("flockd-control", &lf, &o, true, || {
+                    run_thread(&mut control, clock.as_ref(), &lf);
+                    let _ = tx.send(control.stats().summary());
+                    drop(control); // hangs up the recorder feed
                 })
             })?);
         }
         Ok(DaemonHandle {
-            shared,
+            counters: self.wiring.counters(),
+            life,
+            operator: op,
             threads,
-            control_summary: control_slot,
+            control_summary: Some(rx),
         })
     }
 }
@@ -410,7 +549,9 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
 /// A running daemon.
 #[derive(Debug)]
 pub struct DaemonHandle {
-    shared: Arc<Shared>,
+    counters: Arc<super::wires::Counters>,
+    life: Arc<Lifecycle>,
+    operator: OperatorPort,
     threads: Vec<(String, JoinHandle<()>)>,
     control_summary: Option<crossbeam::channel::Receiver<super::stats::LoopSummary>>,
 }
@@ -427,22 +568,27 @@ pub struct DaemonReport {
 }
 
 impl DaemonHandle {
-    /// The shared state.
-    pub fn shared(&self) -> &Arc<Shared> {
-        &self.shared
+    /// The operator's port.
+    pub fn operator(&self) -> &OperatorPort {
+        &self.operator
+    }
+
+    /// The shared counters (mocap frames, dropped records).
+    pub fn counters(&self) -> &super::wires::Counters {
+        &self.counters
     }
 
     /// Stop every thread and join them (control first, so the recorder sees the hang-up).
     pub fn shutdown(mut self) -> DaemonReport {
-        let reason = if self.shared.panicked().is_some() {
+        let reason = if self.life.panicked().is_some() {
             ExitReason::Panic
-        } else if self.shared.exit_requested() {
+        } else if self.life.exit_requested() {
             ExitReason::Quit
         } else {
             ExitReason::Stopped
         };
-        self.shared.set_control_stalled(false);
-        self.shared.request_stop();
+        self.life.set_control_stalled(false);
+        self.life.request_stop();
         self.threads.sort_by_key(|(n, _)| n != "flockd-control");
         for (name, h) in self.threads {
             if h.join().is_err() {
@@ -453,7 +599,7 @@ impl DaemonHandle {
         DaemonReport {
             reason,
             loop_stats,
-            panicked: self.shared.panicked(),
+            panicked: self.life.panicked(),
         }
     }
 }

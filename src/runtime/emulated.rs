@@ -11,7 +11,7 @@ use radio::dongle::{
     AirFrame, AirPeer, AirReply, Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio,
     LinkModel, RateCode, SafelinkCf,
 };
-use radio::uri::{DataRate, DongleSelector, Uri};
+use radio::uri::{DongleSelector, Uri};
 
 use super::RuntimeError;
 use crate::config::Config;
@@ -36,11 +36,7 @@ pub fn emulated_dongles(
                 out.len() - 1
             }
         };
-        let rate = match u.rate {
-            DataRate::Dr250K => RateCode::R250K,
-            DataRate::Dr1M => RateCode::R1M,
-            DataRate::Dr2M => RateCode::R2M,
-        };
+        let rate = RateCode::from(u.rate);
         if let Some((_, emu)) = out.get_mut(k) {
             emu.add_peer(
                 Box::new(BoundedCf(SafelinkCf::new(

@@ -1,64 +1,125 @@
-//! The daemon's cores in lock-step under a [`SimClock`]: the same `ControlCore` and `RadioCore`s
-//! the threads run, stepped in one thread so tests are deterministic and timestamps are
-//! simulated. Between control deadlines the radio cores carry out transfers (each advances the
-//! emulated dongle's clock, which must be this clock); when every radio is idle time jumps ahead.
-//! A feed closure publishes mocap frames at each control deadline. `control_stalled` skips the
-//! control ticks (a stuck control thread) while the radio cores keep running.
+//! The daemon's shells stepped in one thread under simulated time: the same `ControlShell` and
+//! `RadioShell`s the live threads run, plus any [`Participant`] (the simulated world), driven by
+//! a discrete-event executor. Each participant says when it wants to run next ([`Wake`]); the
+//! executor always runs the earliest (ties in a fixed order: the participant, the control shell,
+//! then the lanes), and a doorbell rung during a step wakes a shell waiting on it at that
+//! instant. Every radio lane has its own simulated clock (its emulated dongle advances it by
+//! each transfer's USB time, as parallel dongles would), the control shell reads the global
+//! one. Deterministic: the same inputs give the same steps in the same order.
 
 use std::sync::Arc;
 
-use flocktime::{Clock, Duration, Instant, SimClock};
+use flocktime::{Clock, Instant, SimClock};
 use radio::dongle::UsbBackend;
+use radio::link::DongleLane;
 
-use super::control::ControlCore;
+use super::control::ControlShell;
 use super::daemon::Daemon;
-use super::radio::RadioCore;
-use super::shared::Shared;
+use super::radio::RadioShell;
+use super::shell::{Shell, Wake};
+use super::wires::{Lifecycle, MocapPorts, OperatorPort, Wiring};
+use super::RuntimeError;
 
-/// Longest idle jump of simulated time between radio services.
-const IDLE_STEP: Duration = Duration::from_micros(100);
+/// Something else that lives in simulated time (the simulated world).
+pub trait Participant {
+    /// Run at `now`; return when to run next.
+    fn step(&mut self, now: Instant) -> Instant;
+}
 
-/// The lock-step harness.
+/// A participant that never runs.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Nobody;
+
+impl Participant for Nobody {
+    fn step(&mut self, _now: Instant) -> Instant {
+        Instant::from_micros(u64::MAX)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    at: Instant,
+    on_bell: bool,
+    rung: bool,
+}
+
+impl Pending {
+    fn from(w: Wake) -> Self {
+        match w {
+            Wake::At(at) => Pending {
+                at,
+                on_bell: false,
+                rung: false,
+            },
+            Wake::BellOrAt(at) => Pending {
+                at,
+                on_bell: true,
+                rung: false,
+            },
+        }
+    }
+}
+
+/// The lock-step executor.
 pub struct LockStep<B: UsbBackend> {
-    /// The simulated clock (shared with the emulated dongles).
+    /// The global simulated clock (the control shell's).
     pub clock: SimClock,
-    /// Shared state (commands, kill, links, status).
-    pub shared: Arc<Shared>,
-    /// The control core.
-    pub control: ControlCore,
-    /// The radio cores.
-    pub radios: Vec<RadioCore<B>>,
-    /// While true, control ticks are skipped (a stuck control thread).
-    pub control_stalled: bool,
-    t0: Instant,
-    k: u64,
-    period: Duration,
+    /// The control shell.
+    pub control: ControlShell,
+    /// The dongle lanes' shells.
+    pub radios: Vec<RadioShell<DongleLane<B>>>,
+    lane_clocks: Vec<SimClock>,
+    /// [control, lanes…]
+    pending: Vec<Pending>,
+    ext_at: Instant,
+    wiring: Wiring,
 }
 
 impl<B: UsbBackend> std::fmt::Debug for LockStep<B> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LockStep")
             .field("now", &self.clock.now())
-            .field("k", &self.k)
             .finish()
     }
 }
 
 impl<B: UsbBackend> LockStep<B> {
-    /// Take the cores of `d` (built with this `clock`; UDP robots, the mocap source and the
-    /// recorder are not used in lock-step).
-    pub fn new(d: Daemon<B>, clock: SimClock, period: Duration) -> Self {
-        let t0 = clock.now();
-        LockStep {
+    /// Take the shells of `d`, built with the global `clock` and lane `i` reading
+    /// `lane_clocks[i]`. `udp://` lanes, a mocap source and a recorder thread cannot run in
+    /// lock-step (they need real sockets and files); the daemon must be built without them.
+    pub fn new(
+        d: Daemon<B>,
+        clock: SimClock,
+        lane_clocks: Vec<SimClock>,
+    ) -> Result<Self, RuntimeError> {
+        if d.udp.is_some() || d.mocap.is_some() || d.recorder.is_some() {
+            return Err(RuntimeError::Internal(
+                "lock-step runs dongle lanes only (no udp:// links, mocap source or recorder thread)",
+            ));
+        }
+        if lane_clocks.len() != d.radios.len() {
+            return Err(RuntimeError::Internal(
+                "one simulated clock per dongle lane",
+            ));
+        }
+        let now = clock.now();
+        let pending = vec![
+            Pending {
+                at: now,
+                on_bell: false,
+                rung: false,
+            };
+            1 + d.radios.len()
+        ];
+        Ok(LockStep {
             clock,
-            shared: d.shared,
             control: d.control,
             radios: d.radios,
-            control_stalled: false,
-            t0,
-            k: 0,
-            period,
-        }
+            lane_clocks,
+            pending,
+            ext_at: now,
+            wiring: d.wiring,
+        })
     }
 
     /// The current simulated time.
@@ -66,28 +127,97 @@ impl<B: UsbBackend> LockStep<B> {
         self.clock.now()
     }
 
-    /// Run until `until`; `feed(deadline, shared)` is called at every control deadline before the
-    /// tick (publish mocap frames there).
-    pub fn run_until(&mut self, until: Instant, mut feed: impl FnMut(Instant, &Shared)) {
-        while self.clock.now() < until {
-            let deadline = self.t0 + self.period * (self.k as u32);
-            if self.clock.now() >= deadline {
-                feed(deadline, &self.shared);
-                if !self.control_stalled {
-                    let start = self.clock.now();
-                    let miss = self.control.on_tick_start(deadline, start);
-                    self.control.tick(&self.shared, start, miss);
+    /// The operator's port (commands, kill, status).
+    pub fn operator(&self) -> OperatorPort {
+        self.wiring.operator()
+    }
+
+    /// The mocap ports (for a participant that publishes frames).
+    pub fn mocap_ports(&self) -> MocapPorts {
+        self.wiring.mocap()
+    }
+
+    /// The lifecycle (stall hook).
+    pub fn life(&self) -> Arc<Lifecycle> {
+        self.wiring.life()
+    }
+
+    fn bell_of(&self, i: usize) -> Option<&super::wires::Doorbell> {
+        if i == 0 {
+            Some(self.control.bell())
+        } else {
+            self.radios.get(i - 1).map(Shell::bell)
+        }
+    }
+
+    fn check_bells(&mut self, now: Instant) {
+        for i in 0..self.pending.len() {
+            let waiting = self.pending.get(i).is_some_and(|p| p.on_bell && !p.rung);
+            if waiting && self.bell_of(i).is_some_and(|b| b.take()) {
+                if let Some(p) = self.pending.get_mut(i) {
+                    p.at = p.at.min(now);
+                    p.rung = true;
                 }
-                self.k += 1;
+            }
+        }
+    }
+
+    /// Run every participant until simulated time `until`.
+    pub fn run_until(&mut self, until: Instant, ext: &mut dyn Participant) {
+        self.run_while(until, ext, |_| true);
+    }
+
+    /// Run until `until`, or until `cont` returns false (checked after every control step).
+    /// Returns true if `until` was reached.
+    pub fn run_while(
+        &mut self,
+        until: Instant,
+        ext: &mut dyn Participant,
+        mut cont: impl FnMut(&Self) -> bool,
+    ) -> bool {
+        loop {
+            let mut best = (self.ext_at, usize::MAX);
+            for (i, p) in self.pending.iter().enumerate() {
+                if p.at < best.0 {
+                    best = (p.at, i);
+                }
+            }
+            let (t, who) = best;
+            if t >= until {
+                self.clock.set(until);
+                return true;
+            }
+            self.clock.set(t);
+            let now = self.clock.now();
+            if who == usize::MAX {
+                self.ext_at = ext.step(now);
+                self.check_bells(now);
                 continue;
             }
-            let mut busy = false;
-            for r in &mut self.radios {
-                busy |= r.service(&self.shared, &self.clock);
+            let rung = self.pending.get(who).is_some_and(|p| p.rung);
+            let wake = if who == 0 {
+                self.control.step(rung)
+            } else {
+                let lane = who - 1;
+                if let Some(c) = self.lane_clocks.get(lane) {
+                    c.set(now);
+                }
+                match self.radios.get_mut(lane) {
+                    Some(r) => r.step(rung),
+                    None => Wake::At(Instant::from_micros(u64::MAX)),
+                }
+            };
+            let mut p = Pending::from(wake);
+            if p.on_bell && self.bell_of(who).is_some_and(|b| b.take()) {
+                p.at = now;
+                p.rung = true;
             }
-            if !busy {
-                let now = self.clock.now();
-                self.clock.set(deadline.min(now + IDLE_STEP));
+            if let Some(slot) = self.pending.get_mut(who) {
+                *slot = p;
+            }
+            self.check_bells(now);
+            if who == 0 && !cont(self) {
+                return false;
             }
         }
     }

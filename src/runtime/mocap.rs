@@ -1,5 +1,5 @@
 //! The mocap thread: owns a [`vicon::MocapSource`], blocks in `recv_timeout`, and writes each
-//! decoded frame into the shared latest-value slot (a stale pose is worse than a dropped one),
+//! decoded frame into its latest-value slot to the control thread (a stale pose is worse than a dropped one),
 //! counting frames and ringing the control thread's doorbell (for the mocap-triggered loop).
 //! A source that ends or fails for good leaves the slot to go stale: the control thread then
 //! holds and lands (the mocap-stale failsafe).
@@ -7,7 +7,7 @@
 use flocktime::Duration;
 use std::sync::atomic::Ordering;
 
-use super::shared::Shared;
+use super::wires::MocapPorts;
 
 /// Receive timeout per call (the stop flag is checked at least this often).
 pub const MOCAP_RECV_TIMEOUT: Duration = Duration::from_millis(20);
@@ -15,15 +15,15 @@ pub const MOCAP_RECV_TIMEOUT: Duration = Duration::from_millis(20);
 /// The mocap thread body. Returns the source's counters at stop or when it ends.
 pub fn run_mocap_thread(
     mut src: Box<dyn vicon::MocapSource + Send>,
-    shared: &Shared,
+    ports: &MocapPorts,
 ) -> vicon::RxStats {
     let mut transient = 0u64;
-    while !shared.stopping() {
+    while !ports.life.stopping() {
         match src.recv_timeout(MOCAP_RECV_TIMEOUT) {
             Ok(Some(frame)) => {
-                shared.mocap.publish(frame);
-                shared.mocap_frames.fetch_add(1, Ordering::Relaxed);
-                shared.control_bell().ring();
+                ports.slot.publish(frame);
+                ports.counters.mocap_frames.fetch_add(1, Ordering::Relaxed);
+                ports.control_bell.ring();
             }
             Ok(None) => {}
             Err(e) if e.is_transient() => {

@@ -1,17 +1,22 @@
-//! The live daemon's runtime: the threads of `flockd run` and their wiring. The mocap thread
-//! writes a latest-value slot; the control thread runs the ground-station pipeline at 200 Hz on
-//! absolute deadlines (optionally woken by a new mocap frame) with period/jitter/deadline-miss
-//! statistics; one radio thread per dongle (plus one for `udp://` robots) owns the radio, acts on
-//! the shared kill epoch directly and reports link health; a recorder thread writes the run
-//! folder from a bounded, drop-and-count feed. Shutdown is a stop flag plus ordered joins; a
-//! panicking thread makes the others land (or kill, if it was the control thread).
+//! The daemon's runtime: the thread shells of `flockd run` and their wiring. The mocap thread
+//! writes a latest-value slot; the control thread runs the pure control core
+//! (`flockd_core::station`, Steps 1–5) at 200 Hz on absolute deadlines (optionally woken by a
+//! new mocap frame) with period/jitter/deadline-miss statistics; one radio thread per lane (a
+//! dongle, or the `udp://` peers) owns its link, acts on the kill switch directly and reports
+//! link status; a recorder thread writes the run folder from a bounded, drop-and-count feed.
+//! Threads exchange typed messages and latest-value slots only ([`wires`]). Shutdown is a stop
+//! flag plus ordered joins; a panicking thread makes the others land (or kill, if it was the
+//! control thread). The simulator builds the same daemon and steps the same shells in simulated
+//! time ([`lockstep`]).
 //!
-//! Layout: [`shared`] (slots, doorbells, shared state), [`stats`] (histograms, loop stats),
-//! [`control`], [`radio`], [`udp`], [`mocap`], [`recorder`] (thread cores and bodies),
-//! [`services`] + [`toc_cache`] (the Crazyflie services at connect: firmware parameters,
-//! the telemetry log block, TOCs cached on disk by CRC), [`daemon`] (build with injected seams, spawn, shutdown; the real seams), [`lockstep`] (the same
-//! cores stepped deterministically under a `SimClock`). The operator side lives in
-//! `crate::operator`.
+//! Layout: [`wires`] (slots, doorbells, kill switch, lifecycle, per-thread ports), [`shell`]
+//! (the shell trait and the OS-thread driver), [`control`], [`radio`], [`mocap`], [`recorder`]
+//! (the shells and thread bodies), [`status`] (the operator's view), [`stats`] (histograms, loop
+//! stats), [`services`] + [`toc_cache`] (the Crazyflie services at connect: firmware
+//! parameters, the telemetry log block, TOCs cached on disk by CRC), [`daemon`] (build with
+//! injected seams, spawn, shutdown; the real seams), [`lockstep`] (the shells stepped in one
+//! thread under simulated time), [`emulated`] (emulated dongles and mocap for `--emulated`). The
+//! operator side lives in `crate::operator`.
 
 pub mod control;
 pub mod daemon;
@@ -22,15 +27,19 @@ pub mod priority;
 pub mod radio;
 pub mod recorder;
 pub mod services;
-pub mod shared;
+pub mod shell;
 pub mod stats;
+pub mod status;
 pub mod toc_cache;
-pub mod udp;
+pub mod wires;
 
-pub use control::{ControlCore, Trigger};
-pub use daemon::{mocap_source, open_dongles, Daemon, DaemonHandle, DaemonOptions, DaemonReport};
+pub use control::{ControlShell, Trigger};
+pub use daemon::{
+    build_core, mocap_source, open_dongles, Daemon, DaemonHandle, DaemonOptions, DaemonReport,
+};
 pub use lockstep::LockStep;
-pub use shared::{ExitReason, Shared, StatusView, UavLink};
+pub use status::StatusView;
+pub use wires::{ExitReason, OperatorPort};
 
 /// Why the daemon could not be built or started.
 #[derive(Debug, thiserror::Error)]
@@ -57,9 +66,9 @@ pub enum RuntimeError {
     /// A UDP link could not be opened.
     #[error("robot {0}: {1}")]
     Udp(String, ::radio::link::udp::UdpError),
-    /// A radio core could not be built.
-    #[error("{0}")]
-    Radio(self::radio::RuntimeRadioError),
+    /// A radio lane could not be built.
+    #[error("radio: {0}")]
+    Radio(String),
     /// The ground-station stages were refused.
     #[error("ground station: {0}")]
     Ground(String),

@@ -1,32 +1,60 @@
-//! The recorder thread and its bounded, allocation-free feed. The control thread takes a
-//! preallocated [`TickFrame`] from a free pool, fills it with `clone_from` and hands it over; when
-//! the pool is empty (recorder behind) the tick is dropped and counted — control never blocks.
-//! The recorder writes the run folder with `crate::record::run::RunRecorder`, exactly as
-//! `flockd sim` does (README "Record format"), so a live run can be replayed.
+//! Recording the control ticks: the [`RecordSink`] seam the control shell feeds every tick
+//! ([`TickView`]: record, link status, the core's inputs and radio batches), and the live
+//! implementation — a bounded, allocation-free feed to the recorder thread. The control thread
+//! takes a preallocated [`TickFrame`] from a free pool, fills it with `clone_from` and hands it
+//! over; when the pool is empty (recorder behind) the tick is dropped and counted — control
+//! never blocks. The recorder thread writes the run folder with `crate::record::run::RunRecorder`,
+//! exactly as `flockd sim` does (README "Record format"), so a live run can be replayed.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
 
 use crossbeam::channel::{self, Receiver, RecvTimeoutError, Sender};
+use flockd_core::station::{LinkStatus, RadioBatch, StationInputs};
 use flocktime::Duration;
 
-use super::shared::UavLink;
+use super::wires::Counters;
 use crate::control::tick::TickRecord;
 use crate::ground::TickInputsRecord;
+use crate::record::inputs::RunSetup;
 use crate::record::run::{RunMeta, RunRecorder};
 use crate::record::RecordError;
 
-/// One tick as the recorder gets it.
+/// One control tick as the control shell hands it to a sink.
+#[derive(Debug, Clone, Copy)]
+pub struct TickView<'a> {
+    /// Time since the run's time zero, s.
+    pub t_s: f64,
+    /// The tick record.
+    pub record: &'a TickRecord,
+    /// Per UAV link status.
+    pub links: &'a [LinkStatus],
+    /// The pipeline's inputs (measurements, link gate, events).
+    pub inputs: &'a TickInputsRecord,
+    /// The control core's inputs (what replay feeds back).
+    pub station: &'a StationInputs,
+    /// The radio batches of every lane.
+    pub batches: &'a [RadioBatch],
+}
+
+/// Where the control shell records its ticks. Must never block the control loop.
+pub trait RecordSink: Send {
+    /// Record one tick.
+    fn record(&mut self, v: &TickView<'_>);
+}
+
+/// One tick as the recorder thread gets it.
 #[derive(Debug, Clone)]
 pub struct TickFrame {
-    /// Time since the run started, s.
-    pub t_s: f64,
     /// The tick's record (state, actions, per-UAV and per-edge values).
     pub record: TickRecord,
     /// Per UAV link quality.
     pub link_quality: Vec<f64>,
-    /// The tick's inputs.
-    pub inputs: TickInputsRecord,
+    /// The control core's inputs.
+    pub station: StationInputs,
+    /// The radio batches, encoded (`RadioBatch::encode_into`).
+    pub uplink: Vec<u8>,
 }
 
 /// The control side of the feed.
@@ -34,6 +62,7 @@ pub struct TickFrame {
 pub struct RecordSender {
     free: Receiver<Box<TickFrame>>,
     full: Sender<Box<TickFrame>>,
+    counters: Arc<Counters>,
 }
 
 /// The recorder side of the feed.
@@ -43,8 +72,13 @@ pub struct RecordReceiver {
     full: Receiver<Box<TickFrame>>,
 }
 
-/// A feed of `capacity` preallocated frames shaped like `template`.
-pub fn record_channel(template: &TickFrame, capacity: usize) -> (RecordSender, RecordReceiver) {
+/// A feed of `capacity` preallocated frames shaped like `template`; drops are counted in
+/// `counters.records_dropped`.
+pub fn record_channel(
+    template: &TickFrame,
+    capacity: usize,
+    counters: Arc<Counters>,
+) -> (RecordSender, RecordReceiver) {
     let cap = capacity.max(1);
     let (free_tx, free_rx) = channel::bounded(cap);
     let (full_tx, full_rx) = channel::bounded(cap);
@@ -55,6 +89,7 @@ pub fn record_channel(template: &TickFrame, capacity: usize) -> (RecordSender, R
         RecordSender {
             free: free_rx,
             full: full_tx,
+            counters,
         },
         RecordReceiver {
             free: free_tx,
@@ -63,21 +98,15 @@ pub fn record_channel(template: &TickFrame, capacity: usize) -> (RecordSender, R
     )
 }
 
-impl RecordSender {
-    /// Take a free frame and fill it from the tick's record (or count a drop in `dropped`).
-    /// Copies reuse the frame's storage: nothing is allocated on the control thread.
-    pub fn begin(
-        &mut self,
-        t_s: f64,
-        rec: &TickRecord,
-        links: &[UavLink],
-        dropped: &AtomicU64,
-    ) -> Option<Box<TickFrame>> {
+impl RecordSink for RecordSender {
+    fn record(&mut self, v: &TickView<'_>) {
         let Ok(mut f) = self.free.try_recv() else {
-            dropped.fetch_add(1, Ordering::Relaxed);
-            return None;
+            self.counters
+                .records_dropped
+                .fetch_add(1, Ordering::Relaxed);
+            return;
         };
-        f.t_s = t_s;
+        let rec = v.record;
         f.record.now = rec.now;
         f.record.state = rec.state;
         f.record.actions = rec.actions;
@@ -86,31 +115,30 @@ impl RecordSender {
         f.record.edge_d.clone_from(&rec.edge_d);
         f.link_quality.clear();
         f.link_quality
-            .extend(links.iter().map(|l| f64::from(l.quality)));
-        Some(f)
-    }
-
-    /// Add the tick's inputs and hand the frame to the recorder.
-    pub fn finish(
-        &mut self,
-        mut f: Box<TickFrame>,
-        inputs: &TickInputsRecord,
-        dropped: &AtomicU64,
-    ) {
-        f.inputs.clone_from(inputs);
+            .extend(v.links.iter().map(|l| f64::from(l.quality)));
+        f.station.clone_from(v.station);
+        f.uplink.clear();
+        for b in v.batches {
+            b.encode_into(&mut f.uplink);
+        }
         if self.full.try_send(f).is_err() {
-            dropped.fetch_add(1, Ordering::Relaxed);
+            self.counters
+                .records_dropped
+                .fetch_add(1, Ordering::Relaxed);
         }
     }
 }
 
-/// A frame shaped like a tick's record and inputs.
-pub fn template_frame(rec: &TickRecord, inputs: &TickInputsRecord) -> TickFrame {
+/// A frame shaped like a tick of `n` UAVs with this record (room for two mocap frames of
+/// `max_bodies` bodies and a kilobyte of radio batches, so steady state does not allocate).
+pub fn template_frame(rec: &TickRecord, n: usize, max_bodies: usize) -> TickFrame {
+    let mut station = StationInputs::with_uavs(n);
+    station.bodies.reserve(2 * max_bodies);
     TickFrame {
-        t_s: 0.0,
         record: rec.clone(),
-        link_quality: vec![0.0; rec.uavs.len()],
-        inputs: inputs.clone(),
+        link_quality: vec![0.0; n],
+        station,
+        uplink: Vec::with_capacity(1024),
     }
 }
 
@@ -124,15 +152,16 @@ pub struct RecorderSummary {
 }
 
 /// The recorder thread body: write frames into the run folder `dir` (the same format as
-/// `flockd sim`: ticks, trust, events, inputs for replay, summary, plots) until the control side
-/// hangs up.
+/// `flockd sim`: ticks, trust, events, inputs and uplink for replay, summary, plots) until the
+/// control side hangs up.
 pub fn run_recorder_thread(
     rx: RecordReceiver,
     dir: &Path,
     meta: RunMeta,
+    setup: &RunSetup,
     config_text: &str,
 ) -> Result<RecorderSummary, RecordError> {
-    let mut rec = RunRecorder::create(dir, config_text, meta)?;
+    let mut rec = RunRecorder::create(dir, config_text, meta, setup)?;
     rec.event(0.0, "run", serde_json::json!({ "mode": "live" }))?;
     let mut summary = RecorderSummary {
         dir: dir.to_path_buf(),
@@ -141,7 +170,7 @@ pub fn run_recorder_thread(
     loop {
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
-                rec.write_tick(&f.record, &f.inputs, None, &f.link_quality)?;
+                rec.write_tick(&f.record, &f.station, &f.uplink, None, &f.link_quality)?;
                 summary.ticks += 1;
                 let _ = rx.free.try_send(f);
             }

@@ -1,20 +1,27 @@
-//! `flockd sim`: the lock-step harness. The ground station's own stages (`ground::GroundStation`:
-//! pose quality, mission, trust, consensus) fly the simulated [`World`] tick by tick in simulated
-//! time — deterministic for a seed and much faster than real time — and every run leaves a run
-//! folder (see README "Record format").
+//! `flockd sim`: the lock-step harness. The live daemon itself — built by `runtime::Daemon` from
+//! the same config, with the control core (Steps 1–5), the radio lanes with their schedulers and
+//! Crazyflie services — flies the simulated [`World`] (its emulated dongles and fake Vicon), all
+//! shells stepped by `runtime::lockstep` in simulated time: deterministic for a seed, much
+//! faster than real time, and byte for byte what the daemon would send a lab. Every run leaves
+//! a run folder (see README "Record format") that `flockd replay` reproduces.
 
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
-use flocktime::{Duration, Instant};
+use flocktime::{Clock, Duration, Instant, SimClock};
+use nalgebra::Vector3;
+use radio::uri::{DongleSelector, Uri};
 use serde_json::json;
 
 use super::world::{World, WorldError};
 use crate::config::{Config, DisturbanceEffect};
-use crate::ground::{GroundError, UavHealth};
 use crate::mission::Action;
 use crate::record::run::{RunMeta, RunRecorder};
 use crate::record::summary::{PushWindow, UavSummary};
 use crate::record::RecordError;
+use crate::runtime::lockstep::LockStep;
+use crate::runtime::recorder::{RecordSink, TickView};
+use crate::runtime::{Daemon, DaemonOptions, RuntimeError};
 
 /// Default scenario length when the config gives none, s.
 pub const DEFAULT_DURATION_S: f64 = 35.0;
@@ -39,9 +46,9 @@ pub enum SimError {
     /// The world could not be built.
     #[error("world: {0}")]
     World(#[from] WorldError),
-    /// The stages could not be built.
-    #[error("ground station: {0}")]
-    Ground(#[from] GroundError),
+    /// The daemon could not be built.
+    #[error("daemon: {0}")]
+    Daemon(#[from] RuntimeError),
     /// The run folder could not be written.
     #[error("recording: {0}")]
     Record(#[from] RecordError),
@@ -90,6 +97,86 @@ pub fn push_window(c: &Config) -> Option<PushWindow> {
     })
 }
 
+/// The config the simulator flies: `c` with every robot that has no `radio://` URI moved onto
+/// one virtual Crazyradio 2.0 (the first dongle index no robot uses), channel 80 at 2M, address
+/// `E7E7E7E7` + its number — the simulated world has dongles, not sockets.
+pub fn sim_config(c: &Config) -> Config {
+    let mut s = c.clone();
+    let used: Vec<DongleSelector> = s
+        .robots
+        .iter()
+        .filter_map(|r| match &r.uri {
+            Uri::Radio(u) => Some(u.dongle),
+            _ => None,
+        })
+        .collect();
+    let virt = (0..=u8::MAX)
+        .find(|i| !used.contains(&DongleSelector::Index(*i)))
+        .unwrap_or(u8::MAX);
+    for (i, r) in s.robots.iter_mut().enumerate() {
+        if matches!(r.uri, Uri::Radio(_)) {
+            continue;
+        }
+        let id = u8::try_from(i + 1).unwrap_or(u8::MAX);
+        if let Ok(u) = Uri::parse(&format!("radio://{virt}/80/2M/E7E7E7E7{id:02X}")) {
+            r.uri = u;
+        }
+    }
+    s
+}
+
+/// The run folder writer as the control shell's record sink: every tick into `ticks.csv`,
+/// `trust.csv`, `inputs.bin`, `uplink.bin` (with the world's true positions), in the control
+/// thread's own step (simulated time has no recorder thread). The first error stops the run.
+struct SimSink {
+    state: Arc<Mutex<SinkState>>,
+}
+
+struct SinkState {
+    rec: Option<RunRecorder>,
+    truth: Arc<Mutex<Vec<Vector3<f64>>>>,
+    truth_buf: Vec<Vector3<f64>>,
+    quality: Vec<f64>,
+    uplink: Vec<u8>,
+    killed: bool,
+    error: Option<RecordError>,
+}
+
+impl RecordSink for SimSink {
+    fn record(&mut self, v: &TickView<'_>) {
+        let Ok(mut g) = self.state.lock() else { return };
+        let st = &mut *g;
+        if st.error.is_some() {
+            return;
+        }
+        let Some(rec) = st.rec.as_mut() else { return };
+        if let Ok(t) = st.truth.lock() {
+            st.truth_buf.clone_from(&t);
+        }
+        st.quality.clear();
+        st.quality
+            .extend(v.links.iter().map(|l| f64::from(l.quality)));
+        st.uplink.clear();
+        for b in v.batches {
+            b.encode_into(&mut st.uplink);
+        }
+        let mut r = rec.write_tick(
+            v.record,
+            v.station,
+            &st.uplink,
+            Some(&st.truth_buf),
+            &st.quality,
+        );
+        if r.is_ok() && !st.killed && v.record.actions.contains(Action::EmergencyStop) {
+            st.killed = true;
+            r = rec.event(v.t_s, "emergency_stop", json!({}));
+        }
+        if let Err(e) = r {
+            st.error = Some(e);
+        }
+    }
+}
+
 /// Run `c` (whose YAML text is `config_text`, named `name`) in lock-step simulated time.
 pub fn run(
     c: &Config,
@@ -116,88 +203,95 @@ pub fn run(
         .clone()
         .unwrap_or_else(|| c.recording.out_dir.join(format!("{name}-seed{seed}")));
 
-    let mut world = World::new(c, seed, t0)?;
-    let mut gs = crate::ground::ground_station(c, quality_config(c), Instant::ZERO)?;
-    gs.set_script_start(t0);
-    let csr = gs.tick_stage().csr();
-    let mut edges = Vec::new();
-    for i in 0..gs.tick_stage().len() {
-        for k in csr.row(i) {
-            if let Some(&j) = csr.col.get(k) {
-                edges.push((i, j));
-            }
-        }
+    let sc = sim_config(c);
+    let mut world = World::new(&sc, seed, t0)?;
+    let clock = SimClock::new();
+    let mut lane_clocks = Vec::new();
+    let mut dongles = Vec::new();
+    for (sel, radio, lane_clock) in world.take_dongles() {
+        let Some(sel) = sel else { continue };
+        lane_clocks.push(lane_clock.clone());
+        dongles.push((sel, radio, Arc::new(lane_clock) as Arc<dyn Clock>));
     }
-    let leader = c.graph.leader_m();
+    let dopts = DaemonOptions {
+        quality: Some(quality_config(c)),
+        script_start: Some(t0),
+        ..DaemonOptions::default()
+    };
+    let mut daemon =
+        Daemon::build_with_lane_clocks(&sc, Arc::new(clock.clone()), dongles, None, &dopts)?;
     let meta = RunMeta {
-        names: c.robots.iter().map(|r| r.name.clone()).collect(),
-        edges,
-        offsets_xy_m: c
-            .robots
-            .iter()
-            .map(|r| [r.offset_m.x, r.offset_m.y])
-            .collect(),
-        leader_xy_m: [leader.x, leader.y],
         push: push_window(c),
         title: name.to_owned(),
         t0,
+        ..daemon.meta().clone()
     };
-    let mut rec = RunRecorder::create(&dir, config_text, meta)?;
+    let mut rec = RunRecorder::create(&dir, config_text, meta, daemon.setup())?;
     rec.write_resolved(&format!("{c:#?}\n"))?;
     rec.event(
         0.0,
         "run",
         json!({"mode": "sim", "seed": seed, "config": name, "duration_s": duration.as_secs_f64()}),
     )?;
-
-    let n = c.robots.len();
-    let mut frames = Vec::with_capacity(8);
-    let mut health: Vec<UavHealth> = Vec::with_capacity(n);
-    let mut quality = Vec::with_capacity(n);
-    let mut truth = Vec::with_capacity(n);
+    let state = Arc::new(Mutex::new(SinkState {
+        rec: Some(rec),
+        truth: world.truth_handle(),
+        truth_buf: Vec::with_capacity(c.robots.len()),
+        quality: Vec::with_capacity(c.robots.len()),
+        uplink: Vec::with_capacity(1024),
+        killed: false,
+        error: None,
+    }));
+    daemon.control_mut().set_sink(Box::new(SimSink {
+        state: Arc::clone(&state),
+    }));
+    let mut ls = LockStep::new(daemon, clock, lane_clocks)?;
+    world.connect_mocap(ls.mocap_ports());
+    let end = Instant::ZERO + period * u32::try_from(n_ticks).unwrap_or(u32::MAX);
     let progress_every = (n_ticks / 20).max(1);
-    let mut killed = false;
-    for k in 0..n_ticks {
-        let now = Instant::ZERO + period * u32::try_from(k).unwrap_or(u32::MAX);
-        world.take_mocap(&mut frames);
-        for f in &frames {
-            gs.on_mocap_frame(f.rx_time, f);
-        }
-        world.health_into(now, &mut health, &mut quality);
-        gs.step(now, &health);
-        let out = gs.last_output();
-        if !killed && out.record.actions.contains(Action::EmergencyStop) {
-            killed = true;
-            world.emergency_stop();
-            rec.event(
-                crate::record::run::rel_s(now, t0),
-                "emergency_stop",
-                json!({}),
-            )?;
-        }
-        world.send_commands(out.commands);
-        world.truth_into(&mut truth);
-        rec.write_tick(out.record, gs.last_inputs(), Some(&truth), &quality)?;
-        world.advance_to(now + period);
+    let failed = |st: &Arc<Mutex<SinkState>>| st.lock().map_or(true, |g| g.error.is_some());
+    ls.run_while(end, &mut world, |ls| {
+        let k = ls.control.core().ticks();
         if opts.progress && k % progress_every == 0 {
             eprint!(
                 "\rsim {name}: {:5.1} / {:.1} s  [{}]   ",
-                crate::record::run::rel_s(now, t0),
+                crate::record::run::rel_s(ls.now(), t0),
                 duration.as_secs_f64(),
-                out.record.state.name()
+                ls.control.state().name()
             );
         }
-    }
+        !failed(&state)
+    });
     if opts.progress {
         eprintln!();
     }
-    let final_state = gs.state().mission.state().name();
+    let (rec, error) = match state.lock() {
+        Ok(mut g) => (g.rec.take(), g.error.take()),
+        Err(_) => (None, None),
+    };
+    if let Some(e) = error {
+        return Err(e.into());
+    }
+    let Some(rec) = rec else {
+        return Err(SimError::Daemon(RuntimeError::Internal(
+            "run recorder lost",
+        )));
+    };
+    let core = ls.control.core();
+    let final_state = core.state().name();
     let stability = crate::config::analysis::stability(c).ok();
     let bound = stability
         .as_ref()
         .and_then(|s| s.bound_lemma1.as_ref().ok());
-    let counters = world.counters();
-    let q = gs.quality().stats();
+    let wc = world.counters();
+    let q = core.ground().quality().stats();
+    let (mut transfers, mut errors, mut batches) = (0, 0, 0);
+    for r in &ls.radios {
+        let rc = r.core().counters();
+        transfers += rc.transfers;
+        errors += rc.errors;
+        batches += rc.batches;
+    }
     let wall = wall0.elapsed();
     let extra = json!({
         "config": name,
@@ -213,17 +307,19 @@ pub fn run(
         "loop": {
             "mode": "lock-step",
             "period_us": period.as_micros(),
-            "deadline_misses": 0,
+            "deadline_misses": ls.control.stats().summary().deadline_misses,
             "wall_s": wall.as_secs_f64(),
         },
         "radio": {
-            "transfers": counters.radio_transfers,
-            "errors": counters.radio_errors,
-            "setpoints": counters.setpoints,
+            "transfers": transfers,
+            "errors": errors,
+            "batches": batches,
+            "encode_errors": core.uplink().encode_errors(),
         },
         "mocap": {
-            "frames": counters.mocap_frames,
-            "codec_errors": counters.mocap_codec_errors,
+            "frames": wc.mocap_frames,
+            "delivered": wc.mocap_delivered,
+            "codec_errors": wc.mocap_codec_errors,
             "gaps": q.gaps,
             "rejected_speed": q.outlier_speed,
             "rejected_volume": q.outlier_volume,

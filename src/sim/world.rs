@@ -1,31 +1,30 @@
 //! The simulated world: N emulated Crazyflies (airframe + firmware + CRTP services behind an
-//! emulated nRF51) on emulated Crazyradio dongles, a fake Vicon that measures their true state
-//! with seeded noise, and the scenario's scripted disturbances and faults. Advanced in lock-step
-//! simulated time by the harness (`sim::run`) or paced to the wall clock (`flockd world`).
+//! emulated nRF51, crate `flockd-cfsim`) on emulated Crazyradio dongles, a fake Vicon that
+//! measures their true state with seeded noise, and the scenario's scripted disturbances and
+//! faults. It owns no ground-station logic: in `flockd sim` the daemon's own radio lanes drive
+//! its dongles ([`World::take_dongles`]) and it publishes mocap frames into the daemon's mocap
+//! slot when they arrive ([`World::connect_mocap`]), stepped by the lock-step executor as a
+//! `Participant`; `flockd world` paces it to the wall clock ([`World::standalone`]).
 //!
-//! Radio: each dongle of the config (robots on `udp://` share one virtual Crazyradio 2.0) is an
-//! `EmulatedCrazyradio` driven by `radio::link::scheduler` exactly as the live radio thread drives
-//! a real one; its transfers take simulated time from the dongle's USB timing model, so a swarm
-//! that does not fit the radio budget also misbehaves here. Physics runs at 1 kHz; radio transfers
-//! are interleaved with it millisecond by millisecond.
+//! Radio: each dongle of the config is an `EmulatedCrazyradio` whose transfers take simulated
+//! time from the dongle's USB timing model (on the lane's own clock, as parallel dongles do), so
+//! a swarm that does not fit the radio budget also misbehaves here. Link faults and unplugs act
+//! through each dongle's `EmulatedControl`; faults on one link combine (the worst loss of every
+//! active fault). Physics runs at 1 kHz.
 //!
 //! Mocap: the fake Vicon (vicon::fake) samples the true poses at the scenario's rate, adds noise,
-//! encodes a Tracker UDP datagram and parses it back with the same codec the live receiver uses.
+//! encodes a Tracker UDP datagram and parses it back with the same codec the live receiver uses;
+//! each frame reaches the daemon `mocap_latency` after its sample time, not before.
 
+use std::collections::VecDeque;
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 
-use flocktime::{Clock as _, Duration, Instant, SimClock};
+use flocktime::{Duration, Instant, SimClock};
 use nalgebra::Vector3;
-use radio::crtp::commander::RpytSetpoint;
-use radio::crtp::intent::SafetyIntent;
-use radio::crtp::quat::{CompressedQuat, Quat as CrtpQuat};
-use radio::crtp::{CrtpPacket, ProtocolVersion};
 use radio::dongle::{
-    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RadioTarget, RateCode,
+    Crazyradio, DongleModel, DriverConfig, EmulatedControl, EmulatedCrazyradio, LinkModel, RateCode,
 };
-use radio::link::budget::PoseMode;
-use radio::link::scheduler::{execute, PoseItem, Scheduler, SchedulerConfig};
-use radio::link::LinkConfig;
 use radio::uri::{DongleSelector, Uri};
 use vicon::fake::{FakeVicon, NoiseModel, OutFrame, PoseProvider};
 use vicon::{Bodies, Body, BodyName, MocapFrame, Quat};
@@ -33,11 +32,12 @@ use vicon::{Bodies, Body, BodyName, MocapFrame, Quat};
 use super::cf::nrf::Nrf51;
 use super::cf::{CfConfig, CrtpDevice, EmulatedCrazyflie};
 use super::plant::{AirframeParams, GRAVITY_MPS2};
-use crate::config::{
-    Config, DisturbanceEffect, DongleKind, FaultEffect, PoseStreaming, ScenarioConfig,
-};
-use crate::control::Command;
-use crate::ground::UavHealth;
+use crate::config::{Config, DisturbanceEffect, DongleKind, FaultEffect, ScenarioConfig};
+use crate::runtime::lockstep::Participant;
+use crate::runtime::wires::MocapPorts;
+
+/// Physics step.
+const PHYSICS_STEP: Duration = Duration::from_millis(1);
 
 /// One emulated Crazyflie behind its nRF51, shared by the world (physics) and its dongle (air).
 pub type SharedCf = Arc<Mutex<Nrf51<EmulatedCrazyflie>>>;
@@ -64,9 +64,9 @@ pub enum WorldError {
     /// The emulated dongle refused to open (a bug in the emulation).
     #[error("emulated dongle: {0}")]
     Dongle(#[from] radio::dongle::Error),
-    /// The scheduler refused a link.
-    #[error("radio scheduler: {0}")]
-    Link(#[from] radio::link::LinkError),
+    /// A robot has no `radio://` URI (the simulator maps other URIs onto a virtual dongle).
+    #[error("robot {0}: the simulated world flies radio:// robots only")]
+    NotRadio(String),
     /// A robot name is not a valid mocap name.
     #[error("robot {0}: mocap name is too long")]
     Name(String),
@@ -74,12 +74,21 @@ pub enum WorldError {
 
 struct SimDongle {
     selector: Option<DongleSelector>,
-    radio: Crazyradio<EmulatedCrazyradio>,
-    sched: Scheduler,
-    clock: SimClock,
-    /// (uav, link index, peer index on the emulated dongle)
-    members: Vec<(usize, usize, usize)>,
+    control: EmulatedControl,
+    /// (uav, peer index on the emulated dongle)
+    members: Vec<(usize, usize)>,
+    /// The link model last set per member (faults combined).
+    models: Vec<LinkModel>,
+    unplugged: bool,
 }
+
+/// One emulated dongle handed to the daemon: its selector (`None`: the virtual dongle of
+/// robots without a `radio://` URI), the driver, and the simulated clock its transfers advance.
+pub type WorldDongle = (
+    Option<DongleSelector>,
+    Crazyradio<EmulatedCrazyradio>,
+    SimClock,
+);
 
 /// Truth snapshot handed to the fake Vicon.
 #[derive(Debug, Clone, Default)]
@@ -103,14 +112,10 @@ impl PoseProvider for SharedSnapshot {
 pub struct WorldCounters {
     /// Mocap frames generated.
     pub mocap_frames: u64,
+    /// Mocap frames that reached the daemon's slot.
+    pub mocap_delivered: u64,
     /// Mocap datagrams that failed to encode or parse (should stay 0).
     pub mocap_codec_errors: u64,
-    /// Radio transfers carried out.
-    pub radio_transfers: u64,
-    /// Radio transfers that failed at the USB level.
-    pub radio_errors: u64,
-    /// Setpoints submitted.
-    pub setpoints: u64,
 }
 
 /// The simulated world.
@@ -118,9 +123,9 @@ pub struct World {
     now: Instant,
     cfs: Vec<SharedCf>,
     dongles: Vec<SimDongle>,
-    /// uav → (dongle, link) for quick lookups.
+    radios: Vec<WorldDongle>,
+    /// uav → (dongle, member) for fault lookups.
     route: Vec<(usize, usize)>,
-    proto: ProtocolVersion,
     vicon: FakeVicon<SharedSnapshot>,
     snapshot: SharedSnapshot,
     names: Vec<BodyName>,
@@ -128,20 +133,18 @@ pub struct World {
     mocap_latency: Duration,
     next_mocap: Instant,
     out_frames: Vec<OutFrame>,
+    in_flight: VecDeque<MocapFrame>,
     ready: Vec<MocapFrame>,
     datagram: Vec<u8>,
     scenario: ScenarioConfig,
     slot_m: Vec<Vector3<f64>>,
     push_anchor: Vec<Option<Vector3<f64>>>,
-    pose_every: u32,
-    setpoint_every: u32,
-    pose_mode: PoseStreaming,
-    tick_k: u64,
     counters: WorldCounters,
-    killed: bool,
     mission_start: Instant,
     keep_datagrams: bool,
     datagrams: Vec<Vec<u8>>,
+    mocap_out: Option<MocapPorts>,
+    truth: Arc<Mutex<Vec<Vector3<f64>>>>,
 }
 
 fn model_of(c: &Config, sel: Option<&DongleSelector>) -> DongleModel {
@@ -157,8 +160,9 @@ fn model_of(c: &Config, sel: Option<&DongleSelector>) -> DongleModel {
 }
 
 impl World {
-    /// Build the world for `c` with RNG `seed`, everything on the floor at the initial positions.
-    /// Scripted disturbance and fault times count from `mission_start`.
+    /// Build the world for `c` with RNG `seed`, everything on the floor at the initial positions,
+    /// every robot on an emulated dongle (its `radio://` URI names which). Scripted disturbance
+    /// and fault times count from `mission_start`.
     pub fn new(c: &Config, seed: u64, mission_start: Instant) -> Result<Self, WorldError> {
         Self::build(c, seed, mission_start, true)
     }
@@ -187,6 +191,7 @@ impl World {
         let now = Instant::ZERO;
         let mut cfs = Vec::new();
         let mut dongles: Vec<SimDongle> = Vec::new();
+        let mut radios: Vec<WorldDongle> = Vec::new();
         let mut route = Vec::new();
         let mut names = Vec::new();
         for (i, r) in c.robots.iter().enumerate() {
@@ -197,7 +202,7 @@ impl World {
                     RateCode::from(u.rate),
                     u.address.0,
                 ),
-                // udp:// and usb:// robots ride a virtual dongle in lock-step simulation.
+                _ if attach_radio => return Err(WorldError::NotRadio(r.name.clone())),
                 _ => (
                     None,
                     80,
@@ -244,54 +249,32 @@ impl World {
                         clock.clone(),
                         seed ^ (0x5EED_0000 + dongles.len() as u64),
                     );
-                    let radio = Crazyradio::open(emu, DriverConfig::default())?;
-                    let pair = matches!(model, DongleModel::PaMaster9955);
-                    let sched = Scheduler::new(SchedulerConfig {
-                        max_links: c.robots.len().max(1),
-                        broadcast_repeats: c.radio.broadcast_repeats,
-                        pose_mode: match c.radio.pose_streaming {
-                            PoseStreaming::PackedBroadcast => PoseMode::PackedPose,
-                            PoseStreaming::Unicast => PoseMode::Unicast,
-                        },
-                        broadcast_channel: channel,
-                        broadcast_rate: rate,
-                        pair_broadcasts: pair,
-                        ..SchedulerConfig::default()
-                    });
+                    let control = emu.control();
+                    radios.push((
+                        selector,
+                        Crazyradio::open(emu, DriverConfig::default())?,
+                        clock.clone(),
+                    ));
                     dongles.push(SimDongle {
                         selector,
-                        radio,
-                        sched,
-                        clock,
+                        control,
                         members: Vec::new(),
+                        models: Vec::new(),
+                        unplugged: false,
                     });
                     dongles.len() - 1
                 }
             };
-            let d = dongles
-                .get_mut(d_idx)
-                .ok_or_else(|| WorldError::Name(r.name.clone()))?;
-            let peer = d
-                .radio
+            let (Some(d), Some((_, radio, _))) = (dongles.get_mut(d_idx), radios.get_mut(d_idx))
+            else {
+                return Err(WorldError::Name(r.name.clone()));
+            };
+            let peer = radio
                 .backend_mut()
                 .add_peer(Box::new(shared.clone()), LinkModel::PERFECT);
-            let link = d.sched.add_link(
-                RadioTarget {
-                    channel,
-                    rate,
-                    address,
-                },
-                LinkConfig {
-                    stats: radio::link::StatsConfig {
-                        link_lost_after: c.radio.link_lost_timeout,
-                        ..Default::default()
-                    },
-                    ..LinkConfig::default()
-                },
-                now,
-            )?;
-            d.members.push((i, link, peer));
-            route.push((d_idx, link));
+            route.push((d_idx, d.members.len()));
+            d.members.push((i, peer));
+            d.models.push(LinkModel::PERFECT);
             cfs.push(shared);
         }
         let sigma = scenario
@@ -316,9 +299,6 @@ impl World {
         let rate = f64::from(scenario.mocap_rate_hz.max(1));
         let vicon = FakeVicon::new(snapshot.clone(), noise, rate, 1, seed);
         let mocap_period = vicon.period();
-        let control = c.controller.rate_hz.get().max(1);
-        let pose_every = (control / c.radio.pose_rate_hz.get().max(1)).max(1);
-        let setpoint_every = (control / c.radio.setpoint_rate_hz.get().max(1)).max(1);
         let slot_m = c
             .robots
             .iter()
@@ -332,8 +312,8 @@ impl World {
             now,
             cfs,
             dongles,
+            radios,
             route,
-            proto: ProtocolVersion(12),
             vicon,
             snapshot,
             names,
@@ -341,40 +321,31 @@ impl World {
             mocap_latency: Duration::from_millis(2),
             next_mocap: now,
             out_frames: Vec::with_capacity(4),
+            in_flight: VecDeque::with_capacity(8),
             ready: Vec::with_capacity(8),
             datagram: vec![0u8; 1024],
             scenario,
             slot_m,
             push_anchor: vec![None; n],
-            pose_every,
-            setpoint_every,
-            pose_mode: c.radio.pose_streaming,
-            tick_k: 0,
             counters: WorldCounters::default(),
-            killed: false,
             mission_start,
             keep_datagrams: !attach_radio,
             datagrams: Vec::new(),
+            mocap_out: None,
+            truth: Arc::new(Mutex::new(vec![Vector3::zeros(); n])),
         };
-        w.handshake();
+        w.publish_truth();
         Ok(w)
     }
 
-    /// Let every link finish its safelink handshake before the mission starts (as the daemon does
-    /// at connect). Takes simulated radio time on each dongle's clock only.
-    fn handshake(&mut self) {
-        for d in &mut self.dongles {
-            for _ in 0..(40 * d.members.len().max(1)) {
-                let now = d.clock.now();
-                let Some(t) = d.sched.next(now) else { break };
-                let clock = d.clock.clone();
-                let (_c, err) = execute(&mut d.radio, &mut d.sched, &t, || clock.now());
-                self.counters.radio_transfers += 1;
-                if err.is_some() {
-                    self.counters.radio_errors += 1;
-                }
-            }
-        }
+    /// Hand the emulated dongles to the daemon (once; later calls return none).
+    pub fn take_dongles(&mut self) -> Vec<WorldDongle> {
+        std::mem::take(&mut self.radios)
+    }
+
+    /// Publish each mocap frame into the daemon's slot when it arrives.
+    pub fn connect_mocap(&mut self, ports: MocapPorts) {
+        self.mocap_out = Some(ports);
     }
 
     /// Current world time.
@@ -414,129 +385,15 @@ impl World {
         }
     }
 
-    /// What the ground station's radio side knows about each UAV: link up (not lost) and the
-    /// battery voltage from telemetry (the emulated CF's `pm.vbat`).
-    pub fn health_into(&self, now: Instant, out: &mut Vec<UavHealth>, quality: &mut Vec<f64>) {
-        out.clear();
-        quality.clear();
-        for (i, &(d, l)) in self.route.iter().enumerate() {
-            let h = self
-                .dongles
-                .get(d)
-                .and_then(|d| d.sched.link(l))
-                .map(|link| {
-                    link.health(now.max(self.dongles.get(d).map_or(now, |d| d.clock.now())))
-                });
-            let (battery, supervisor) = self
-                .cfs
-                .get(i)
-                .and_then(|c| {
-                    c.lock().ok().map(|c| {
-                        let d = c.device();
-                        (d.battery_v(), d.firmware().state_bitfield())
-                    })
-                })
-                .map_or((None, None), |(b, s)| (Some(b), Some(s)));
-            out.push(UavHealth {
-                link_ok: h.is_some_and(|h| !h.lost),
-                battery_v: battery,
-                supervisor,
-            });
-            quality.push(h.map_or(0.0, |h| f64::from(h.quality)));
-        }
+    /// A handle on the true positions as of the last physics step (for the run record).
+    pub fn truth_handle(&self) -> Arc<Mutex<Vec<Vector3<f64>>>> {
+        Arc::clone(&self.truth)
     }
 
-    /// Queue this tick's commands (one legacy RPYT setpoint per UAV) and, on pose ticks, the
-    /// packed poses. A newer setpoint replaces an unsent one (the scheduler's rule).
-    pub fn send_commands(&mut self, commands: &[Command]) {
-        if self.killed {
-            return;
-        }
-        let k = self.tick_k;
-        self.tick_k += 1;
-        if self.pose_mode == PoseStreaming::PackedBroadcast && k % u64::from(self.pose_every) == 0 {
-            self.submit_poses();
-        }
-        // Setpoints at `radio.setpoint_rate_hz`, on the same ticks as the live control thread.
-        if k % u64::from(self.setpoint_every) != 0 {
-            return;
-        }
-        for (i, c) in commands.iter().enumerate() {
-            let Some(&(d, l)) = self.route.get(i) else {
-                continue;
-            };
-            let sp = RpytSetpoint {
-                roll_deg: c.roll_deg as f32,
-                pitch_deg: c.pitch_deg as f32,
-                yaw_rate_dps: c.yaw_rate_dps as f32,
-                thrust_pwm: c.thrust_pwm,
-            };
-            let Ok(pkt) = CrtpPacket::from_message(&sp) else {
-                continue;
-            };
-            let mut buf = [0u8; 32];
-            let Ok(n) = pkt.emit(&mut buf) else { continue };
-            if let (Some(d), Some(bytes)) = (self.dongles.get_mut(d), buf.get(..n)) {
-                if d.sched.submit_setpoint(l, bytes).is_ok() {
-                    self.counters.setpoints += 1;
-                }
-            }
-        }
-    }
-
-    fn submit_poses(&mut self) {
-        for d in &mut self.dongles {
-            let mut items = [PoseItem {
-                id: 0,
-                pos_mm: [0; 3],
-                quat_packed: CompressedQuat::IDENTITY.0,
-            }; 32];
-            let mut n = 0;
-            for &(uav, _, _) in &d.members {
-                let Some(cf) = self.cfs.get(uav) else {
-                    continue;
-                };
-                let Ok(g) = cf.lock() else { continue };
-                let t = g.device().truth();
-                let mm = |v: f64| (v * 1000.0).round().clamp(-32768.0, 32767.0) as i16;
-                if let Some(slot) = items.get_mut(n) {
-                    *slot = PoseItem {
-                        id: g.device().id(),
-                        pos_mm: [mm(t.pos_m.x), mm(t.pos_m.y), mm(t.pos_m.z)],
-                        quat_packed: CompressedQuat::compress(CrtpQuat::from_yaw_rad(
-                            t.yaw_rad as f32,
-                        ))
-                        .0,
-                    };
-                    n += 1;
-                }
-            }
-            if let Some(it) = items.get(..n) {
-                d.sched.submit_poses(it);
-            }
-        }
-    }
-
-    /// Emergency stop: every dongle broadcasts and unicasts it at once, ahead of anything else.
-    pub fn emergency_stop(&mut self) {
-        self.killed = true;
-        // Unicast in the firmware's protocol form, broadcast in the legacy localization form that
-        // every firmware accepts (as the live radio thread does).
-        let (Ok(uni), Ok(legacy)) = (
-            SafetyIntent::EmergencyStop.encode(self.proto),
-            SafetyIntent::EmergencyStop.encode(ProtocolVersion(11)),
-        ) else {
-            return;
-        };
-        let (mut ub, mut bb) = ([0u8; 32], [0u8; 32]);
-        let (Ok(un), Ok(bn)) = (uni.emit(&mut ub), legacy.emit(&mut bb)) else {
-            return;
-        };
-        if let (Some(u), Some(b)) = (ub.get(..un), bb.get(..bn)) {
-            for d in &mut self.dongles {
-                let _ = d.sched.emergency_stop(u, Some(b));
-            }
-        }
+    fn publish_truth(&mut self) {
+        let truth = Arc::clone(&self.truth);
+        let Ok(mut t) = truth.lock() else { return };
+        self.truth_into(&mut t);
     }
 
     /// Raw Tracker UDP datagrams generated since the last call (standalone worlds only).
@@ -545,7 +402,8 @@ impl World {
         out.append(&mut self.datagrams);
     }
 
-    /// Mocap frames that have arrived (rx time ≤ the world time); drained by the caller.
+    /// Mocap frames that have arrived (rx time ≤ the world time) and were not published to a
+    /// daemon; drained by the caller.
     pub fn take_mocap(&mut self, out: &mut Vec<MocapFrame>) {
         out.clear();
         out.append(&mut self.ready);
@@ -556,47 +414,53 @@ impl World {
         t >= at && dur.map_or(true, |d| t < at + d)
     }
 
+    /// Link faults combine: each link gets the worst loss of every fault active on it now
+    /// (perfect when none is); a dongle is unplugged while any unplug fault on it is active.
     fn apply_faults(&mut self) {
-        for k in 0..self.scenario.faults.len() {
-            let Some(&f) = self.scenario.faults.get(k) else {
+        let mut models: Vec<Vec<LinkModel>> = self
+            .dongles
+            .iter()
+            .map(|d| vec![LinkModel::PERFECT; d.members.len()])
+            .collect();
+        let mut unplugged = vec![false; self.dongles.len()];
+        for f in &self.scenario.faults {
+            if !self.active(f.at, f.duration) {
+                continue;
+            }
+            let Some(&(d, m)) = f.uav.and_then(|u| self.route.get(u)) else {
                 continue;
             };
-            let on = self.active(f.at, f.duration);
-            let Some(uav) = f.uav else { continue };
-            let Some(&(d, _)) = self.route.get(uav) else {
-                continue;
-            };
-            let Some(dongle) = self.dongles.get_mut(d) else {
-                continue;
-            };
-            let peer = dongle.members.iter().find(|m| m.0 == uav).map(|m| m.2);
-            match f.effect {
-                FaultEffect::LinkOutage => {
-                    if let Some(p) = peer {
-                        let m = if on {
-                            LinkModel::lossy(1.0, 1.0)
-                        } else {
-                            LinkModel::PERFECT
-                        };
-                        dongle.radio.backend_mut().set_link(p, m);
-                    }
-                }
-                FaultEffect::LinkLoss { loss } => {
-                    if let Some(p) = peer {
-                        let m = if on {
-                            LinkModel::lossy(loss, loss)
-                        } else {
-                            LinkModel::PERFECT
-                        };
-                        dongle.radio.backend_mut().set_link(p, m);
-                    }
-                }
+            let loss = match f.effect {
+                FaultEffect::LinkOutage => 1.0,
+                FaultEffect::LinkLoss { loss } => loss,
                 FaultEffect::DongleUnplug => {
-                    dongle.radio.backend_mut().set_plugged(!on);
+                    if let Some(u) = unplugged.get_mut(d) {
+                        *u = true;
+                    }
+                    continue;
                 }
                 FaultEffect::MocapBias { .. }
                 | FaultEffect::Stubborn { .. }
-                | FaultEffect::MocapStop => {}
+                | FaultEffect::MocapStop => continue,
+            };
+            if let Some(l) = models.get_mut(d).and_then(|v| v.get_mut(m)) {
+                let worst = l.uplink_loss.max(loss);
+                *l = LinkModel::lossy(worst, worst);
+            }
+        }
+        for ((d, want), unplug) in self.dongles.iter_mut().zip(models).zip(unplugged) {
+            for (k, w) in want.into_iter().enumerate() {
+                let (Some(cur), Some(&(_, peer))) = (d.models.get_mut(k), d.members.get(k)) else {
+                    continue;
+                };
+                if *cur != w {
+                    *cur = w;
+                    d.control.set_link(peer, w);
+                }
+            }
+            if d.unplugged != unplug {
+                d.unplugged = unplug;
+                d.control.set_plugged(!unplug);
             }
         }
     }
@@ -658,34 +522,13 @@ impl World {
         f
     }
 
-    /// Advance the world to `to`: radio transfers interleaved with 1 kHz physics, and the fake
-    /// Vicon's frames as they fall due.
+    /// Advance the world to `to`: 1 kHz physics, the scripted faults, the fake Vicon's frames as
+    /// they fall due, and the frames that have arrived by `to` handed on (to the connected daemon's
+    /// mocap slot, else kept for [`World::take_mocap`]).
     pub fn advance_to(&mut self, to: Instant) {
-        self.apply_faults();
         while self.now < to {
-            let step_end = (self.now + Duration::from_millis(1)).min(to);
-            // Radio: each dongle runs its own transfers up to the end of this millisecond.
-            for (di, d) in self.dongles.iter_mut().enumerate() {
-                d.clock.set(self.now);
-                let mut guard = 0;
-                while d.clock.now() < step_end && guard < 64 {
-                    guard += 1;
-                    let now = d.clock.now();
-                    let Some(t) = d.sched.next(now) else { break };
-                    let clock = d.clock.clone();
-                    let (_c, err) = execute(&mut d.radio, &mut d.sched, &t, || clock.now());
-                    self.counters.radio_transfers += 1;
-                    if err.is_some() {
-                        self.counters.radio_errors += 1;
-                        // A failed transfer still takes time; never spin in place.
-                        if d.clock.now() <= now {
-                            d.clock.set(now + Duration::from_micros(500));
-                        }
-                    }
-                    let _ = di;
-                }
-            }
-            // Physics.
+            self.apply_faults();
+            let step_end = (self.now + PHYSICS_STEP).min(to);
             let dt_s = (step_end - self.now).as_secs_f64();
             for uav in 0..self.cfs.len() {
                 let Some(cf) = self.cfs.get(uav).cloned() else {
@@ -701,11 +544,30 @@ impl World {
                 };
             }
             self.now = step_end;
-            // Mocap.
             while self.next_mocap <= self.now {
                 let t = self.next_mocap;
                 self.next_mocap = t + self.mocap_period;
                 self.mocap_frame(t);
+            }
+        }
+        self.apply_faults();
+        self.publish_truth();
+        while self
+            .in_flight
+            .front()
+            .is_some_and(|f| f.rx_time <= self.now)
+        {
+            let Some(f) = self.in_flight.pop_front() else {
+                break;
+            };
+            match &self.mocap_out {
+                Some(p) => {
+                    p.slot.publish(&f);
+                    p.counters.mocap_frames.fetch_add(1, Ordering::Relaxed);
+                    p.control_bell.ring();
+                    self.counters.mocap_delivered += 1;
+                }
+                None => self.ready.push(f),
             }
         }
     }
@@ -789,7 +651,7 @@ impl World {
                     stream.to_frame(rx, &mut frame).ok().map(|()| frame)
                 });
             match ok {
-                Some(frame) => self.ready.push(frame),
+                Some(frame) => self.in_flight.push_back(frame),
                 None => self.counters.mocap_codec_errors += 1,
             }
         }
@@ -797,4 +659,11 @@ impl World {
 
     /// Gravity, for callers that model a hand or wind in newtons.
     pub const GRAVITY_MPS2: f64 = GRAVITY_MPS2;
+}
+
+impl Participant for World {
+    fn step(&mut self, now: Instant) -> Instant {
+        self.advance_to(now);
+        now + PHYSICS_STEP
+    }
 }

@@ -6,8 +6,10 @@ use std::sync::{Arc, Mutex};
 
 use flockd::config::Config;
 use flockd::runtime::lockstep::LockStep;
-use flockd::runtime::radio::is_estop;
-use flockd::runtime::{Daemon, DaemonOptions, Shared};
+use flockd::runtime::lockstep::Participant;
+use flockd::runtime::wires::MocapPorts;
+use flockd::runtime::{Daemon, DaemonOptions};
+use flockd_core::station::uplink::is_estop;
 use flocktime::{Clock, Duration, Instant, SimClock};
 use radio::crtp::intent::ProtocolVersion;
 use radio::dongle::{
@@ -129,6 +131,8 @@ pub struct FakeMocap {
     frame_no: u32,
     /// While false no frames are published (Vicon stream stopped).
     pub running: bool,
+    /// Where frames go.
+    pub ports: Option<MocapPorts>,
 }
 
 impl FakeMocap {
@@ -149,6 +153,7 @@ impl FakeMocap {
                 .collect(),
             frame_no: 0,
             running: true,
+            ports: None,
         }
     }
 
@@ -171,16 +176,22 @@ impl FakeMocap {
         }
         f
     }
+}
 
-    /// Publish a frame into the daemon's slot (if running).
-    pub fn feed(&mut self, now: Instant, shared: &Shared) {
+/// Every 5 ms (before the control tick of the same instant) a frame into the daemon's slot, if
+/// running.
+impl Participant for FakeMocap {
+    fn step(&mut self, now: Instant) -> Instant {
         if self.running {
             let f = self.frame(now);
-            shared.mocap.publish(&f);
-            shared
-                .mocap_frames
-                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            if let Some(p) = &self.ports {
+                p.slot.publish(&f);
+                p.counters
+                    .mocap_frames
+                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
         }
+        now + Duration::from_millis(5)
     }
 }
 
@@ -196,17 +207,26 @@ impl Rig {
         let clock = SimClock::new();
         clock.set(Instant::from_millis(1));
         let mut dongles = Vec::new();
+        let mut lane_clocks = Vec::new();
         let mut cfs = vec![None; c.robots.len()];
         for d in 0..n_dongles {
             let idx: Vec<usize> = (0..c.robots.len()).filter(|&i| dongle_of(i) == d).collect();
             let ids: Vec<u8> = idx.iter().map(|&i| 0xE1 + i as u8).collect();
-            let (radio, rec) = dongle(&clock, 7 + d as u64, &ids);
+            // Each dongle's transfers take time on its own clock (parallel dongles).
+            let lane_clock = SimClock::new();
+            lane_clock.set(clock.now());
+            let (radio, rec) = dongle(&lane_clock, 7 + d as u64, &ids);
             for (k, i) in idx.iter().enumerate() {
                 cfs[*i] = Some(rec[k].clone());
             }
-            dongles.push((DongleSelector::Index(d as u8), radio));
+            dongles.push((
+                DongleSelector::Index(d as u8),
+                radio,
+                Arc::new(lane_clock.clone()) as Arc<dyn Clock>,
+            ));
+            lane_clocks.push(lane_clock);
         }
-        let daemon = Daemon::build(
+        let daemon = Daemon::build_with_lane_clocks(
             c,
             Arc::new(clock.clone()),
             dongles,
@@ -214,11 +234,13 @@ impl Rig {
             &DaemonOptions::default(),
         )
         .expect("daemon builds");
-        let period = c.controller.rate_hz.period();
+        let ls = LockStep::new(daemon, clock, lane_clocks).expect("lock-step");
+        let mut mocap = FakeMocap::new(c);
+        mocap.ports = Some(ls.mocap_ports());
         Rig {
-            ls: LockStep::new(daemon, clock, period),
+            ls,
             cfs: cfs.into_iter().map(|c| c.unwrap()).collect(),
-            mocap: FakeMocap::new(c),
+            mocap,
         }
     }
 
@@ -228,8 +250,7 @@ impl Rig {
 
     /// Run to `t`.
     pub fn run_to(&mut self, t: Instant) {
-        let mocap = &mut self.mocap;
-        self.ls.run_until(t, |now, sh| mocap.feed(now, sh));
+        self.ls.run_until(t, &mut self.mocap);
     }
 
     /// Run in 5 ms steps until `pred` holds or `t` is reached; returns the time it held.
@@ -252,7 +273,7 @@ impl Rig {
     pub fn fly_consensus(&mut self) {
         use flockd::mission::{MissionState, OperatorCommand, Task};
         self.run_to(Instant::from_millis(500));
-        self.ls.shared.command(OperatorCommand::TakeOff);
+        self.ls.operator().command(OperatorCommand::TakeOff);
         let hover = self.run_until(Instant::from_secs_f64(8.0), |r| {
             r.ls.control.state() == MissionState::Hover
         });
@@ -263,7 +284,7 @@ impl Rig {
             self.ls.control.last_refusal()
         );
         self.ls
-            .shared
+            .operator()
             .command(OperatorCommand::SwitchTask(Task::Consensus));
         let c = self.run_until(Instant::from_secs_f64(9.0), |r| {
             r.ls.control.state() == MissionState::Consensus

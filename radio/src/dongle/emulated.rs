@@ -120,6 +120,56 @@ pub struct TransferLog {
 
 const MAX_PENDING_IN: usize = 8;
 
+/// What a test or a simulated world changes on a dongle it no longer owns (the dongle belongs to
+/// a radio thread): unplug, per-peer link models, and a log of every bulk OUT transfer.
+#[derive(Debug, Default)]
+struct AirState {
+    unplugged: bool,
+    links: Vec<Option<LinkModel>>,
+    out_log: Option<Vec<(flocktime::Instant, Vec<u8>)>>,
+}
+
+/// A shareable handle on an emulated dongle's faults and OUT log ([`EmulatedCrazyradio::control`]).
+#[derive(Debug, Clone, Default)]
+pub struct EmulatedControl(std::sync::Arc<std::sync::Mutex<AirState>>);
+
+impl EmulatedControl {
+    fn with<R>(&self, f: impl FnOnce(&mut AirState) -> R) -> R {
+        let mut g = self
+            .0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        f(&mut g)
+    }
+
+    /// Unplug (every later transfer fails with `Disconnected`) or plug back.
+    pub fn set_plugged(&self, plugged: bool) {
+        self.with(|s| s.unplugged = !plugged);
+    }
+
+    /// Change peer `peer`'s link model.
+    pub fn set_link(&self, peer: usize, link: LinkModel) {
+        self.with(|s| {
+            if s.links.len() <= peer {
+                s.links.resize(peer + 1, None);
+            }
+            if let Some(l) = s.links.get_mut(peer) {
+                *l = Some(link);
+            }
+        });
+    }
+
+    /// Start keeping every bulk OUT transfer with its (simulated) time.
+    pub fn record_out(&self) {
+        self.with(|s| s.out_log = Some(Vec::new()));
+    }
+
+    /// The bulk OUT transfers recorded so far (taken).
+    pub fn take_out_log(&self) -> Vec<(flocktime::Instant, Vec<u8>)> {
+        self.with(|s| s.out_log.as_mut().map(std::mem::take).unwrap_or_default())
+    }
+}
+
 struct Peer {
     air: Box<dyn AirPeer + Send>,
     link: LinkModel,
@@ -148,6 +198,7 @@ pub struct EmulatedCrazyradio {
     plugged: bool,
     fail_next: Option<(UsbOp, UsbErrorKind)>,
     peers: Vec<Peer>,
+    control: EmulatedControl,
     log: TransferLog,
     last_us: u64,
     last_out: Vec<u8>,
@@ -197,6 +248,7 @@ impl EmulatedCrazyradio {
             plugged: true,
             fail_next: None,
             peers: Vec::new(),
+            control: EmulatedControl::default(),
             log: TransferLog::default(),
             last_us: 0,
             last_out: Vec::with_capacity(64),
@@ -212,9 +264,22 @@ impl EmulatedCrazyradio {
 
     /// Change a peer's link model.
     pub fn set_link(&mut self, peer: usize, link: LinkModel) {
-        if let Some(p) = self.peers.get_mut(peer) {
-            p.link = link;
-        }
+        self.control.set_link(peer, link);
+    }
+
+    /// A handle on this dongle's faults and OUT log that stays usable after the dongle has been
+    /// handed to a driver (and to another thread).
+    pub fn control(&self) -> EmulatedControl {
+        self.control.clone()
+    }
+
+    fn link_of(&self, peer: usize) -> Option<LinkModel> {
+        let base = self.peers.get(peer)?.link;
+        Some(
+            self.control
+                .with(|s| s.links.get(peer).copied().flatten())
+                .unwrap_or(base),
+        )
     }
 
     /// Replace the timing model.
@@ -230,6 +295,7 @@ impl EmulatedCrazyradio {
     /// Unplug (every later transfer fails with `Disconnected`) or plug back.
     pub fn set_plugged(&mut self, plugged: bool) {
         self.plugged = plugged;
+        self.control.set_plugged(plugged);
     }
 
     /// Make the next transfer of `op` fail with `kind` (after its time is spent).
@@ -285,7 +351,7 @@ impl EmulatedCrazyradio {
     }
 
     fn gate(&mut self, op: UsbOp) -> Result<(), UsbError> {
-        if !self.plugged {
+        if !self.plugged || self.control.with(|s| s.unplugged) {
             self.last_us = 0;
             return Err(UsbError::new(op, UsbErrorKind::Disconnected));
         }
@@ -352,7 +418,7 @@ impl EmulatedCrazyradio {
             }
             let mut got: Option<(AirReply, LinkModel)> = None;
             for i in 0..self.peers.len() {
-                let Some(link) = self.peers.get(i).map(|p| p.link) else {
+                let Some(link) = self.link_of(i) else {
                     continue;
                 };
                 if self.draw(link.uplink_loss) {
@@ -403,7 +469,7 @@ impl EmulatedCrazyradio {
         self.log.radio_attempts += 1;
         let now = self.clock.now();
         for i in 0..self.peers.len() {
-            let Some(link) = self.peers.get(i).map(|p| p.link) else {
+            let Some(link) = self.link_of(i) else {
                 continue;
             };
             if self.draw(link.uplink_loss) {
@@ -667,6 +733,12 @@ impl UsbBackend for EmulatedCrazyradio {
 
     fn bulk_out(&mut self, data: &[u8], _t: Duration) -> Result<usize, UsbError> {
         self.gate(UsbOp::BulkOut)?;
+        let t = self.clock.now();
+        self.control.with(|s| {
+            if let Some(log) = s.out_log.as_mut() {
+                log.push((t, data.to_vec()));
+            }
+        });
         self.log.bulk_out += 1;
         self.spend(self.timing.bulk_out_us);
         self.last_out.clear();

@@ -18,7 +18,7 @@ pub mod wire;
 pub use driver::{
     Ack, ChannelSet, Crazyradio, DriverConfig, RadioTarget, BROADCAST_ADDRESS, DEFAULT_ADDRESS,
 };
-pub use emulated::{DongleModel, EmulatedCrazyradio, TimingModel, TransferLog};
+pub use emulated::{DongleModel, EmulatedControl, EmulatedCrazyradio, TimingModel, TransferLog};
 pub use emulated_air::{AirFrame, AirPeer, AirReply, LinkModel, SafelinkCf, ScriptedPeer};
 pub use rusb_backend::{list_dongles, DongleInfo, RusbBackend};
 pub use scan::{scan, ScanHit, ScanReport};

@@ -8,6 +8,7 @@
 
 pub mod budget;
 pub mod connection;
+pub mod lane;
 pub mod safelink;
 pub mod scheduler;
 pub mod stats;
@@ -15,6 +16,7 @@ pub mod udp;
 
 pub use connection::{Link, LinkConfig, LinkState, TxResult};
 pub use crtp::frame::{Frame, FrameLengthError, MAX_FRAME_LEN};
+pub use lane::{CrtpLink, DongleLane, LaneError, LinkReport, Polled};
 pub use stats::{LinkHealth, LinkStats, StatsConfig};
 
 /// Errors of the link layer.

@@ -12,6 +12,12 @@ use super::{Frame, LinkError};
 use crate::dongle::{
     Ack, Crazyradio, Error as DongleError, ErrorKind, RadioTarget, RateCode, UsbBackend,
 };
+use crtp::generic::MilliVec3;
+use crtp::localization::{
+    ExtPosePacked, ExtPositionPacked, LocGeneric, PackedPoseItem, PackedPositionItem,
+};
+use crtp::quat::CompressedQuat;
+use crtp::CrtpPacket;
 use flocktime::Instant;
 
 /// Traffic classes, highest priority first.
@@ -197,15 +203,21 @@ pub struct Scheduler {
     slots: Vec<Slot>,
     estop_bcast: Option<Broadcast>,
     pose_bcast: Vec<Broadcast>,
-    pose_items: Vec<PoseItem>,
     rr: [usize; 5],
     pending: Pending,
     counters: SchedulerCounters,
 }
 
-const POSE_HEADER: u8 = 0x6D; // port 6, channel 1, link bits 11 (as cflib)
-const POSE_PACKED_TYPE: u8 = 9;
-const POSITION_HEADER: u8 = 0x6E; // port 6, channel 2
+/// Most pose broadcasts [`Scheduler::submit_poses`] builds at once (64 Crazyflies).
+const MAX_POSE_BROADCASTS: usize = 32;
+
+fn mm3(v: [i16; 3]) -> MilliVec3 {
+    MilliVec3 {
+        x: v[0],
+        y: v[1],
+        z: v[2],
+    }
+}
 
 fn class_index(c: Class) -> usize {
     c as usize
@@ -220,7 +232,6 @@ impl Scheduler {
             slots: Vec::with_capacity(cfg.max_links),
             estop_bcast: None,
             pose_bcast: Vec::with_capacity(max_pose_packets),
-            pose_items: Vec::with_capacity(cfg.max_links),
             rr: [0; 5],
             pending: Pending::None,
             counters: SchedulerCounters::default(),
@@ -314,53 +325,65 @@ impl Scheduler {
         Ok(())
     }
 
-    /// The latest poses (one per CF). Packed modes replace any unsent pose broadcast; unicast mode
-    /// fills each link's pose slot with an ext-pose packet built by the caller via `submit_pose_unicast`.
-    pub fn submit_poses(&mut self, items: &[PoseItem]) {
+    /// Pose broadcasts, ready to send (e.g. packed ext-poses built by the core's uplink): they
+    /// replace any unsent pose broadcast, and each goes out `broadcast_repeats` times.
+    pub fn submit_broadcasts(&mut self, frames: &[Frame]) {
         if !self.pose_bcast.is_empty() {
             self.counters.poses_replaced += 1;
         }
         self.pose_bcast.clear();
-        self.pose_items.clear();
-        let cap = self.pose_items.capacity();
-        self.pose_items.extend(items.iter().take(cap).copied());
+        let repeats = self.cfg.broadcast_repeats.max(1);
+        let cap = self.pose_bcast.capacity();
+        for f in frames.iter().take(cap) {
+            self.pose_bcast.push(Broadcast {
+                frame: *f,
+                repeats_left: repeats,
+            });
+        }
+    }
+
+    /// The latest poses (one per CF), packed by the CRTP codec as `cfg.pose_mode` says (2 poses
+    /// or 4 positions per broadcast) and submitted as [`Self::submit_broadcasts`]. In unicast
+    /// mode nothing is sent here: the caller submits ext-pose packets with
+    /// [`Self::submit_pose_unicast`].
+    pub fn submit_poses(&mut self, items: &[PoseItem]) {
         let per = match self.cfg.pose_mode {
-            PoseMode::PackedPose => 2,
-            PoseMode::PackedPosition => 4,
+            PoseMode::PackedPose => ExtPosePacked::MAX_ITEMS,
+            PoseMode::PackedPosition => ExtPositionPacked::MAX_ITEMS,
             PoseMode::None | PoseMode::Unicast => return,
         };
-        let repeats = self.cfg.broadcast_repeats.max(1);
-        let cap_packets = self.pose_bcast.capacity();
-        for chunk in self.pose_items.chunks(per).take(cap_packets) {
-            let mut buf = [0u8; 32];
-            let mut n = 0;
-            let mut put = |b: &[u8]| {
-                if let Some(d) = buf.get_mut(n..n + b.len()) {
-                    d.copy_from_slice(b);
-                    n += b.len();
+        let mut frames = [Frame::default(); MAX_POSE_BROADCASTS];
+        let mut n = 0;
+        for chunk in items.chunks(per).take(MAX_POSE_BROADCASTS) {
+            let msg = if per == ExtPosePacked::MAX_ITEMS {
+                let mut its = [PackedPoseItem::default(); ExtPosePacked::MAX_ITEMS];
+                for (d, it) in its.iter_mut().zip(chunk) {
+                    *d = PackedPoseItem {
+                        id: it.id,
+                        pos_mm: mm3(it.pos_mm),
+                        quat: CompressedQuat(it.quat_packed),
+                    };
                 }
-            };
-            if per == 2 {
-                put(&[POSE_HEADER, POSE_PACKED_TYPE]);
+                ExtPosePacked::new(its.get(..chunk.len()).unwrap_or(&[]))
+                    .map(LocGeneric::ExtPosePacked)
+                    .and_then(|m| CrtpPacket::from_message(&m))
             } else {
-                put(&[POSITION_HEADER]);
-            }
-            for it in chunk {
-                put(&[it.id]);
-                for c in it.pos_mm {
-                    put(&c.to_le_bytes());
+                let mut its = [PackedPositionItem::default(); ExtPositionPacked::MAX_ITEMS];
+                for (d, it) in its.iter_mut().zip(chunk) {
+                    *d = PackedPositionItem {
+                        id: it.id,
+                        pos_mm: mm3(it.pos_mm),
+                    };
                 }
-                if per == 2 {
-                    put(&it.quat_packed.to_le_bytes());
-                }
-            }
-            if let Ok(frame) = Frame::new(buf.get(..n).unwrap_or(&[])) {
-                self.pose_bcast.push(Broadcast {
-                    frame,
-                    repeats_left: repeats,
-                });
+                ExtPositionPacked::new(its.get(..chunk.len()).unwrap_or(&[]))
+                    .and_then(|m| CrtpPacket::from_message(&m))
+            };
+            if let (Ok(f), Some(slot)) = (msg.and_then(|p| p.to_frame()), frames.get_mut(n)) {
+                *slot = f;
+                n += 1;
             }
         }
+        self.submit_broadcasts(frames.get(..n).unwrap_or(&[]));
     }
 
     /// A unicast pose packet (e.g. ext-pose, port 6 ch 1 type 8) for `link`; latest value wins.

@@ -1,0 +1,297 @@
+//! The control core: one control tick of the ground station, Steps 1–5 of the paper, as a pure
+//! stage that the simulator, the live control thread and replay all drive. [`ControlCore`]
+//! ingests mocap frames ([`ControlCore::on_mocap_frame`], stamped with their receive time), and
+//! [`ControlCore::tick`] takes `now` and the tick's other inputs ([`TickIn`]: each UAV's link
+//! status from the radio lanes, operator commands, the kill epoch, a loop overrun) and runs
+//! Step 1 (the link-health gate, with `link_lost_action`), Steps 2–4 and 6–7 (the
+//! [`GroundStation`] pipeline: measurements, trust, mission, consensus) and Step 5 (the
+//! [`uplink`]: the radio batch of every lane). It returns [`TickOut`]: the batches, the tick
+//! record, what the shell must do (kill, exit) and the refusal reasons of a refused take-off.
+//! Every input is also kept as a [`StationInputs`] record, so a recorded run can be fed through
+//! the same core again and compared byte for byte. No clock reads, no I/O, no allocation per
+//! tick.
+
+pub mod inputs;
+pub mod uplink;
+
+pub use inputs::{FrameHeader, StationInputs};
+pub use uplink::{PoseStream, RadioBatch, Route, Uplink, UplinkConfig, UplinkError};
+
+use flocktime::Instant;
+
+use crate::control::tick::TickRecord;
+use crate::mission::{Action, Event, MissionState, OperatorCommand};
+use crate::pipeline::{preflight_reasons, GroundStation, TickInputsRecord, UavHealth};
+
+/// Most operator commands one tick takes (more wait for the next tick).
+pub const MAX_COMMANDS_PER_TICK: usize = 16;
+
+/// One UAV's radio link as the radio lanes report it (latest value).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinkStatus {
+    /// The link has completed its handshake at least once.
+    pub connected: bool,
+    /// Connected and not lost (acks within the link-lost timeout).
+    pub link_ok: bool,
+    /// Link quality in [0, 1].
+    pub quality: f32,
+    /// Mean RSSI of recent acks, dBm.
+    pub rssi_dbm: Option<f32>,
+    /// Battery voltage from the telemetry log block, V.
+    pub battery_v: Option<f64>,
+    /// Supervisor state bits from the telemetry log block.
+    pub supervisor: Option<u16>,
+    /// Emergency stops delivered (acked) to this UAV.
+    pub estops_acked: u32,
+}
+
+/// Who lands when one UAV's link is lost in flight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinkLostAction {
+    /// The whole swarm lands.
+    #[default]
+    Swarm,
+    /// Only that UAV is left to its firmware's watchdog; the others keep flying.
+    Uav,
+}
+
+/// Fixed settings of the control core.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationConfig {
+    /// Robot names (config order), for messages.
+    pub names: Vec<String>,
+    /// Step 5.
+    pub uplink: UplinkConfig,
+    /// Who lands when a link is lost.
+    pub link_lost_action: LinkLostAction,
+    /// When set, every take-off is refused with this reason (e.g. the radio budget does not fit
+    /// the dongles actually found).
+    pub takeoff_refusal: Option<String>,
+}
+
+/// One tick's inputs besides the mocap frames ingested since the last tick.
+#[derive(Debug, Clone, Copy)]
+pub struct TickIn<'a> {
+    /// Per UAV link status (missing entries count as not connected).
+    pub links: &'a [LinkStatus],
+    /// Operator commands since the last tick, in order (at most [`MAX_COMMANDS_PER_TICK`] are
+    /// taken; `Kill` arrives through `kill_epoch`, a `Kill` here is ignored).
+    pub commands: &'a [OperatorCommand],
+    /// The kill epoch (bumped by every kill; 0 = never killed).
+    pub kill_epoch: u64,
+    /// This tick started a whole period late.
+    pub overrun: bool,
+}
+
+/// What one tick produced.
+#[derive(Debug)]
+pub struct TickOut<'a> {
+    /// One radio batch per lane.
+    pub batches: &'a [RadioBatch],
+    /// The tick record.
+    pub record: &'a TickRecord,
+    /// The mission decided an emergency stop the kill epoch does not carry yet: the shell must
+    /// bump it (the radio lanes send the stop).
+    pub kill: bool,
+    /// The mission asks the daemon to exit (quit after landing).
+    pub exit: bool,
+    /// Mission state after the tick.
+    pub state: MissionState,
+}
+
+/// The control core.
+pub struct ControlCore {
+    ground: GroundStation,
+    uplink: Uplink,
+    cfg: StationConfig,
+    health: Vec<UavHealth>,
+    links: Vec<LinkStatus>,
+    ticks: u64,
+    kill_seen: u64,
+    last_state: MissionState,
+    refusal: Vec<String>,
+    record: StationInputs,
+    frames_seen: u64,
+}
+
+impl std::fmt::Debug for ControlCore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ControlCore")
+            .field("ticks", &self.ticks)
+            .field("state", &self.last_state)
+            .finish()
+    }
+}
+
+impl ControlCore {
+    /// The control core around `ground`.
+    pub fn new(ground: GroundStation, cfg: StationConfig) -> Result<Self, UplinkError> {
+        let n = cfg.names.len();
+        let uplink = Uplink::new(cfg.uplink.clone())?;
+        Ok(ControlCore {
+            ground,
+            uplink,
+            health: vec![UavHealth::default(); n],
+            links: vec![LinkStatus::default(); n],
+            ticks: 0,
+            kill_seen: 0,
+            last_state: MissionState::Idle,
+            refusal: Vec::new(),
+            record: StationInputs::with_uavs(n),
+            frames_seen: 0,
+            cfg,
+        })
+    }
+
+    /// Step 2, ingest: one mocap frame, stamped with its receive time. Kept for the record.
+    pub fn on_mocap_frame(&mut self, frame: &vicon::MocapFrame) {
+        self.ground.on_mocap_frame(frame.rx_time, frame);
+        self.record.push_frame(frame);
+        self.frames_seen += 1;
+    }
+
+    /// One control tick at `now`.
+    pub fn tick(&mut self, now: Instant, inp: &TickIn<'_>) -> TickOut<'_> {
+        self.record.set_tick(now, inp);
+        // Step 1: link health. With `link_lost_action: uav` a UAV whose link is lost in flight
+        // does not count as lost for the swarm (its firmware watchdog takes over).
+        let flying = self.last_state.is_flying();
+        for (i, h) in self.health.iter_mut().enumerate() {
+            let l = inp.links.get(i).copied().unwrap_or_default();
+            let masked = !l.link_ok && flying && self.cfg.link_lost_action == LinkLostAction::Uav;
+            *h = UavHealth {
+                link_ok: l.link_ok || masked,
+                battery_v: l.battery_v,
+                supervisor: l.supervisor,
+            };
+            if let Some(dst) = self.links.get_mut(i) {
+                *dst = l;
+            }
+        }
+        if inp.kill_epoch != self.kill_seen {
+            self.kill_seen = inp.kill_epoch;
+            self.ground
+                .push_event(Event::Operator(OperatorCommand::Kill));
+        }
+        for &cmd in inp.commands.iter().take(MAX_COMMANDS_PER_TICK) {
+            match cmd {
+                OperatorCommand::Kill => {} // carried by the kill epoch
+                OperatorCommand::TakeOff if self.cfg.takeoff_refusal.is_some() => {
+                    if let Some(why) = &self.cfg.takeoff_refusal {
+                        tracing::warn!(reason = %why, "take-off refused");
+                        self.refusal.clear();
+                        self.refusal.push(why.clone());
+                    }
+                }
+                c => self.ground.push_event(Event::Operator(c)),
+            }
+        }
+        if inp.overrun {
+            self.ground.push_event(Event::LoopOverrun);
+        }
+        self.ground.step(now, &self.health);
+        let out = self.ground.last_output();
+        let state = out.record.state;
+        let actions = out.record.actions;
+        self.uplink.build(
+            self.ticks,
+            now,
+            self.kill_seen,
+            out.commands,
+            &out.record.uavs,
+            self.ground.attitudes(),
+        );
+        let mut kill = false;
+        let mut exit = false;
+        for a in actions.iter() {
+            match a {
+                Action::EmergencyStop if self.kill_seen == 0 => kill = true,
+                Action::Exit => exit = true,
+                Action::PreflightFailed(why) => {
+                    let last = self.ground.last_inputs();
+                    self.refusal = preflight_reasons(&last.mocap, &last.links, &self.cfg.names);
+                    if self.refusal.is_empty() {
+                        self.refusal.push(format!("{why:?}"));
+                    }
+                    tracing::warn!(reasons = ?self.refusal, "take-off refused by preflight");
+                }
+                Action::StartLanding | Action::StartEmergencyLand | Action::MotorsOff => {
+                    tracing::info!(action = ?a, state = state.name(), "mission action");
+                }
+                _ => {}
+            }
+        }
+        if state != self.last_state {
+            tracing::info!(
+                from = self.last_state.name(),
+                to = state.name(),
+                "mission state"
+            );
+            self.last_state = state;
+        }
+        self.ticks += 1;
+        TickOut {
+            batches: self.uplink.batches(),
+            record: self.ground.last_output().record,
+            kill,
+            exit,
+            state,
+        }
+    }
+
+    /// The shell bumped the kill epoch for a kill this core asked for (`TickOut::kill`): the
+    /// core must not take it as a new kill.
+    pub fn kill_acted(&mut self, epoch: u64) {
+        self.kill_seen = epoch;
+    }
+
+    /// The pipeline (mission state, trust weights, pose-quality counters).
+    pub fn ground(&self) -> &GroundStation {
+        &self.ground
+    }
+
+    /// The uplink (its batches and settings).
+    pub fn uplink(&self) -> &Uplink {
+        &self.uplink
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &StationConfig {
+        &self.cfg
+    }
+
+    /// Per UAV link status as of the last tick.
+    pub fn links(&self) -> &[LinkStatus] {
+        &self.links
+    }
+
+    /// The mission state after the last tick.
+    pub fn state(&self) -> MissionState {
+        self.last_state
+    }
+
+    /// Ticks run.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Mocap frames ingested.
+    pub fn frames_seen(&self) -> u64 {
+        self.frames_seen
+    }
+
+    /// The reasons of the last take-off refusal (empty if none).
+    pub fn refusal(&self) -> &[String] {
+        &self.refusal
+    }
+
+    /// The pipeline-level inputs of the last tick (measurements, link gate, events).
+    pub fn last_tick_inputs(&self) -> &TickInputsRecord {
+        self.ground.last_inputs()
+    }
+
+    /// The last tick's inputs as this core received them (the replay record).
+    pub fn inputs_record(&self) -> &StationInputs {
+        &self.record
+    }
+}

@@ -1,0 +1,438 @@
+//! Step 5, the uplink: what goes to which radio lane this tick, as ready CRTP frames. Per UAV a
+//! legacy RPYT setpoint on setpoint ticks; per lane the measured poses of the UAVs whose data is
+//! fresh on pose ticks — packed two to a broadcast packet (localization port 6 ch 1, type 9), or
+//! one external-pose packet (type 8) per link in unicast mode; and the emergency-stop frames the
+//! radio lanes send on a kill. The simulator, the live control thread and replay all build their
+//! radio batches here, so the bytes a simulation flies are the bytes a lab flies. Pure and
+//! allocation-free after [`Uplink::new`].
+
+use crtp::commander::RpytSetpoint;
+use crtp::generic::MilliVec3;
+use crtp::intent::{ProtocolVersion, SafetyIntent, SetpointIntent};
+use crtp::localization::{ExtPose, ExtPosePacked, LocGeneric, PackedPoseItem};
+use crtp::quat::{CompressedQuat, Quat};
+use crtp::{CrtpError, CrtpPacket, Frame};
+use flocktime::Instant;
+
+use crate::control::tick::{UavRecord, UavStatus};
+use crate::control::Command;
+
+/// Where one UAV's packets go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Route {
+    /// Radio lane (one per dongle, plus one for `udp://` links).
+    pub lane: usize,
+    /// Link index within that lane.
+    pub link: usize,
+    /// The Crazyflie's id in packed pose broadcasts (the last byte of its radio address).
+    pub cf_id: u8,
+}
+
+/// How measured poses reach the Crazyflies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseStream {
+    /// Not at all.
+    Off,
+    /// Packed broadcasts, two poses per packet (cflib `send_extpose` packed form).
+    PackedBroadcast,
+    /// One external-pose packet per Crazyflie, acked.
+    Unicast,
+}
+
+/// Fixed settings of the uplink.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UplinkConfig {
+    /// Per UAV (config order): where its packets go.
+    pub routes: Vec<Route>,
+    /// Links per lane.
+    pub links_per_lane: Vec<usize>,
+    /// The Crazyflies' CRTP protocol version (chooses wire forms).
+    pub proto: ProtocolVersion,
+    /// A setpoint every this many control ticks.
+    pub setpoint_every: u64,
+    /// Poses every this many control ticks.
+    pub pose_every: u64,
+    /// Pose streaming.
+    pub pose: PoseStream,
+}
+
+/// What one radio lane gets from one control tick. Indices are link indices of that lane.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RadioBatch {
+    /// The control tick that built it (counts from 0).
+    pub tick: u64,
+    /// The tick's time.
+    pub created: Instant,
+    /// The kill epoch the control core had seen: a lane drops batches older than its newest kill.
+    pub kill_epoch: u64,
+    /// A new setpoint per link, if one is due this tick.
+    pub setpoints: Vec<Option<Frame>>,
+    /// A unicast pose packet per link, if due (unicast streaming).
+    pub poses: Vec<Option<Frame>>,
+    /// Pose broadcasts (packed streaming); empty when none are due.
+    pub broadcasts: Vec<Frame>,
+}
+
+impl RadioBatch {
+    /// An empty batch for `links` links, with room for every broadcast it can carry.
+    pub fn with_links(links: usize) -> Self {
+        RadioBatch {
+            tick: 0,
+            created: Instant::ZERO,
+            kill_epoch: 0,
+            setpoints: vec![None; links],
+            poses: vec![None; links],
+            broadcasts: Vec::with_capacity(links.div_ceil(ExtPosePacked::MAX_ITEMS)),
+        }
+    }
+
+    /// True when the batch carries nothing.
+    pub fn is_empty(&self) -> bool {
+        self.setpoints.iter().all(Option::is_none)
+            && self.poses.iter().all(Option::is_none)
+            && self.broadcasts.is_empty()
+    }
+
+    /// The batch's frames in a canonical byte form (for the run record and replay): per link a
+    /// length byte and the setpoint, a length byte and the unicast pose, then the broadcast
+    /// count and each broadcast with its length. Appends to `out`.
+    pub fn encode_into(&self, out: &mut Vec<u8>) {
+        let put = |out: &mut Vec<u8>, f: Option<&Frame>| match f {
+            Some(f) => {
+                out.push(f.len() as u8);
+                out.extend_from_slice(f.bytes());
+            }
+            None => out.push(0),
+        };
+        out.extend_from_slice(&self.kill_epoch.to_le_bytes());
+        out.push(u8::try_from(self.setpoints.len()).unwrap_or(u8::MAX));
+        for (sp, pose) in self.setpoints.iter().zip(&self.poses) {
+            put(out, sp.as_ref());
+            put(out, pose.as_ref());
+        }
+        out.push(u8::try_from(self.broadcasts.len()).unwrap_or(u8::MAX));
+        for b in &self.broadcasts {
+            put(out, Some(b));
+        }
+    }
+}
+
+/// Why the uplink could not be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum UplinkError {
+    /// A route names a lane or link that does not exist.
+    #[error("UAV {uav}: route to lane {lane} link {link} does not exist")]
+    BadRoute {
+        /// UAV index.
+        uav: usize,
+        /// Lane.
+        lane: usize,
+        /// Link.
+        link: usize,
+    },
+    /// An emergency-stop frame does not encode (a bug).
+    #[error("emergency stop does not encode: {0}")]
+    Encode(CrtpError),
+}
+
+/// The emergency-stop frames for `proto`: the unicast in the firmware's own form and the
+/// broadcast in the legacy localization form (port 6 type 3) that every firmware since 2020
+/// accepts, so a kill stops a Crazyflie whatever protocol version it runs.
+pub fn estop_frames(proto: ProtocolVersion) -> Result<(Frame, Frame), CrtpError> {
+    let uni = SafetyIntent::EmergencyStop.encode(proto)?.to_frame()?;
+    let legacy = SafetyIntent::EmergencyStop
+        .encode(ProtocolVersion(11))?
+        .to_frame()?;
+    Ok((uni, legacy))
+}
+
+/// True when `payload` (as a Crazyflie receives it, link bits as sent) is an emergency stop in
+/// the form of `proto`.
+pub fn is_estop(payload: &[u8], proto: ProtocolVersion) -> bool {
+    let Ok((f, _)) = estop_frames(proto) else {
+        return false;
+    };
+    match (payload.split_first(), f.bytes().split_first()) {
+        (Some((h, rest)), Some((eh, erest))) => (h & 0xF3) == (eh & 0xF3) && rest == erest,
+        _ => false,
+    }
+}
+
+/// The legacy RPYT setpoint frame for a controller command (the codec applies the wire
+/// negations).
+pub fn setpoint_frame(c: &Command, proto: ProtocolVersion) -> Result<Frame, CrtpError> {
+    let sp = RpytSetpoint {
+        roll_deg: c.roll_deg as f32,
+        pitch_deg: c.pitch_deg as f32,
+        yaw_rate_dps: c.yaw_rate_dps as f32,
+        thrust_pwm: c.thrust_pwm,
+    };
+    SetpointIntent::Rpyt(sp).encode(proto)?.to_frame()
+}
+
+fn crtp_quat(q: &vicon::Quat) -> Quat {
+    Quat {
+        x: q.x as f32,
+        y: q.y as f32,
+        z: q.z as f32,
+        w: q.w as f32,
+    }
+}
+
+fn mm(v: f64) -> i16 {
+    (v * 1000.0).round().clamp(-32768.0, 32767.0) as i16
+}
+
+/// Step 5.
+#[derive(Debug, Clone)]
+pub struct Uplink {
+    cfg: UplinkConfig,
+    batches: Vec<RadioBatch>,
+    /// Per lane: packed items waiting for a partner.
+    pending: Vec<Option<PackedPoseItem>>,
+    /// Frames that failed to encode (should stay 0).
+    encode_errors: u64,
+}
+
+impl Uplink {
+    /// The uplink for `cfg` (all storage allocated here).
+    pub fn new(cfg: UplinkConfig) -> Result<Self, UplinkError> {
+        for (uav, r) in cfg.routes.iter().enumerate() {
+            if cfg
+                .links_per_lane
+                .get(r.lane)
+                .map_or(true, |&n| r.link >= n)
+            {
+                return Err(UplinkError::BadRoute {
+                    uav,
+                    lane: r.lane,
+                    link: r.link,
+                });
+            }
+        }
+        estop_frames(cfg.proto).map_err(UplinkError::Encode)?;
+        Ok(Uplink {
+            batches: cfg
+                .links_per_lane
+                .iter()
+                .map(|&n| RadioBatch::with_links(n))
+                .collect(),
+            pending: vec![None; cfg.links_per_lane.len()],
+            encode_errors: 0,
+            cfg,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &UplinkConfig {
+        &self.cfg
+    }
+
+    /// The batches of the last [`Self::build`], one per lane.
+    pub fn batches(&self) -> &[RadioBatch] {
+        &self.batches
+    }
+
+    /// Frames that failed to encode so far (a bug if not 0).
+    pub fn encode_errors(&self) -> u64 {
+        self.encode_errors
+    }
+
+    /// Build tick `tick`'s batches at `now` from the controller's commands, the tick record (the
+    /// positions it used and each UAV's data health) and each UAV's measured attitude.
+    pub fn build(
+        &mut self,
+        tick: u64,
+        now: Instant,
+        kill_epoch: u64,
+        commands: &[Command],
+        uavs: &[UavRecord],
+        attitudes: &[vicon::Quat],
+    ) {
+        let due_sp = tick % self.cfg.setpoint_every.max(1) == 0;
+        let due_pose = self.cfg.pose != PoseStream::Off && tick % self.cfg.pose_every.max(1) == 0;
+        for b in &mut self.batches {
+            b.tick = tick;
+            b.created = now;
+            b.kill_epoch = kill_epoch;
+            b.setpoints.fill(None);
+            b.poses.fill(None);
+            b.broadcasts.clear();
+        }
+        self.pending.fill(None);
+        for (i, r) in self.cfg.routes.iter().enumerate() {
+            let Some(b) = self.batches.get_mut(r.lane) else {
+                continue;
+            };
+            if due_sp {
+                if let (Some(slot), Some(c)) = (b.setpoints.get_mut(r.link), commands.get(i)) {
+                    match setpoint_frame(c, self.cfg.proto) {
+                        Ok(f) => *slot = Some(f),
+                        Err(_) => self.encode_errors += 1,
+                    }
+                }
+            }
+            let Some(rec) = uavs.get(i).filter(|u| u.status == UavStatus::Fresh) else {
+                continue;
+            };
+            if !due_pose {
+                continue;
+            }
+            let q = attitudes.get(i).map_or(Quat::IDENTITY, crtp_quat);
+            match self.cfg.pose {
+                PoseStream::Off => {}
+                PoseStream::Unicast => {
+                    let p = LocGeneric::ExtPose(ExtPose {
+                        x_m: rec.pos_m.x as f32,
+                        y_m: rec.pos_m.y as f32,
+                        z_m: rec.pos_m.z as f32,
+                        quat: q,
+                    });
+                    match CrtpPacket::from_message(&p).and_then(|p| p.to_frame()) {
+                        Ok(f) => {
+                            if let Some(slot) = b.poses.get_mut(r.link) {
+                                *slot = Some(f);
+                            }
+                        }
+                        Err(_) => self.encode_errors += 1,
+                    }
+                }
+                PoseStream::PackedBroadcast => {
+                    let item = PackedPoseItem {
+                        id: r.cf_id,
+                        pos_mm: MilliVec3 {
+                            x: mm(rec.pos_m.x),
+                            y: mm(rec.pos_m.y),
+                            z: mm(rec.pos_m.z),
+                        },
+                        quat: CompressedQuat::compress(q),
+                    };
+                    let Some(wait) = self.pending.get_mut(r.lane) else {
+                        continue;
+                    };
+                    match wait.take() {
+                        None => *wait = Some(item),
+                        Some(first) => {
+                            Self::push_packed(b, &[first, item], &mut self.encode_errors)
+                        }
+                    }
+                }
+            }
+        }
+        for (b, wait) in self.batches.iter_mut().zip(self.pending.iter_mut()) {
+            if let Some(item) = wait.take() {
+                Self::push_packed(b, &[item], &mut self.encode_errors);
+            }
+        }
+    }
+
+    fn push_packed(b: &mut RadioBatch, items: &[PackedPoseItem], errors: &mut u64) {
+        let frame = ExtPosePacked::new(items)
+            .map(LocGeneric::ExtPosePacked)
+            .and_then(|m| CrtpPacket::from_message(&m))
+            .and_then(|p| p.to_frame());
+        match frame {
+            // Capacity is ceil(links / 2): never grows.
+            Ok(f) if b.broadcasts.len() < b.broadcasts.capacity() => b.broadcasts.push(f),
+            _ => *errors += 1,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn cfg(pose: PoseStream) -> UplinkConfig {
+        UplinkConfig {
+            routes: (0..3)
+                .map(|i| Route {
+                    lane: 0,
+                    link: i,
+                    cf_id: 0xE7 + i as u8,
+                })
+                .collect(),
+            links_per_lane: vec![3],
+            proto: ProtocolVersion::LATEST,
+            setpoint_every: 2,
+            pose_every: 1,
+            pose,
+        }
+    }
+
+    fn rec(x: f64, status: UavStatus) -> UavRecord {
+        UavRecord {
+            status,
+            pos_m: Vector3::new(x, 0.25, 0.7),
+            ..UavRecord::default()
+        }
+    }
+
+    #[test]
+    fn setpoints_follow_the_rate_and_poses_pack_two_to_a_packet() {
+        let mut u = Uplink::new(cfg(PoseStream::PackedBroadcast)).unwrap();
+        let cmds = [Command::default(); 3];
+        let uavs = [
+            rec(0.1, UavStatus::Fresh),
+            rec(0.2, UavStatus::Fresh),
+            rec(0.3, UavStatus::Fresh),
+        ];
+        let q = [vicon::Quat::IDENTITY; 3];
+        u.build(0, Instant::ZERO, 0, &cmds, &uavs, &q);
+        let b = &u.batches()[0];
+        assert!(b.setpoints.iter().all(Option::is_some));
+        assert_eq!(b.broadcasts.len(), 2);
+        // Header 0x6D (port 6 ch 1, link bits 11), type 9, then id, x, y, z (mm LE), quat.
+        let f = b.broadcasts[0].bytes();
+        assert_eq!(&f[..3], &[0x6D, 9, 0xE7]);
+        assert_eq!(i16::from_le_bytes([f[3], f[4]]), 100);
+        assert_eq!(f.len(), 2 + 2 * 11);
+        assert_eq!(b.broadcasts[1].len(), 2 + 11);
+        u.build(1, Instant::ZERO, 0, &cmds, &uavs, &q);
+        assert!(u.batches()[0].setpoints.iter().all(Option::is_none));
+        assert_eq!(u.batches()[0].broadcasts.len(), 2);
+    }
+
+    #[test]
+    fn only_fresh_data_is_streamed_and_unicast_mode_sends_ext_pose() {
+        let mut u = Uplink::new(cfg(PoseStream::Unicast)).unwrap();
+        let uavs = [
+            rec(0.1, UavStatus::Fresh),
+            rec(0.2, UavStatus::Holding),
+            rec(0.3, UavStatus::Lost),
+        ];
+        u.build(
+            0,
+            Instant::ZERO,
+            0,
+            &[Command::default(); 3],
+            &uavs,
+            &[vicon::Quat::IDENTITY; 3],
+        );
+        let b = &u.batches()[0];
+        assert!(b.broadcasts.is_empty());
+        let p = b.poses[0].unwrap();
+        assert_eq!(&p.bytes()[..2], &[0x6D, 8]);
+        assert_eq!(p.len(), 2 + 28);
+        assert_eq!(f32::from_le_bytes(p.bytes()[2..6].try_into().unwrap()), 0.1);
+        assert!(b.poses[1].is_none() && b.poses[2].is_none());
+    }
+
+    #[test]
+    fn a_route_to_nowhere_is_refused() {
+        let mut c = cfg(PoseStream::Off);
+        c.routes[2].link = 3;
+        assert!(matches!(
+            Uplink::new(c),
+            Err(UplinkError::BadRoute { uav: 2, .. })
+        ));
+    }
+
+    #[test]
+    fn estop_forms() {
+        let (uni, legacy) = estop_frames(ProtocolVersion::LATEST).unwrap();
+        assert!(is_estop(uni.bytes(), ProtocolVersion::LATEST));
+        assert!(is_estop(legacy.bytes(), ProtocolVersion(11)));
+    }
+}

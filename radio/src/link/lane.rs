@@ -1,0 +1,206 @@
+//! The CRTP link seam: [`CrtpLink`], one radio *lane* — a set of Crazyflie links served by one
+//! transport — with `send`, `poll(now)` and `health(now)`. Two implementations: [`DongleLane`]
+//! (a Crazyradio and its [`Scheduler`]: acked unicasts with safelink, no-ack broadcasts, polls
+//! for the downlink; one USB transfer per poll) and `udp::UdpLane` (`udp://` peers, one CRTP
+//! packet per datagram). The daemon's radio core drives either through this trait, so kill
+//! handling, batches, services, console, relink and link state exist once.
+
+use std::sync::Arc;
+
+use flocktime::{Clock, Instant};
+
+use super::scheduler::{execute, Class, Scheduler, Transfer};
+use super::udp::UdpError;
+use super::{Frame, LinkError, LinkState};
+use crate::dongle::{Crazyradio, Error as DongleError, ErrorKind, UsbBackend};
+
+/// What one poll did.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Polled {
+    /// Something was transferred (the caller may poll again at once).
+    pub worked: bool,
+    /// A downlink packet arrived from link `.0`.
+    pub downlink: Option<(usize, Frame)>,
+    /// An emergency stop went out to link `.0`.
+    pub estop_sent: Option<usize>,
+    /// The transfer failed (already counted against the link).
+    pub error: Option<LaneError>,
+}
+
+/// Why a lane's transfer failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LaneError {
+    /// The Crazyradio driver failed.
+    #[error("{0}")]
+    Dongle(DongleError),
+    /// A UDP socket call failed.
+    #[error("{0}")]
+    Udp(UdpError),
+}
+
+impl LaneError {
+    /// True when the transport is gone for good (the dongle was unplugged): its links are lost.
+    pub fn is_gone(&self) -> bool {
+        match self {
+            LaneError::Dongle(e) => {
+                matches!(e.kind(), ErrorKind::Disconnected | ErrorKind::NotFound)
+            }
+            LaneError::Udp(_) => false,
+        }
+    }
+}
+
+/// One link's state as its lane sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinkReport {
+    /// The link has answered at least once and is set up (handshake done).
+    pub up: bool,
+    /// No answer within the link-lost timeout.
+    pub lost: bool,
+    /// Link quality in [0, 1].
+    pub quality: f32,
+    /// Mean RSSI of recent acks, dBm.
+    pub rssi_dbm: Option<f32>,
+}
+
+/// One radio lane.
+pub trait CrtpLink {
+    /// Number of links.
+    fn links(&self) -> usize;
+    /// Queue `frame` for `link` in traffic class `class`: setpoints and unicast poses are
+    /// latest-value (a newer one replaces an unsent one), params/logs a bounded FIFO.
+    fn send(&mut self, link: usize, class: Class, frame: &Frame) -> Result<(), LinkError>;
+    /// Pose broadcasts to every Crazyflie of the lane (replace any unsent ones).
+    fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError>;
+    /// Emergency stop, ahead of everything else: `unicast` to every link, `broadcast` to all.
+    /// Queued setpoints, poses and params are dropped.
+    fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError>;
+    /// Carry out at most one transfer at `now` and report it.
+    fn poll(&mut self, now: Instant) -> Polled;
+    /// Link `link`'s state at `now`.
+    fn health(&self, link: usize, now: Instant) -> LinkReport;
+    /// False once the transport is gone (an unplugged dongle).
+    fn alive(&self) -> bool;
+}
+
+/// A Crazyradio and its scheduler as a lane. Each poll carries out one USB transfer; the time a
+/// transfer completes is read from `clock` (the driver blocks, or an emulated dongle advances its
+/// simulated clock).
+pub struct DongleLane<B: UsbBackend> {
+    radio: Crazyradio<B>,
+    sched: Scheduler,
+    clock: Arc<dyn Clock>,
+    alive: bool,
+}
+
+impl<B: UsbBackend> std::fmt::Debug for DongleLane<B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DongleLane")
+            .field("links", &self.sched.len())
+            .field("alive", &self.alive)
+            .finish()
+    }
+}
+
+impl<B: UsbBackend> DongleLane<B> {
+    /// A lane over `radio` scheduling with `sched` (its links already added).
+    pub fn new(radio: Crazyradio<B>, sched: Scheduler, clock: Arc<dyn Clock>) -> Self {
+        DongleLane {
+            radio,
+            sched,
+            clock,
+            alive: true,
+        }
+    }
+
+    /// The driver (tests reach the emulated backend through it).
+    pub fn radio(&self) -> &Crazyradio<B> {
+        &self.radio
+    }
+
+    /// The driver, mutably.
+    pub fn radio_mut(&mut self) -> &mut Crazyradio<B> {
+        &mut self.radio
+    }
+
+    /// The scheduler.
+    pub fn scheduler(&self) -> &Scheduler {
+        &self.sched
+    }
+}
+
+impl<B: UsbBackend> CrtpLink for DongleLane<B> {
+    fn links(&self) -> usize {
+        self.sched.len()
+    }
+
+    fn send(&mut self, link: usize, class: Class, frame: &Frame) -> Result<(), LinkError> {
+        match class {
+            Class::Setpoint => self.sched.submit_setpoint(link, frame.bytes()),
+            Class::Pose => self.sched.submit_pose_unicast(link, frame.bytes()),
+            Class::Param | Class::Poll => self.sched.submit_param(link, frame.bytes()),
+            Class::EmergencyStop => self.sched.emergency_stop(frame.bytes(), None),
+        }
+    }
+
+    fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
+        self.sched.submit_broadcasts(frames);
+        Ok(())
+    }
+
+    fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError> {
+        self.sched
+            .emergency_stop(unicast.bytes(), Some(broadcast.bytes()))
+    }
+
+    fn poll(&mut self, now: Instant) -> Polled {
+        if !self.alive {
+            return Polled::default();
+        }
+        let Some(t) = self.sched.next(now) else {
+            return Polled::default();
+        };
+        let clock = &self.clock;
+        let (c, err) = execute(&mut self.radio, &mut self.sched, &t, || clock.now());
+        let estop_sent = match t {
+            Transfer::Unicast {
+                link,
+                class: Class::EmergencyStop,
+                ..
+            } => Some(link),
+            _ => None,
+        };
+        let error = err.map(LaneError::Dongle);
+        if error.as_ref().is_some_and(LaneError::is_gone) {
+            self.alive = false;
+        }
+        Polled {
+            worked: true,
+            downlink: c.downlink,
+            estop_sent,
+            error,
+        }
+    }
+
+    fn health(&self, link: usize, now: Instant) -> LinkReport {
+        let Some(l) = self.sched.link(link) else {
+            return LinkReport {
+                lost: true,
+                ..LinkReport::default()
+            };
+        };
+        let h = l.health(now);
+        let acked_once = l.stats().last_ack().is_some();
+        let up = matches!(l.state(), LinkState::Up { .. }) && acked_once;
+        LinkReport {
+            up,
+            lost: !self.alive || h.lost,
+            quality: if self.alive { h.quality } else { 0.0 },
+            rssi_dbm: h.rssi_dbm,
+        }
+    }
+
+    fn alive(&self) -> bool {
+        self.alive
+    }
+}

@@ -1,0 +1,154 @@
+//! The operator's status view: [`StatusView`] (mission state, per-UAV data health, position,
+//! link and trust, loop timing, mocap rate, dropped records, refusals, panics), built by the
+//! control thread from its core every few ticks ([`StatusBuilder`]) and read by the keyboard
+//! view and the control socket. Reuses its storage between updates.
+
+use flockd_core::station::{ControlCore, LinkStatus};
+use flocktime::Instant;
+
+use super::stats::LoopSummary;
+
+/// One UAV's row of the status view.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct UavStatusRow {
+    /// Robot name.
+    pub name: String,
+    /// Data health (`fresh` / `stale` / `lost`).
+    pub data: &'static str,
+    /// Position the controller used, m.
+    pub pos_m: [f64; 3],
+    /// Link status.
+    pub link: LinkStatus,
+    /// Trust d_ij in each neighbour j: (j, d).
+    pub trust: Vec<(usize, f64)>,
+}
+
+/// The status snapshot the control thread publishes for the operator (≥ 5 Hz).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StatusView {
+    /// Time since the daemon started, s.
+    pub t_s: f64,
+    /// Mission state name.
+    pub state: &'static str,
+    /// Per UAV.
+    pub uavs: Vec<UavStatusRow>,
+    /// Control loop timing.
+    pub loop_stats: LoopSummary,
+    /// Mocap frames per second over the last status interval.
+    pub mocap_rate_hz: f64,
+    /// Tick records dropped because the recorder was behind.
+    pub records_dropped: u64,
+    /// The last take-off refusal, with every reason.
+    pub last_refusal: Vec<String>,
+    /// A thread panicked (its name).
+    pub panicked: Option<String>,
+}
+
+/// Keeps a [`StatusView`] up to date from a control core.
+#[derive(Debug, Clone)]
+pub struct StatusBuilder {
+    view: StatusView,
+    edges: Vec<(usize, usize)>,
+    t0: Instant,
+    last_t: Instant,
+    last_frames: u64,
+}
+
+impl StatusBuilder {
+    /// For `core`, started at `t0`.
+    pub fn new(core: &ControlCore, t0: Instant) -> Self {
+        let edges = edges_of(core);
+        let uavs = core
+            .config()
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| UavStatusRow {
+                name: name.clone(),
+                data: "lost",
+                trust: edges
+                    .iter()
+                    .filter(|e| e.0 == i)
+                    .map(|e| (e.1, 1.0))
+                    .collect(),
+                ..UavStatusRow::default()
+            })
+            .collect();
+        StatusBuilder {
+            view: StatusView {
+                uavs,
+                ..StatusView::default()
+            },
+            edges,
+            t0,
+            last_t: t0,
+            last_frames: 0,
+        }
+    }
+
+    /// Update from `core` at `now` and return the view.
+    pub fn update(
+        &mut self,
+        core: &ControlCore,
+        now: Instant,
+        loop_stats: LoopSummary,
+        records_dropped: u64,
+        panicked: Option<String>,
+    ) -> &StatusView {
+        let frames = core.frames_seen();
+        let dt = (now - self.last_t).as_secs_f64();
+        if dt > 0.0 {
+            self.view.mocap_rate_hz = frames.saturating_sub(self.last_frames) as f64 / dt;
+        }
+        self.last_frames = frames;
+        self.last_t = now;
+        let st = core.ground().state();
+        let inputs = core.last_tick_inputs();
+        self.view.t_s = (now - self.t0).as_secs_f64();
+        self.view.state = core.state().name();
+        for (i, row) in self.view.uavs.iter_mut().enumerate() {
+            if let Some(m) = inputs.mocap.get(i) {
+                row.data = if m.valid { "fresh" } else { "stale" };
+                if m.valid {
+                    row.pos_m = [m.pos_m.x, m.pos_m.y, m.pos_m.z];
+                }
+            }
+            if let Some(l) = core.links().get(i) {
+                row.link = *l;
+            }
+            let mut k = 0;
+            for (e, &(ei, _)) in self.edges.iter().enumerate() {
+                if ei == i {
+                    if let (Some(t), Some(d)) = (row.trust.get_mut(k), st.d.get(e)) {
+                        t.1 = *d;
+                    }
+                    k += 1;
+                }
+            }
+        }
+        self.view.loop_stats = loop_stats;
+        self.view.records_dropped = records_dropped;
+        if self.view.last_refusal != core.refusal() {
+            self.view.last_refusal = core.refusal().to_vec();
+        }
+        if self.view.panicked.is_none() {
+            self.view.panicked = panicked;
+        }
+        &self.view
+    }
+}
+
+/// The (i, j) of each graph edge, in the tick record's order.
+pub fn edges_of(core: &ControlCore) -> Vec<(usize, usize)> {
+    let csr = core.ground().tick_stage().csr();
+    let n = core.config().names.len();
+    let mut edges = Vec::with_capacity(csr.edge_count());
+    for i in 0..n {
+        for k in csr.row(i) {
+            if let Some(&j) = csr.col.get(k) {
+                edges.push((i, j));
+            }
+        }
+    }
+    edges
+}
