@@ -1,19 +1,17 @@
 //! Validation of the time-line sections: `mission` (take-off, hold, consensus, land script),
 //! `scenario` (simulator seed, noise, disturbances) and the flight-volume check of initial
-//! positions and formation slots. Helpers and defaults come from `validate`.
+//! positions and formation slots. Field helpers come from `fields`, defaults from `defaults`.
 
 use std::time::Duration;
 
 use nalgebra::Vector3;
 
+use super::defaults::{DEFAULT_HOVER_HOLD_S, DEFAULT_LAND_DURATION_S, DEFAULT_TAKEOFF_DURATION_S};
 use super::error::{ConfigError, Problem};
+use super::fields::{finite_range, index_of, order, seconds, vec3};
 use super::graph::Graph;
 use super::raw::{self, FaultKind, Finite};
 use super::types::*;
-use super::validate::{
-    finite_range, index_of, order, seconds, vec3, DEFAULT_HOVER_HOLD_S, DEFAULT_LAND_DURATION_S,
-    DEFAULT_TAKEOFF_DURATION_S,
-};
 
 pub(crate) fn mission_section(
     m: Option<raw::RawMission>,

@@ -5,7 +5,9 @@
 
 pub mod analysis;
 pub mod crazyswarm;
+mod defaults;
 pub mod error;
+mod fields;
 pub mod graph;
 mod mission;
 pub mod raw;
@@ -15,11 +17,11 @@ mod validate;
 
 use std::path::Path;
 
+pub use defaults::*;
 pub use error::{ConfigError, Problem};
 pub use graph::Graph;
 pub use robots::{DEFAULT_MASS_KG, MIN_SLOT_SEPARATION_M};
 pub use types::*;
-pub use validate::*;
 
 impl Config {
     /// Read and validate a config file; relative paths inside are relative to its directory.

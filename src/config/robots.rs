@@ -10,9 +10,9 @@ use radio::uri::{DataRate, Uri};
 
 use super::crazyswarm::{self, ImportedRobot};
 use super::error::{ConfigError, Problem};
+use super::fields::{finite_range, firmware_params, vec3};
 use super::raw::{Finite, OrderedMap, PoseStreaming, RawRobot, RawRobotType};
 use super::types::{RadioConfig, Robot, RobotType};
-use super::validate::{finite_range, vec3};
 
 /// Mass of a Crazyflie 2.1 with a marker deck when no robot type says otherwise, kg.
 pub const DEFAULT_MASS_KG: f64 = 0.032;
@@ -223,7 +223,7 @@ fn robot(
     };
 
     let firmware_params =
-        super::validate::firmware_params(&format!("{key}.firmware_params"), c.raw.firmware_params)?;
+        firmware_params(&format!("{key}.firmware_params"), c.raw.firmware_params)?;
     Ok(Robot {
         firmware_params,
         mocap_name: c.raw.mocap_name.unwrap_or_else(|| c.name.clone()),

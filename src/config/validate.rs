@@ -1,6 +1,6 @@
-//! Stage 2 of config loading: `RawConfig` → `Config`. Applies the (safe) defaults, checks ranges
-//! and cross-references, and checks the graph against the paper's Assumptions 1–2. Every error
-//! names its key path.
+//! Stage 2 of config loading: `RawConfig` → `Config`. Applies the (safe) defaults (from
+//! `defaults`), checks ranges (with the helpers in `fields`) and cross-references, and checks the
+//! graph against the paper's Assumptions 1–2. Every error names its key path.
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::Path;
@@ -8,219 +8,14 @@ use std::time::Duration;
 
 use nalgebra::{DMatrix, DVector, Matrix2, Vector3};
 
+use super::defaults::*;
 use super::error::{ConfigError, Problem};
+use super::fields::{
+    firmware_params, index_of, int_range, merge_params, or_range, order, positive, rate, vec3,
+};
 use super::graph::{Graph, GraphViolation};
 use super::raw::{self, Finite, MocapKind, PoseStreaming, RawConfig};
 use super::types::*;
-
-/// Control loop rate, Hz.
-pub const DEFAULT_CONTROL_RATE_HZ: u32 = 200;
-/// Setpoints per second per UAV.
-pub const DEFAULT_SETPOINT_RATE_HZ: u32 = 100;
-/// Pose updates per second per UAV.
-pub const DEFAULT_POSE_RATE_HZ: u32 = 100;
-/// Broadcast repeats.
-pub const DEFAULT_BROADCAST_REPEATS: u8 = 2;
-/// Link lost after this long without an ack, ms.
-pub const DEFAULT_LINK_LOST_TIMEOUT_MS: u64 = 250;
-/// Vicon Tracker UDP object stream port.
-pub const DEFAULT_VICON_UDP_PORT: u16 = 51001;
-/// Vicon DataStream port.
-pub const DEFAULT_DATASTREAM_PORT: u16 = 801;
-/// Frames a body may be missing before it is invalid.
-pub const DEFAULT_STALE_FRAMES: u32 = 3;
-/// Outlier gate speed, m/s.
-pub const DEFAULT_MAX_SPEED_MPS: f64 = 3.0;
-/// Default flight volume corners, m.
-pub const DEFAULT_VOLUME_MIN_M: [f64; 3] = [-1.5, -1.5, 0.0];
-/// Default flight volume corners, m.
-pub const DEFAULT_VOLUME_MAX_M: [f64; 3] = [1.5, 1.5, 2.0];
-/// Default gains (controller-math §7, §9).
-pub const DEFAULT_LAMBDA_PER_S: f64 = 1.0;
-/// Riccati Q = 0.16·I (controller-math §9).
-pub const DEFAULT_Q_DIAG: f64 = 0.16;
-/// Riccati R = I.
-pub const DEFAULT_R_DIAG: f64 = 1.0;
-/// Tilt clip, deg.
-pub const DEFAULT_TILT_LIMIT_DEG: f64 = 20.0;
-/// Altitude gains ω = 2.5 rad/s, ζ = 1.
-pub const DEFAULT_K_PZ: f64 = 6.25;
-/// Altitude D gain.
-pub const DEFAULT_K_DZ: f64 = 5.0;
-/// Altitude I gain.
-pub const DEFAULT_K_IZ: f64 = 1.0;
-/// Integral clamp, m/s².
-pub const DEFAULT_INTEGRAL_LIMIT_MPS2: f64 = 2.0;
-/// Yaw P gain.
-pub const DEFAULT_K_PSI: f64 = 2.0;
-/// Yaw-rate clip, deg/s.
-pub const DEFAULT_YAW_RATE_LIMIT_DEG_S: f64 = 90.0;
-/// Hover thrust, PWM.
-pub const DEFAULT_HOVER_THRUST_PWM: u16 = 40_000;
-/// Thrust clip, PWM.
-pub const DEFAULT_THRUST_MIN_PWM: u16 = 10_000;
-/// Thrust clip, PWM.
-pub const DEFAULT_THRUST_MAX_PWM: u16 = 60_000;
-/// Noise assumption σ_pos, m.
-pub const DEFAULT_SIGMA_POS_M: f64 = 0.005;
-/// Noise assumption σ_vel, m/s.
-pub const DEFAULT_SIGMA_VEL_MPS: f64 = 0.02;
-/// Trust θ, m.
-pub const DEFAULT_THETA_M: f64 = 0.1;
-/// Trust η, 1/s.
-pub const DEFAULT_ETA_PER_S: f64 = 2.0;
-/// Hold after mocap stale this long, ms.
-pub const DEFAULT_MOCAP_STALE_HOLD_MS: u64 = 100;
-/// Land after mocap stale this long, ms.
-pub const DEFAULT_MOCAP_STALE_LAND_MS: u64 = 500;
-/// Battery threshold, V.
-pub const DEFAULT_BATTERY_LOW_V: f64 = 3.3;
-/// Missed deadlines before landing.
-pub const DEFAULT_LOOP_OVERRUN_COUNT: u32 = 10;
-/// Take-off ramp, s.
-pub const DEFAULT_TAKEOFF_DURATION_S: f64 = 3.0;
-/// Hover hold before consensus, s.
-pub const DEFAULT_HOVER_HOLD_S: f64 = 2.0;
-/// Landing ramp, s.
-pub const DEFAULT_LAND_DURATION_S: f64 = 3.0;
-/// Run folder parent.
-pub const DEFAULT_OUT_DIR: &str = "runs";
-
-pub(crate) fn vec3(v: raw::Vec3) -> Vector3<f64> {
-    let [x, y, z] = v;
-    Vector3::new(x.0, y.0, z.0)
-}
-
-pub(crate) fn finite_range(key: &str, v: Finite, min: f64, max: f64) -> Result<f64, ConfigError> {
-    if v.0 < min || v.0 > max {
-        return Err(ConfigError::invalid(
-            key,
-            Problem::OutOfRange {
-                value: v.0,
-                min,
-                max,
-            },
-        ));
-    }
-    Ok(v.0)
-}
-
-fn or_range(
-    key: &str,
-    v: Option<Finite>,
-    default: f64,
-    min: f64,
-    max: f64,
-) -> Result<f64, ConfigError> {
-    match v {
-        Some(v) => finite_range(key, v, min, max),
-        None => Ok(default),
-    }
-}
-
-fn positive(key: &str, v: Option<Finite>, default: f64, max: f64) -> Result<f64, ConfigError> {
-    match v {
-        Some(Finite(x)) if x <= 0.0 => {
-            Err(ConfigError::invalid(key, Problem::NotPositive { value: x }))
-        }
-        other => or_range(key, other, default, 0.0, max),
-    }
-}
-
-pub(crate) fn seconds(
-    key: &str,
-    v: Option<Finite>,
-    default_s: f64,
-    max_s: f64,
-) -> Result<Duration, ConfigError> {
-    let s = or_range(key, v, default_s, 0.0, max_s)?;
-    Ok(Duration::from_secs_f64(s))
-}
-
-fn int_range(key: &str, v: u64, min: u64, max: u64) -> Result<u64, ConfigError> {
-    if v < min || v > max {
-        return Err(ConfigError::invalid(
-            key,
-            Problem::IntOutOfRange { value: v, min, max },
-        ));
-    }
-    Ok(v)
-}
-
-/// A rate 1..=1000 Hz that divides 1 kHz (and `of`, when given).
-fn rate(
-    key: &str,
-    v: Option<u32>,
-    default: u32,
-    of: Option<(u32, &'static str)>,
-) -> Result<RateHz, ConfigError> {
-    let hz = v.unwrap_or(default);
-    int_range(key, u64::from(hz), 1, 1000)?;
-    if 1000 % hz != 0 {
-        return Err(ConfigError::invalid(
-            key,
-            Problem::NotDivisor {
-                value: hz,
-                of: 1000,
-                what: "periods must be whole milliseconds",
-            },
-        ));
-    }
-    if let Some((of, what)) = of {
-        if of % hz != 0 {
-            return Err(ConfigError::invalid(
-                key,
-                Problem::NotDivisor {
-                    value: hz,
-                    of,
-                    what,
-                },
-            ));
-        }
-    }
-    Ok(RateHz(hz))
-}
-
-/// A `firmware_params` map checked: keys `group.name` (each part 1..=26 bytes, no NUL).
-pub(crate) fn firmware_params(
-    key: &str,
-    m: Option<raw::OrderedMap<raw::Finite>>,
-) -> Result<Vec<(String, f64)>, ConfigError> {
-    let mut out = Vec::new();
-    for (name, v) in m.map(|m| m.0).unwrap_or_default() {
-        let ok = match name.split_once('.') {
-            Some((g, n)) => {
-                let part = |p: &str| (1..=26).contains(&p.len()) && !p.contains(['\0', '.']);
-                part(g) && part(n)
-            }
-            None => false,
-        };
-        if !ok {
-            return Err(ConfigError::invalid(
-                format!("{key}.{name}"),
-                Problem::BadParamName { name },
-            ));
-        }
-        out.push((name, v.0));
-    }
-    Ok(out)
-}
-
-/// `base` with `over`'s entries replacing same-named ones (appended when new).
-fn merge_params(base: &[(String, f64)], over: &[(String, f64)]) -> Vec<(String, f64)> {
-    let mut out = base.to_vec();
-    for (n, v) in over {
-        match out.iter_mut().find(|(m, _)| m == n) {
-            Some(e) => e.1 = *v,
-            None => out.push((n.clone(), *v)),
-        }
-    }
-    out
-}
-
-pub(crate) fn order(key: &str, msg: String) -> ConfigError {
-    ConfigError::invalid(key, Problem::Order(msg))
-}
 
 /// Validate a raw config whose relative paths are relative to `base_dir`.
 pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, ConfigError> {
@@ -743,17 +538,6 @@ fn controller_section(
                 1.0,
             )?,
         },
-    })
-}
-
-pub(crate) fn index_of(key: &str, names: &[&str], name: &str) -> Result<usize, ConfigError> {
-    names.iter().position(|n| *n == name).ok_or_else(|| {
-        ConfigError::invalid(
-            key,
-            Problem::UnknownRobot {
-                name: name.to_owned(),
-            },
-        )
     })
 }
 
