@@ -32,7 +32,6 @@ const ALLOWED_CYCLES: &[&str] = &[
     // runtime: being rewritten in issue #10, remove this entry when done
     "flockd::runtime",
     // Known at introduction; each is removed by the commit that breaks its cycles.
-    "flockd::operator",
     "vicon",
 ];
 

@@ -2,9 +2,11 @@
 //! text ([`view`], pure), the terminal ([`term`], the only module that touches the terminal:
 //! crossterm raw mode, restored on exit and on panic), the local control socket ([`socket`]:
 //! Unix, mode 0600, connections from another user refused; and the `flockd ctl` client), and
-//! [`run`]: the tokio side (socket server, Ctrl-C / SIGTERM: first lands then exits, second kills)
-//! around a running `runtime::DaemonHandle`, plus the `flockd run` entry point.
+//! [`run`]: the tokio side (socket server, Ctrl-C / SIGTERM: first lands then exits, second kills,
+//! counted by [`interrupt`], which the terminal's Ctrl-C shares) around a running
+//! `runtime::DaemonHandle`, plus the `flockd run` entry point.
 
+pub mod interrupt;
 pub mod keys;
 pub mod run;
 pub mod socket;

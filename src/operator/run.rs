@@ -5,11 +5,12 @@
 //! the mission says exit (quit after landing) or the control thread died.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 
 use flocktime::SystemClock;
 
+// Re-exported at its old path; it lives in `interrupt` because `term` needs it too.
+pub use super::interrupt::Interrupts;
 use super::socket::ControlSocket;
 use super::view::render;
 use super::OperatorError;
@@ -17,7 +18,7 @@ use crate::config::Config;
 use crate::mission::OperatorCommand;
 use crate::runtime::daemon::{mocap_source, open_dongles};
 use crate::runtime::emulated::{emulated_dongles, StandingMocap};
-use crate::runtime::{Daemon, DaemonHandle, DaemonOptions, DaemonReport, Shared, Trigger};
+use crate::runtime::{Daemon, DaemonHandle, DaemonOptions, DaemonReport, Trigger};
 
 /// Options of `flockd run`.
 #[derive(Debug, Clone)]
@@ -34,28 +35,6 @@ pub struct OperatorOptions {
     pub mocap_trigger: bool,
     /// Run folder override (default: the config's `recording.out_dir`/run-<unix time>).
     pub record_dir: Option<PathBuf>,
-}
-
-/// Counts interrupts (Ctrl-C, SIGTERM): the first lands then exits, the next kills.
-#[derive(Debug, Default)]
-pub struct Interrupts {
-    n: AtomicU32,
-}
-
-impl Interrupts {
-    /// Handle one interrupt; returns what it did.
-    pub fn interrupt(&self, shared: &Shared) -> &'static str {
-        if self.n.fetch_add(1, Ordering::SeqCst) == 0 {
-            shared.command(OperatorCommand::Quit);
-            tracing::warn!("interrupt: landing, then exit (again to kill)");
-            "interrupt: landing, then exit (again to KILL)"
-        } else {
-            shared.command(OperatorCommand::Kill);
-            shared.command(OperatorCommand::Quit);
-            tracing::error!("second interrupt: kill");
-            "second interrupt: KILL"
-        }
-    }
 }
 
 /// Run the operator side around a running daemon until it should exit; then stop and join it.

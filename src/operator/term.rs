@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 use crossterm::{cursor, queue, style, terminal};
 
+use super::interrupt::Interrupts;
 use super::keys::{action_for, Key, KeyAction, KEY_HELP};
-use super::run::Interrupts;
 use super::view::render;
 use super::OperatorError;
 use crate::runtime::Shared;
