@@ -31,8 +31,6 @@ use std::path::{Path, PathBuf};
 const ALLOWED_CYCLES: &[&str] = &[
     // runtime: being rewritten in issue #10, remove this entry when done
     "flockd::runtime",
-    // Known at introduction; each is removed by the commit that breaks its cycles.
-    "vicon",
 ];
 
 /// A module path from the crate root (`["config", "mission"]`); empty is the root.

@@ -1,13 +1,15 @@
-//! The [`MocapSource`] seam (a small sync trait every mocap input implements), the crate
-//! [`Error`] with its [`ErrorKind`], and [`RxStats`], the counters every source keeps, one per
-//! rejection reason. Sources: [`crate::udp::source::UdpObjectSource`],
+//! The [`MocapSource`] seam (a small sync trait every mocap input implements) and [`RxStats`], the
+//! counters every source keeps, one per rejection reason (each protocol's `count_*` sits next to
+//! its error enum: [`RxStats::count_udp`] in `udp::wire`, [`RxStats::count_ds`] in `ds::wire`).
+//! The crate [`Error`] is defined at the crate root. Sources: [`crate::udp::source::UdpObjectSource`],
 //! [`crate::ds::client::DataStreamSource`], [`crate::capture::ReplaySource`].
 
 use crate::body::MocapFrame;
-use crate::capture::CaptureError;
-use crate::ds::wire::DsError;
-use crate::udp::wire::UdpError;
 use flocktime::Duration;
+
+// The crate error lives at the crate root (it wraps every codec's error); re-exported here at the
+// path it had before.
+pub use crate::{Error, ErrorKind};
 
 /// A mocap input. One thread owns it and calls [`MocapSource::recv_timeout`] in a loop.
 pub trait MocapSource {
@@ -18,66 +20,6 @@ pub trait MocapSource {
 
     /// The counters so far.
     fn stats(&self) -> RxStats;
-}
-
-/// Errors of this crate's sources and tools.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    /// A socket or file operation failed.
-    #[error("I/O: {0}")]
-    Io(#[from] std::io::Error),
-    /// A UDP object-stream datagram was malformed (emit side; receivers count instead).
-    #[error("UDP object stream: {0}")]
-    Udp(#[from] UdpError),
-    /// A DataStream packet was malformed or the session broke the protocol.
-    #[error("DataStream: {0}")]
-    Ds(#[from] DsError),
-    /// The DataStream server declares Y-up axes (ApplicationInfo); flockd refuses to remap.
-    #[error("the DataStream server streams Y-up axes; configure the Vicon system for Z-up")]
-    YUpServer,
-    /// A capture file is malformed.
-    #[error("capture file: {0}")]
-    Capture(#[from] CaptureError),
-    /// The source has ended (replay exhausted) or the peer went away for good.
-    #[error("source closed")]
-    Closed,
-    /// A setting is out of range (the text names it).
-    #[error("invalid setting: {0}")]
-    Config(&'static str),
-}
-
-/// Coarse class of an [`Error`], for retry decisions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum ErrorKind {
-    /// Socket/file trouble; usually worth a retry.
-    Io,
-    /// The peer sent something invalid; a reconnect may help.
-    Protocol,
-    /// The peer is configured in a way we refuse (Y-up); retrying will not help.
-    Refused,
-    /// The source has ended.
-    Closed,
-    /// Our own settings are wrong.
-    Config,
-}
-
-impl Error {
-    /// The class of this error.
-    pub fn kind(&self) -> ErrorKind {
-        match self {
-            Error::Io(_) => ErrorKind::Io,
-            Error::Udp(_) | Error::Ds(_) | Error::Capture(_) => ErrorKind::Protocol,
-            Error::YUpServer => ErrorKind::Refused,
-            Error::Closed => ErrorKind::Closed,
-            Error::Config(_) => ErrorKind::Config,
-        }
-    }
-
-    /// True when retrying (reconnecting) may succeed.
-    pub fn is_transient(&self) -> bool {
-        matches!(self.kind(), ErrorKind::Io | ErrorKind::Protocol)
-    }
 }
 
 /// Receive counters of a source; every rejection reason has its own counter.
@@ -128,37 +70,6 @@ pub struct RxStats {
 }
 
 impl RxStats {
-    /// Count one rejected UDP datagram under its reason.
-    pub fn count_udp(&mut self, e: UdpError) {
-        let c = match e {
-            UdpError::Truncated { .. } => &mut self.truncated,
-            UdpError::ItemCount { .. } => &mut self.item_count,
-            UdpError::ItemId { .. } => &mut self.item_id,
-            UdpError::ItemSize { .. } => &mut self.item_size,
-            UdpError::NameUnterminated { .. } | UdpError::NameInvalid { .. } => &mut self.bad_name,
-            UdpError::NonFinite { .. } => &mut self.non_finite,
-            UdpError::TooManyBodies { .. } => &mut self.too_many_bodies,
-            UdpError::BufferTooSmall { .. } | UdpError::Unencodable => &mut self.malformed,
-        };
-        *c += 1;
-    }
-
-    /// Count one rejected DataStream packet (or session event) under its reason.
-    pub fn count_ds(&mut self, e: DsError) {
-        let c = match e {
-            DsError::BadTag { .. } => &mut self.bad_tag,
-            DsError::PacketTooLong { .. } => &mut self.oversize,
-            DsError::Truncated { .. } | DsError::CountTooLarge { .. } => &mut self.malformed,
-            DsError::NameInvalid | DsError::NameTooLong { .. } => &mut self.bad_name,
-            DsError::NonFinite => &mut self.non_finite,
-            DsError::BadRotation => &mut self.bad_rotation,
-            DsError::TooManyBodies => &mut self.too_many_bodies,
-            DsError::Sequence => &mut self.sequence,
-            DsError::YUp => &mut self.y_up,
-        };
-        *c += 1;
-    }
-
     /// Total of all rejection counters.
     pub fn rejected(&self) -> u64 {
         self.bad_sender

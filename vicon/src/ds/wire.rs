@@ -1,7 +1,9 @@
 //! The Vicon DataStream ("ViconCGStream") wire format (mocap.md §2.3, §2.5): packet framing,
-//! primitive reader/writer (little-endian), item iteration, and encoders for the items flockd and
-//! its fake server send. Pure; the session state is in [`super::state`], sockets in
-//! [`super::client`] and [`crate::fake`].
+//! primitive reader/writer (little-endian), item iteration, encoders for the items flockd and its
+//! fake server send, and [`RxStats::count_ds`] (the counter for each [`DsError`]). Pure; the
+//! session state is in [`super::state`], sockets in [`super::client`] and [`crate::fake`].
+
+use crate::source::RxStats;
 
 /// Tag of every packet ("Objects"); wire bytes `01 00 2b 1a`.
 pub const PACKET_TAG: u32 = 0x1A2B_0001;
@@ -106,6 +108,24 @@ pub enum DsError {
     /// The server declares Y-up axes.
     #[error("server declares Y-up axes")]
     YUp,
+}
+
+impl RxStats {
+    /// Count one rejected DataStream packet (or session event) under its reason.
+    pub fn count_ds(&mut self, e: DsError) {
+        let c = match e {
+            DsError::BadTag { .. } => &mut self.bad_tag,
+            DsError::PacketTooLong { .. } => &mut self.oversize,
+            DsError::Truncated { .. } | DsError::CountTooLarge { .. } => &mut self.malformed,
+            DsError::NameInvalid | DsError::NameTooLong { .. } => &mut self.bad_name,
+            DsError::NonFinite => &mut self.non_finite,
+            DsError::BadRotation => &mut self.bad_rotation,
+            DsError::TooManyBodies => &mut self.too_many_bodies,
+            DsError::Sequence => &mut self.sequence,
+            DsError::YUp => &mut self.y_up,
+        };
+        *c += 1;
+    }
 }
 
 /// Outcome of looking for one packet at the front of a byte buffer.

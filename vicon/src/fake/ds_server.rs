@@ -9,7 +9,7 @@ use crate::ds::wire::{
     item, split_packet, DsError, Reader, Split, Writer, PACKET_HEADER_LEN, STREAM_CLOCK_HZ,
 };
 use crate::rot::matrix_from_quat;
-use crate::source::Error;
+use crate::Error;
 use flocktime::Duration;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};

@@ -8,7 +8,7 @@ pub mod udp;
 
 use crate::body::{Bodies, Body, BodyName, Quat};
 use crate::rot::quat_from_euler_xyz;
-use crate::source::Error;
+use crate::Error;
 use flocktime::{Clock, Duration, Instant, SystemClock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -4,8 +4,8 @@
 
 use crate::body::Bodies;
 use crate::rot::euler_xyz_from_quat;
-use crate::source::Error;
 use crate::udp::wire::{emit, ObjectItem, MAX_DATAGRAM_LEN};
+use crate::Error;
 use std::net::{SocketAddr, UdpSocket};
 
 /// Sends object-stream datagrams to one destination.

@@ -4,7 +4,8 @@
 
 use super::wire::{ObjectStream, MAX_DATAGRAM_LEN};
 use crate::body::MocapFrame;
-use crate::source::{Error, MocapSource, RxStats};
+use crate::source::{MocapSource, RxStats};
+use crate::Error;
 use flocktime::{Clock, Duration, Instant};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
 

@@ -1,12 +1,14 @@
 //! The Vicon Tracker "UDP object stream" datagram codec (mocap.md §1.2): a strict, allocation-free
 //! parse into a borrowed view, the matching emit, and the conversion to a [`MocapFrame`] (mm → m,
-//! Euler XYZ → quaternion). No sockets here.
+//! Euler XYZ → quaternion), and [`RxStats::count_udp`] (the counter for each [`UdpError`]).
+//! No sockets here.
 //!
 //! Layout (little-endian, packed): `u32 frame_no, u8 items`, then per item `u8 id (0 = object),
 //! u16 data_size (72), char[24] name (NUL-terminated), f64 trans_mm[3], f64 rot_xyz_rad[3]`.
 
 use crate::body::{Body, BodyName, MocapFrame, Quat};
 use crate::rot::quat_from_euler_xyz;
+use crate::source::RxStats;
 use flocktime::Instant;
 
 /// Header bytes: frame number (4) and item count (1).
@@ -107,6 +109,23 @@ pub enum UdpError {
     /// Emit: more than 255 items, or a name longer than 23 bytes / not printable.
     #[error("emit: item cannot be encoded")]
     Unencodable,
+}
+
+impl RxStats {
+    /// Count one rejected UDP datagram under its reason.
+    pub fn count_udp(&mut self, e: UdpError) {
+        let c = match e {
+            UdpError::Truncated { .. } => &mut self.truncated,
+            UdpError::ItemCount { .. } => &mut self.item_count,
+            UdpError::ItemId { .. } => &mut self.item_id,
+            UdpError::ItemSize { .. } => &mut self.item_size,
+            UdpError::NameUnterminated { .. } | UdpError::NameInvalid { .. } => &mut self.bad_name,
+            UdpError::NonFinite { .. } => &mut self.non_finite,
+            UdpError::TooManyBodies { .. } => &mut self.too_many_bodies,
+            UdpError::BufferTooSmall { .. } | UdpError::Unencodable => &mut self.malformed,
+        };
+        *c += 1;
+    }
 }
 
 /// One object item, borrowed from the datagram; values exactly as on the wire.
