@@ -18,7 +18,8 @@ use flockd_core::station::uplink::setpoint_frame;
 use flockd_core::station::RadioBatch;
 use flocktime::{Clock, Duration, Instant, SimClock};
 use radio::crtp::ProtocolVersion;
-use radio::link::udp::{UdpLane, UdpLink};
+use radio::link::udp::UdpLink;
+use radio::link::udp_lane::UdpLane;
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex};
 

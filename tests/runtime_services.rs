@@ -244,8 +244,8 @@ fn udp_links_get_the_same_services() {
     use flockd::runtime::wires::Wiring;
     use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
     use radio::crtp::intent::ProtocolVersion;
-    use radio::link::udp::UdpLane;
     use radio::link::udp::UdpLink;
+    use radio::link::udp_lane::UdpLane;
     use std::net::{IpAddr, Ipv4Addr};
 
     let clock = SimClock::new();

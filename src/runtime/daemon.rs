@@ -21,7 +21,8 @@ use radio::crtp::intent::ProtocolVersion;
 use radio::dongle::{Crazyradio, DriverConfig, RadioTarget, RateCode, RusbBackend, UsbBackend};
 use radio::link::budget::PoseMode;
 use radio::link::scheduler::{Scheduler, SchedulerConfig};
-use radio::link::udp::{UdpLane, UdpLink};
+use radio::link::udp::UdpLink;
+use radio::link::udp_lane::UdpLane;
 use radio::link::{DongleLane, LinkConfig, StatsConfig};
 use radio::uri::{DongleSelector, Uri};
 

@@ -17,14 +17,10 @@ use radio::link::scheduler::Class;
 use radio::link::{CrtpLink, Frame};
 
 use super::services::LinkServices;
+pub use super::services::TELEMETRY_BLOCK_ID;
 use super::shell::{Shell, Wake};
 use super::toc_cache::TocCache;
 use super::wires::{Doorbell, RadioPorts};
-
-/// Log block id the daemon uses for its telemetry block (`pm.vbat` as float, then
-/// `supervisor.info` as u16). A log-data packet with this id updates the battery and supervisor
-/// status of the UAV.
-pub const TELEMETRY_BLOCK_ID: u8 = 0x42;
 
 /// How often a radio core publishes link status.
 pub const LINK_PUBLISH_PERIOD: Duration = Duration::from_millis(2);

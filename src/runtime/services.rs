@@ -19,8 +19,12 @@ use radio::crtp::text::NamePair;
 use radio::crtp::toc::{TocPort, TocReply, TocRequest};
 use radio::crtp::{CrtpError, CrtpPacket, FwStatus, Message, Payload};
 
-use super::radio::TELEMETRY_BLOCK_ID;
 use super::toc_cache::{CachedToc, TocCache, TocEntry};
+
+/// Log block id the daemon uses for its telemetry block (`pm.vbat` as float, then
+/// `supervisor.info` as u16). A log-data packet with this id updates the battery and supervisor
+/// status of the UAV.
+pub const TELEMETRY_BLOCK_ID: u8 = 0x42;
 
 /// Resend a request after this long without its reply.
 pub const SERVICE_RETRY: Duration = Duration::from_millis(200);

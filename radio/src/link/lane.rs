@@ -1,8 +1,8 @@
 //! The CRTP link seam: [`CrtpLink`], one radio *lane* — a set of Crazyflie links served by one
 //! transport — with `send`, `poll(now)` and `health(now)`. Two implementations: [`DongleLane`]
 //! (a Crazyradio and its [`Scheduler`]: acked unicasts with safelink, no-ack broadcasts, polls
-//! for the downlink; one USB transfer per poll) and `udp::UdpLane` (`udp://` peers, one CRTP
-//! packet per datagram). The daemon's radio core drives either through this trait, so kill
+//! for the downlink; one USB transfer per poll) and `udp_lane::UdpLane` (`udp://` peers, one
+//! CRTP packet per datagram). The daemon's radio core drives either through this trait, so kill
 //! handling, batches, services, console, relink and link state exist once.
 
 use std::sync::Arc;

@@ -13,6 +13,7 @@ pub mod safelink;
 pub mod scheduler;
 pub mod stats;
 pub mod udp;
+pub mod udp_lane;
 
 pub use connection::{Link, LinkConfig, LinkState, TxResult};
 pub use crtp::frame::{Frame, FrameLengthError, MAX_FRAME_LEN};
