@@ -501,6 +501,12 @@ impl Snapshot {
 pub trait CrtpDevice {
     /// Deliver one uplink frame (header + data) at `now`. Errors are the device's to count.
     fn uplink(&mut self, now: Instant, frame: &[u8]);
+    /// Deliver one frame heard on the broadcast address. The nRF51 tells the STM32 apart
+    /// (`SYSLINK_RADIO_RAW_BROADCAST`, `crazyflie2-nrf-firmware:src/main.c`); by default it is
+    /// handled like any uplink frame.
+    fn uplink_broadcast(&mut self, now: Instant, frame: &[u8]) {
+        self.uplink(now, frame);
+    }
     /// Take the next downlink packet, if any.
     fn downlink(&mut self) -> Option<CrtpPacket>;
 }
@@ -520,6 +526,11 @@ impl<D: CrtpDevice> CrtpDevice for std::sync::Arc<std::sync::Mutex<D>> {
     fn uplink(&mut self, now: Instant, frame: &[u8]) {
         if let Ok(mut d) = self.lock() {
             d.uplink(now, frame);
+        }
+    }
+    fn uplink_broadcast(&mut self, now: Instant, frame: &[u8]) {
+        if let Ok(mut d) = self.lock() {
+            d.uplink_broadcast(now, frame);
         }
     }
     fn downlink(&mut self) -> Option<CrtpPacket> {

@@ -1,22 +1,54 @@
 //! The emulated Crazyflie's nRF51 radio link layer (protocol notes §3.4-§3.5) in front of a
-//! [`CrtpDevice`]: it listens on one channel/rate/address plus the broadcast address, runs the
-//! safelink handshake and 1-bit sequence numbers both ways (duplicates dropped but acked, a
-//! downlink packet resent until the host flips its bit), never delivers null packets, answers
-//! with empty acks `F3 | down << 2`, never acks broadcasts, and applies the radio-control side
-//! channel (`FF 03 1|2 <v>`: channel, data rate). It implements `radio::dongle::AirPeer`, so the
-//! emulated Crazyradio can fly it. Allocation-free per packet.
+//! [`CrtpDevice`] (the STM32): the one safelink emulation of the workspace. It follows the
+//! firmware's ESB receive interrupt and main loop (`bitcraze/crazyflie2-nrf-firmware:src/esb.c`
+//! `esbInterruptHandler`/`setupTx`, `src/main.c`) and the STM32's side of the syslink pacing
+//! (`bitcraze/crazyflie-firmware:src/hal/src/radiolink.c` `radiolinkSyslinkDispatch`), quirks
+//! included:
+//!
+//! * it listens on one channel/rate/address plus the broadcast address; broadcasts are never
+//!   acked and go to the device as broadcasts;
+//! * safelink handshake `FF 05 xx` (exactly 3 bytes, any non-zero `xx` turns it on), answered by
+//!   echoing it; both counters reset to 1;
+//! * 1-bit sequence numbers both ways: an uplink whose bit 3 equals the CF's is a duplicate
+//!   (acked, not delivered); a downlink packet is resent until the host flips bit 2;
+//! * downlink pacing: the STM32 hands one queued packet to the nRF51 per unicast packet it
+//!   receives (null packets included), into a 7-packet TX queue; a reply is therefore sent two
+//!   transactions after its request at the earliest, and a packet handed over to a full queue is
+//!   lost;
+//! * a fresh ack after the handshake echo (any "service" packet) advances the TX queue as if the
+//!   echo were a data packet: the packet at its head is dropped unsent, and of two handshakes in a
+//!   row the second is not echoed; the packet offered when a handshake arrives is dropped too;
+//! * null packets are never delivered to the device; empty acks are `F3 | down << 2`;
+//!   P2P packets (`Fx 8p …`) get a zero-length ack and leave the sequence bits alone;
+//!   bootloader packets (`Fx FE …`) get a fresh ack without touching the bits (their commands are
+//!   not emulated); radio control `Fx 03 1|2 <v>` retunes channel or data rate, but only when the
+//!   packet counts as new;
+//! * without safelink every packet is new and every ack takes the next packet (a lost ack loses
+//!   it), and the downlink header is sent as the device wrote it.
+//!
+//! It implements `radio::dongle::AirPeer`, so the emulated Crazyradio can fly it. Allocation-free
+//! per packet. [`RecordingDevice`] is a bounded recording device for link tests, benches and the
+//! daemon's `--emulated` mode (`Nrf51::recording`).
 
 use super::CrtpDevice;
 use flocktime::Instant;
-use radio::crtp::CrtpPacket;
+use radio::crtp::{CrtpError, CrtpPacket};
+use radio::dongle::wire::MAX_RADIO_PAYLOAD;
 use radio::dongle::{AirFrame, AirPeer, AirReply, RateCode, BROADCAST_ADDRESS};
+use std::collections::VecDeque;
+
+/// Usable slots of the nRF51 TX queue: `TXQ_LEN` 8, one kept free (`esbCanTxPacket`).
+pub const TX_QUEUE_LEN: usize = 7;
+
+const UP_BIT: u8 = 0x08;
+const DOWN_BIT: u8 = 0x04;
 
 /// Link-layer counters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct NrfCounters {
     /// Unicast packets acked.
     pub acks: u64,
-    /// Uplink packets handed to the device (unicast and broadcast).
+    /// Uplink packets handed to the device (unicast and broadcast; never null packets).
     pub delivered: u64,
     /// Uplink duplicates dropped by the sequence bit.
     pub duplicates: u64,
@@ -26,8 +58,69 @@ pub struct NrfCounters {
     pub downlink_sent: u64,
     /// Downlink packets resent (the host had not taken them).
     pub downlink_resent: u64,
+    /// Downlink packets lost inside the nRF51 without being sent: handed over to a full TX queue,
+    /// or dropped by the queue advance that follows a handshake echo.
+    pub downlink_dropped: u64,
     /// Safelink handshakes seen.
     pub handshakes: u64,
+    /// Radio-control commands (`Fx 03 …`) carried out.
+    pub radio_commands: u64,
+    /// P2P packets (`Fx 8p …`) heard; they go to the STM32's P2P path, never as CRTP.
+    pub p2p: u64,
+    /// Bootloader/power commands (`Fx FE …`) heard; acked, otherwise not emulated.
+    pub bootloader: u64,
+}
+
+/// What the last ack carried (`esb.c` `lastSentPacket`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LastSent {
+    /// Nothing yet (a null pointer in the firmware).
+    Nothing,
+    /// The empty ack.
+    Ack,
+    /// The service packet (the handshake echo).
+    Service,
+    /// The packet at the head of the TX queue.
+    Tx,
+}
+
+/// A radio payload of up to 32 bytes, inline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Buf {
+    buf: [u8; MAX_RADIO_PAYLOAD],
+    len: u8,
+}
+
+impl Buf {
+    const EMPTY: Buf = Buf {
+        buf: [0; MAX_RADIO_PAYLOAD],
+        len: 0,
+    };
+
+    /// `bytes`, truncated to 32.
+    fn new(bytes: &[u8]) -> Self {
+        let mut b = Buf::EMPTY;
+        let n = bytes.len().min(MAX_RADIO_PAYLOAD);
+        if let (Some(d), Some(s)) = (b.buf.get_mut(..n), bytes.get(..n)) {
+            d.copy_from_slice(s);
+        }
+        b.len = n as u8;
+        b
+    }
+
+    fn from_packet(p: &CrtpPacket) -> Self {
+        let mut b = Buf::EMPTY;
+        b.len = p.emit(&mut b.buf).unwrap_or(0) as u8;
+        b
+    }
+
+    fn bytes(&self) -> &[u8] {
+        self.buf.get(..usize::from(self.len)).unwrap_or(&[])
+    }
+
+    fn reply(&self) -> AirReply {
+        AirReply::with_payload(self.bytes())
+    }
 }
 
 /// The nRF51 in front of one device.
@@ -40,10 +133,13 @@ pub struct Nrf51<D> {
     safelink: bool,
     curr_up: bool,
     curr_down: bool,
-    /// The downlink packet offered in acks until the host flips its down bit.
-    offered: Option<CrtpPacket>,
-    /// A packet that was offered when a handshake reset the bits: it goes out first after it.
-    carry: Option<CrtpPacket>,
+    last_sent: LastSent,
+    /// `ackPacket`: the empty ack as last built (a P2P ack empties it).
+    ack: Buf,
+    /// `servicePacket`: the handshake echo until the next fresh ack.
+    service: Option<Buf>,
+    /// Downlink packets the STM32 has handed over; the head is the one offered in acks.
+    txq: VecDeque<Buf>,
     counters: NrfCounters,
     /// When true the radio hears nothing (out of range, switched off).
     pub silent: bool,
@@ -53,8 +149,16 @@ fn is_null(h: u8) -> bool {
     h & 0xF3 == 0xF3
 }
 
+impl Nrf51<RecordingDevice> {
+    /// An nRF51 in front of a [`RecordingDevice`] with the default (bounded) history.
+    pub fn recording(channel: u8, rate: RateCode, address: [u8; 5]) -> Self {
+        Nrf51::new(RecordingDevice::default(), channel, rate, address)
+    }
+}
+
 impl<D: CrtpDevice> Nrf51<D> {
-    /// An nRF51 listening on `channel`/`rate`/`address` (and the broadcast address).
+    /// An nRF51 listening on `channel`/`rate`/`address` (and the broadcast address), as after
+    /// boot: safelink off, both counters 1 (`esb.c`: `curr_down = 1`, `curr_up = 1`).
     pub fn new(device: D, channel: u8, rate: RateCode, address: [u8; 5]) -> Self {
         Nrf51 {
             device,
@@ -62,10 +166,12 @@ impl<D: CrtpDevice> Nrf51<D> {
             rate,
             address,
             safelink: false,
-            curr_up: false,
-            curr_down: false,
-            offered: None,
-            carry: None,
+            curr_up: true,
+            curr_down: true,
+            last_sent: LastSent::Nothing,
+            ack: Buf::EMPTY,
+            service: None,
+            txq: VecDeque::with_capacity(TX_QUEUE_LEN),
             counters: NrfCounters::default(),
             silent: false,
         }
@@ -91,6 +197,11 @@ impl<D: CrtpDevice> Nrf51<D> {
         (self.channel, self.rate, self.address)
     }
 
+    /// Downlink packets in the nRF51's TX queue (handed over by the device, not yet taken).
+    pub fn tx_queue_len(&self) -> usize {
+        self.txq.len()
+    }
+
     /// Counters.
     pub fn counters(&self) -> &NrfCounters {
         &self.counters
@@ -102,34 +213,107 @@ impl<D: CrtpDevice> Nrf51<D> {
             && (f.address == self.address || f.address == BROADCAST_ADDRESS)
     }
 
-    fn ack_with(&self, p: Option<CrtpPacket>) -> AirReply {
-        let down = u8::from(self.curr_down) << 2;
-        let Some(p) = p else {
-            return AirReply::with_payload(&[0xF3 | down]);
-        };
-        let mut buf = [0u8; 32];
-        let n = p.emit(&mut buf).unwrap_or(0);
-        if let Some(h) = buf.first_mut() {
-            *h = (*h & !0x0C) | down;
+    /// `setupTx(false, false)`: a fresh ack. Unless the last ack was the empty one, the TX queue
+    /// advances, even when the last ack was the service packet and its head was never sent.
+    fn fresh_ack(&mut self) -> AirReply {
+        if self.last_sent != LastSent::Ack
+            && self.txq.pop_front().is_some()
+            && self.last_sent != LastSent::Tx
+        {
+            self.counters.downlink_dropped += 1;
         }
-        AirReply::with_payload(buf.get(..n).unwrap_or(&[0xF3]))
-    }
-
-    fn deliver(&mut self, now: Instant, payload: &[u8]) {
-        self.counters.delivered += 1;
-        self.device.uplink(now, payload);
-    }
-
-    fn radio_control(&mut self, payload: &[u8]) {
-        match payload {
-            [_, 0x03, 1, ch, ..] => self.channel = *ch,
-            [_, 0x03, 2, r, ..] => {
-                self.rate = match r {
-                    0 => RateCode::R250K,
-                    1 => RateCode::R1M,
-                    _ => RateCode::R2M,
+        if self.last_sent == LastSent::Service {
+            self.service = None;
+        }
+        if let Some(s) = self.service {
+            self.last_sent = LastSent::Service;
+            return s.reply();
+        }
+        let down = u8::from(self.curr_down) << 2;
+        if let Some(p) = self.txq.front_mut() {
+            if self.safelink {
+                if let Some(h) = p.buf.first_mut() {
+                    *h = (*h & 0xF3) | down;
                 }
             }
+            let r = p.reply();
+            self.last_sent = LastSent::Tx;
+            self.counters.downlink_sent += 1;
+            return r;
+        }
+        self.ack = Buf::new(&[0xF3 | down]);
+        self.last_sent = LastSent::Ack;
+        self.ack.reply()
+    }
+
+    /// `setupTx(true, false)`: the last ack again.
+    fn resend(&mut self) -> AirReply {
+        match (self.last_sent, self.txq.front(), self.service) {
+            (LastSent::Tx, Some(p), _) => {
+                self.counters.downlink_resent += 1;
+                p.reply()
+            }
+            (LastSent::Service, _, Some(s)) => s.reply(),
+            _ => self.ack.reply(),
+        }
+    }
+
+    /// `main.c` for one packet taken from the receive queue, then the STM32's radiolink.
+    fn main_loop(&mut self, now: Instant, p: &[u8], broadcast: bool) {
+        match p {
+            [h, 0x03, cmd, v, ..] if is_null(*h) => {
+                self.radio_command(*cmd, *v);
+                return;
+            }
+            [h, 0xFE, _, ..] if is_null(*h) => {
+                self.counters.bootloader += 1;
+                return;
+            }
+            [h, b, ..] if is_null(*h) && b & 0xF0 == 0x80 => {
+                self.counters.p2p += 1;
+                return;
+            }
+            _ => {}
+        }
+        let null = !matches!(p.first(), Some(&h) if !is_null(h));
+        if broadcast {
+            // SYSLINK_RADIO_RAW_BROADCAST: best effort, nothing handed back.
+            if !null {
+                self.counters.delivered += 1;
+                self.device.uplink_broadcast(now, p);
+            }
+            return;
+        }
+        // SYSLINK_RADIO_RAW: "If a radio packet is received, one can be sent" (radiolink.c),
+        // before the device has processed this packet; the nRF51 queues it if there is room.
+        if let Some(d) = self.device.downlink() {
+            if self.txq.len() < TX_QUEUE_LEN {
+                self.txq.push_back(Buf::from_packet(&d));
+            } else {
+                self.counters.downlink_dropped += 1;
+            }
+        }
+        if !null {
+            self.counters.delivered += 1;
+            self.device.uplink(now, p);
+        }
+    }
+
+    /// `handleRadioCmd` (`main.c`).
+    fn radio_command(&mut self, cmd: u8, value: u8) {
+        self.counters.radio_commands += 1;
+        match cmd {
+            // esbSetChannel tests the *current* channel (`if (channel < 126)`), not the new one.
+            1 if self.channel < 126 => self.channel = value,
+            // esbInit switches on 0-2 only; another code leaves the radio at its old rate.
+            2 => {
+                if let r @ (RateCode::R250K | RateCode::R1M | RateCode::R2M) =
+                    RateCode::from_code(value)
+                {
+                    self.rate = r;
+                }
+            }
+            // 3 = TX power: no effect on the emulated air.
             _ => {}
         }
     }
@@ -140,135 +324,209 @@ impl<D: CrtpDevice> AirPeer for Nrf51<D> {
         if self.silent || !self.hears(f) {
             return None;
         }
-        let Some(&h) = f.payload.first() else {
-            return Some(AirReply::empty());
-        };
         if f.address == BROADCAST_ADDRESS {
+            // Local address 1: queued for the main loop, "broadcast => no ack".
             self.counters.broadcasts += 1;
-            if !is_null(h) {
-                self.deliver(now, f.payload);
-            }
+            self.main_loop(now, f.payload, true);
             return None;
         }
+        let p = f.payload;
+        let Some(&h) = p.first() else {
+            // The firmware would test a stale byte here; answer without payload, change nothing.
+            return Some(AirReply::empty());
+        };
         self.counters.acks += 1;
-        if is_null(h) {
-            if let [_, 0x05, on @ (0 | 1)] = f.payload {
+        let null = is_null(h);
+        match p {
+            [_, b, ..] if null && b & 0xF0 == 0x80 => {
+                // P2P: acked at once with a zero-length ack (setupTx(false, true) empties
+                // ackPacket), sequence bits untouched.
+                self.ack = Buf::EMPTY;
+                self.main_loop(now, p, false);
+                return Some(AirReply::empty());
+            }
+            [_, 0xFE, ..] if null => {
+                // Bootloader: a fresh ack right away, sequence bits untouched.
+                let r = self.fresh_ack();
+                self.main_loop(now, p, false);
+                return Some(r);
+            }
+            [_, 0x05, on] if null => {
                 self.counters.handshakes += 1;
-                self.safelink = *on == 1;
+                self.safelink = *on != 0;
+                self.service = Some(Buf::new(p));
+                let r = self.fresh_ack();
                 self.curr_up = true;
                 self.curr_down = true;
-                if let Some(p) = self.offered.take() {
-                    self.carry.get_or_insert(p);
-                }
-                return Some(AirReply::with_payload(f.payload));
+                return Some(r);
             }
-            self.radio_control(f.payload);
+            _ => {}
         }
-        if !self.safelink {
-            if !is_null(h) {
-                self.deliver(now, f.payload);
-            }
-            // Without safelink every ack takes a new packet: a lost ack loses it.
-            let next = self.carry.take().or_else(|| self.device.downlink());
-            if next.is_some() {
-                self.counters.downlink_sent += 1;
-            }
-            return Some(self.ack_with(next));
-        }
-        let up = h & 0x08 != 0;
-        if up != self.curr_up {
-            self.curr_up = up;
-            if !is_null(h) {
-                self.deliver(now, f.payload);
-            }
-        } else if !is_null(h) {
+        let fresh = !self.safelink || (h & UP_BIT != 0) != self.curr_up;
+        if fresh {
+            self.curr_up = !self.curr_up;
+        } else if !null {
             self.counters.duplicates += 1;
         }
-        let down = h & 0x04 != 0;
-        if down != self.curr_down {
-            self.curr_down = down;
-            self.offered = self.carry.take().or_else(|| self.device.downlink());
-            if self.offered.is_some() {
-                self.counters.downlink_sent += 1;
-            }
-        } else if self.offered.is_some() {
-            self.counters.downlink_resent += 1;
+        let reply = if !self.safelink || (h & DOWN_BIT != 0) != self.curr_down {
+            self.curr_down = !self.curr_down;
+            self.fresh_ack()
+        } else {
+            self.resend()
+        };
+        // The ack is chosen in the interrupt; the main loop handles the packet afterwards.
+        if fresh {
+            self.main_loop(now, p, false);
         }
-        Some(self.ack_with(self.offered))
+        Some(reply)
+    }
+}
+
+/// Packets kept per list by a default [`RecordingDevice`].
+pub const DEFAULT_HISTORY: usize = 64;
+/// Downlink packets a default [`RecordingDevice`] holds.
+pub const DEFAULT_DOWNLINK_CAPACITY: usize = 64;
+
+/// One uplink packet as a [`RecordingDevice`] received it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeardFrame {
+    at: Instant,
+    frame: Buf,
+}
+
+impl HeardFrame {
+    /// When it arrived.
+    pub fn at(&self) -> Instant {
+        self.at
+    }
+
+    /// The frame: header (with the host's link bits) and data.
+    pub fn bytes(&self) -> &[u8] {
+        self.frame.bytes()
+    }
+}
+
+/// Totals of a [`RecordingDevice`] (its lists keep only the newest packets).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RecordingCounts {
+    /// Unicast packets received.
+    pub delivered: u64,
+    /// Broadcast packets received.
+    pub broadcasts: u64,
+    /// Downlink packets taken by the nRF51.
+    pub downlink_taken: u64,
+}
+
+/// Why [`RecordingDevice::push_downlink`] refused a packet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum DownlinkRefused {
+    /// Not a CRTP frame (empty, or more than 30 data bytes).
+    #[error("not a CRTP frame: {0}")]
+    Malformed(CrtpError),
+    /// The queue is full.
+    #[error("downlink queue full ({capacity} packets)")]
+    Full {
+        /// Its capacity.
+        capacity: usize,
+    },
+}
+
+/// A [`CrtpDevice`] that records what it receives and sends what it is given: the STM32 of a
+/// Crazyflie that does nothing else. Both lists and the downlink queue are bounded, so it can run
+/// for ever (the oldest packets are forgotten; [`RecordingCounts`] keep the totals).
+#[derive(Debug, Clone)]
+pub struct RecordingDevice {
+    history: usize,
+    delivered: VecDeque<HeardFrame>,
+    broadcasts: VecDeque<HeardFrame>,
+    downlink_capacity: usize,
+    downlink: VecDeque<CrtpPacket>,
+    counts: RecordingCounts,
+}
+
+impl Default for RecordingDevice {
+    fn default() -> Self {
+        RecordingDevice::new(DEFAULT_HISTORY, DEFAULT_DOWNLINK_CAPACITY)
+    }
+}
+
+impl RecordingDevice {
+    /// Keeping the newest `history` packets per list and up to `downlink_capacity` queued
+    /// downlink packets.
+    pub fn new(history: usize, downlink_capacity: usize) -> Self {
+        RecordingDevice {
+            history,
+            delivered: VecDeque::new(),
+            broadcasts: VecDeque::new(),
+            downlink_capacity,
+            downlink: VecDeque::new(),
+            counts: RecordingCounts::default(),
+        }
+    }
+
+    /// The newest unicast packets received, oldest first (null packets never arrive).
+    pub fn delivered(&self) -> &VecDeque<HeardFrame> {
+        &self.delivered
+    }
+
+    /// The newest broadcast packets received, oldest first.
+    pub fn broadcasts(&self) -> &VecDeque<HeardFrame> {
+        &self.broadcasts
+    }
+
+    /// Totals.
+    pub fn counts(&self) -> RecordingCounts {
+        self.counts
+    }
+
+    /// Queue a downlink frame (header plus data; the nRF51 rewrites bit 2 under safelink).
+    pub fn push_downlink(&mut self, frame: &[u8]) -> Result<(), DownlinkRefused> {
+        let p = CrtpPacket::parse(frame).map_err(DownlinkRefused::Malformed)?;
+        if self.downlink.len() >= self.downlink_capacity {
+            return Err(DownlinkRefused::Full {
+                capacity: self.downlink_capacity,
+            });
+        }
+        self.downlink.push_back(p);
+        Ok(())
+    }
+
+    /// Downlink packets not yet handed to the nRF51.
+    pub fn downlink_pending(&self) -> usize {
+        self.downlink.len()
+    }
+
+    fn record(list: &mut VecDeque<HeardFrame>, history: usize, now: Instant, frame: &[u8]) {
+        if history == 0 {
+            return;
+        }
+        while list.len() >= history {
+            list.pop_front();
+        }
+        list.push_back(HeardFrame {
+            at: now,
+            frame: Buf::new(frame),
+        });
+    }
+}
+
+impl CrtpDevice for RecordingDevice {
+    fn uplink(&mut self, now: Instant, frame: &[u8]) {
+        self.counts.delivered += 1;
+        Self::record(&mut self.delivered, self.history, now, frame);
+    }
+
+    fn uplink_broadcast(&mut self, now: Instant, frame: &[u8]) {
+        self.counts.broadcasts += 1;
+        Self::record(&mut self.broadcasts, self.history, now, frame);
+    }
+
+    fn downlink(&mut self) -> Option<CrtpPacket> {
+        let p = self.downlink.pop_front()?;
+        self.counts.downlink_taken += 1;
+        Some(p)
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use radio::crtp::{CrtpHeader, CrtpPort};
-
-    #[derive(Default)]
-    struct Probe {
-        up: Vec<Vec<u8>>,
-        down: std::collections::VecDeque<CrtpPacket>,
-    }
-    impl CrtpDevice for Probe {
-        fn uplink(&mut self, _now: Instant, frame: &[u8]) {
-            self.up.push(frame.to_vec());
-        }
-        fn downlink(&mut self) -> Option<CrtpPacket> {
-            self.down.pop_front()
-        }
-    }
-
-    const ADDR: [u8; 5] = [0xE7, 0xE7, 0xE7, 0xE7, 0x01];
-
-    fn frame(payload: &[u8]) -> AirFrame<'_> {
-        AirFrame {
-            channel: 80,
-            rate: RateCode::R2M,
-            address: ADDR,
-            ack_requested: true,
-            payload,
-        }
-    }
-
-    #[test]
-    fn handshake_sequence_duplicates_and_resends() {
-        let mut n = Nrf51::new(Probe::default(), 80, RateCode::R2M, ADDR);
-        let p = CrtpPacket::new(CrtpHeader::new(CrtpPort::Console, 0), b"hi").unwrap();
-        n.device_mut().down.push_back(p);
-        let t = Instant::ZERO;
-        let r = n.receive(t, &frame(&[0xFF, 0x05, 0x01])).unwrap();
-        assert_eq!(r.payload(), &[0xFF, 0x05, 0x01]);
-        // Host up = 0, down = 0: new uplink, and the first downlink is offered with bit 2 = 0.
-        let r = n.receive(t, &frame(&[0x30, 1])).unwrap();
-        assert_eq!(r.payload(), &[0x00, b'h', b'i']);
-        // The ack was lost: the host resends the same bytes: duplicate, same downlink again.
-        let r = n.receive(t, &frame(&[0x30, 1])).unwrap();
-        assert_eq!(r.payload(), &[0x00, b'h', b'i']);
-        assert_eq!(n.device().up.len(), 1);
-        assert_eq!(n.counters().duplicates, 1);
-        // Host took it: up = 1, down = 1 → empty ack with bit 2 set.
-        let r = n.receive(t, &frame(&[0xFF])).unwrap();
-        assert_eq!(r.payload(), &[0xF7]);
-        assert_eq!(n.device().up.len(), 1, "null packets are never delivered");
-    }
-
-    #[test]
-    fn broadcasts_are_delivered_but_never_acked_and_other_addresses_ignored() {
-        let mut n = Nrf51::new(Probe::default(), 80, RateCode::R2M, ADDR);
-        let mut f = frame(&[0x6E, 1, 2, 3, 4, 5, 6, 7]);
-        f.address = BROADCAST_ADDRESS;
-        f.ack_requested = false;
-        assert!(n.receive(Instant::ZERO, &f).is_none());
-        f.address = [0xE7, 0xE7, 0xE7, 0xE7, 0x02];
-        assert!(n.receive(Instant::ZERO, &f).is_none());
-        assert_eq!(n.device().up.len(), 1);
-    }
-
-    #[test]
-    fn radio_control_retunes() {
-        let mut n = Nrf51::new(Probe::default(), 80, RateCode::R2M, ADDR);
-        n.receive(Instant::ZERO, &frame(&[0xFF, 0x03, 0x01, 42]))
-            .unwrap();
-        assert_eq!(n.tuning().0, 42);
-        assert!(n.receive(Instant::ZERO, &frame(&[0xFF])).is_none());
-    }
-}
+mod tests;
