@@ -1,5 +1,5 @@
-//! Link statistics against scripted ack patterns, and the link-lost rule in simulated time
-//! (a silent Crazyflie and a vanished dongle).
+//! Link statistics against scripted ack patterns. The link-lost rule against the emulated
+//! Crazyflie radio is in `cfsim/tests/link_stats.rs`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -7,11 +7,9 @@
     clippy::indexing_slicing
 )]
 
-use flocktime::{Clock, Duration, Instant, SimClock};
-use radio::dongle::*;
+use flocktime::{Duration, Instant};
 use radio::link::stats::Transaction;
-use radio::link::{Link, LinkConfig, LinkStats, StatsConfig};
-use std::sync::{Arc, Mutex};
+use radio::link::{LinkStats, StatsConfig};
 
 fn t(acked: bool, retries: u8) -> Transaction {
     Transaction {
@@ -98,64 +96,4 @@ fn rates_over_a_one_second_window() {
     let h = s.health(Instant::from_secs_f64(5.0));
     assert_eq!(h.uplink_rate_hz, 0.0);
     assert!(h.lost && h.quality == 0.0);
-}
-
-/// Tick a link at 1 kHz over the emulated CR2; from `cut` on, `fail` breaks the air or USB.
-fn lost_after(
-    fail: impl Fn(&mut Crazyradio<EmulatedCrazyradio>, &Arc<Mutex<SafelinkCf>>),
-) -> (Instant, Instant) {
-    let clock = SimClock::new();
-    let addr = [0xE7, 0xE7, 0xE7, 0xE7, 0x01];
-    let mut emu = EmulatedCrazyradio::new(DongleModel::CR2_LATEST, clock.clone(), 5);
-    let cf = Arc::new(Mutex::new(SafelinkCf::new(80, RateCode::R2M, addr)));
-    emu.add_peer(Box::new(cf.clone()), LinkModel::PERFECT);
-    let mut radio = Crazyradio::open(emu, DriverConfig::default()).unwrap();
-    let target = RadioTarget {
-        channel: 80,
-        rate: RateCode::R2M,
-        address: addr,
-    };
-    let mut link = Link::new(LinkConfig::default(), clock.now());
-    let cut = Instant::from_millis(500);
-    let mut k = 0u64;
-    loop {
-        k += 1;
-        clock.set(Instant::from_millis(k));
-        let now = clock.now();
-        if now == cut {
-            fail(&mut radio, &cf);
-        }
-        let (f, _) = link.transmit(now, Some(&[0x3C, 0, 0])).unwrap();
-        let r = radio.send(&target, f.bytes());
-        link.on_result(clock.now(), r.as_ref());
-        let now = clock.now();
-        if link.is_lost(now) {
-            assert!(now > cut, "lost before the cut");
-            return (link.stats().last_ack().unwrap(), now);
-        }
-        assert!(k < 5000);
-    }
-}
-
-#[test]
-fn link_lost_250_ms_after_last_ack_when_the_cf_goes_silent() {
-    let (last, lost) = lost_after(|_, cf| cf.lock().unwrap().silent = true);
-    let gap = lost - last;
-    eprintln!("silent CF: last ack {last}, lost at {lost}, gap {gap:?}");
-    assert!(
-        gap >= Duration::from_millis(250)
-            && gap <= Duration::from_millis(251) + Duration::from_micros(2200),
-        "{gap:?}"
-    );
-}
-
-#[test]
-fn a_vanishing_dongle_surfaces_as_link_loss() {
-    let (last, lost) = lost_after(|radio, _| radio.backend_mut().set_plugged(false));
-    let gap = lost - last;
-    eprintln!("unplugged dongle: last ack {last}, lost at {lost}, gap {gap:?}");
-    assert!(
-        gap >= Duration::from_millis(250) && gap <= Duration::from_millis(251),
-        "{gap:?}"
-    );
 }

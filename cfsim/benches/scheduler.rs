@@ -3,7 +3,10 @@
 //! safelink Crazyflies at 200 Hz setpoints plus packed pose broadcasts, for 10 s of simulated
 //! time each. Prints the achieved transfer rate as a fraction of the model's capacity, setpoint
 //! delivery, and host CPU time per packet (scheduler alone, and the whole emulated loop).
+//! The Crazyflie radios are `cfsim::nrf::Nrf51` before a `RecordingDevice` (this bench lived in
+//! `radio/benches/` while radio had its own safelink emulation).
 
+use cfsim::nrf::{Nrf51, RecordingDevice};
 use flocktime::{Clock, Duration, Instant, SimClock};
 use radio::dongle::*;
 use radio::link::scheduler::{execute, PoseItem, Scheduler, SchedulerConfig, Transfer};
@@ -44,7 +47,14 @@ fn emulated(n: usize) -> Row {
     });
     let mut cfs = Vec::new();
     for i in 1..=n as u8 {
-        let cf = Arc::new(Mutex::new(SafelinkCf::new(80, RateCode::R2M, addr(i))));
+        // History for every setpoint of the run, so delivery can be counted from it.
+        let history = (RATE_HZ * SIM_SECONDS) as usize + 64;
+        let cf = Arc::new(Mutex::new(Nrf51::new(
+            RecordingDevice::new(history, 0),
+            80,
+            RateCode::R2M,
+            addr(i),
+        )));
         emu.add_peer(Box::new(cf.clone()), LinkModel::PERFECT);
         cfs.push(cf);
         let t = RadioTarget {
@@ -98,9 +108,10 @@ fn emulated(n: usize) -> Row {
         .map(|cf| {
             cf.lock()
                 .map(|c| {
-                    c.delivered
+                    c.device()
+                        .delivered()
                         .iter()
-                        .filter(|p| p.first().is_some_and(|h| h & 0xF3 == 0x70))
+                        .filter(|p| p.bytes().first().is_some_and(|h| h & 0xF3 == 0x70))
                         .count()
                 })
                 .unwrap_or(0)
