@@ -24,6 +24,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use cfsim::nrf::Nrf51;
 use flockd::config::Config;
 use flockd::runtime::stats::Histogram;
 use flockd::runtime::{Daemon, DaemonOptions, Trigger};
@@ -31,7 +32,7 @@ use flocktime::SystemClock;
 use radio::dongle::usb::{DeviceDescriptor, UsbBackend, UsbError};
 use radio::dongle::wire::INLINE_OUT_HEADER_LEN;
 use radio::dongle::{
-    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode, SafelinkCf,
+    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode,
 };
 use radio::uri::DongleSelector;
 
@@ -197,7 +198,7 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
         );
         for i in (d * PER_DONGLE)..((d + 1) * PER_DONGLE).min(n) {
             emu.add_peer(
-                Box::new(SafelinkCf::new(
+                Box::new(Nrf51::recording(
                     80,
                     RateCode::R2M,
                     [0xE7, 0xE7, 0xE7, 0xE7, 0x10 + i as u8],

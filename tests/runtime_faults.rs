@@ -164,7 +164,13 @@ fn battery_low_lands() {
     let mut pkt = vec![0x52, flockd::runtime::radio::TELEMETRY_BLOCK_ID, 1, 0, 0];
     pkt.extend_from_slice(&3.0f32.to_le_bytes());
     pkt.extend_from_slice(&0u16.to_le_bytes());
-    rig.cfs[0].lock().unwrap().cf.push_downlink(&pkt);
+    rig.cfs[0]
+        .lock()
+        .unwrap()
+        .cf
+        .device_mut()
+        .push_downlink(&pkt)
+        .unwrap();
     let t = rig.now();
     let landing = rig
         .run_until(at(21.0), |r| r.ls.control.state() == MissionState::Landing)

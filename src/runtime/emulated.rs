@@ -6,10 +6,10 @@
 //! The emulated Crazyflies do not fly: this exercises threads, keys, failsafes and timing, not
 //! physics (that is `flockd sim`).
 
+use cfsim::nrf::Nrf51;
 use flocktime::{Clock, Duration, Instant, SimClock, SystemClock};
 use radio::dongle::{
-    AirFrame, AirPeer, AirReply, Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio,
-    LinkModel, RateCode, SafelinkCf,
+    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode,
 };
 use radio::uri::{DataRate, DongleSelector, Uri};
 
@@ -43,11 +43,7 @@ pub fn emulated_dongles(
         };
         if let Some((_, emu)) = out.get_mut(k) {
             emu.add_peer(
-                Box::new(BoundedCf(SafelinkCf::new(
-                    u.channel.get(),
-                    rate,
-                    u.address.bytes(),
-                ))),
+                Box::new(Nrf51::recording(u.channel.get(), rate, u.address.bytes())),
                 LinkModel::PERFECT,
             );
         }
@@ -59,22 +55,6 @@ pub fn emulated_dongles(
                 .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))
         })
         .collect()
-}
-
-/// A safelink Crazyflie radio whose record of heard packets stays bounded (a long run would
-/// otherwise grow without end).
-struct BoundedCf(SafelinkCf);
-
-impl AirPeer for BoundedCf {
-    fn receive(&mut self, now: Instant, f: &AirFrame<'_>) -> Option<AirReply> {
-        let r = self.0.receive(now, f);
-        for v in [&mut self.0.delivered, &mut self.0.broadcasts] {
-            if v.len() > 64 {
-                v.drain(..32);
-            }
-        }
-        r
-    }
 }
 
 /// Every robot standing at its initial position, `rate_hz` frames per second.

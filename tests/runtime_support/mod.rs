@@ -4,6 +4,7 @@
 
 use std::sync::{Arc, Mutex};
 
+use cfsim::nrf::{Nrf51, RecordingDevice};
 use flockd::config::Config;
 use flockd::runtime::lockstep::LockStep;
 use flockd::runtime::radio::is_estop;
@@ -12,7 +13,7 @@ use flocktime::{Clock, Duration, Instant, SimClock};
 use radio::crtp::intent::ProtocolVersion;
 use radio::dongle::{
     AirFrame, AirPeer, AirReply, Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio,
-    LinkModel, RateCode, SafelinkCf,
+    LinkModel, RateCode,
 };
 use radio::uri::DongleSelector;
 
@@ -49,8 +50,8 @@ pub fn config(n: usize, dongle_of: impl Fn(usize) -> usize) -> Config {
 
 /// An emulated Crazyflie radio that records when it heard an emergency stop.
 pub struct RecCf {
-    /// The link layer.
-    pub cf: SafelinkCf,
+    /// The link layer, in front of a bounded recording device.
+    pub cf: Nrf51<RecordingDevice>,
     /// First emergency stop heard (unicast or broadcast), simulated time.
     pub estop_at: Option<Instant>,
     /// Setpoints (port 3) delivered.
@@ -59,37 +60,25 @@ pub struct RecCf {
 
 impl AirPeer for RecCf {
     fn receive(&mut self, now: Instant, f: &AirFrame<'_>) -> Option<AirReply> {
-        let before = self.cf.delivered.len();
+        let before = self.cf.device().counts().delivered;
         let r = self.cf.receive(now, f);
         if self.cf.silent {
             return r;
         }
         let any_estop =
             |p: &[u8]| is_estop(p, ProtocolVersion::LATEST) || is_estop(p, ProtocolVersion(11));
+        let fresh = self.cf.device().counts().delivered > before;
+        let last = self.cf.device().delivered().back().map(|p| p.bytes());
         let heard_estop = if f.address == radio::dongle::BROADCAST_ADDRESS {
             any_estop(f.payload)
         } else {
-            self.cf.delivered.len() > before
-                && self.cf.delivered.last().is_some_and(|p| any_estop(p))
+            fresh && last.is_some_and(any_estop)
         };
         if heard_estop && self.estop_at.is_none() {
             self.estop_at = Some(now);
         }
-        if self.cf.delivered.len() > before
-            && self
-                .cf
-                .delivered
-                .last()
-                .is_some_and(|p| p.first().is_some_and(|h| h >> 4 == 3))
-        {
+        if fresh && last.is_some_and(|p| p.first().is_some_and(|h| h >> 4 == 3)) {
             self.setpoints += 1;
-        }
-        // Keep memory bounded in long runs.
-        if self.cf.delivered.len() > 64 {
-            self.cf.delivered.drain(..32);
-        }
-        if self.cf.broadcasts.len() > 64 {
-            self.cf.broadcasts.drain(..32);
         }
         r
     }
@@ -108,7 +97,7 @@ pub fn dongle(
     let mut cfs = Vec::new();
     for &id in ids {
         let cf = Arc::new(Mutex::new(RecCf {
-            cf: SafelinkCf::new(80, RateCode::R2M, [0xE7, 0xE7, 0xE7, 0xE7, id]),
+            cf: Nrf51::recording(80, RateCode::R2M, [0xE7, 0xE7, 0xE7, 0xE7, id]),
             estop_at: None,
             setpoints: 0,
         }));

@@ -1,7 +1,7 @@
 //! The air side of the emulated Crazyradio: the [`AirPeer`] trait emulated Crazyflies implement,
-//! the per-peer [`LinkModel`] (seeded loss, RSSI), a [`ScriptedPeer`] for driver tests and
-//! [`SafelinkCf`], an emulation of the Crazyflie's nRF51 radio link layer (safelink handshake and
-//! sequence bits, null packets, broadcast address). The simulator's full Crazyflie lives elsewhere.
+//! the per-peer [`LinkModel`] (seeded loss, RSSI) and a [`ScriptedPeer`] for driver tests. The
+//! emulated Crazyflie radio (the nRF51 link layer: safelink, sequence bits, null packets,
+//! broadcasts) is `cfsim::nrf::Nrf51` in the `flockd-cfsim` crate, which depends on this one.
 
 use super::driver::BROADCAST_ADDRESS;
 use super::wire::{RateCode, MAX_RADIO_PAYLOAD};
@@ -100,10 +100,6 @@ impl Default for LinkModel {
     }
 }
 
-fn is_null_header(h: u8) -> bool {
-    h & 0xF3 == 0xF3
-}
-
 /// Where a peer listens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Tuning {
@@ -166,120 +162,6 @@ impl AirPeer for ScriptedPeer {
         }
         self.heard.push(f.payload.to_vec());
         Some(self.replies.pop_front().unwrap_or_default())
-    }
-}
-
-/// An emulation of the Crazyflie nRF51 link layer (protocol notes §3.4-§3.5): the safelink
-/// handshake `FF 05 01`/`FF 05 00`, 1-bit sequence numbers both ways (duplicates dropped but acked,
-/// downlink resent until the host flips its bit), null packets never delivered, empty acks
-/// `F3 | down << 2`, broadcasts heard and never acked. Uplink deliveries and the downlink queue are
-/// what the STM32 would see.
-#[derive(Debug, Clone)]
-pub struct SafelinkCf {
-    tuning: Tuning,
-    safelink: bool,
-    curr_up: bool,
-    curr_down: bool,
-    offered: Option<AirReply>,
-    downlink: VecDeque<AirReply>,
-    /// Uplink packets handed to the STM32, in order (null packets excluded).
-    pub delivered: Vec<Vec<u8>>,
-    /// Broadcast packets heard.
-    pub broadcasts: Vec<Vec<u8>>,
-    /// When true the CF hears nothing (out of range / off).
-    pub silent: bool,
-}
-
-impl SafelinkCf {
-    /// A CF listening on `channel`/`rate`/`address`.
-    pub fn new(channel: u8, rate: RateCode, address: [u8; 5]) -> Self {
-        SafelinkCf {
-            tuning: Tuning {
-                channel,
-                rate,
-                address,
-            },
-            safelink: false,
-            curr_up: false,
-            curr_down: false,
-            offered: None,
-            downlink: VecDeque::new(),
-            delivered: Vec::new(),
-            broadcasts: Vec::new(),
-            silent: false,
-        }
-    }
-
-    /// Queue a downlink packet (CRTP header plus data, bits 2-3 are overwritten on the air).
-    pub fn push_downlink(&mut self, packet: &[u8]) {
-        self.downlink.push_back(AirReply::with_payload(packet));
-    }
-
-    /// Downlink packets not yet taken by the host (the offered one included).
-    pub fn downlink_pending(&self) -> usize {
-        self.downlink.len() + usize::from(self.offered.is_some())
-    }
-
-    /// Whether safelink is on.
-    pub fn safelink(&self) -> bool {
-        self.safelink
-    }
-
-    fn stamped(&self, r: Option<AirReply>) -> AirReply {
-        let down = u8::from(self.curr_down) << 2;
-        match r {
-            Some(mut p) => {
-                if let Some(h) = p.buf.first_mut() {
-                    *h = (*h & !0x04) | down;
-                }
-                p
-            }
-            None => AirReply::with_payload(&[0xF3 | down]),
-        }
-    }
-}
-
-impl AirPeer for SafelinkCf {
-    fn receive(&mut self, _now: Instant, f: &AirFrame<'_>) -> Option<AirReply> {
-        if self.silent || !self.tuning.hears(f) {
-            return None;
-        }
-        if f.address == BROADCAST_ADDRESS {
-            self.broadcasts.push(f.payload.to_vec());
-            return None;
-        }
-        let Some(&h) = f.payload.first() else {
-            return Some(AirReply::empty());
-        };
-        if let [_, 0x05, on @ (0 | 1)] = f.payload {
-            if is_null_header(h) {
-                self.safelink = *on == 1;
-                self.curr_up = true;
-                self.curr_down = true;
-                self.offered = None;
-                return Some(AirReply::with_payload(f.payload));
-            }
-        }
-        if !self.safelink {
-            if !is_null_header(h) {
-                self.delivered.push(f.payload.to_vec());
-            }
-            let r = self.downlink.pop_front();
-            return Some(self.stamped(r));
-        }
-        let up = h & 0x08 != 0;
-        if up != self.curr_up {
-            self.curr_up = !self.curr_up;
-            if !is_null_header(h) {
-                self.delivered.push(f.payload.to_vec());
-            }
-        }
-        let down = h & 0x04 != 0;
-        if down != self.curr_down {
-            self.curr_down = !self.curr_down;
-            self.offered = self.downlink.pop_front();
-        }
-        Some(self.stamped(self.offered))
     }
 }
 

@@ -19,7 +19,7 @@ pub use driver::{
     Ack, ChannelSet, Crazyradio, DriverConfig, RadioTarget, BROADCAST_ADDRESS, DEFAULT_ADDRESS,
 };
 pub use emulated::{DongleModel, EmulatedCrazyradio, TimingModel, TransferLog};
-pub use emulated_air::{AirFrame, AirPeer, AirReply, LinkModel, SafelinkCf, ScriptedPeer};
+pub use emulated_air::{AirFrame, AirPeer, AirReply, LinkModel, ScriptedPeer};
 pub use rusb_backend::{list_dongles, DongleInfo, RusbBackend};
 pub use scan::{scan, ScanHit, ScanReport};
 pub use usb::{DeviceDescriptor, UsbBackend, UsbError, UsbErrorKind, UsbOp};
