@@ -7,7 +7,8 @@
 //! are in [`udp_server`] (cflib's SITL format).
 //!
 //! Submodules: [`toc`] (tables and CRC), [`params`] (param store), [`logging`] (log blocks),
-//! `services` (per-port request handling), [`nrf`] (safelink `AirPeer`).
+//! `services` (per-port request handling), [`nrf`] (the nRF51 safelink `AirPeer` and a bounded
+//! `RecordingDevice`).
 
 #![deny(missing_docs)]
 
