@@ -255,6 +255,7 @@ fn sim(
         out_dir: out,
         seed,
         progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        ..Default::default()
     };
     let r = flockd::sim::run::run(&config, &text, &name, &opts).context("simulation failed")?;
     print!("{}", flockd::sim::run::report(&name, &r));

@@ -35,6 +35,7 @@ fn sim(config: &str, out: &Path, seed: Option<u64>) -> SimResult {
             out_dir: Some(out.to_path_buf()),
             seed,
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap()

@@ -32,6 +32,7 @@ fn fly(name: &str, faults: &str) -> (Vec<(f64, String)>, String) {
             out_dir: Some(dir.clone()),
             seed: None,
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap();

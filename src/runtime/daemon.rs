@@ -30,7 +30,7 @@ use super::control::{ControlShell, Trigger};
 use super::mocap::run_mocap_thread;
 use super::radio::{RadioCore, RadioShell};
 use super::recorder::{record_channel, run_recorder_thread, template_frame, RecordReceiver};
-use super::shell::run_thread;
+use super::shell::{run_thread, RealPacer};
 use super::toc_cache::TocCache;
 use super::wires::{ExitReason, Lifecycle, OperatorPort, Wiring};
 use super::RuntimeError;
@@ -478,7 +478,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
                 super::priority::raise_current(super::priority::RtThread::Radio);
                 guarded(&n2, &lf, &o, false, || {
                     let ck = Arc::clone(shell.clock());
-                    run_thread(&mut shell, ck.as_ref(), &lf);
+                    run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
                     shell.flush();
                 })
             })?);
@@ -489,7 +489,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
                 super::priority::raise_current(super::priority::RtThread::Radio);
                 guarded("flockd-udp", &lf, &o, false, || {
                     let ck = Arc::clone(shell.clock());
-                    run_thread(&mut shell, ck.as_ref(), &lf);
+                    run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
                 })
             })?);
         }
@@ -531,7 +531,7 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
             threads.push(spawn_named("flockd-control", move || {
                 super::priority::raise_current(super::priority::RtThread::Control);
                 guarded("flockd-control", &lf, &o, true, || {
-                    run_thread(&mut control, clock.as_ref(), &lf);
+                    run_thread(&mut control, &mut RealPacer::new(clock.as_ref(), &lf));
                     let _ = tx.send(control.stats().summary());
                     drop(control); // hangs up the recorder feed
                 })
@@ -544,6 +544,85 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
             threads,
             control_summary: Some(rx),
         })
+    }
+}
+
+/// The daemon's threads running under virtual time ([`Daemon::spawn_virtual`]).
+pub struct VirtualRun<B: UsbBackend> {
+    control: JoinHandle<ControlShell>,
+    radios: Vec<JoinHandle<RadioShell<DongleLane<B>>>>,
+}
+
+impl<B: UsbBackend> std::fmt::Debug for VirtualRun<B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VirtualRun")
+            .field("radios", &self.radios.len())
+            .finish()
+    }
+}
+
+impl<B: UsbBackend> VirtualRun<B> {
+    /// Wait for the threads (after `VirtualTime::run` returned) and take their shells back.
+    pub fn join(self) -> Result<(ControlShell, Vec<RadioShell<DongleLane<B>>>), RuntimeError> {
+        let control = self
+            .control
+            .join()
+            .map_err(|_| RuntimeError::Internal("control thread panicked"))?;
+        let mut radios = Vec::with_capacity(self.radios.len());
+        for h in self.radios {
+            radios.push(
+                h.join()
+                    .map_err(|_| RuntimeError::Internal("radio thread panicked"))?,
+            );
+        }
+        Ok((control, radios))
+    }
+}
+
+impl<B: UsbBackend + Send + 'static> Daemon<B> {
+    /// Start the control and dongle-lane threads — the same thread bodies as [`Self::spawn`] —
+    /// under virtual time: lane `i` reads `lane_clocks[i]`, the control thread the global clock
+    /// of `vt`. Drive them with `VirtualTime::run`, then [`VirtualRun::join`]. `udp://` lanes, a
+    /// mocap source and a recorder thread cannot run in virtual time.
+    pub fn spawn_virtual(
+        self,
+        vt: &Arc<super::vtime::VirtualTime>,
+        lane_clocks: Vec<flocktime::SimClock>,
+    ) -> Result<VirtualRun<B>, RuntimeError> {
+        if self.udp.is_some() || self.mocap.is_some() || self.recorder.is_some() {
+            return Err(RuntimeError::Internal(
+                "virtual time runs dongle lanes only (no udp:// links, mocap source or recorder thread)",
+            ));
+        }
+        if lane_clocks.len() != self.radios.len() {
+            return Err(RuntimeError::Internal(
+                "one simulated clock per dongle lane",
+            ));
+        }
+        let mut control = self.control;
+        let mut pacer = vt.register(super::shell::Shell::bell(&control).clone(), None);
+        let control = std::thread::Builder::new()
+            .name("flockd-control".into())
+            .spawn(move || {
+                run_thread(&mut control, &mut pacer);
+                control
+            })
+            .map_err(|e| RuntimeError::Spawn("flockd-control".into(), e.kind()))?;
+        let mut radios = Vec::with_capacity(self.radios.len());
+        for (i, (mut shell, clock)) in self.radios.into_iter().zip(lane_clocks).enumerate() {
+            let mut pacer = vt.register(super::shell::Shell::bell(&shell).clone(), Some(clock));
+            let name = format!("flockd-radio-{i}");
+            radios.push(
+                std::thread::Builder::new()
+                    .name(name.clone())
+                    .spawn(move || {
+                        run_thread(&mut shell, &mut pacer);
+                        shell
+                    })
+                    .map_err(|e| RuntimeError::Spawn(name, e.kind()))?,
+            );
+        }
+        Ok(VirtualRun { control, radios })
     }
 }
 

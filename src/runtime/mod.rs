@@ -15,7 +15,8 @@
 //! stats), [`services`] + [`toc_cache`] (the Crazyflie services at connect: firmware
 //! parameters, the telemetry log block, TOCs cached on disk by CRC), [`daemon`] (build with
 //! injected seams, spawn, shutdown; the real seams), [`lockstep`] (the shells stepped in one
-//! thread under simulated time), [`emulated`] (emulated dongles and mocap for `--emulated`). The
+//! thread under simulated time), [`vtime`] (the real thread bodies run one step at a time in
+//! simulated time), [`emulated`] (emulated dongles and mocap for `--emulated`). The
 //! operator side lives in `crate::operator`.
 
 pub mod control;
@@ -31,6 +32,7 @@ pub mod shell;
 pub mod stats;
 pub mod status;
 pub mod toc_cache;
+pub mod vtime;
 pub mod wires;
 
 pub use control::{ControlShell, Trigger};

@@ -21,6 +21,7 @@ use crate::record::summary::{PushWindow, UavSummary};
 use crate::record::RecordError;
 use crate::runtime::lockstep::LockStep;
 use crate::runtime::recorder::{RecordSink, TickView};
+use crate::runtime::vtime::VirtualTime;
 use crate::runtime::{Daemon, DaemonOptions, RuntimeError};
 
 /// Default scenario length when the config gives none, s.
@@ -38,6 +39,21 @@ pub struct SimOptions {
     pub seed: Option<u64>,
     /// Print progress to stderr.
     pub progress: bool,
+    /// How the daemon's shells are driven (default: the lock-step executor).
+    pub driver: SimDriver,
+    /// Keep every USB OUT transfer each emulated dongle receives ([`SimResult::usb_out`]).
+    pub record_usb_out: bool,
+}
+
+/// How `flockd sim` drives the daemon's shells in simulated time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SimDriver {
+    /// Every shell stepped in this thread (`runtime::lockstep`): the fast default.
+    #[default]
+    LockStep,
+    /// The live daemon's own thread bodies on OS threads, one step at a time in virtual time
+    /// (`runtime::vtime`): slower, and step for step the same as [`SimDriver::LockStep`].
+    Threads,
 }
 
 /// Why a run failed.
@@ -69,6 +85,8 @@ pub struct SimResult {
     pub wall: std::time::Duration,
     /// Final mission state.
     pub final_state: &'static str,
+    /// Per dongle, every USB OUT transfer with its simulated time (when recorded).
+    pub usb_out: Vec<Vec<(Instant, Vec<u8>)>>,
 }
 
 /// The pose-quality settings the simulator's ground station uses: those of the config, at the
@@ -245,26 +263,40 @@ pub fn run(
     daemon.control_mut().set_sink(Box::new(SimSink {
         state: Arc::clone(&state),
     }));
-    let mut ls = LockStep::new(daemon, clock, lane_clocks)?;
-    world.connect_mocap(ls.mocap_ports());
+    world.connect_mocap(daemon.mocap_ports());
+    if opts.record_usb_out {
+        world.record_usb_out();
+    }
     let end = Instant::ZERO + period * u32::try_from(n_ticks).unwrap_or(u32::MAX);
     let progress_every = (n_ticks / 20).max(1);
     let failed = |st: &Arc<Mutex<SinkState>>| st.lock().map_or(true, |g| g.error.is_some());
-    ls.run_while(end, &mut world, |ls| {
-        let k = ls.control.core().ticks();
-        if opts.progress && k % progress_every == 0 {
-            eprint!(
-                "\rsim {name}: {:5.1} / {:.1} s  [{}]   ",
-                crate::record::run::rel_s(ls.now(), t0),
-                duration.as_secs_f64(),
-                ls.control.state().name()
-            );
+    let (control, radios) = match opts.driver {
+        SimDriver::LockStep => {
+            let mut ls = LockStep::new(daemon, clock, lane_clocks)?;
+            ls.run_while(end, &mut world, |ls| {
+                let k = ls.control.core().ticks();
+                if opts.progress && k % progress_every == 0 {
+                    eprint!(
+                        "\rsim {name}: {:5.1} / {:.1} s  [{}]   ",
+                        crate::record::run::rel_s(ls.now(), t0),
+                        duration.as_secs_f64(),
+                        ls.control.state().name()
+                    );
+                }
+                !failed(&state)
+            });
+            if opts.progress {
+                eprintln!();
+            }
+            (ls.control, ls.radios)
         }
-        !failed(&state)
-    });
-    if opts.progress {
-        eprintln!();
-    }
+        SimDriver::Threads => {
+            let vt = VirtualTime::new(clock);
+            let threads = daemon.spawn_virtual(&vt, lane_clocks)?;
+            vt.run(end, &mut world);
+            threads.join()?
+        }
+    };
     let (rec, error) = match state.lock() {
         Ok(mut g) => (g.rec.take(), g.error.take()),
         Err(_) => (None, None),
@@ -277,7 +309,7 @@ pub fn run(
             "run recorder lost",
         )));
     };
-    let core = ls.control.core();
+    let core = control.core();
     let final_state = core.state().name();
     let stability = crate::config::analysis::stability(c).ok();
     let bound = stability
@@ -286,7 +318,7 @@ pub fn run(
     let wc = world.counters();
     let q = core.ground().quality().stats();
     let (mut transfers, mut errors, mut batches) = (0, 0, 0);
-    for r in &ls.radios {
+    for r in &radios {
         let rc = r.core().counters();
         transfers += rc.transfers;
         errors += rc.errors;
@@ -307,7 +339,7 @@ pub fn run(
         "loop": {
             "mode": "lock-step",
             "period_us": period.as_micros(),
-            "deadline_misses": ls.control.stats().summary().deadline_misses,
+            "deadline_misses": control.stats().summary().deadline_misses,
             "wall_s": wall.as_secs_f64(),
         },
         "radio": {
@@ -333,6 +365,7 @@ pub fn run(
         ticks: n_ticks,
         wall,
         final_state,
+        usb_out: world.take_usb_out(),
     })
 }
 

@@ -343,6 +343,21 @@ impl World {
         std::mem::take(&mut self.radios)
     }
 
+    /// Keep every bulk OUT transfer each emulated dongle receives, with its simulated time.
+    pub fn record_usb_out(&self) {
+        for d in &self.dongles {
+            d.control.record_out();
+        }
+    }
+
+    /// The bulk OUT transfers recorded per dongle (taken).
+    pub fn take_usb_out(&self) -> Vec<Vec<(Instant, Vec<u8>)>> {
+        self.dongles
+            .iter()
+            .map(|d| d.control.take_out_log())
+            .collect()
+    }
+
     /// Publish each mocap frame into the daemon's slot when it arrives.
     pub fn connect_mocap(&mut self, ports: MocapPorts) {
         self.mocap_out = Some(ports);

@@ -1,0 +1,222 @@
+//! Issue 10, "One pipeline, three drivers": the simulator, the live daemon's thread bodies and
+//! replay run the same control core and Step 5.
+//! - Experiment 3 through the lock-step simulator and through the live thread shells (real OS
+//!   threads, virtual time): every emulated dongle receives the same USB OUT bytes at the same
+//!   simulated instants.
+//! - The simulator streams the *measured* poses (what the controller used), not the true ones.
+//! - Replay reproduces the radio batches byte for byte and catches a one-bit change in a
+//!   recorded mocap pose.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use std::path::{Path, PathBuf};
+
+use flockd::config::Config;
+use flockd::sim::run::{run, SimDriver, SimOptions, SimResult};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("flockd-r10-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Experiment 3 (seed 3), shortened to `duration_s` when given.
+fn exp3(duration_s: Option<f64>) -> (Config, String) {
+    let mut text = std::fs::read_to_string(root().join("config/experiment-3.yaml")).unwrap();
+    if let Some(d) = duration_s {
+        text = text.replace("duration_s: 35", &format!("duration_s: {d}"));
+        assert!(
+            text.contains(&format!("duration_s: {d}")),
+            "exp 3 has a duration"
+        );
+    }
+    let cfg = Config::from_yaml_str(&text, root().join("config")).unwrap();
+    (cfg, text)
+}
+
+fn sim(cfg: &Config, text: &str, out: &Path, driver: SimDriver) -> SimResult {
+    run(
+        cfg,
+        text,
+        "experiment-3",
+        &SimOptions {
+            out_dir: Some(out.to_path_buf()),
+            seed: Some(3),
+            progress: false,
+            driver,
+            record_usb_out: true,
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn r10_lockstep_simulator_and_thread_shells_send_identical_usb_bytes() {
+    let (cfg, text) = exp3(None);
+    let (a, b) = (tmp("lockstep"), tmp("threads"));
+    let ls = sim(&cfg, &text, &a, SimDriver::LockStep);
+    let th = sim(&cfg, &text, &b, SimDriver::Threads);
+    assert_eq!(ls.final_state, th.final_state);
+    assert_eq!(ls.usb_out.len(), th.usb_out.len(), "dongles");
+    let period_us = cfg.controller.rate_hz.period().as_micros() as u64;
+    for (d, (x, y)) in ls.usb_out.iter().zip(&th.usb_out).enumerate() {
+        assert!(x.len() > 10_000, "dongle {d}: {} transfers", x.len());
+        if let Some(k) = x.iter().zip(y).position(|(p, q)| p != q) {
+            panic!(
+                "dongle {d}: transfer {k} differs at tick {} ({}): lock-step {:02X?}, threads {:02X?}",
+                x[k].0.as_micros() / period_us,
+                x[k].0,
+                x[k].1,
+                y.get(k).map(|t| &t.1)
+            );
+        }
+        assert_eq!(x.len(), y.len(), "dongle {d}: transfer count");
+        let ticks = x.last().unwrap().0.as_micros() / period_us;
+        println!(
+            "dongle {d}: {} USB OUT transfers over {ticks} control ticks, identical",
+            x.len()
+        );
+    }
+    // Same run folder, byte for byte.
+    for f in ["ticks.csv", "trust.csv", "inputs.bin", "uplink.bin"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+/// The packed pose items (id, x, y, z in mm) of every tick in `uplink.bin`.
+fn pose_items(dir: &Path) -> Vec<Vec<(u8, [i16; 3])>> {
+    let bytes = std::fs::read(dir.join("uplink.bin")).unwrap();
+    assert_eq!(&bytes[..14], b"FLOCKD-UPLINK\0");
+    let mut p = 18;
+    let mut ticks = Vec::new();
+    while p < bytes.len() {
+        let n = u32::from_le_bytes(bytes[p..p + 4].try_into().unwrap()) as usize;
+        p += 4;
+        let end = p + n;
+        let mut items = Vec::new();
+        while p < end {
+            p += 8; // kill epoch
+            let links = bytes[p] as usize;
+            p += 1;
+            for _ in 0..2 * links {
+                p += 1 + bytes[p] as usize;
+            }
+            let nb = bytes[p] as usize;
+            p += 1;
+            for _ in 0..nb {
+                let len = bytes[p] as usize;
+                let f = &bytes[p + 1..p + 1 + len];
+                assert_eq!(&f[..2], &[0x6D, 9], "packed ext-pose broadcast");
+                for it in f[2..].chunks(11) {
+                    let mm = |k: usize| i16::from_le_bytes([it[k], it[k + 1]]);
+                    items.push((it[0], [mm(1), mm(3), mm(5)]));
+                }
+                p += 1 + len;
+            }
+        }
+        ticks.push(items);
+    }
+    ticks
+}
+
+#[test]
+fn r10_the_simulator_streams_measured_not_true_poses() {
+    let (cfg, text) = exp3(Some(12.0));
+    let dir = tmp("measured");
+    sim(&cfg, &text, &dir, SimDriver::LockStep);
+    let items = pose_items(&dir);
+    let csv = std::fs::read_to_string(dir.join("ticks.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    let n = cfg.robots.len();
+    assert_eq!(rows.len(), items.len() * n);
+    let ids: Vec<u8> = cfg
+        .robots
+        .iter()
+        .map(|r| match &r.uri {
+            radio::uri::Uri::Radio(u) => u.address.cf_id(),
+            _ => panic!("radio robots"),
+        })
+        .collect();
+    let mm = |s: &str| (s.parse::<f64>().unwrap() * 1000.0).round() as i16;
+    let (mut streamed, mut equal_measured, mut equal_true) = (0, 0, 0);
+    for (k, tick) in items.iter().enumerate() {
+        for (id, pos) in tick {
+            let uav = ids.iter().position(|i| i == id).unwrap();
+            let row = &rows[k * n + uav];
+            let measured = [mm(&row[3]), mm(&row[4]), mm(&row[5])];
+            let truth = [mm(&row[9]), mm(&row[10]), mm(&row[11])];
+            streamed += 1;
+            equal_measured += usize::from(*pos == measured);
+            equal_true += usize::from(*pos == truth);
+        }
+    }
+    println!(
+        "{streamed} poses streamed: {equal_measured} equal the measured pose, {equal_true} the true one"
+    );
+    assert!(streamed > 1000);
+    assert_eq!(
+        equal_measured, streamed,
+        "every pose sent is the measured one"
+    );
+    assert!(
+        equal_true * 4 < streamed,
+        "5 mm noise: most measured poses differ from the truth"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn r10_replay_matches_the_radio_batches_and_catches_a_one_bit_pose_change() {
+    let (cfg, text) = exp3(Some(12.0));
+    let dir = tmp("replay");
+    let r = sim(&cfg, &text, &dir, SimDriver::LockStep);
+    let rep = flockd::replay::replay(&dir).unwrap();
+    assert!(rep.exact(), "{rep:?}");
+    assert_eq!(rep.batches, r.ticks, "every tick's radio batches compared");
+
+    // Flip the lowest bit of one recorded mocap position: the x of cf1 measured at a tick in
+    // consensus (it appears in inputs.bin as the body's f64 bits).
+    let csv = std::fs::read_to_string(dir.join("ticks.csv")).unwrap();
+    let row = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains(",consensus,"))
+        .nth(300)
+        .unwrap()
+        .to_owned();
+    let x: f64 = row.split(',').nth(3).unwrap().parse().unwrap();
+    let mut inputs = std::fs::read(dir.join("inputs.bin")).unwrap();
+    let needle = x.to_bits().to_le_bytes();
+    let at = inputs
+        .windows(8)
+        .position(|w| w == needle)
+        .expect("the measured x is in inputs.bin");
+    inputs[at] ^= 1;
+    std::fs::write(dir.join("inputs.bin"), &inputs).unwrap();
+    let rep = flockd::replay::replay(&dir).unwrap();
+    println!("{rep:?}");
+    assert!(!rep.exact());
+    let first = rep.first_mismatch.unwrap();
+    assert!(
+        first.contains("x_m") || first.contains("radio batches"),
+        "{first}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
