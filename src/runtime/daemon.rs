@@ -547,6 +547,9 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
     }
 }
 
+/// The control shell and the dongle lanes' shells, as the threads hand them back.
+pub type Shells<B> = (ControlShell, Vec<RadioShell<DongleLane<B>>>);
+
 /// The daemon's threads running under virtual time ([`Daemon::spawn_virtual`]).
 pub struct VirtualRun<B: UsbBackend> {
     control: JoinHandle<ControlShell>,
@@ -563,7 +566,7 @@ impl<B: UsbBackend> std::fmt::Debug for VirtualRun<B> {
 
 impl<B: UsbBackend> VirtualRun<B> {
     /// Wait for the threads (after `VirtualTime::run` returned) and take their shells back.
-    pub fn join(self) -> Result<(ControlShell, Vec<RadioShell<DongleLane<B>>>), RuntimeError> {
+    pub fn join(self) -> Result<Shells<B>, RuntimeError> {
         let control = self
             .control
             .join()
