@@ -220,3 +220,62 @@ fn r10_replay_matches_the_radio_batches_and_catches_a_one_bit_pose_change() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Experiment 3 with cf2's link cut for good at 20 s, under `action`; returns the state changes
+/// after 19 s and each UAV's true height at the end (25 s).
+fn link_cut(action: &str) -> (Vec<(f64, String)>, Vec<f64>) {
+    let (_, text) = exp3(Some(25.0));
+    let text = format!(
+        "{text}  faults:\n    - {{ at_s: 20, uav: cf2, kind: link-outage }}\nfailsafe:\n  link_lost_action: {action}\n"
+    );
+    let cfg = Config::from_yaml_str(&text, root().join("config")).unwrap();
+    assert_eq!(
+        format!("{:?}", cfg.failsafe.link_lost_action).to_lowercase(),
+        action
+    );
+    let dir = tmp(&format!("link-{action}"));
+    sim(&cfg, &text, &dir, SimDriver::LockStep);
+    let mut states = Vec::new();
+    for line in std::fs::read_to_string(dir.join("events.jsonl"))
+        .unwrap()
+        .lines()
+    {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        if v["kind"] == "state" && v["t_s"].as_f64().unwrap() > 19.0 {
+            states.push((
+                v["t_s"].as_f64().unwrap(),
+                v["to"].as_str().unwrap().to_owned(),
+            ));
+        }
+    }
+    let csv = std::fs::read_to_string(dir.join("ticks.csv")).unwrap();
+    let last: Vec<f64> = csv
+        .lines()
+        .rev()
+        .take(3)
+        .map(|l| l.split(',').nth(11).unwrap().parse().unwrap())
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    (states, last.into_iter().rev().collect())
+}
+
+#[test]
+fn r10_link_lost_action_swarm_lands_everyone_in_the_simulator() {
+    let (states, z) = link_cut("swarm");
+    println!("swarm: {states:?}, final true z {z:?}");
+    let landing = states.iter().find(|s| s.1 == "landing").expect("lands");
+    assert!(landing.0 - 20.0 <= 0.3, "landing at {}", landing.0);
+    assert!(z[0] < 0.1 && z[2] < 0.1, "cf1 and cf3 landed: {z:?}");
+}
+
+#[test]
+fn r10_link_lost_action_uav_keeps_the_others_flying_in_the_simulator() {
+    let (states, z) = link_cut("uav");
+    println!("uav: {states:?}, final true z {z:?}");
+    assert!(states.is_empty(), "no state change: {states:?}");
+    assert!(
+        z[0] > 0.6 && z[2] > 0.6,
+        "cf1 and cf3 still at altitude: {z:?}"
+    );
+    assert!(z[1] < 0.1, "cf2's firmware cut its motors: {z:?}");
+}

@@ -47,6 +47,36 @@ fn link_cut_at_20s_starts_landing_within_300ms() {
 }
 
 #[test]
+fn r10_link_lost_action_uav_keeps_the_others_flying() {
+    let mut c = config(3, |_| 0);
+    c.failsafe.link_lost_action = flockd::config::LinkLostAction::Uav;
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    rig.cfs[1].lock().unwrap().cf.silent = true;
+    let before: Vec<u64> = rig
+        .cfs
+        .iter()
+        .map(|c| c.lock().unwrap().setpoints)
+        .collect();
+    let left = rig.run_until(at(21.0), |r| {
+        r.ls.control.state() != MissionState::Consensus
+    });
+    assert_eq!(left, None, "the swarm stays in consensus");
+    assert!(
+        !rig.ls.radios[0].core().link(1).unwrap().link_ok,
+        "cf2 is lost"
+    );
+    for i in [0, 2] {
+        assert!(
+            rig.cfs[i].lock().unwrap().setpoints > before[i] + 50,
+            "cf{} keeps flying under control",
+            i + 1
+        );
+    }
+}
+
+#[test]
 fn vicon_stopped_holds_then_lands() {
     let c = config(3, |_| 0);
     let mut rig = Rig::new(&c, 1, |_| 0);
