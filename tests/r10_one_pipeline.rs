@@ -279,3 +279,50 @@ fn r10_link_lost_action_uav_keeps_the_others_flying_in_the_simulator() {
     );
     assert!(z[1] < 0.1, "cf2's firmware cut its motors: {z:?}");
 }
+
+#[test]
+fn r10_a_live_run_through_the_real_threads_replays_exactly() {
+    use flockd::mission::OperatorCommand;
+    use flockd::runtime::emulated::{emulated_dongles, StandingMocap};
+    use flockd::runtime::{Daemon, DaemonOptions};
+    use std::sync::Arc;
+
+    let mut c = Config::load(root().join("config/lab.yaml")).unwrap();
+    c.mission.script.clear();
+    let dir = tmp("live");
+    let clock = flocktime::SystemClock::new();
+    let opts = DaemonOptions {
+        record_dir: Some(dir.clone()),
+        config_text: Some(std::fs::read_to_string(root().join("config/lab.yaml")).unwrap()),
+        ..DaemonOptions::default()
+    };
+    let dongles = emulated_dongles(&c, 1).unwrap();
+    let mocap = Box::new(StandingMocap::new(&c, clock.clone(), 200));
+    let handle = Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &opts)
+        .unwrap()
+        .spawn()
+        .unwrap();
+    let op = handle.operator().clone();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    op.command(OperatorCommand::TakeOff);
+    std::thread::sleep(std::time::Duration::from_millis(1200));
+    op.command(OperatorCommand::Quit);
+    let t = std::time::Instant::now();
+    while !op.exit_requested() && t.elapsed() < std::time::Duration::from_secs(10) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let dropped = handle
+        .counters()
+        .records_dropped
+        .load(std::sync::atomic::Ordering::Relaxed);
+    let report = handle.shutdown();
+    println!("{report:?}, {dropped} records dropped");
+    assert_eq!(dropped, 0, "the recorder kept up");
+    let rep = flockd::replay::replay(&dir).unwrap();
+    println!("{rep:?}");
+    assert!(rep.exact(), "{rep:?}");
+    assert!(rep.ticks > 200 && rep.batches == rep.ticks);
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    assert!(events.contains("taking_off"), "it took off: {events}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,7 +7,8 @@
 //! produced (`RadioBatch::encode_into`), so replay compares the bytes sent to every lane.
 //!
 //! Format of `inputs.bin`, version 2, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
-//! version, `u32` UAV count N; the setup (see [`RunSetup::write`]); then per tick: `u64` time
+//! version, `u32` UAV count N; the setup (time zero, pipeline and script start, the pose-quality
+//! settings, the mission script, the control core's settings: see `RunSetup::write`); then per tick: `u64` time
 //! (µs), `u8` frame count F, `u32` frames ingested but not recorded, F × { `u32` frame number,
 //! `u64` rx time, opt `u64` server latency, opt `u64` frame period, `u8` body count, bodies × {
 //! `u8` name length, name, 3 × `f64` position, 4 × `f64` quaternion w x y z, `u8` occluded } },
@@ -29,7 +30,7 @@ use flocktime::{Duration, Instant};
 use radio::crtp::intent::ProtocolVersion;
 
 use super::RecordError;
-use crate::mission::{OperatorCommand, Task};
+use crate::mission::{OperatorCommand, ScriptEntry, Task};
 
 /// Magic of `inputs.bin`.
 pub const MAGIC: &[u8; 14] = b"FLOCKD-INPUTS\0";
@@ -163,6 +164,8 @@ pub struct RunSetup {
     pub script_start: Instant,
     /// Pose-quality settings.
     pub quality: vicon::QualityConfig,
+    /// The mission script the run flew (`config.yaml`'s, unless the operator dropped it).
+    pub script: Vec<ScriptEntry>,
     /// The control core's settings.
     pub station: StationConfig,
 }
@@ -189,6 +192,11 @@ impl RunSetup {
         o.u32(q.resync_after_frames);
         o.f64(q.alpha);
         o.f64(q.beta);
+        o.u16(u16::try_from(self.script.len()).unwrap_or(u16::MAX));
+        for e in &self.script {
+            o.f64(e.at_s);
+            o.u8(command_code(e.command));
+        }
         let s = &self.station;
         o.u8(u8::try_from(s.names.len()).unwrap_or(u8::MAX));
         for n in &s.names {
@@ -248,6 +256,13 @@ impl RunSetup {
             alpha: i.f64()?,
             beta: i.f64()?,
         };
+        let entries = usize::from(i.u16()?);
+        let mut script = Vec::with_capacity(entries);
+        for _ in 0..entries {
+            let at_s = i.f64()?;
+            let command = command_of(i.u8()?).ok_or(InputsError::BadHeader)?;
+            script.push(ScriptEntry { at_s, command });
+        }
         let n = usize::from(i.u8()?);
         let mut names = Vec::with_capacity(n);
         for _ in 0..n {
@@ -287,6 +302,7 @@ impl RunSetup {
             pipeline_start,
             script_start,
             quality,
+            script,
             station: StationConfig {
                 names,
                 uplink: UplinkConfig {

@@ -161,7 +161,10 @@ fn run_meta(c: &Config, core: &ControlCore, title: &str, t0: Instant) -> RunMeta
 /// Build the control core for `c` as `setup` says (the daemon, the simulator and replay all
 /// build it here).
 pub fn build_core(c: &Config, setup: &RunSetup) -> Result<ControlCore, RuntimeError> {
-    let mut ground = crate::ground::ground_station(c, setup.quality, setup.pipeline_start)
+    let mut stages = crate::ground::stages(c).map_err(|e| RuntimeError::Ground(e.to_string()))?;
+    stages.script = crate::mission::MissionScript::new(setup.script.clone())
+        .map_err(|e| RuntimeError::Ground(e.to_string()))?;
+    let mut ground = crate::ground::GroundStation::new(stages, setup.quality, setup.pipeline_start)
         .map_err(|e| RuntimeError::Ground(e.to_string()))?;
     ground.set_script_start(setup.script_start);
     ControlCore::new(ground, setup.station.clone()).map_err(|e| RuntimeError::Ground(e.to_string()))
@@ -345,6 +348,11 @@ impl<B: UsbBackend> Daemon<B> {
             pipeline_start: now,
             script_start: opts.script_start.unwrap_or(now),
             quality: opts.quality.unwrap_or_else(|| quality_config(c)),
+            script: crate::ground::stages(c)
+                .map_err(|e| RuntimeError::Ground(e.to_string()))?
+                .script
+                .entries()
+                .to_vec(),
             station: StationConfig {
                 names: c.robots.iter().map(|r| r.name.clone()).collect(),
                 uplink: UplinkConfig {
