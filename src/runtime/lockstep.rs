@@ -16,25 +16,10 @@ use radio::link::DongleLane;
 use super::control::ControlShell;
 use super::daemon::Daemon;
 use super::radio::RadioShell;
+pub use super::shell::{Nobody, Participant};
 use super::shell::{Shell, Wake};
 use super::wires::{Lifecycle, MocapPorts, OperatorPort, Wiring};
 use super::RuntimeError;
-
-/// Something else that lives in simulated time (the simulated world).
-pub trait Participant {
-    /// Run at `now`; return when to run next.
-    fn step(&mut self, now: Instant) -> Instant;
-}
-
-/// A participant that never runs.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Nobody;
-
-impl Participant for Nobody {
-    fn step(&mut self, _now: Instant) -> Instant {
-        Instant::from_micros(u64::MAX)
-    }
-}
 
 #[derive(Debug, Clone, Copy)]
 struct Pending {

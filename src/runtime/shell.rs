@@ -37,6 +37,22 @@ pub trait Shell {
     fn bell(&self) -> &Doorbell;
 }
 
+/// Something else that lives in simulated time (the simulated world).
+pub trait Participant {
+    /// Run at `now`; return when to run next.
+    fn step(&mut self, now: Instant) -> Instant;
+}
+
+/// A participant that never runs.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Nobody;
+
+impl Participant for Nobody {
+    fn step(&mut self, _now: Instant) -> Instant {
+        Instant::from_micros(u64::MAX)
+    }
+}
+
 /// How a thread waits between steps: [`RealPacer`] on the system clock and real doorbells, or a
 /// virtual-time pacer that runs the threads one step at a time in simulated time
 /// (`super::vtime`).

@@ -12,8 +12,7 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
 use flocktime::{Clock, Instant, SimClock};
 
-use super::lockstep::Participant;
-use super::shell::{Pacer, Wake};
+use super::shell::{Pacer, Participant, Wake};
 use super::wires::Doorbell;
 
 #[derive(Debug, Clone)]
