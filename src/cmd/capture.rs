@@ -1,0 +1,63 @@
+//! `flockd capture`: record raw Vicon datagrams (UDP) or packets (DataStream) with their receive
+//! times into a file, then write what was captured (the recorder is `vicon::capture`).
+
+use std::io::Write;
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use vicon::capture::CaptureInput;
+
+use super::Protocol;
+
+/// The arguments of `flockd capture`.
+#[derive(Debug, Clone)]
+pub struct CaptureArgs {
+    /// `Udp`: listen on `bind`; `DataStream`: connect to `server`.
+    pub protocol: Protocol,
+    /// UDP bind address.
+    pub bind: SocketAddr,
+    /// Accept UDP datagrams only from this IP.
+    pub sender: IpAddr,
+    /// DataStream server.
+    pub server: SocketAddr,
+    /// Output file.
+    pub out: PathBuf,
+    /// Stop after this many seconds (finite, >= 0); `None`: until interrupted.
+    pub seconds: Option<f64>,
+}
+
+/// Why `flockd capture` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The source or the output file failed.
+    #[error("capture failed")]
+    Capture(#[source] vicon::Error),
+    /// The summary could not be written.
+    #[error("cannot write the summary")]
+    Output(#[from] std::io::Error),
+}
+
+/// Capture as `args` says; write the statistics to `out` when it stops.
+pub fn run(args: &CaptureArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let input = match args.protocol {
+        Protocol::Udp => CaptureInput::Udp(vicon::udp::source::UdpSourceConfig {
+            bind: args.bind,
+            sender_ip: args.sender,
+            sender_port: None,
+        }),
+        Protocol::DataStream => CaptureInput::DataStream(vicon::ds::client::DataStreamConfig {
+            server: args.server,
+            ..Default::default()
+        }),
+    };
+    let capture = vicon::capture::CaptureArgs {
+        input,
+        out: args.out.clone(),
+        duration: args.seconds.map(std::time::Duration::from_secs_f64),
+    };
+    let stop = AtomicBool::new(false);
+    let stats = vicon::capture::run_capture(&capture, &stop).map_err(Error::Capture)?;
+    writeln!(out, "capture: {stats:?} -> {}", args.out.display())?;
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! `flockd check CONFIG`: load a config and write what it means (the report itself is
+//! `crate::check::report`; this module only loads, reports and writes).
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use super::{load_config, InvalidConfig};
+
+/// The arguments of `flockd check`.
+#[derive(Debug, Clone)]
+pub struct CheckArgs {
+    /// The flockd YAML config.
+    pub config: PathBuf,
+}
+
+/// Why `flockd check` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The config does not load.
+    #[error(transparent)]
+    Config(#[from] InvalidConfig),
+    /// The report could not be written.
+    #[error("cannot write the report")]
+    Output(#[from] std::io::Error),
+}
+
+/// Validate `args.config` and write its report to `out`.
+pub fn run(args: &CheckArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let config = load_config(&args.config)?;
+    tracing::debug!(robots = config.robots.len(), "config loaded");
+    let report = crate::check::report(&config, &args.config.display().to_string());
+    out.write_all(report.as_bytes())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(rel: &str) -> CheckArgs {
+        CheckArgs {
+            config: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel),
+        }
+    }
+
+    #[test]
+    fn writes_the_report_of_a_good_config() {
+        let mut out = Vec::new();
+        run(&at("config/experiment-1.yaml"), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(
+            text.contains("eig(L+G): {0.5624, 3.6365, 8.8011}"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_bad_config_names_the_file_and_keeps_the_cause() {
+        let mut out = Vec::new();
+        let e = run(&at("fixtures/config/bad/bad-channel.yaml"), &mut out).unwrap_err();
+        assert!(out.is_empty());
+        assert!(e.to_string().starts_with("config "), "{e}");
+        assert!(
+            e.to_string().ends_with("bad-channel.yaml is invalid"),
+            "{e}"
+        );
+        let cause = std::error::Error::source(&e).map(ToString::to_string);
+        assert!(
+            cause.is_some_and(|c| c.contains("channel 130 is out of 0..=125")),
+            "{e:?}"
+        );
+    }
+}

@@ -1,0 +1,125 @@
+//! `flockd sim CONFIG`: fly the config's swarm in lock-step simulated time (`crate::sim::run`),
+//! or with `realtime` through the live daemon's threads (`crate::sim::realtime`), and write the
+//! run's summary. This module only resolves defaults, loads the config and writes.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::config::{Config, ConfigError};
+use crate::operator::OperatorOptions;
+use crate::sim::realtime::RealtimeError;
+use crate::sim::run::{SimError, SimOptions};
+
+use super::{load_config, InvalidConfig};
+
+/// The arguments of `flockd sim`.
+#[derive(Debug, Clone)]
+pub struct SimArgs {
+    /// The flockd YAML config.
+    pub config: PathBuf,
+    /// Run folder (default: `<recording.out_dir>/<config name>-seed<seed>`).
+    pub out: Option<PathBuf>,
+    /// RNG seed (default: the scenario's, else 1).
+    pub seed: Option<u64>,
+    /// Fly through the live daemon's real threads in real time.
+    pub realtime: bool,
+    /// Show progress on stderr (lock-step only).
+    pub progress: bool,
+}
+
+/// Why `flockd sim` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The config file cannot be read.
+    #[error("cannot read config {}", .path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The config does not load.
+    #[error(transparent)]
+    Config(#[from] InvalidConfig),
+    /// The lock-step simulation failed.
+    #[error("simulation failed")]
+    Sim(#[source] SimError),
+    /// The real-time simulation failed.
+    #[error("real-time simulation failed")]
+    Realtime(#[source] RealtimeError),
+    /// A thread of the real-time run panicked.
+    #[error("thread {0} panicked")]
+    Panicked(String),
+    /// The summary could not be written.
+    #[error("cannot write the summary")]
+    Output(#[from] std::io::Error),
+}
+
+/// Run the simulation `args` asks for and write its summary to `out`.
+pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
+    if args.realtime {
+        realtime(args, out)
+    } else {
+        lockstep(args, out)
+    }
+}
+
+fn lockstep(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let path = &args.config;
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+        path: path.clone(),
+        source,
+    })?;
+    let base = path.parent().unwrap_or_else(|| Path::new("."));
+    let config = Config::from_yaml_str(&text, base).map_err(|source| invalid(path, source))?;
+    let name = crate::sim::run::default_name(path);
+    let opts = SimOptions {
+        out_dir: args.out.clone(),
+        seed: args.seed,
+        progress: args.progress,
+    };
+    let r = crate::sim::run::run(&config, &text, &name, &opts).map_err(Error::Sim)?;
+    out.write_all(crate::sim::run::report(&name, &r).as_bytes())?;
+    Ok(())
+}
+
+fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let path = &args.config;
+    let config = load_config(path)?;
+    let seed = args
+        .seed
+        .or(config.scenario.as_ref().and_then(|s| s.seed))
+        .unwrap_or(1);
+    let name = crate::sim::run::default_name(path);
+    let opts = OperatorOptions {
+        headless: true,
+        socket: std::env::temp_dir().join(format!("flockd-sim-{}.sock", std::process::id())),
+        no_script: false,
+        emulated: false,
+        mocap_trigger: false,
+        record_dir: Some(args.out.clone().unwrap_or_else(|| {
+            config
+                .recording
+                .out_dir
+                .join(format!("{name}-realtime-seed{seed}"))
+        })),
+    };
+    let text = std::fs::read_to_string(path).ok();
+    let report = crate::sim::realtime::run(&config, text, seed, &opts).map_err(Error::Realtime)?;
+    writeln!(out, "flockd sim --realtime ended: {:?}", report.reason)?;
+    if let Some(l) = report.loop_stats {
+        writeln!(out, "{}", super::loop_line(&l))?;
+    }
+    match report.panicked {
+        Some(t) => Err(Error::Panicked(t)),
+        None => Ok(()),
+    }
+}
+
+fn invalid(path: &Path, source: ConfigError) -> InvalidConfig {
+    InvalidConfig {
+        path: path.to_path_buf(),
+        source,
+    }
+}

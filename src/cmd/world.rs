@@ -1,0 +1,83 @@
+//! `flockd world CONFIG`: serve the simulated world alone, paced to the wall clock
+//! (`crate::sim::serve`), and write where each Crazyflie and the fake Vicon are, then how long it
+//! ran. A write failure stops the world.
+
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::sim::serve::{ServeError, WorldOptions};
+
+use super::{load_config, InvalidConfig};
+
+/// The arguments of `flockd world`.
+#[derive(Debug, Clone)]
+pub struct WorldArgs {
+    /// The flockd YAML config.
+    pub config: PathBuf,
+    /// First UDP port (Crazyflie i is on `port + i`).
+    pub port: u16,
+    /// Where the fake Vicon sends (default: the config's mocap bind address).
+    pub vicon_dest: Option<SocketAddr>,
+    /// Stop after this many seconds (finite, >= 0); `None`: until interrupted.
+    pub seconds: Option<f64>,
+    /// RNG seed.
+    pub seed: u64,
+}
+
+/// Why `flockd world` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The config does not load.
+    #[error(transparent)]
+    Config(#[from] InvalidConfig),
+    /// The world could not be built or served.
+    #[error("world failed")]
+    Serve(#[source] ServeError),
+    /// The addresses or the summary could not be written.
+    #[error("cannot write the output")]
+    Output(#[from] std::io::Error),
+}
+
+/// Serve the world as `args` says; write its addresses once bound and a summary when it stops.
+pub fn run(args: &WorldArgs, out: &mut dyn Write) -> Result<(), Error> {
+    let config = load_config(&args.config)?;
+    let opts = WorldOptions {
+        base_port: args.port,
+        vicon_dest: args.vicon_dest,
+        duration: args.seconds.map(flocktime::Duration::from_secs_f64),
+        seed: args.seed,
+        ..Default::default()
+    };
+    let stop = AtomicBool::new(false);
+    let names: Vec<String> = config.robots.iter().map(|r| r.name.clone()).collect();
+    let mut ready: std::io::Result<()> = Ok(());
+    let stats = crate::sim::serve::serve(&config, &opts, &stop, |addrs, dest| {
+        ready = write_addresses(&mut *out, &names, addrs, dest);
+        if ready.is_err() {
+            stop.store(true, Ordering::Relaxed);
+        }
+    })
+    .map_err(Error::Serve)?;
+    ready?;
+    writeln!(
+        out,
+        "world stopped after {:.1} s, {} Vicon datagrams sent",
+        stats.seconds, stats.vicon_sent
+    )?;
+    Ok(())
+}
+
+fn write_addresses(
+    out: &mut dyn Write,
+    names: &[String],
+    addrs: &[SocketAddr],
+    dest: SocketAddr,
+) -> std::io::Result<()> {
+    for (name, a) in names.iter().zip(addrs) {
+        writeln!(out, "{name}: udp://{a}")?;
+    }
+    writeln!(out, "fake Vicon -> {dest}")?;
+    out.flush()
+}
