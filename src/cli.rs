@@ -1,0 +1,183 @@
+//! The flockd command line, as clap sees it: every subcommand, its flags, defaults and help text,
+//! and the value parsers that only the CLI needs. Binary-private; `main.rs` maps these onto the
+//! typed arguments of `flockd::cmd`.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+/// Ground-station daemon for Crazyflie formations (trust-weighted sliding-mode consensus).
+#[derive(Debug, Parser)]
+#[command(name = "flockd", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+// The subcommands; their doc comments are the help text.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate a config file and print what it means (robots, graph, eig(L+G), gains).
+    Check {
+        /// The flockd YAML config.
+        config: PathBuf,
+    },
+    /// Fly the config's swarm in the built-in simulator (lock-step simulated time) and write a
+    /// run folder (ticks.csv, trust.csv, events.jsonl, summary.json, plots).
+    Sim {
+        /// The flockd YAML config (e.g. config/experiment-1.yaml).
+        config: PathBuf,
+        /// Run folder (default: <recording.out_dir>/<config name>-seed<seed>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// RNG seed (default: the scenario's, else 1).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Fly the world through the live daemon's real threads in real time (over loopback).
+        #[arg(long)]
+        realtime: bool,
+    },
+    /// Feed a run folder's recorded inputs through the controller and mission again and report
+    /// whether every output matches the recording exactly.
+    Replay {
+        /// The run folder (from `flockd sim` or `flockd run`).
+        run_dir: PathBuf,
+    },
+    /// Serve the simulated world alone, paced to the wall clock: each emulated Crazyflie on
+    /// udp://127.0.0.1:<port>+i (cflib's SITL format) and the fake Vicon streaming to the config's
+    /// mocap address. Fly it with `flockd run` from another process, or cflib.
+    World {
+        /// The flockd YAML config.
+        config: PathBuf,
+        /// First UDP port.
+        #[arg(long, default_value_t = 19850)]
+        port: u16,
+        /// Where the fake Vicon sends (default: the config's mocap bind address).
+        #[arg(long)]
+        vicon_dest: Option<std::net::SocketAddr>,
+        /// Stop after this many seconds (default: until interrupted).
+        #[arg(long, value_parser = parse_seconds)]
+        seconds: Option<f64>,
+        /// RNG seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// A fake Vicon: stream scripted bodies (circles) with seeded noise as the Tracker UDP object
+    /// stream, or serve them as a DataStream server.
+    FakeVicon {
+        /// `udp` (send to --dest) or `datastream` (listen on --listen).
+        #[arg(long, default_value = "udp")]
+        protocol: String,
+        /// UDP receiver address.
+        #[arg(long, default_value = "127.0.0.1:51001")]
+        dest: std::net::SocketAddr,
+        /// DataStream listen address.
+        #[arg(long, default_value = "127.0.0.1:8801")]
+        listen: std::net::SocketAddr,
+        /// Frame rate, Hz.
+        #[arg(long, default_value_t = 200.0, value_parser = parse_rate_hz)]
+        rate_hz: f64,
+        /// Number of bodies (cf1, cf2, ... flying circles).
+        #[arg(long, default_value_t = 3)]
+        bodies: usize,
+        /// Gaussian position noise sigma, m.
+        #[arg(long, default_value_t = 0.0)]
+        noise_m: f64,
+        /// Probability that a frame is dropped.
+        #[arg(long, default_value_t = 0.0)]
+        drop: f64,
+        /// Stop after this many seconds.
+        #[arg(long, value_parser = parse_seconds)]
+        seconds: Option<f64>,
+        /// RNG seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Record raw Vicon datagrams (UDP) or packets (DataStream) with receive times, for replay.
+    Capture {
+        /// `udp` (listen on --bind) or `datastream` (connect to --server).
+        #[arg(long, default_value = "udp")]
+        protocol: String,
+        /// UDP bind address.
+        #[arg(long, default_value = "127.0.0.1:51001")]
+        bind: std::net::SocketAddr,
+        /// Accept UDP datagrams only from this IP.
+        #[arg(long, default_value = "127.0.0.1")]
+        sender: std::net::IpAddr,
+        /// DataStream server.
+        #[arg(long, default_value = "127.0.0.1:801")]
+        server: std::net::SocketAddr,
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many seconds.
+        #[arg(long, value_parser = parse_seconds)]
+        seconds: Option<f64>,
+    },
+    /// List Crazyradio dongles and, with --channels, the Crazyflies that answer.
+    Scan {
+        /// Channels to probe, e.g. `0-125` or `80`; omit to only list dongles.
+        #[arg(long, value_parser = flockd::scan::parse_channels)]
+        channels: Option<std::ops::RangeInclusive<u8>>,
+        /// Data rates to probe (repeatable).
+        #[arg(long = "rate", value_parser = flockd::scan::parse_rate, default_values = ["2M"])]
+        rates: Vec<radio::dongle::RateCode>,
+        /// Addresses to probe, hex (repeatable).
+        #[arg(long = "address", value_parser = flockd::scan::parse_address, default_values = ["E7E7E7E7E7"])]
+        addresses: Vec<[u8; 5]>,
+    },
+    /// Fly the swarm live: radio threads, 200 Hz control loop, failsafes, keys, control socket.
+    Run {
+        /// The flockd YAML config.
+        config: PathBuf,
+        /// No terminal view; status goes to the log (stderr).
+        #[arg(long)]
+        headless: bool,
+        /// Control socket path (default $XDG_RUNTIME_DIR/flockd.sock or /tmp/flockd.sock).
+        #[arg(long)]
+        socket: Option<PathBuf>,
+        /// Ignore the config's mission script: only the operator's keys/commands fly.
+        #[arg(long)]
+        no_script: bool,
+        /// Emulated dongles and mocap (no hardware; the Crazyflies do not fly).
+        #[arg(long)]
+        emulated: bool,
+        /// Run the control tick as soon as a mocap frame arrives (deadlines still apply).
+        #[arg(long)]
+        mocap_trigger: bool,
+        /// Run folder (default: recording.out_dir/run-<unix time>).
+        #[arg(long)]
+        record_dir: Option<PathBuf>,
+        /// Log file while the terminal view is shown.
+        #[arg(long, default_value = "flockd.log")]
+        log: PathBuf,
+    },
+    /// Send one command to a running `flockd run` over its control socket.
+    Ctl {
+        /// takeoff | land | emergency-land | kill | waypoint | consensus | quit | reset | status
+        command: String,
+        /// Control socket path.
+        #[arg(long)]
+        socket: Option<PathBuf>,
+    },
+}
+
+/// A duration in seconds: finite and >= 0 (anything else would panic `Duration::from_secs_f64`).
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() && (0.0..=1e9).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} s is not a duration (0..=1e9)"))
+    }
+}
+
+/// A frame rate in Hz: 1..=10000.
+fn parse_rate_hz(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() && (1.0..=10_000.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} Hz is out of 1..=10000"))
+    }
+}
