@@ -52,13 +52,21 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<(), Error> {
 fn write_report(dir: &Path, r: &ReplayReport, out: &mut dyn Write) -> std::io::Result<()> {
     writeln!(
         out,
-        "replay {}: {} ticks, {} tick rows and {} trust rows compared, {} mismatches",
+        "replay {}: {} ticks, {} tick rows, {} trust rows and {} radio batches compared, {} mismatches",
         dir.display(),
         r.ticks,
         r.rows,
         r.trust_rows,
+        r.batches,
         r.mismatches
     )?;
+    if r.incomplete_ticks > 0 {
+        writeln!(
+            out,
+            "  {} ticks had mocap frames that were not recorded (these cannot match exactly)",
+            r.incomplete_ticks
+        )?;
+    }
     if let Some(m) = &r.first_mismatch {
         writeln!(out, "  first mismatch: {m}")?;
     }
@@ -92,11 +100,21 @@ mod tests {
     }
 
     #[test]
-    fn an_exact_replay_counts_rows() {
+    fn an_exact_replay_counts_rows_and_batches() {
         assert_eq!(
             text(&report(0, 0)),
-            "replay runs/a: 7200 ticks, 21600 tick rows and 28800 trust rows compared, 0 \
-             mismatches\n  EXACT MATCH\n"
+            "replay runs/a: 7200 ticks, 21600 tick rows, 28800 trust rows and 7200 radio batches \
+             compared, 0 mismatches\n  EXACT MATCH\n"
+        );
+    }
+
+    #[test]
+    fn a_mismatch_and_unrecorded_frames_are_reported() {
+        assert_eq!(
+            text(&report(5, 2)),
+            "replay runs/a: 7200 ticks, 21600 tick rows, 28800 trust rows and 7200 radio batches \
+             compared, 2 mismatches\n  5 ticks had mocap frames that were not recorded (these \
+             cannot match exactly)\n  first mismatch: tick 3 uav 0 x_m: recorded 1, replayed 2\n"
         );
     }
 
