@@ -1,5 +1,6 @@
 //! The config side of the pipeline: turns a validated [`Config`] into the pure core's
-//! [`Stages`] (graph, controller, trust, holds, mission timing and script, per-UAV specs) and
+//! [`Stages`] (graph, controller, trust, holds, per-UAV thrust, mission timing and script, per-UAV
+//! specs) and
 //! the pose-quality settings for its mocap section. Everything after this works on typed core
 //! values; the pipeline itself lives in `flockd_core::pipeline` (re-exported here).
 
@@ -11,7 +12,7 @@ pub use flockd_core::pipeline::*;
 use crate::config::{Config, MissionAction};
 use crate::control::tick::TickConfig;
 use crate::control::{
-    AttitudeConvention, ControllerParams, GraphSpec, HoldParams, Leader, TrustParams,
+    AttitudeConvention, ControllerParams, GraphSpec, HoldParams, Leader, TrustParams, UavThrust,
 };
 use crate::mission::{MissionParams, MissionScript, OperatorCommand, ScriptEntry, Task};
 
@@ -59,18 +60,22 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
         ..TrustParams::default()
     };
     let takeoff_s = c.mission.takeoff_duration.as_secs_f64();
-    let hover_pwm = c
+    // Swarm-wide fallback: controller.hover_thrust_pwm. Each robot's type already resolves to it
+    // when the type gives no hover thrust (config::robots), so every UAV gets its own below.
+    let swarm_thrust = UavThrust::from_hover(f64::from(c.controller.hover_thrust_pwm));
+    // Each UAV hovers at its own type's thrust and descends open-loop at 85 % of it (about
+    // 1.5 m/s² downward at first, so it never climbs whatever the airframe).
+    let uav_thrust: Vec<UavThrust> = c
         .robots
-        .first()
-        .map_or(f64::from(c.controller.hover_thrust_pwm), |r| {
-            f64::from(r.robot_type.hover_thrust_pwm)
-        });
+        .iter()
+        .map(|r| UavThrust::from_hover(f64::from(r.robot_type.hover_thrust_pwm)))
+        .collect();
     let hold = HoldParams {
         kp_z: c.controller.k_pz,
         kd_z: c.controller.k_dz,
         ki_z: c.controller.k_iz,
         i_limit_mps2: c.controller.integral_limit_mps2,
-        hover_pwm,
+        hover_pwm: swarm_thrust.hover_pwm,
         min_pwm: f64::from(c.controller.thrust_min_pwm),
         max_pwm: f64::from(c.controller.thrust_max_pwm),
         kp_yaw: c.controller.k_psi,
@@ -79,9 +84,7 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
         takeoff_ramp_start_s: 0.0,
         takeoff_ramp_end_s: takeoff_s,
         landing_ramp_s: c.mission.land_duration.as_secs_f64(),
-        // Open-loop level descent (emergency land, or a UAV without mocap): 85 % of hover,
-        // i.e. about 1.5 m/s² downward at first, so it never climbs whatever the airframe.
-        descent_pwm: 0.85 * hover_pwm,
+        descent_pwm: swarm_thrust.descent_pwm,
         ..HoldParams::default()
     };
     let mission = MissionParams {
@@ -94,6 +97,7 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
     let tick = TickConfig {
         controller,
         hold,
+        uav_thrust,
         trust,
         mission,
         hold_timeout: c.failsafe.mocap_stale_hold,

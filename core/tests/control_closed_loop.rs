@@ -1,7 +1,7 @@
 //! Closed-loop tests of the tick against a small z-up plant: the sign test (a displaced UAV
 //! returns to its slot with the Crazyflie convention; the paper's roll sign diverges in y), the
-//! trust test (a stubborn neighbour loses and regains trust) and the mission script driving the
-//! paper's schedule.
+//! trust test (a stubborn neighbour loses and regains trust), the mission script driving the
+//! paper's schedule, and a mixed swarm whose UAVs each fly on their own hover thrust.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -11,7 +11,7 @@
 
 use flockd_core::control::{
     AttitudeConvention, Command, ControllerParams, GraphSpec, Leader, LinkHealth, Tick, TickConfig,
-    TickInputs, TickState, UavMeasurement, GRAVITY_MPS2,
+    TickInputs, TickState, UavMeasurement, UavThrust, GRAVITY_MPS2,
 };
 use flockd_core::mission::{
     Event, MissionScript, MissionState, OperatorCommand, ScriptRunner, Task,
@@ -74,6 +74,10 @@ struct Sim {
     tick: Tick,
     st: TickState,
     bodies: Vec<Body>,
+    /// Per body: the PWM that really holds it in hover (its airframe).
+    hover_pwm: Vec<f64>,
+    /// A UAV whose mocap measurement is flagged invalid.
+    blind: Option<usize>,
     now: Instant,
     slots: Vec<Vector2<f64>>,
     /// (uav, forced position) for a stubborn agent.
@@ -102,12 +106,20 @@ impl Sim {
             },
             ..TickConfig::default()
         };
+        Sim::with_config(graph, cfg)
+    }
+
+    /// Bodies whose airframes hover exactly at the thrust the controller is calibrated with.
+    fn with_config(graph: GraphSpec, cfg: TickConfig) -> Sim {
         let slots: Vec<_> = graph
             .offsets_m()
             .iter()
             .map(|o| graph.leader_m() + o)
             .collect();
         let tick = Tick::new(&graph, cfg).unwrap();
+        let hover_pwm = (0..tick.len())
+            .map(|i| tick.hold(i).unwrap().hover_pwm)
+            .collect();
         let st = tick.new_state(Instant::ZERO);
         let bodies = slots
             .iter()
@@ -120,6 +132,8 @@ impl Sim {
             tick,
             st,
             bodies,
+            hover_pwm,
+            blind: None,
             now: Instant::ZERO,
             slots,
             stubborn: None,
@@ -133,7 +147,10 @@ impl Sim {
             self.bodies[i].vel.x = 0.0;
             self.bodies[i].vel.y = 0.0;
         }
-        let meas: Vec<_> = self.bodies.iter().map(Body::measure).collect();
+        let mut meas: Vec<_> = self.bodies.iter().map(Body::measure).collect();
+        if let Some(i) = self.blind {
+            meas[i].valid = false;
+        }
         let links = vec![
             LinkHealth {
                 link_ok: true,
@@ -141,7 +158,6 @@ impl Sim {
             };
             self.bodies.len()
         ];
-        let hover = self.tick.config().hold.hover_pwm;
         let out = self.tick.step(
             self.now,
             &TickInputs {
@@ -154,7 +170,7 @@ impl Sim {
         );
         let state = out.record.state;
         let cmds: Vec<Command> = out.commands.to_vec();
-        for (b, c) in self.bodies.iter_mut().zip(&cmds) {
+        for ((b, c), &hover) in self.bodies.iter_mut().zip(&cmds).zip(&self.hover_pwm) {
             b.step(c, hover, DT_US as f64 * 1e-6);
         }
         self.now = self.now + Duration::from_micros(DT_US);
@@ -168,8 +184,8 @@ impl Sim {
         }
     }
 
-    /// Take off through preflight and switch to consensus.
-    fn fly_to_consensus(&mut self) {
+    /// Take off through preflight into Hover.
+    fn fly_to_hover(&mut self) {
         self.step(&[Event::Operator(OperatorCommand::TakeOff)]);
         assert_eq!(
             self.step(&[Event::PreflightPassed]),
@@ -177,6 +193,11 @@ impl Sim {
         );
         self.run_for(4.0);
         assert_eq!(self.st.mission.state(), MissionState::Hover);
+    }
+
+    /// Take off through preflight and switch to consensus.
+    fn fly_to_consensus(&mut self) {
+        self.fly_to_hover();
         let s = self.step(&[Event::Operator(OperatorCommand::SwitchTask(
             Task::Consensus,
         ))]);
@@ -303,4 +324,78 @@ fn paper_script_runs_take_off_hold_consensus_land() {
     for b in &sim.bodies {
         assert!(b.pos.z < 0.01);
     }
+}
+
+/// Two airframes: a Crazyflie 2.1 hovering at 40000 PWM and a heavier brushless one at 52000.
+fn mixed_swarm() -> Sim {
+    let a = DMatrix::from_row_slice(2, 2, &[0., 1., 1., 0.]);
+    let offsets = vec![Vector2::new(-0.5, 0.0), Vector2::new(0.5, 0.0)];
+    let graph = GraphSpec::from_adjacency(&a, vec![1.0; 2], offsets, Vector2::zeros()).unwrap();
+    let cfg = TickConfig {
+        uav_thrust: MIXED_HOVER_PWM
+            .iter()
+            .map(|&h| UavThrust::from_hover(h))
+            .collect(),
+        ..TickConfig::default()
+    };
+    Sim::with_config(graph, cfg)
+}
+
+const MIXED_HOVER_PWM: [f64; 2] = [40000.0, 52000.0];
+
+fn thrusts(sim: &Sim) -> Vec<f64> {
+    sim.tick
+        .last_output()
+        .commands
+        .iter()
+        .map(|c| f64::from(c.thrust_pwm))
+        .collect()
+}
+
+#[test]
+fn r10_each_uav_hovers_and_descends_on_its_own_thrust() {
+    let mut sim = mixed_swarm();
+    sim.fly_to_hover();
+    sim.run_for(6.0);
+    for (i, b) in sim.bodies.iter().enumerate() {
+        // The heavy one on the light one's 40000 would need +2.9 m/s² from the integrator,
+        // beyond its ±2 m/s² clamp, and sag below the flight altitude.
+        assert!((b.pos.z - 0.7).abs() < 0.01, "uav {i} z {}", b.pos.z);
+        assert!(sim.slot_error(i).norm() < 0.01, "uav {i}");
+    }
+    // Hover at rest on its point, zero error: each command is its own hover thrust (the
+    // integrator has nothing to absorb, the plant matches the calibration).
+    for (i, (t, h)) in thrusts(&sim).iter().zip(MIXED_HOVER_PWM).enumerate() {
+        assert!((t - h).abs() < 0.005 * h, "uav {i}: thrust {t}, hover {h}");
+    }
+    // Consensus at rest in the slots: the same.
+    sim.step(&[Event::Operator(OperatorCommand::SwitchTask(
+        Task::Consensus,
+    ))]);
+    sim.run_for(2.0);
+    for (i, (t, h)) in thrusts(&sim).iter().zip(MIXED_HOVER_PWM).enumerate() {
+        assert!((t - h).abs() < 0.005 * h, "uav {i}: thrust {t}, hover {h}");
+    }
+    // Emergency land: open-loop level descent at 85 % of each UAV's own hover.
+    assert_eq!(
+        sim.step(&[Event::Operator(OperatorCommand::EmergencyLand)]),
+        MissionState::EmergencyLand
+    );
+    assert_eq!(thrusts(&sim), [34000.0, 44200.0]);
+}
+
+#[test]
+fn r10_lost_mocap_descends_on_its_own_thrust() {
+    let mut sim = mixed_swarm();
+    sim.fly_to_hover();
+    sim.run_for(2.0);
+    // UAV 1 (the heavy one) goes blind: after the 100 ms hold it is Lost and descends open-loop
+    // at 85 % of its own 52000; the swarm lands.
+    sim.blind = Some(1);
+    sim.run_for(0.2);
+    assert_eq!(sim.st.mission.state(), MissionState::Landing);
+    let t = thrusts(&sim);
+    assert_eq!(t[1], 44200.0);
+    // UAV 0 lands on its own 40000 ramp (a few percent below hover while descending).
+    assert!((t[0] - 40000.0).abs() < 0.1 * 40000.0, "{t:?}");
 }

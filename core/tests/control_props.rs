@@ -9,8 +9,8 @@
 )]
 
 use flockd_core::control::{
-    Command, GraphSpec, Leader, LinkHealth, Tick, TickConfig, TickInputs, TickState,
-    UavMeasurement, UavStatus,
+    Command, GraphSpec, Leader, LinkHealth, ParamError, Tick, TickConfig, TickInputs, TickState,
+    UavMeasurement, UavStatus, UavThrust,
 };
 use flockd_core::mission::{Event, MissionState, OperatorCommand, Task};
 use flocktime::{Duration, Instant};
@@ -345,4 +345,45 @@ fn link_loss_and_battery_land_the_swarm() {
         );
         assert_eq!(out.record.state, MissionState::Landing, "{bad:?}");
     }
+}
+
+#[test]
+fn r10_per_uav_thrust_needs_one_entry_per_uav_inside_the_clip() {
+    let g = ring_graph(4, vec![Vector2::zeros(); 4], &[1.0, 0.0, 0.0, 0.0]);
+    let cfg = |hover: &[f64]| TickConfig {
+        uav_thrust: hover.iter().map(|&h| UavThrust::from_hover(h)).collect(),
+        ..TickConfig::default()
+    };
+    assert!(Tick::new(&g, cfg(&[40000.0, 52000.0, 36000.0, 45000.0])).is_ok());
+    assert_eq!(
+        Tick::new(&g, cfg(&[40000.0, 52000.0])).unwrap_err(),
+        ParamError::DimensionMismatch {
+            field: "uav_thrust",
+            expected: 4,
+            got: 2
+        }
+    );
+    // Above the 60000 clip (UAV 2), and not finite (UAV 1).
+    assert!(matches!(
+        Tick::new(&g, cfg(&[40000.0, 40000.0, 61000.0, 40000.0])),
+        Err(ParamError::UavOutOfRange {
+            index: 2,
+            field: "hover_pwm",
+            ..
+        })
+    ));
+    assert!(matches!(
+        Tick::new(&g, cfg(&[40000.0, f64::NAN, 40000.0, 40000.0])),
+        Err(ParamError::UavOutOfRange { index: 1, .. })
+    ));
+    let mut c = cfg(&[40000.0; 4]);
+    c.uav_thrust[3].descent_pwm = 61000.0;
+    assert!(matches!(
+        Tick::new(&g, c),
+        Err(ParamError::UavOutOfRange {
+            index: 3,
+            field: "descent_pwm",
+            ..
+        })
+    ));
 }

@@ -83,7 +83,8 @@ pub fn attitude_from_accel(
 }
 
 /// Thrust for a desired vertical acceleration (§7):
-/// clip(hover_pwm·(g + a_z)/(g cosφ cosθ), min_pwm, max_pwm), with |a_z| ≤ g/2.
+/// clip(hover_pwm·(g + a_z)/(g cosφ cosθ), min_pwm, max_pwm), with |a_z| ≤ g/2. `hold` is the
+/// UAV's own (its airframe's `hover_pwm`, see [`Tick::hold`](super::tick::Tick::hold)).
 #[inline]
 pub fn thrust_pwm(hold: &HoldParams, a_z_mps2: f64, roll_deg: f64, pitch_deg: f64) -> u16 {
     let a_z = clip(a_z_mps2, GRAVITY_MPS2 / 2.0);
@@ -163,6 +164,7 @@ pub fn cosine_ramp(t: f64, t0: f64, t1: f64, from: f64, to: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::params::UavThrust;
 
     const G: f64 = GRAVITY_MPS2;
 
@@ -223,6 +225,10 @@ mod tests {
         assert_eq!(thrust_pwm(&h, 100.0, 0.0, 0.0), 60000);
         assert_eq!(thrust_pwm(&h, -100.0, 0.0, 0.0), 20000);
         assert_eq!(thrust_pwm(&h, f64::NAN, 0.0, 0.0), 40000);
+        // A heavier airframe's own hover: 52000 level, 52000·1.1 = 57200 at a_z = 0.1 g.
+        let heavy = h.with_thrust(UavThrust::from_hover(52000.0));
+        assert_eq!(thrust_pwm(&heavy, 0.0, 0.0, 0.0), 52000);
+        assert_eq!(thrust_pwm(&heavy, 0.1 * G, 0.0, 0.0), 57200);
     }
 
     #[test]

@@ -20,7 +20,7 @@ pub use graph::{Csr, Edge, GraphSpec};
 pub use law::Leader;
 pub use params::{
     AttitudeConvention, ControllerParams, HoldParams, ParamError, TrustDiscretisation, TrustParams,
-    GRAVITY_MPS2,
+    UavThrust, DESCENT_SHARE_OF_HOVER, GRAVITY_MPS2,
 };
 pub use tick::{
     LinkHealth, Tick, TickConfig, TickInputs, TickOutput, TickRecord, TickState, UavMeasurement,

@@ -9,6 +9,10 @@ use super::bound::{riccati_gain, BoundError};
 /// Standard gravity used throughout the controller \[m/s²\].
 pub const GRAVITY_MPS2: f64 = 9.81;
 
+/// Open-loop level descent thrust as a share of a UAV's own hover thrust: 85 %, i.e. about
+/// 1.5 m/s² downward at first, so the descent never climbs whatever the airframe.
+pub const DESCENT_SHARE_OF_HOVER: f64 = 0.85;
+
 /// A parameter that failed validation. Each variant names the field at fault.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ParamError {
@@ -63,6 +67,18 @@ pub enum ParamError {
     SelfLoop {
         /// The agent index.
         index: usize,
+    },
+    /// A per-UAV value is outside its allowed range (or not finite).
+    #[error("UAV {index}: {field} = {value} is out of range ({range})")]
+    UavOutOfRange {
+        /// The UAV index.
+        index: usize,
+        /// The field name.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range, in words.
+        range: &'static str,
     },
     /// No agent sees the leader (Assumption 2 needs at least one g_i > 0).
     #[error("at least one pinning gain g_i must be positive")]
@@ -209,7 +225,8 @@ pub struct HoldParams {
     pub ki_z: f64,
     /// The integral term's contribution is clamped to ±this \[m/s²\].
     pub i_limit_mps2: f64,
-    /// Thrust command at hover, calibrated per airframe \[PWM, 0..65535\].
+    /// Thrust command at hover \[PWM, 0..65535\]: the swarm-wide value, used for every UAV
+    /// unless the tick is given per-UAV [`UavThrust`]s (one per airframe calibration).
     pub hover_pwm: f64,
     /// Lower thrust clip while flying \[PWM\].
     pub min_pwm: f64,
@@ -229,11 +246,83 @@ pub struct HoldParams {
     pub takeoff_ramp_end_s: f64,
     /// Landing ramp duration: z_ref follows a cosine from the landing-start height to the ground \[s\].
     pub landing_ramp_s: f64,
-    /// Open-loop level descent thrust (emergency land, or a UAV without mocap) \[PWM\].
+    /// Open-loop level descent thrust (emergency land, or a UAV without mocap) \[PWM\]: the
+    /// swarm-wide value, overridden per UAV like `hover_pwm`.
     pub descent_pwm: f64,
 }
 
+/// One UAV's thrust calibration: what its own airframe needs to hover, and its open-loop level
+/// descent thrust. A swarm can mix airframes (a Crazyflie 2.1 and a heavier brushless one), so
+/// each UAV's altitude hold scales from its own hover thrust.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavThrust {
+    /// Thrust command at hover \[PWM, 0..65535\], within the hold's `[min_pwm, max_pwm]`.
+    pub hover_pwm: f64,
+    /// Open-loop level descent thrust \[PWM\], in `[0, max_pwm]`.
+    pub descent_pwm: f64,
+}
+
+impl UavThrust {
+    /// Hover at `hover_pwm`, descend at [`DESCENT_SHARE_OF_HOVER`] of it.
+    pub fn from_hover(hover_pwm: f64) -> Self {
+        UavThrust {
+            hover_pwm,
+            descent_pwm: DESCENT_SHARE_OF_HOVER * hover_pwm,
+        }
+    }
+
+    /// Checks UAV `index`'s values against the clip range of `hold` (the same rules as
+    /// [`HoldParams::validate`] applies to the swarm-wide values).
+    pub fn validate(self, hold: &HoldParams, index: usize) -> Result<Self, ParamError> {
+        let out = |field, value, range| ParamError::UavOutOfRange {
+            index,
+            field,
+            value,
+            range,
+        };
+        if !(self.hover_pwm.is_finite()
+            && self.hover_pwm > 0.0
+            && hold.min_pwm <= self.hover_pwm
+            && self.hover_pwm <= hold.max_pwm)
+        {
+            return Err(out(
+                "hover_pwm",
+                self.hover_pwm,
+                "0 < hover_pwm, min_pwm <= hover_pwm <= max_pwm",
+            ));
+        }
+        if !(self.descent_pwm.is_finite()
+            && self.descent_pwm >= 0.0
+            && self.descent_pwm <= hold.max_pwm)
+        {
+            return Err(out(
+                "descent_pwm",
+                self.descent_pwm,
+                "0 <= descent_pwm <= max_pwm",
+            ));
+        }
+        Ok(self)
+    }
+}
+
 impl HoldParams {
+    /// The swarm-wide hover and descent thrust.
+    pub fn thrust(&self) -> UavThrust {
+        UavThrust {
+            hover_pwm: self.hover_pwm,
+            descent_pwm: self.descent_pwm,
+        }
+    }
+
+    /// These holds with one UAV's own hover and descent thrust.
+    pub fn with_thrust(self, thrust: UavThrust) -> Self {
+        HoldParams {
+            hover_pwm: thrust.hover_pwm,
+            descent_pwm: thrust.descent_pwm,
+            ..self
+        }
+    }
+
     /// Checks every field; see the field docs for the ranges.
     pub fn validate(self) -> Result<Self, ParamError> {
         non_negative("kp_z", self.kp_z)?;

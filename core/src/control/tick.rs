@@ -11,7 +11,13 @@
 //! (g = 1, no edges, leader velocity/acceleration fed forward). Consensus: the trust-weighted graph
 //! law (46). Landing: point hold at the landing-start position and a cosine ramp to the ground,
 //! motors off once the ramp is over and z ≤ [`TOUCHDOWN_M`]. EmergencyLand: open-loop level descent
-//! at `descent_pwm`. The altitude integrator runs only while holding altitude (not on the ramps).
+//! at each UAV's own `descent_pwm`. The altitude integrator runs only while holding altitude (not on
+//! the ramps).
+//!
+//! **Per-UAV thrust.** Every thrust a UAV gets (take-off, holds, consensus, landing, the open-loop
+//! descents) scales from its own [`UavThrust`] (`TickConfig::uav_thrust`), resolved once in
+//! [`Tick::new`] into one [`HoldParams`] per UAV: a mixed swarm's airframes need different hover
+//! thrusts.
 //!
 //! **Invalid measurements.** A UAV whose measurement is flagged invalid or is not finite is
 //! never used as valid. For up to `hold_timeout` after its last valid sample it is *Holding*: it
@@ -29,7 +35,7 @@ use super::command::{
 };
 use super::graph::{Csr, GraphSpec};
 use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
-use super::params::{ControllerParams, HoldParams, ParamError, TrustParams};
+use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
 /// Below this height a landing UAV whose ramp has ended is switched off \[m\].
@@ -100,8 +106,12 @@ pub struct TickInputs<'a> {
 pub struct TickConfig {
     /// Consensus gains and command mapping.
     pub controller: ControllerParams,
-    /// Altitude/yaw holds and ramps.
+    /// Altitude/yaw holds and ramps, with the swarm-wide hover and descent thrust.
     pub hold: HoldParams,
+    /// Per-UAV hover and descent thrust (index = UAV index), replacing `hold`'s for that UAV.
+    /// Empty: every UAV uses `hold.hover_pwm` and `hold.descent_pwm`. Otherwise one entry per
+    /// UAV ([`Tick::new`] refuses another length).
+    pub uav_thrust: Vec<UavThrust>,
     /// Trust dynamics.
     pub trust: TrustParams,
     /// Mission timeouts.
@@ -111,10 +121,14 @@ pub struct TickConfig {
 }
 
 impl TickConfig {
-    /// Checks the hold and trust parameters (the controller and mission structs validate in
-    /// their own constructors).
+    /// Checks the hold, per-UAV thrust and trust parameters (the controller and mission structs
+    /// validate in their own constructors; the length of `uav_thrust` is checked by [`Tick::new`],
+    /// which knows the number of UAVs).
     pub fn validate(self) -> Result<Self, ParamError> {
         let hold = self.hold.validate()?;
+        for (i, t) in self.uav_thrust.iter().enumerate() {
+            t.validate(&hold, i)?;
+        }
         let trust = self.trust.validate(self.controller.period_s)?;
         Ok(TickConfig {
             hold,
@@ -125,11 +139,12 @@ impl TickConfig {
 }
 
 impl Default for TickConfig {
-    /// All defaults; a 100 ms measurement hold.
+    /// All defaults (every UAV at the default hover thrust); a 100 ms measurement hold.
     fn default() -> Self {
         TickConfig {
             controller: ControllerParams::default(),
             hold: HoldParams::default(),
+            uav_thrust: Vec::new(),
             trust: TrustParams::default(),
             mission: MissionParams::default(),
             hold_timeout: Duration::from_millis(100),
@@ -220,6 +235,8 @@ impl TickState {
 #[derive(Debug, Clone)]
 pub struct Tick {
     cfg: TickConfig,
+    /// Per UAV: `cfg.hold` with that UAV's own hover and descent thrust.
+    holds: Vec<HoldParams>,
     csr: Csr,
     pinning: Vec<f64>,
     offsets_m: Vec<Vector2<f64>>,
@@ -253,9 +270,25 @@ impl Tick {
     pub fn new(graph: &GraphSpec, cfg: TickConfig) -> Result<Self, ParamError> {
         let cfg = cfg.validate()?;
         let n = graph.len();
+        let holds = match cfg.uav_thrust.len() {
+            0 => vec![cfg.hold; n],
+            len if len == n => cfg
+                .uav_thrust
+                .iter()
+                .map(|&t| cfg.hold.with_thrust(t))
+                .collect(),
+            got => {
+                return Err(ParamError::DimensionMismatch {
+                    field: "uav_thrust",
+                    expected: n,
+                    got,
+                })
+            }
+        };
         let csr = Csr::new(graph, cfg.trust.theta_m, &cfg.trust.theta_overrides);
         let m = csr.edge_count();
         Ok(Tick {
+            holds,
             csr,
             pinning: graph.pinning().to_vec(),
             offsets_m: graph.offsets_m().to_vec(),
@@ -301,6 +334,11 @@ impl Tick {
     /// The configuration.
     pub fn config(&self) -> &TickConfig {
         &self.cfg
+    }
+
+    /// UAV `i`'s holds: the configured ones with its own hover and descent thrust.
+    pub fn hold(&self, i: usize) -> Option<&HoldParams> {
+        self.holds.get(i)
     }
 
     /// Number of UAVs.
@@ -490,18 +528,20 @@ impl Tick {
         }
     }
 
-    fn descend_cmd(&self) -> Command {
+    /// The open-loop level descent at `hold.descent_pwm`.
+    fn descend_cmd(hold: &HoldParams) -> Command {
         Command {
             roll_deg: 0.0,
             pitch_deg: 0.0,
             yaw_rate_dps: 0.0,
-            thrust_pwm: self.cfg.hold.descent_pwm.round() as u16,
+            thrust_pwm: hold.descent_pwm.round() as u16,
         }
     }
 
     fn all_descend(&mut self, _st: &mut TickState) {
-        let c = self.descend_cmd();
-        self.commands.fill(c);
+        for (c, hold) in self.commands.iter_mut().zip(&self.holds) {
+            *c = Self::descend_cmd(hold);
+        }
         for rec in self.record.uavs.iter_mut() {
             rec.e_m = Vector2::zeros();
             rec.r_mps = Vector2::zeros();
@@ -554,15 +594,17 @@ impl Tick {
             self.update_trust(dt, st);
         }
         let cp = self.cfg.controller;
-        let hp = self.cfg.hold;
         let landing = st.mission.state() == MissionState::Landing;
-        let descend = self.descend_cmd();
         for i in 0..self.len() {
             let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
-            let (Some(cmd), Some(rec)) = (self.commands.get_mut(i), self.record.uavs.get_mut(i))
-            else {
+            let (Some(cmd), Some(rec), Some(hp)) = (
+                self.commands.get_mut(i),
+                self.record.uavs.get_mut(i),
+                self.holds.get(i),
+            ) else {
                 continue;
             };
+            let descend = Self::descend_cmd(hp);
             match status {
                 UavStatus::Holding => {
                     // Keep the thrust, but level out: a held tilt would keep accelerating the
@@ -660,7 +702,7 @@ impl Tick {
             };
             // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
             let integrate = !landing && mode != Horizontal::Level;
-            let a_z = alt.accel(&hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
+            let a_z = alt.accel(hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
             let thrust =
                 if landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M {
                     0
@@ -669,12 +711,12 @@ impl Tick {
                     // opens only on a zero-thrust setpoint, which must arrive before any thrust.
                     0
                 } else {
-                    thrust_pwm(&hp, a_z, roll_deg, pitch_deg)
+                    thrust_pwm(hp, a_z, roll_deg, pitch_deg)
                 };
             *cmd = Command {
                 roll_deg,
                 pitch_deg,
-                yaw_rate_dps: yaw_rate_dps(&hp, m.yaw_rad),
+                yaw_rate_dps: yaw_rate_dps(hp, m.yaw_rad),
                 thrust_pwm: thrust,
             };
             rec.e_m = acc.e;
