@@ -273,3 +273,31 @@ fn yaml_errors_carry_line_and_column() {
     assert!(matches!(err, ConfigError::Yaml(_)));
     assert!(err.to_string().contains("line "), "{err}");
 }
+
+#[test]
+fn r10_each_uav_gets_its_own_types_hover_thrust() {
+    // Issue #10: the hover thrust is no longer the first robot's for the whole swarm.
+    let c = load("fixtures/config/ok/mixed-robot-types.yaml");
+    let s = flockd::ground::stages(&c).unwrap();
+    let hover: Vec<f64> = s.tick.uav_thrust.iter().map(|t| t.hover_pwm).collect();
+    let descent: Vec<f64> = s.tick.uav_thrust.iter().map(|t| t.descent_pwm).collect();
+    // cf21, cf21_brushless, and the untyped cf3 on controller.hover_thrust_pwm.
+    assert_eq!(hover, [40000.0, 48000.0, 38000.0]);
+    assert_eq!(descent, [0.85 * 40000.0, 0.85 * 48000.0, 0.85 * 38000.0]);
+    // The swarm-wide hold carries the controller fallback, not the first robot's type.
+    assert_eq!(s.tick.hold.hover_pwm, 38000.0);
+    assert_eq!(s.tick.hold.descent_pwm, 0.85 * 38000.0);
+    // The core takes them: each UAV's resolved holds use its own thrust.
+    let tick = flockd::control::Tick::new(&s.graph, s.tick.clone()).unwrap();
+    for (i, want) in hover.iter().enumerate() {
+        assert_eq!(tick.hold(i).unwrap().hover_pwm, *want);
+        assert_eq!(tick.hold(i).unwrap().descent_pwm, 0.85 * want);
+    }
+
+    // A crazyflies.yaml import: cf1 and cf2 are cf21_mocap_deck (42000 from flockd's
+    // robot_types), cf3's cf21_big has no flockd data and uses the default 40000.
+    let c = load("fixtures/config/ok/robots-from-crazyswarm.yaml");
+    let s = flockd::ground::stages(&c).unwrap();
+    let hover: Vec<f64> = s.tick.uav_thrust.iter().map(|t| t.hover_pwm).collect();
+    assert_eq!(hover, [42000.0, 42000.0, 40000.0]);
+}
