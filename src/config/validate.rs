@@ -50,6 +50,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
     let graph = graph_section(raw.graph, &names)?;
     super::analysis::check_lemma1(&graph)?;
     let controller = controller_section(controller_raw, control_rate)?;
+    check_type_hover(&robots, &controller)?;
     let trust = trust_section(raw.trust, &graph, &names, control_rate)?;
     let mocap = mocap_section(raw.mocap, base_dir)?;
     let mission = super::mission::mission_section(raw.mission, &graph)?;
@@ -539,6 +540,25 @@ fn controller_section(
             )?,
         },
     })
+}
+
+/// Each UAV flies at its own type's hover thrust, so each must lie strictly inside the thrust
+/// clip, like `controller.hover_thrust_pwm` (the value types without one resolve to).
+fn check_type_hover(robots: &[Robot], c: &ControllerConfig) -> Result<(), ConfigError> {
+    let (tmin, tmax) = (c.thrust_min_pwm, c.thrust_max_pwm);
+    for t in robots.iter().map(|r| &r.robot_type) {
+        let hover = t.hover_thrust_pwm;
+        if !(tmin < hover && hover < tmax) {
+            return Err(order(
+                &format!("robot_types.{}.hover_thrust_pwm", t.name),
+                format!(
+                    "must lie strictly between controller.thrust_min_pwm {tmin} and \
+                     controller.thrust_max_pwm {tmax}, got {hover}"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn trust_section(
