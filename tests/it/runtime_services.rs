@@ -9,7 +9,7 @@
     clippy::indexing_slicing
 )]
 
-mod runtime_support;
+use crate::runtime_support;
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};

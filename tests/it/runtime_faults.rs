@@ -10,11 +10,9 @@
     clippy::indexing_slicing
 )]
 
-mod runtime_support;
-
+use crate::runtime_support::*;
 use flockd::control::tick::UavStatus;
 use flockd::mission::{MissionState, OperatorCommand};
-use runtime_support::*;
 
 #[test]
 fn link_cut_at_20s_starts_landing_within_300ms() {

@@ -1,0 +1,21 @@
+//! The integration tests of `flockd`, one test binary (each module is one former test file;
+//! filter with `cargo test -p flockd --test it <module or test name>`).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+mod cli_check;
+mod config;
+mod layout;
+mod operator_socket;
+mod operator_tmux;
+mod r10_one_pipeline;
+mod r7_udp_poll;
+mod runtime_faults;
+mod runtime_services;
+mod runtime_support;
+mod sim_experiments;
+mod sim_faults;
