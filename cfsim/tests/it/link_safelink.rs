@@ -1,7 +1,7 @@
 //! Safelink end to end: radio's host `Link` over the `Crazyradio` driver over the emulated dongle
 //! to the emulated nRF51 (`cfsim::nrf::Nrf51` before a `RecordingDevice`), with seeded loss of up
 //! to 50 % uplink and 50 % acks. Every packet must arrive exactly once and in order, in both
-//! directions. (Moved from `radio/tests/link_safelink.rs`.)
+//! directions. (Moved from `radio/tests/it/link_safelink.rs`.)
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,

@@ -1,6 +1,6 @@
 //! The radio scheduler over the emulated Crazyradio 2.0 with ten safelink Crazyflie radios
 //! (`cfsim::nrf::Nrf51` before a `RecordingDevice`) under seeded loss. (Moved from
-//! `radio/tests/link_scheduler.rs`, whose scheduler-only tests stay in radio.)
+//! `radio/tests/it/link_scheduler.rs`, whose scheduler-only tests stay in radio.)
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,

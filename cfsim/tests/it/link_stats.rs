@@ -1,6 +1,6 @@
 //! The link-lost rule in simulated time against the emulated Crazyflie radio
 //! (`cfsim::nrf::Nrf51`): a silent Crazyflie and a vanished dongle. (Moved from
-//! `radio/tests/link_stats.rs`, whose scripted-pattern tests stay in radio.)
+//! `radio/tests/it/link_stats.rs`, whose scripted-pattern tests stay in radio.)
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,

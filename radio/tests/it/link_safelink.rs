@@ -1,6 +1,6 @@
 //! Safelink handshake fallback: the host `Link` over the `Crazyradio` driver over the emulated
 //! dongle to a peer that never echoes `FF 05 01`. The exactly-once runs against the emulated
-//! nRF51 live with it, in `cfsim/tests/link_safelink.rs`.
+//! nRF51 live with it, in `cfsim/tests/it/link_safelink.rs`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,

@@ -1,6 +1,6 @@
 //! Radio scheduler: class order (e-stop > setpoints > poses > params > polls), latest-value
 //! setpoints, packed pose broadcasts with repeats and PA pairing, bounded queues. The run over
-//! the emulated Crazyradio 2.0 with safelink Crazyflies is in `cfsim/tests/link_scheduler.rs`.
+//! the emulated Crazyradio 2.0 with safelink Crazyflies is in `cfsim/tests/it/link_scheduler.rs`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,

@@ -1,5 +1,5 @@
 //! Link statistics against scripted ack patterns. The link-lost rule against the emulated
-//! Crazyflie radio is in `cfsim/tests/link_stats.rs`.
+//! Crazyflie radio is in `cfsim/tests/it/link_stats.rs`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
