@@ -85,6 +85,8 @@ pub struct UavHealth {
     /// The supervisor state bitfield if known (port 9 layout: bit 3 can fly, bit 6 locked,
     /// bit 7 crashed).
     pub supervisor: Option<u16>,
+    /// The Crazyflie's CRTP protocol version, once it answered at connect.
+    pub proto: Option<u8>,
 }
 
 /// True when a known supervisor state forbids flight (locked, crashed or cannot fly; bit names
@@ -300,7 +302,9 @@ impl GroundStation {
         self.inputs.events.append(&mut self.pending);
         if self.runner.is_none() {
             let ready = self.inputs.links.iter().all(|l| l.link_ok)
-                && self.inputs.mocap.iter().all(|m| m.valid);
+                && self.inputs.mocap.iter().all(|m| m.valid)
+                && (0..self.inputs.links.len())
+                    .all(|i| health.get(i).is_some_and(|h| h.proto.is_some()));
             if ready {
                 self.script_origin = self.script_origin.max(now);
                 self.runner = Some(ScriptRunner::new(self.script_origin));
@@ -367,6 +371,9 @@ pub fn preflight(
         if supervisor_blocks(health.get(i).and_then(|h| h.supervisor)) {
             return Event::PreflightFailed(PreflightFailure::Locked(i));
         }
+        if health.get(i).and_then(|h| h.proto).is_none() {
+            return Event::PreflightFailed(PreflightFailure::UnknownProtocol(i));
+        }
     }
     Event::PreflightPassed
 }
@@ -375,11 +382,13 @@ pub fn preflight(
 pub fn preflight_reasons(
     mocap: &[UavMeasurement],
     links: &[LinkHealth],
+    health: &[UavHealth],
     names: &[String],
 ) -> Vec<String> {
     let mut out = Vec::new();
     for (i, l) in links.iter().enumerate() {
         let name = names.get(i).map_or("?", String::as_str);
+        let h = health.get(i).copied().unwrap_or_default();
         if !l.link_ok {
             out.push(format!("{name}: not connected"));
         }
@@ -388,6 +397,16 @@ pub fn preflight_reasons(
         }
         if l.battery_low {
             out.push(format!("{name}: battery low"));
+        }
+        if supervisor_blocks(h.supervisor) {
+            out.push(format!(
+                "{name}: its supervisor reports it locked, crashed or unable to fly (reboot it)"
+            ));
+        }
+        if l.link_ok && h.proto.is_none() {
+            out.push(format!(
+                "{name}: CRTP protocol version unknown (no answer to the version request at connect)"
+            ));
         }
     }
     out
@@ -412,6 +431,7 @@ mod tests {
                 link_ok: true,
                 battery_v: Some(4.0),
                 supervisor: sup,
+                proto: Some(12),
             }]
         };
         let ready = SupervisorState::CAN_BE_ARMED

@@ -24,8 +24,8 @@ pub fn render(s: &StatusView) -> Vec<String> {
         s.records_dropped
     ));
     out.push(format!(
-        "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6}  trust d_ij",
-        "uav", "mocap", "x_m", "y_m", "z_m", "link", "qual", "rssi", "vbat"
+        "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6} {:>4}  trust d_ij",
+        "uav", "mocap", "x_m", "y_m", "z_m", "link", "qual", "rssi", "vbat", "crtp"
     ));
     for u in &s.uavs {
         let mut trust = String::new();
@@ -34,7 +34,7 @@ pub fn render(s: &StatusView) -> Vec<String> {
             let _ = write!(trust, "{name}:{d:.2} ");
         }
         out.push(format!(
-            "{:<8} {:<6} {:>7.3} {:>7.3} {:>7.3}  {:<5} {:>5.2} {:>6} {:>6}  {}",
+            "{:<8} {:<6} {:>7.3} {:>7.3} {:>7.3}  {:<5} {:>5.2} {:>6} {:>6} {:>4}  {}",
             u.name,
             u.data,
             u.pos_m[0],
@@ -54,6 +54,9 @@ pub fn render(s: &StatusView) -> Vec<String> {
             u.link
                 .battery_v
                 .map_or_else(|| "-".to_owned(), |v| format!("{v:.2}")),
+            u.link
+                .proto
+                .map_or_else(|| "-".to_owned(), |v| v.to_string()),
             trust.trim_end()
         ));
     }

@@ -12,8 +12,9 @@
 //! (µs), `u8` frame count F, `u32` frames ingested but not recorded, F × { `u32` frame number,
 //! `u64` rx time, opt `u64` server latency, opt `u64` frame period, `u8` body count, bodies × {
 //! `u8` name length, name, 3 × `f64` position, 4 × `f64` quaternion w x y z, `u8` occluded } },
-//! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor), `f32` quality,
-//! `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops }, `u8` command count, commands ×
+//! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor, has protocol),
+//! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
+//! version }, `u8` command count, commands ×
 //! `u8` code, `u64` kill epoch, `u8` overrun. "opt" is a `u8` flag then the value (0 if absent).
 //! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 1, then
 //! per tick `u32` byte count and the lanes' encoded batches.
@@ -446,13 +447,15 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
             | u8::from(l.link_ok) << 1
             | u8::from(l.rssi_dbm.is_some()) << 2
             | u8::from(l.battery_v.is_some()) << 3
-            | u8::from(l.supervisor.is_some()) << 4;
+            | u8::from(l.supervisor.is_some()) << 4
+            | u8::from(l.proto.is_some()) << 5;
         o.u8(flags);
         o.f32(l.quality);
         o.f32(l.rssi_dbm.unwrap_or(0.0));
         o.f64(l.battery_v.unwrap_or(0.0));
         o.u16(l.supervisor.unwrap_or(0));
         o.u32(l.estops_acked);
+        o.u8(l.proto.unwrap_or(0));
     }
     o.u8(u8::try_from(t.commands.len()).unwrap_or(u8::MAX));
     for c in &t.commands {
@@ -611,7 +614,10 @@ impl InputsReader {
                 battery_v: (flags & 8 != 0).then_some(battery),
                 supervisor: (flags & 16 != 0).then_some(sup),
                 estops_acked: self.r.u32()?,
+                proto: None,
             };
+            let proto = self.r.u8()?;
+            l.proto = (flags & 32 != 0).then_some(proto);
         }
         let nc = self.r.u8()?;
         out.commands.clear();

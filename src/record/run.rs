@@ -14,7 +14,7 @@ use super::summary::{PushWindow, SummaryAcc, UavSummary};
 use super::{write_json, RecordError};
 use crate::control::tick::TickRecord;
 use crate::mission::MissionState;
-use flockd_core::station::StationInputs;
+use flockd_core::station::{LinkStatus, StationInputs};
 
 /// What the recorder needs to know about the swarm.
 #[derive(Debug, Clone)]
@@ -61,6 +61,7 @@ pub struct RunRecorder {
     zs: Vec<Series>,
     ds: Vec<Series>,
     rows: u64,
+    protos: Vec<Option<u8>>,
 }
 
 impl RunRecorder {
@@ -109,6 +110,7 @@ impl RunRecorder {
             last_state: None,
             last_plot_s: f64::NEG_INFINITY,
             rows: 0,
+            protos: vec![None; meta.names.len()],
             dir: dir.to_path_buf(),
             meta,
         })
@@ -138,17 +140,31 @@ impl RunRecorder {
 
     /// Record one control tick: the control core's inputs, its radio batches (`uplink`, as
     /// `RadioBatch::encode_into` writes them), its record, the true positions (simulation) and
-    /// the link quality per UAV.
+    /// each UAV's link status (quality into `ticks.csv`; a newly learned CRTP protocol version
+    /// into `events.jsonl`).
     pub fn write_tick(
         &mut self,
         rec: &TickRecord,
         inputs: &StationInputs,
         uplink: &[u8],
         truth: Option<&[Vector3<f64>]>,
-        link_quality: &[f64],
+        links: &[LinkStatus],
     ) -> Result<(), RecordError> {
         let t_s = rel_s(rec.now, self.meta.t0);
         self.inputs.write_encoded(inputs, uplink)?;
+        for (i, l) in links.iter().enumerate() {
+            let Some(known) = self.protos.get_mut(i) else {
+                continue;
+            };
+            if l.proto != *known {
+                *known = l.proto;
+                if let Some(v) = l.proto {
+                    let uav = self.meta.names.get(i).map_or("?", String::as_str);
+                    self.events
+                        .write(t_s, "crazyflie", json!({"uav": uav, "crtp_protocol": v}))?;
+                }
+            }
+        }
         if self.last_state != Some(rec.state) {
             let from = self.last_state.map_or("start", MissionState::name);
             self.events
@@ -180,7 +196,7 @@ impl RunRecorder {
                 pitch_deg: u.cmd.pitch_deg,
                 yawrate_dps: u.cmd.yaw_rate_dps,
                 thrust_pwm: f64::from(u.cmd.thrust_pwm),
-                link_quality: link_quality.get(i).copied().unwrap_or(0.0),
+                link_quality: links.get(i).map_or(0.0, |l| f64::from(l.quality)),
             })?;
             self.rows += 1;
             let p = true_pos.unwrap_or([u.pos_m.x, u.pos_m.y, u.pos_m.z]);

@@ -1,12 +1,14 @@
 //! Emulated seams for running the real daemon threads without hardware (`flockd run
 //! --emulated`, the tmux key test, the latency bench): one emulated Crazyradio 2.0 per dongle
-//! the config names, a safelink Crazyflie radio per robot on it, and [`StandingMocap`], a mocap
-//! source that reports every robot standing at its initial position (with a sub-millimetre
-//! dither so the frozen-body check stays quiet) at a fixed rate, paced by the host clock.
-//! The emulated Crazyflies do not fly: this exercises threads, keys, failsafes and timing, not
-//! physics (that is `flockd sim`).
+//! the config names, an emulated Crazyflie (`cfsim`: nRF51 link layer and CRTP services, so the
+//! connect handshake and TOCs work) per robot on it, and [`StandingMocap`], a mocap source that
+//! reports every robot standing at its initial position (with a sub-millimetre dither so the
+//! frozen-body check stays quiet) at a fixed rate, paced by the host clock. The emulated
+//! Crazyflies' physics and firmware clock are not stepped, so they do not fly: this exercises
+//! threads, keys, failsafes and timing, not flight (that is `flockd sim`).
 
 use cfsim::nrf::Nrf51;
+use cfsim::{CfConfig, EmulatedCrazyflie};
 use flocktime::{Clock, Duration, Instant, SimClock, SystemClock};
 use radio::dongle::{
     Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode,
@@ -38,8 +40,19 @@ pub fn emulated_dongles(
         };
         let rate = RateCode::from(u.rate);
         if let Some((_, emu)) = out.get_mut(k) {
+            let address = u.address.bytes();
+            let cf = EmulatedCrazyflie::new(
+                CfConfig {
+                    address: address
+                        .iter()
+                        .fold(0u64, |acc, b| (acc << 8) | u64::from(*b)),
+                    start_pos_m: r.initial_position_m,
+                    ..CfConfig::default()
+                },
+                Instant::ZERO,
+            );
             emu.add_peer(
-                Box::new(Nrf51::recording(u.channel.get(), rate, u.address.bytes())),
+                Box::new(Nrf51::new(cf, u.channel.get(), rate, address)),
                 LinkModel::PERFECT,
             );
         }

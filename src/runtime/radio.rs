@@ -325,6 +325,7 @@ impl<L: CrtpLink> RadioCore<L> {
             *was_ok = l.link_ok;
             l.quality = if alive { h.quality } else { 0.0 };
             l.rssi_dbm = h.rssi_dbm;
+            l.proto = self.services.get(k).and_then(|s| s.proto()).map(|p| p.0);
         }
         ports.links.publish(&self.local);
     }

@@ -49,8 +49,8 @@ pub trait RecordSink: Send {
 pub struct TickFrame {
     /// The tick's record (state, actions, per-UAV and per-edge values).
     pub record: TickRecord,
-    /// Per UAV link quality.
-    pub link_quality: Vec<f64>,
+    /// Per UAV link status.
+    pub links: Vec<LinkStatus>,
     /// The control core's inputs.
     pub station: StationInputs,
     /// The radio batches, encoded (`RadioBatch::encode_into`).
@@ -113,9 +113,8 @@ impl RecordSink for RecordSender {
         f.record.uavs.clone_from(&rec.uavs);
         f.record.edge_tau.clone_from(&rec.edge_tau);
         f.record.edge_d.clone_from(&rec.edge_d);
-        f.link_quality.clear();
-        f.link_quality
-            .extend(v.links.iter().map(|l| f64::from(l.quality)));
+        f.links.clear();
+        f.links.extend_from_slice(v.links);
         f.station.clone_from(v.station);
         f.uplink.clear();
         for b in v.batches {
@@ -136,7 +135,7 @@ pub fn template_frame(rec: &TickRecord, n: usize, max_bodies: usize) -> TickFram
     station.bodies.reserve(2 * max_bodies);
     TickFrame {
         record: rec.clone(),
-        link_quality: vec![0.0; n],
+        links: vec![LinkStatus::default(); n],
         station,
         uplink: Vec::with_capacity(1024),
     }
@@ -170,7 +169,7 @@ pub fn run_recorder_thread(
     loop {
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
-                rec.write_tick(&f.record, &f.station, &f.uplink, None, &f.link_quality)?;
+                rec.write_tick(&f.record, &f.station, &f.uplink, None, &f.links)?;
                 summary.ticks += 1;
                 let _ = rx.free.try_send(f);
             }

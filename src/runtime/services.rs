@@ -1,5 +1,6 @@
-//! Crazyflie services at connect, per link, as a pure state machine ([`LinkServices`]): log
-//! reset, log TOC info (v2), the TOC items unless the [`TocCache`] holds a TOC with that CRC, then
+//! Crazyflie services at connect, per link, as a pure state machine ([`LinkServices`]): the CRTP
+//! protocol version (platform port 13 ch 1, as cflib asks it; the daemon picks version-dependent
+//! forms by it and preflight refuses a Crazyflie that never answers), log reset, log TOC info (v2), the TOC items unless the [`TocCache`] holds a TOC with that CRC, then
 //! (when the config sets `firmware_params`) the param TOC the same way and one set-by-name per
 //! parameter with the TOC's type, then the telemetry log block
 //! ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` as float, `supervisor.info` as u16) created and started at
@@ -13,8 +14,10 @@ use std::sync::Arc;
 
 use flocktime::{Duration, Instant};
 use radio::crtp::dispatch::Downlink;
+use radio::crtp::intent::ProtocolVersion;
 use radio::crtp::log::{LogCommand, LogControl, LogControlReply, LogType, LogVar, LogVarList};
 use radio::crtp::param::{ParamSetByName, ParamTypeByte, ParamValue, ParamValueType, RawValue};
+use radio::crtp::platform::{VersionQuery, VersionReply, VersionRequest};
 use radio::crtp::text::NamePair;
 use radio::crtp::toc::{TocPort, TocReply, TocRequest};
 use radio::crtp::{CrtpError, CrtpPacket, FwStatus, Message, Payload};
@@ -38,6 +41,8 @@ pub const TELEMETRY_PERIOD_MS: u16 = 100;
 /// Where the connect sequence is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ServiceStep {
+    /// Asking the CRTP protocol version.
+    Version,
     /// Deleting all log blocks.
     LogReset,
     /// Asking for the log TOC's count and CRC.
@@ -63,6 +68,8 @@ pub enum ServiceStep {
 /// The step a failed sequence gave up in (a copy of [`ServiceStep`] without `Done`/`Failed`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FailedStep {
+    /// See [`ServiceStep::Version`].
+    Version,
     /// See [`ServiceStep::LogReset`].
     LogReset,
     /// See [`ServiceStep::LogInfo`].
@@ -150,6 +157,7 @@ pub struct LinkServices {
     cache: Arc<TocCache>,
     step: ServiceStep,
     pending: Option<Pending>,
+    proto: Option<ProtocolVersion>,
     log: Fetch,
     param: Fetch,
     counters: ServiceCounters,
@@ -184,8 +192,9 @@ impl LinkServices {
             params,
             param_next: 0,
             cache,
-            step: ServiceStep::LogReset,
+            step: ServiceStep::Version,
             pending: None,
+            proto: None,
             log: Fetch::default(),
             param: Fetch::default(),
             counters: ServiceCounters::default(),
@@ -202,6 +211,11 @@ impl LinkServices {
         self.counters
     }
 
+    /// The Crazyflie's CRTP protocol version, once it answered.
+    pub fn proto(&self) -> Option<ProtocolVersion> {
+        self.proto
+    }
+
     /// The log TOC, once known.
     pub fn log_toc(&self) -> Option<&CachedToc> {
         self.log.toc.as_ref()
@@ -209,8 +223,9 @@ impl LinkServices {
 
     /// Start over (after a reconnect: the Crazyflie may have rebooted).
     pub fn restart(&mut self) {
-        self.step = ServiceStep::LogReset;
+        self.step = ServiceStep::Version;
         self.pending = None;
+        self.proto = None;
         self.param_next = 0;
         self.log = Fetch::default();
         self.param = Fetch::default();
@@ -282,6 +297,7 @@ impl LinkServices {
 
     fn fail(&mut self, why: &str) {
         let s = match self.step {
+            ServiceStep::Version => FailedStep::Version,
             ServiceStep::LogReset => FailedStep::LogReset,
             ServiceStep::LogInfo => FailedStep::LogInfo,
             ServiceStep::LogItems => FailedStep::LogItems,
@@ -301,6 +317,11 @@ impl LinkServices {
     fn request(&mut self) -> Option<CrtpPacket> {
         loop {
             match self.step {
+                ServiceStep::Version => {
+                    return packet(&VersionRequest {
+                        query: VersionQuery::ProtocolVersion,
+                    })
+                }
                 ServiceStep::LogReset => return packet(&LogControl::Reset),
                 ServiceStep::LogInfo => return TocPort::Log.packet(&TocRequest::Info).ok(),
                 ServiceStep::ParamInfo => return TocPort::Param.packet(&TocRequest::Info).ok(),
@@ -399,6 +420,15 @@ impl LinkServices {
             return;
         }
         match (self.step, d) {
+            (
+                ServiceStep::Version,
+                Downlink::Version(VersionReply::ProtocolVersion { version }),
+            ) => {
+                let v = ProtocolVersion::from_reply(*version);
+                tracing::info!(cf = %self.name, crtp_protocol = v.0, "Crazyflie answered its CRTP protocol version");
+                self.proto = Some(v);
+                self.advance(ServiceStep::LogReset);
+            }
             (ServiceStep::LogReset, Downlink::LogControl(r)) if r.command == LogCommand::Reset => {
                 self.advance(ServiceStep::LogInfo);
             }
@@ -536,6 +566,31 @@ mod tests {
     use radio::crtp::log::LogControlReply;
     use radio::crtp::toc::TocInfo;
 
+    fn version_reply(v: i32) -> Downlink {
+        Downlink::Version(VersionReply::ProtocolVersion { version: v })
+    }
+
+    /// A sequence past its version step (the Crazyflie answered protocol 12).
+    fn answered(s: &mut LinkServices, t: Instant) {
+        let q = s.poll(t).unwrap();
+        assert_eq!(q.data(), &[0x00], "the version request comes first");
+        s.on_downlink(&version_reply(12));
+        assert_eq!(s.proto(), Some(ProtocolVersion(12)));
+        assert_eq!(s.step(), ServiceStep::LogReset);
+    }
+
+    #[test]
+    fn a_crazyflie_that_never_answers_the_version_request_is_given_up() {
+        let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
+        let t0 = Instant::from_millis(10);
+        for k in 0..SERVICE_TRIES {
+            assert!(s.poll(t0 + SERVICE_RETRY * k).is_some());
+        }
+        assert!(s.poll(t0 + SERVICE_RETRY * SERVICE_TRIES).is_none());
+        assert_eq!(s.step(), ServiceStep::Failed(FailedStep::Version));
+        assert_eq!(s.proto(), None);
+    }
+
     fn reset_reply() -> Downlink {
         Downlink::LogControl(LogControlReply {
             command: LogCommand::Reset,
@@ -548,6 +603,7 @@ mod tests {
     fn retries_after_200_ms_and_gives_up_after_the_last_try() {
         let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
         let t0 = Instant::from_millis(10);
+        answered(&mut s, Instant::from_millis(1));
         let first = s.poll(t0).unwrap();
         assert_eq!(first.data(), &[0x05]);
         assert!(s.poll(t0 + Duration::from_millis(199)).is_none());
@@ -557,7 +613,8 @@ mod tests {
         }
         assert!(s.poll(t0 + SERVICE_RETRY * (SERVICE_TRIES + 1)).is_none());
         assert_eq!(s.step(), ServiceStep::Failed(FailedStep::LogReset));
-        assert_eq!(s.counters().sent, u64::from(SERVICE_TRIES));
+        // The version request plus the log resets.
+        assert_eq!(s.counters().sent, 1 + u64::from(SERVICE_TRIES));
         assert!(s.idle());
     }
 
@@ -585,6 +642,7 @@ mod tests {
         cache.store(&toc).unwrap();
         let mut s = LinkServices::new("cf", Vec::new(), cache);
         let t = Instant::from_millis(1);
+        answered(&mut s, t);
         s.poll(t).unwrap();
         s.on_downlink(&reset_reply());
         assert_eq!(s.step(), ServiceStep::LogInfo);
@@ -614,6 +672,7 @@ mod tests {
     fn toc_items_are_fetched_in_a_window_and_matched_by_index() {
         let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
         let t = Instant::from_millis(1);
+        answered(&mut s, t);
         s.poll(t).unwrap();
         s.on_downlink(&reset_reply());
         s.poll(t).unwrap();

@@ -154,7 +154,6 @@ struct SinkState {
     rec: Option<RunRecorder>,
     truth: Arc<Mutex<Vec<Vector3<f64>>>>,
     truth_buf: Vec<Vector3<f64>>,
-    quality: Vec<f64>,
     uplink: Vec<u8>,
     killed: bool,
     error: Option<RecordError>,
@@ -171,9 +170,6 @@ impl RecordSink for SimSink {
         if let Ok(t) = st.truth.lock() {
             st.truth_buf.clone_from(&t);
         }
-        st.quality.clear();
-        st.quality
-            .extend(v.links.iter().map(|l| f64::from(l.quality)));
         st.uplink.clear();
         for b in v.batches {
             b.encode_into(&mut st.uplink);
@@ -183,7 +179,7 @@ impl RecordSink for SimSink {
             v.station,
             &st.uplink,
             Some(&st.truth_buf),
-            &st.quality,
+            v.links,
         );
         if r.is_ok() && !st.killed && v.record.actions.contains(Action::EmergencyStop) {
             st.killed = true;
@@ -255,7 +251,6 @@ pub fn run(
         rec: Some(rec),
         truth: world.truth_handle(),
         truth_buf: Vec::with_capacity(c.robots.len()),
-        quality: Vec::with_capacity(c.robots.len()),
         uplink: Vec::with_capacity(1024),
         killed: false,
         error: None,

@@ -224,3 +224,21 @@ fn preflight_refusal_lists_every_reason() {
     assert!(reasons.iter().any(|r| r == "cf3: not connected"));
     assert!(reasons.iter().any(|r| r == "cf1: not seen by mocap"));
 }
+
+#[test]
+fn r11_a_crazyflie_whose_protocol_version_is_unknown_is_refused_at_preflight() {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.cfs[1].lock().unwrap().answer_version = false;
+    rig.run_to(at(2.0));
+    rig.ls.operator().command(OperatorCommand::TakeOff);
+    rig.run_to(at(2.5));
+    assert_eq!(rig.ls.control.state(), MissionState::Idle);
+    let reasons = rig.ls.control.last_refusal().to_vec();
+    println!("refused: {reasons:?}");
+    assert_eq!(
+        reasons,
+        ["cf2: CRTP protocol version unknown (no answer to the version request at connect)"]
+    );
+    assert_eq!(rig.ls.radios[0].core().link(0).unwrap().proto, Some(12));
+}

@@ -223,13 +223,14 @@ fn lossy_link_still_connects_and_a_silent_cf_gives_up() {
     assert_eq!(r.step(), ServiceStep::Done, "{:?}", r.counters());
     assert!(r.link().battery_v.is_some());
 
-    // The recording safelink CFs of the other runtime tests never answer CRTP services.
+    // The recording safelink CFs of the other runtime tests answer only the version request.
     let c = runtime_support::config(1, |_| 0);
     let mut rig = runtime_support::Rig::new(&c, 1, |_| 0);
     rig.run_to(Instant::from_secs_f64(2.0));
     let s = rig.ls.radios[0].services(0).unwrap();
     assert!(matches!(s.step(), ServiceStep::Failed(_)), "{:?}", s.step());
-    assert_eq!(s.counters().sent, u64::from(SERVICE_TRIES));
+    assert_eq!(s.counters().sent, 1 + u64::from(SERVICE_TRIES));
+    assert_eq!(s.proto().map(|p| p.0), Some(12));
     assert!(
         rig.ls.radios[0].core().link(0).unwrap().link_ok,
         "control link unaffected"

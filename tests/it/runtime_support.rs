@@ -58,6 +58,8 @@ pub struct RecCf {
     pub estop_at: Option<Instant>,
     /// Setpoints (port 3) delivered.
     pub setpoints: u64,
+    /// Answer the CRTP protocol version request (a Crazyflie that does not cannot be flown).
+    pub answer_version: bool,
 }
 
 impl AirPeer for RecCf {
@@ -82,6 +84,14 @@ impl AirPeer for RecCf {
         if fresh && last.is_some_and(|p| p.first().is_some_and(|h| h >> 4 == 3)) {
             self.setpoints += 1;
         }
+        // A minimal firmware: answer the CRTP protocol version request (platform port 13 ch 1,
+        // query 0) with protocol 12, as 2026.04+ firmware does (`platformservice.c`).
+        let version_request = self.answer_version
+            && fresh
+            && last.is_some_and(|p| p.len() == 2 && p[0] & 0xF3 == 0xD1 && p[1] == 0);
+        if version_request {
+            let _ = self.cf.device_mut().push_downlink(&[0xDD, 0, 12, 0, 0, 0]);
+        }
         r
     }
 }
@@ -102,6 +112,7 @@ pub fn dongle(
             cf: Nrf51::recording(80, RateCode::R2M, [0xE7, 0xE7, 0xE7, 0xE7, id]),
             estop_at: None,
             setpoints: 0,
+            answer_version: true,
         }));
         emu.add_peer(Box::new(cf.clone()), LinkModel::PERFECT);
         cfs.push(cf);

@@ -137,6 +137,9 @@ pub enum PreflightFailure {
     BatteryLow(usize),
     /// A UAV's supervisor reports it locked, crashed or unable to fly (index): it needs a reboot.
     Locked(usize),
+    /// A UAV's CRTP protocol version is not known (index): it never answered the version
+    /// request at connect, so the forms of its e-stop and commands cannot be chosen.
+    UnknownProtocol(usize),
     /// The radio budget does not fit.
     RadioBudget,
     /// No result within the preflight timeout.

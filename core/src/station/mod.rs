@@ -41,8 +41,10 @@ pub struct LinkStatus {
     pub battery_v: Option<f64>,
     /// Supervisor state bits from the telemetry log block.
     pub supervisor: Option<u16>,
-    /// Emergency stops delivered (acked) to this UAV.
+    /// Emergency stops sent to this UAV.
     pub estops_acked: u32,
+    /// Its CRTP protocol version, once it answered the version request at connect.
+    pub proto: Option<u8>,
 }
 
 /// Who lands when one UAV's link is lost in flight.
@@ -163,6 +165,7 @@ impl ControlCore {
                 link_ok: l.link_ok || masked,
                 battery_v: l.battery_v,
                 supervisor: l.supervisor,
+                proto: l.proto,
             };
             if let Some(dst) = self.links.get_mut(i) {
                 *dst = l;
@@ -209,7 +212,8 @@ impl ControlCore {
                 Action::Exit => exit = true,
                 Action::PreflightFailed(why) => {
                     let last = self.ground.last_inputs();
-                    self.refusal = preflight_reasons(&last.mocap, &last.links, &self.cfg.names);
+                    self.refusal =
+                        preflight_reasons(&last.mocap, &last.links, &self.health, &self.cfg.names);
                     if self.refusal.is_empty() {
                         self.refusal.push(format!("{why:?}"));
                     }
