@@ -9,6 +9,7 @@
 
 mod cli_check;
 mod config;
+mod config_keys;
 mod layout;
 mod operator_socket;
 mod operator_tmux;

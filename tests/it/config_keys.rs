@@ -130,6 +130,7 @@ fn fly(name: &str, text: &str) -> (PathBuf, Config, &'static str) {
             out_dir: Some(dir.clone()),
             seed: None,
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap();
