@@ -66,6 +66,5 @@ scenario:
   duration_s: 35
   noise:
     sigma_pos_m: 0.005
-    sigma_vel_mps: 0.02
   disturbances:
     - { at_s: 9, uav: cf1, kind: push, offset_m: [0.6, 0.0, 0.0], duration_s: 1.5 }

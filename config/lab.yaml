@@ -102,15 +102,14 @@ trust:
 
 failsafe:
   link_lost_action: swarm     # swarm | uav: who lands when a link is lost (default swarm)
-  mocap_stale_hold_ms: 100    # hold in place after mocap is stale this long (default 100)
-  mocap_stale_land_ms: 500    # then land (default 500)
+  mocap_stale_hold_ms: 100    # a UAV without a valid pose levels out for this long, then the swarm lands (default 100)
   battery_low_v: 3.3          # land below this (default 3.3)
   loop_overrun_count: 10      # consecutive missed control deadlines -> land (default 10)
 
 mission:
   takeoff_height_m: 0.7       # default: graph.leader_m z
   takeoff_duration_s: 3.0
-  hover_hold_s: 2.0           # used when no script is given: consensus after take-off + hold
+  # hover_hold_s: 2.0         # only without a script: consensus at take-off + hold (default 2.0)
   land_duration_s: 3.0
   script:                     # takeoff | hold | consensus | land, strictly increasing at_s
     - { at_s: 0, do: takeoff }

@@ -37,4 +37,3 @@ scenario:
   duration_s: 30
   noise:
     sigma_pos_m: 0.005
-    sigma_vel_mps: 0.02

@@ -328,13 +328,12 @@ fn failsafe(o: &mut String, c: &Config) -> std::fmt::Result {
     let f = &c.failsafe;
     writeln!(
         o,
-        "failsafe: link lost -> land {}; mocap stale -> hold after {} ms, land after {} ms; battery low {} V; {} overruns -> land",
+        "failsafe: link lost -> land {}; mocap stale -> hold up to {} ms, then land; battery low {} V; {} overruns -> land",
         match f.link_lost_action {
             LinkLostAction::Swarm => "swarm",
             LinkLostAction::Uav => "that uav",
         },
         f.mocap_stale_hold.as_millis(),
-        f.mocap_stale_land.as_millis(),
         f.battery_low_v,
         f.loop_overrun_count
     )
@@ -375,12 +374,7 @@ fn scenario(o: &mut String, c: &Config) -> std::fmt::Result {
         write!(o, ", {} s", d.as_secs_f64())?;
     }
     if let Some(n) = &s.noise {
-        write!(
-            o,
-            ", noise sigma_pos {} m sigma_vel {} m/s",
-            n.sigma_pos_m.unwrap_or(0.0),
-            n.sigma_vel_mps.unwrap_or(0.0)
-        )?;
+        write!(o, ", noise sigma_pos {} m", n.sigma_pos_m.unwrap_or(0.0))?;
     }
     writeln!(o)?;
     for d in &s.disturbances {

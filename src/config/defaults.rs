@@ -61,8 +61,6 @@ pub const DEFAULT_THETA_M: f64 = 0.1;
 pub const DEFAULT_ETA_PER_S: f64 = 2.0;
 /// Hold after mocap stale this long, ms.
 pub const DEFAULT_MOCAP_STALE_HOLD_MS: u64 = 100;
-/// Land after mocap stale this long, ms.
-pub const DEFAULT_MOCAP_STALE_LAND_MS: u64 = 500;
 /// Battery threshold, V.
 pub const DEFAULT_BATTERY_LOW_V: f64 = 3.3;
 /// Missed deadlines before landing.

@@ -64,6 +64,12 @@ pub enum Problem {
         /// Where it is not allowed, e.g. `for mocap kind sim`.
         context: &'static str,
     },
+    /// A key flockd recognises but does not act on: rejected rather than silently ignored.
+    #[error("is not supported: {why}")]
+    Unsupported {
+        /// What happens instead, and what to do.
+        why: &'static str,
+    },
     /// A matrix row of the wrong length.
     #[error("row {row} has {got} entries, expected {expected}")]
     RowLength {

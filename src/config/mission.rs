@@ -41,6 +41,15 @@ pub(crate) fn mission_section(
             format!("{} s is too short (at least 0.5 s)", takeoff.as_secs_f64()),
         ));
     }
+    if m.hover_hold_s.is_some() && m.script.is_some() {
+        return Err(ConfigError::invalid(
+            "mission.hover_hold_s",
+            Problem::NotAllowed {
+                context:
+                    "with mission.script (it only times the default script's switch to consensus)",
+            },
+        ));
+    }
     let hover_hold = seconds(
         "mission.hover_hold_s",
         m.hover_hold_s,
@@ -175,15 +184,19 @@ pub(crate) fn scenario_section(
         Some(d) => Some(seconds("scenario.duration_s", Some(d), 0.0, 86_400.0)?),
         None => None,
     };
+    if s.noise.as_ref().is_some_and(|n| n.sigma_vel_mps.is_some()) {
+        return Err(ConfigError::invalid(
+            "scenario.noise.sigma_vel_mps",
+            Problem::Unsupported {
+                why: "the simulated Vicon measures positions only and the daemon estimates velocity from them, so velocity noise follows from sigma_pos_m (controller.noise.sigma_vel_mps sets the bound (58) in flockd check); remove the key",
+            },
+        ));
+    }
     let noise = match s.noise {
         Some(n) => Some(ScenarioNoise {
             sigma_pos_m: n
                 .sigma_pos_m
                 .map(|v| finite_range("scenario.noise.sigma_pos_m", v, 0.0, 1.0))
-                .transpose()?,
-            sigma_vel_mps: n
-                .sigma_vel_mps
-                .map(|v| finite_range("scenario.noise.sigma_vel_mps", v, 0.0, 10.0))
                 .transpose()?,
             bounded_m: opt_range("scenario.noise.bounded_m", n.bounded_m, 0.0, 1.0)?,
             outlier_prob: opt_range("scenario.noise.outlier_prob", n.outlier_prob, 0.0, 1.0)?,
@@ -196,7 +209,20 @@ pub(crate) fn scenario_section(
                 1.0,
             )?,
             delay_prob: opt_range("scenario.noise.delay_prob", n.delay_prob, 0.0, 1.0)?,
-            delay_frames: n.delay_frames.unwrap_or(1).clamp(1, 100),
+            delay_frames: match n.delay_frames {
+                None => 1,
+                Some(f) if (1..=100).contains(&f) => f,
+                Some(f) => {
+                    return Err(ConfigError::invalid(
+                        "scenario.noise.delay_frames",
+                        Problem::IntOutOfRange {
+                            value: u64::from(f),
+                            min: 1,
+                            max: 100,
+                        },
+                    ))
+                }
+            },
         }),
         None => None,
     };
@@ -279,6 +305,31 @@ pub(crate) fn scenario_section(
         let needs_uav = !matches!(f.kind, FaultKind::MocapStop);
         if needs_uav && uav.is_none() {
             return Err(ConfigError::invalid(format!("{key}.uav"), Problem::Missing));
+        }
+        let kind_context = match f.kind {
+            FaultKind::LinkOutage => "for kind link-outage",
+            FaultKind::LinkLoss => "for kind link-loss",
+            FaultKind::MocapBias => "for kind mocap-bias",
+            FaultKind::Stubborn => "for kind stubborn",
+            FaultKind::MocapStop => "for kind mocap-stop (it stops every body)",
+            FaultKind::DongleUnplug => "for kind dongle-unplug",
+        };
+        let ignored = [
+            ("uav", !needs_uav && f.uav.is_some()),
+            ("loss", f.kind != FaultKind::LinkLoss && f.loss.is_some()),
+            (
+                "offset_m",
+                !matches!(f.kind, FaultKind::MocapBias | FaultKind::Stubborn)
+                    && f.offset_m.is_some(),
+            ),
+        ];
+        if let Some((field, _)) = ignored.iter().find(|(_, bad)| *bad) {
+            return Err(ConfigError::invalid(
+                format!("{key}.{field}"),
+                Problem::NotAllowed {
+                    context: kind_context,
+                },
+            ));
         }
         let duration = f
             .duration_s

@@ -224,6 +224,21 @@ fn robot(
 
     let firmware_params =
         firmware_params(&format!("{key}.firmware_params"), c.raw.firmware_params)?;
+    // A critical voltage imported from crazyflies.yaml gets the range failsafe.battery_low_v has.
+    let battery_low_v = match c.battery_critical_v {
+        Some(v) if !(2.8..=4.2).contains(&v) => {
+            return Err(ConfigError::invalid(
+                format!("{key}.battery.voltage_critical"),
+                Problem::OutOfRange {
+                    value: v,
+                    min: 2.8,
+                    max: 4.2,
+                },
+            ))
+        }
+        Some(v) => v,
+        None => default_battery_v,
+    };
     Ok(Robot {
         firmware_params,
         mocap_name: c.raw.mocap_name.unwrap_or_else(|| c.name.clone()),
@@ -233,7 +248,7 @@ fn robot(
             .map(vec3)
             .unwrap_or_else(Vector3::zeros),
         offset_m: c.raw.offset_m.map(vec3).unwrap_or_else(Vector3::zeros),
-        battery_low_v: c.battery_critical_v.unwrap_or(default_battery_v),
+        battery_low_v,
         name: c.name,
         uri,
         robot_type,

@@ -271,10 +271,9 @@ pub struct TrustConfig {
 pub struct FailsafeConfig {
     /// Land the swarm or only the UAV when its link is lost.
     pub link_lost_action: LinkLostAction,
-    /// Hold in place after mocap has been stale this long.
+    /// A UAV without a valid mocap pose holds (levels out, keeps its thrust) this long; then it
+    /// counts as lost and the swarm lands.
     pub mocap_stale_hold: Duration,
-    /// Land after mocap has been stale this long.
-    pub mocap_stale_land: Duration,
     /// Default battery threshold (robots may override), V.
     pub battery_low_v: f64,
     /// Consecutive missed control deadlines that trigger landing.
@@ -319,8 +318,6 @@ pub struct RecordingConfig {
 pub struct ScenarioNoise {
     /// Position noise σ, m.
     pub sigma_pos_m: Option<f64>,
-    /// Velocity noise σ, m/s.
-    pub sigma_vel_mps: Option<f64>,
     /// Uniform position noise in ±this per axis, m.
     pub bounded_m: f64,
     /// Probability per body per frame of an outlier.

@@ -618,16 +618,12 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
         10,
         1000,
     )?;
-    let land = int_range(
-        "failsafe.mocap_stale_land_ms",
-        f.mocap_stale_land_ms.unwrap_or(DEFAULT_MOCAP_STALE_LAND_MS),
-        10,
-        5000,
-    )?;
-    if land <= hold {
-        return Err(order(
+    if f.mocap_stale_land_ms.is_some() {
+        return Err(ConfigError::invalid(
             "failsafe.mocap_stale_land_ms",
-            format!("{land} ms must be longer than mocap_stale_hold_ms {hold} ms"),
+            Problem::Unsupported {
+                why: "the swarm starts landing as soon as a UAV's mocap has been stale for failsafe.mocap_stale_hold_ms (the safer side); remove the key",
+            },
         ));
     }
     let overruns = int_range(
@@ -639,7 +635,6 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
     Ok(FailsafeConfig {
         link_lost_action: f.link_lost_action.unwrap_or(LinkLostAction::Swarm),
         mocap_stale_hold: Duration::from_millis(hold),
-        mocap_stale_land: Duration::from_millis(land),
         battery_low_v: or_range(
             "failsafe.battery_low_v",
             f.battery_low_v,

@@ -695,6 +695,17 @@ impl DaemonHandle {
     }
 }
 
+/// The driver settings for dongle `sel`: inline mode only where the config allows it (a dongle
+/// declared with `inline_mode: false` stays in legacy mode; an undeclared one uses inline mode
+/// where its firmware has it).
+pub fn driver_config(c: &Config, sel: &DongleSelector) -> DriverConfig {
+    let declared = c.radio.dongles.iter().find(|d| d.selector == *sel);
+    DriverConfig {
+        use_inline: declared.map_or(DriverConfig::default().use_inline, |d| d.inline_mode),
+        ..DriverConfig::default()
+    }
+}
+
 /// Open the dongles the config's robots use (real USB). Fails with a clear error without USB.
 pub fn open_dongles(
     c: &Config,
@@ -714,9 +725,9 @@ pub fn open_dongles(
             DongleSelector::Serial(s) => RusbBackend::open_by_serial(s.as_str()),
         }
         .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))?;
-        let radio = Crazyradio::open(backend, DriverConfig::default())
+        let radio = Crazyradio::open(backend, driver_config(c, &sel))
             .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))?;
-        tracing::info!(dongle = %sel, kind = ?radio.kind(), version = %radio.version(), "dongle opened");
+        tracing::info!(dongle = %sel, kind = ?radio.kind(), version = %radio.version(), inline = ?radio.inline_mode(), "dongle opened");
         out.push((sel, radio));
     }
     Ok(out)
@@ -753,9 +764,10 @@ pub fn mocap_source(
             "mocap kind `sim` is for `flockd sim`; `flockd run` needs vicon-udp or vicon-datastream"
                 .into(),
         )),
-        MocapKind::Replay { file } => Err(RuntimeError::Mocap(format!(
-            "mocap kind `replay` ({}) is for `flockd replay`",
-            file.display()
-        ))),
+        MocapKind::Replay { file } => Ok(Box::new(
+            vicon::capture::PacedReplay::open(file, clock).map_err(|e| {
+                RuntimeError::Mocap(format!("replay capture {}: {e}", file.display()))
+            })?,
+        )),
     }
 }

@@ -28,6 +28,15 @@ pub enum RealtimeError {
     /// The daemon failed.
     #[error("daemon: {0}")]
     Daemon(#[from] crate::operator::OperatorError),
+    /// A scripted fault that cannot act in real time (the world serves its Crazyflies over UDP,
+    /// without emulated dongles).
+    #[error("scenario.faults[{index}]: {kind} cannot act in sim --realtime (the world serves its Crazyflies over udp://, with no emulated dongle); run it without --realtime")]
+    UnsupportedFault {
+        /// The fault's index.
+        index: usize,
+        /// Its kind.
+        kind: &'static str,
+    },
 }
 
 /// The config the daemon flies: robots on the world's UDP ports, mocap on `vicon`.
@@ -53,6 +62,15 @@ pub fn run(
     seed: u64,
     opts: &OperatorOptions,
 ) -> Result<DaemonReport, RealtimeError> {
+    for (index, f) in c.scenario.iter().flat_map(|s| s.faults.iter()).enumerate() {
+        let kind = match f.effect {
+            crate::config::FaultEffect::LinkOutage => "link-outage",
+            crate::config::FaultEffect::LinkLoss { .. } => "link-loss",
+            crate::config::FaultEffect::DongleUnplug => "dongle-unplug",
+            _ => continue,
+        };
+        return Err(RealtimeError::UnsupportedFault { index, kind });
+    }
     // The daemon binds the Vicon receiver; find it a free loopback port.
     let vicon = UdpSocket::bind(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 0))
         .and_then(|s| s.local_addr())

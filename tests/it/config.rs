@@ -156,7 +156,6 @@ fn experiment_1_matches_section_7() {
     ));
     let noise = s.noise.unwrap();
     assert_eq!(noise.sigma_pos_m, Some(0.005));
-    assert_eq!(noise.sigma_vel_mps, Some(0.02));
 }
 
 #[test]
@@ -166,7 +165,7 @@ fn minimal_config_gets_safe_defaults() {
     assert_eq!(c.radio.link_lost_timeout, Duration::from_millis(250));
     assert_eq!(c.mocap.stale_frames, 3);
     assert_eq!(c.failsafe.link_lost_action, LinkLostAction::Swarm);
-    assert!(c.failsafe.mocap_stale_hold < c.failsafe.mocap_stale_land);
+    assert_eq!(c.failsafe.mocap_stale_hold, Duration::from_millis(100));
     assert!(c.trust.enabled);
     assert_eq!(c.trust.theta_default_m, 0.1);
     assert_eq!(

@@ -295,3 +295,42 @@ fn failsafe_link_lost_action_uav_keeps_the_others_flying_when_one_link_is_cut() 
     );
     assert_eq!(fin, "consensus", "{st:?}");
 }
+
+#[test]
+fn radio_dongles_inline_mode_false_keeps_the_live_driver_in_legacy_mode() {
+    use radio::uri::DongleSelector;
+    let with = |inline: &str| {
+        Config::from_yaml_str(
+            &config_text(&format!(
+                "radio:\n  setpoint_rate_hz: 20\n  pose_rate_hz: 20\n  dongles:\n    - {{ dongle: 0, kind: crazyradio2, inline_mode: {inline} }}\n"
+            )),
+            ".",
+        )
+        .unwrap()
+    };
+    let sel = DongleSelector::Index(0);
+    assert!(!flockd::runtime::daemon::driver_config(&with("false"), &sel).use_inline);
+    assert!(flockd::runtime::daemon::driver_config(&with("true"), &sel).use_inline);
+}
+
+#[test]
+fn scenario_radio_faults_are_refused_in_realtime_mode() {
+    let text = format!(
+        "{}scenario:\n  duration_s: 5\n  faults:\n    - {{ at_s: 2, uav: cf2, kind: link-outage }}\n",
+        config_text("")
+    );
+    let c = Config::from_yaml_str(&text, ".").unwrap();
+    let opts = flockd::operator::run::OperatorOptions {
+        headless: true,
+        socket: std::env::temp_dir().join("flockd-never-bound.sock"),
+        no_script: false,
+        emulated: false,
+        mocap_trigger: false,
+        record_dir: None,
+    };
+    let e = flockd::sim::realtime::run(&c, None, 1, &opts).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "scenario.faults[0]: link-outage cannot act in sim --realtime (the world serves its Crazyflies over udp://, with no emulated dongle); run it without --realtime"
+    );
+}

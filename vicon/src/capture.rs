@@ -373,6 +373,65 @@ pub fn run_capture(args: &CaptureArgs, stop: &AtomicBool) -> Result<CaptureStats
     Ok(CaptureStats { records, rx })
 }
 
+/// A capture replayed in real time as a live source: each frame is handed out when as much time
+/// has passed on `clock` as had passed in the capture since its first frame, and is stamped
+/// with the clock's time then (so a live daemon, whose control loop reads the same clock, sees
+/// it as if it had just arrived). Ends with [`Error::Closed`] after the last frame.
+pub struct PacedReplay<C: flocktime::Clock> {
+    inner: ReplaySource,
+    clock: C,
+    /// (capture time of the first frame, clock time when it was handed out)
+    origin: Option<(flocktime::Instant, flocktime::Instant)>,
+    held: Option<MocapFrame>,
+    out: MocapFrame,
+}
+
+impl<C: flocktime::Clock> std::fmt::Debug for PacedReplay<C> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PacedReplay")
+            .field("protocol", &self.inner.protocol())
+            .finish()
+    }
+}
+
+impl<C: flocktime::Clock> PacedReplay<C> {
+    /// Replay the capture file `path` paced by `clock`.
+    pub fn open(path: &std::path::Path, clock: C) -> Result<Self, Error> {
+        Ok(PacedReplay {
+            inner: ReplaySource::open(path)?,
+            clock,
+            origin: None,
+            held: None,
+            out: MocapFrame::default(),
+        })
+    }
+}
+
+impl<C: flocktime::Clock> MocapSource for PacedReplay<C> {
+    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<&MocapFrame>, Error> {
+        let next = match self.held.take() {
+            Some(f) => f,
+            None => *self.inner.recv_timeout(timeout)?.ok_or(Error::Closed)?,
+        };
+        let now = self.clock.now();
+        let (cap0, clk0) = *self.origin.get_or_insert((next.rx_time, now));
+        let due = clk0 + next.rx_time.saturating_duration_since(cap0);
+        if due > now + timeout {
+            self.clock.sleep_until(now + timeout);
+            self.held = Some(next);
+            return Ok(None);
+        }
+        self.clock.sleep_until(due);
+        self.out = next;
+        self.out.rx_time = self.clock.now();
+        Ok(Some(&self.out))
+    }
+
+    fn stats(&self) -> RxStats {
+        self.inner.stats()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -406,5 +465,39 @@ mod tests {
         let mut bad = v.clone();
         bad[8] = 2;
         assert_eq!(read_header(&bad), Err(CaptureError::Version { got: 2 }));
+    }
+
+    #[test]
+    fn paced_replay_hands_frames_out_at_their_recorded_spacing_stamped_now() {
+        use crate::udp::wire::{emit, ObjectItem};
+        let item = |x: f64| ObjectItem {
+            name: "cf1",
+            trans_mm: [x, 0.0, 0.0],
+            rot_xyz_rad: [0.0; 3],
+        };
+        let mut w = CaptureWriter::new(Vec::new(), Protocol::UdpObjectStream).unwrap();
+        let mut buf = [0u8; 1024];
+        for (k, t_us) in [(1u32, 7_000_000u64), (2, 7_010_000), (3, 7_030_000)] {
+            let n = emit(k, &[item(f64::from(k) * 100.0)], None, &mut buf).unwrap();
+            w.record(Instant::from_micros(t_us), &buf[..n]).unwrap();
+        }
+        let dir = std::env::temp_dir().join(format!("flockd-paced-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("capture.bin");
+        std::fs::write(&path, w.finish().unwrap()).unwrap();
+        let clock = flocktime::SimClock::new();
+        clock.set(Instant::from_millis(100));
+        let mut src = PacedReplay::open(&path, clock.clone()).unwrap();
+        let mut got = Vec::new();
+        loop {
+            match src.recv_timeout(Duration::from_millis(5)) {
+                Ok(Some(f)) => got.push((f.frame_no, f.rx_time.as_micros())),
+                Ok(None) => {}
+                Err(Error::Closed) => break,
+                Err(e) => panic!("{e}"),
+            }
+        }
+        assert_eq!(got, [(1, 100_000), (2, 110_000), (3, 130_000)]);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
