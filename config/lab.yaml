@@ -37,7 +37,7 @@ firmware_params:
 
 robot_types:
   cf21:
-    mass_kg: 0.032            # with marker deck and markers (default 0.032)
+    mass_kg: 0.032            # simulator airframe only (default 0.032)
     hover_thrust_pwm: 40000   # calibrate: typically 36000-45000 (default: controller.hover_thrust_pwm)
 
 radio:
@@ -116,5 +116,5 @@ mission:
     - { at_s: 5, do: consensus }
 
 recording:
-  enabled: true
+  enabled: true               # flockd run records only when true (flockd sim always writes its run folder)
   out_dir: runs               # relative to the working directory
