@@ -15,7 +15,7 @@ pub mod inputs;
 pub mod uplink;
 
 pub use inputs::{FrameHeader, StationInputs};
-pub use uplink::{PoseStream, RadioBatch, Route, Uplink, UplinkConfig, UplinkError};
+pub use uplink::{PoseStream, RadioBatch, Route, SetpointMode, Uplink, UplinkConfig, UplinkError};
 
 use flocktime::Instant;
 
@@ -25,6 +25,10 @@ use crate::pipeline::{preflight_reasons, GroundStation, TickInputsRecord, UavHea
 
 /// Most operator commands one tick takes (more wait for the next tick).
 pub const MAX_COMMANDS_PER_TICK: usize = 16;
+
+/// How long after a flight ends (motors off) notify-setpoint-stop is sent, and an exit the
+/// mission asks for is held back: long enough for a lossy link to deliver it many times.
+pub const HANDOVER: flocktime::Duration = flocktime::Duration::from_millis(500);
 
 /// One UAV's radio link as the radio lanes report it (latest value).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -114,6 +118,10 @@ pub struct ControlCore {
     refusal: Vec<String>,
     record: StationInputs,
     frames_seen: u64,
+    /// Until when the end-of-flight handover runs.
+    handover_until: Option<Instant>,
+    /// The mission asked to exit during a handover.
+    exit_deferred: bool,
 }
 
 impl std::fmt::Debug for ControlCore {
@@ -141,6 +149,8 @@ impl ControlCore {
             refusal: Vec::new(),
             record: StationInputs::with_uavs(n),
             frames_seen: 0,
+            handover_until: None,
+            exit_deferred: false,
             cfg,
         })
     }
@@ -196,19 +206,37 @@ impl ControlCore {
         let out = self.ground.last_output();
         let state = out.record.state;
         let actions = out.record.actions;
+        if actions.contains(Action::MotorsOff) {
+            self.handover_until = Some(now + HANDOVER);
+        }
+        let handing_over = self.handover_until.is_some_and(|t| now < t);
+        let mode = match state {
+            MissionState::Idle | MissionState::Preflight if handing_over => SetpointMode::Handover,
+            MissionState::Idle | MissionState::Preflight | MissionState::Killed => {
+                SetpointMode::Silent
+            }
+            _ => SetpointMode::Commands,
+        };
         self.uplink.build(
             self.ticks,
             now,
             self.kill_seen,
+            mode,
             out.commands,
             &out.record.uavs,
             self.ground.attitudes(),
         );
         let mut kill = false;
         let mut exit = false;
+        if self.exit_deferred && !handing_over {
+            self.exit_deferred = false;
+            exit = true;
+        }
         for a in actions.iter() {
             match a {
                 Action::EmergencyStop if self.kill_seen == 0 => kill = true,
+                // Quit after a landing: finish the handover first.
+                Action::Exit if handing_over => self.exit_deferred = true,
                 Action::Exit => exit = true,
                 Action::PreflightFailed(why) => {
                     let last = self.ground.last_inputs();

@@ -7,7 +7,7 @@
 //! allocation-free after [`Uplink::new`].
 
 use crtp::commander::RpytSetpoint;
-use crtp::generic::MilliVec3;
+use crtp::generic::{MilliVec3, NotifySetpointStop};
 use crtp::intent::{ProtocolVersion, SafetyIntent, SetpointIntent};
 use crtp::localization::{ExtPose, ExtPosePacked, LocGeneric, PackedPoseItem};
 use crtp::quat::{CompressedQuat, Quat};
@@ -183,6 +183,27 @@ fn mm(v: f64) -> i16 {
     (v * 1000.0).round().clamp(-32768.0, 32767.0) as i16
 }
 
+/// What the low-level setpoint stream carries this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetpointMode {
+    /// The controller's commands (flying, or the zero-thrust unlock of a take-off).
+    Commands,
+    /// Notify-setpoint-stop, on every setpoint tick, for a while after a flight ends: it hands
+    /// the Crazyflie to its high-level commander (whose output on the ground is motors off), so
+    /// that the low-level setpoint stream can stop without the commander watchdog levelling it
+    /// out and locking it while its supervisor still counts it as flying (2 s after the thrust
+    /// drops): `crazyflie-firmware:src/modules/src/supervisor.c` ~l.278-300,
+    /// `crtp_commander.c`/`commander.c` `commanderRelaxPriority` (crtp-crazyradio.md §0.3, §6.3).
+    Handover,
+    /// Nothing: on the ground before a flight, or killed.
+    Silent,
+}
+
+/// The notify-setpoint-stop frame (port 7 ch 1, the same in every protocol version).
+pub fn notify_stop_frame() -> Result<Frame, CrtpError> {
+    CrtpPacket::from_message(&NotifySetpointStop { remain_valid_ms: 0 })?.to_frame()
+}
+
 /// Step 5.
 #[derive(Debug, Clone)]
 pub struct Uplink {
@@ -192,6 +213,7 @@ pub struct Uplink {
     pending: Vec<Option<PackedPoseItem>>,
     /// Frames that failed to encode (should stay 0).
     encode_errors: u64,
+    notify_stop: Frame,
 }
 
 impl Uplink {
@@ -211,7 +233,9 @@ impl Uplink {
             }
         }
         estop_frames(cfg.proto).map_err(UplinkError::Encode)?;
+        let notify_stop = notify_stop_frame().map_err(UplinkError::Encode)?;
         Ok(Uplink {
+            notify_stop,
             batches: cfg
                 .links_per_lane
                 .iter()
@@ -238,13 +262,16 @@ impl Uplink {
         self.encode_errors
     }
 
-    /// Build tick `tick`'s batches at `now` from the controller's commands, the tick record (the
-    /// positions it used and each UAV's data health) and each UAV's measured attitude.
+    /// Build tick `tick`'s batches at `now` from the controller's commands (as `mode` says),
+    /// the tick record (the positions it used and each UAV's data health) and each UAV's
+    /// measured attitude.
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
         tick: u64,
         now: Instant,
         kill_epoch: u64,
+        mode: SetpointMode,
         commands: &[Command],
         uavs: &[UavRecord],
         attitudes: &[vicon::Quat],
@@ -266,9 +293,13 @@ impl Uplink {
             };
             if due_sp {
                 if let (Some(slot), Some(c)) = (b.setpoints.get_mut(r.link), commands.get(i)) {
-                    match setpoint_frame(c, self.cfg.proto) {
-                        Ok(f) => *slot = Some(f),
-                        Err(_) => self.encode_errors += 1,
+                    match mode {
+                        SetpointMode::Commands => match setpoint_frame(c, self.cfg.proto) {
+                            Ok(f) => *slot = Some(f),
+                            Err(_) => self.encode_errors += 1,
+                        },
+                        SetpointMode::Handover => *slot = Some(self.notify_stop),
+                        SetpointMode::Silent => {}
                     }
                 }
             }
@@ -379,7 +410,15 @@ mod tests {
             rec(0.3, UavStatus::Fresh),
         ];
         let q = [vicon::Quat::IDENTITY; 3];
-        u.build(0, Instant::ZERO, 0, &cmds, &uavs, &q);
+        u.build(
+            0,
+            Instant::ZERO,
+            0,
+            SetpointMode::Commands,
+            &cmds,
+            &uavs,
+            &q,
+        );
         let b = &u.batches()[0];
         assert!(b.setpoints.iter().all(Option::is_some));
         assert_eq!(b.broadcasts.len(), 2);
@@ -389,7 +428,15 @@ mod tests {
         assert_eq!(i16::from_le_bytes([f[3], f[4]]), 100);
         assert_eq!(f.len(), 2 + 2 * 11);
         assert_eq!(b.broadcasts[1].len(), 2 + 11);
-        u.build(1, Instant::ZERO, 0, &cmds, &uavs, &q);
+        u.build(
+            1,
+            Instant::ZERO,
+            0,
+            SetpointMode::Commands,
+            &cmds,
+            &uavs,
+            &q,
+        );
         assert!(u.batches()[0].setpoints.iter().all(Option::is_none));
         assert_eq!(u.batches()[0].broadcasts.len(), 2);
     }
@@ -406,6 +453,7 @@ mod tests {
             0,
             Instant::ZERO,
             0,
+            SetpointMode::Commands,
             &[Command::default(); 3],
             &uavs,
             &[vicon::Quat::IDENTITY; 3],
@@ -427,6 +475,29 @@ mod tests {
             Uplink::new(c),
             Err(UplinkError::BadRoute { uav: 2, .. })
         ));
+    }
+
+    #[test]
+    fn a_handover_sends_notify_setpoint_stop_and_silence_sends_nothing() {
+        let mut u = Uplink::new(cfg(PoseStream::Off)).unwrap();
+        let cmds = [Command::default(); 3];
+        let uavs = [rec(0.1, UavStatus::Fresh); 3];
+        let q = [vicon::Quat::IDENTITY; 3];
+        u.build(
+            0,
+            Instant::ZERO,
+            0,
+            SetpointMode::Handover,
+            &cmds,
+            &uavs,
+            &q,
+        );
+        for sp in &u.batches()[0].setpoints {
+            // cflib's send_notify_setpoint_stop(0): 7D 00 00 00 00 00 (crtp-crazyradio.md §8 row 12).
+            assert_eq!(sp.unwrap().bytes(), &[0x7D, 0, 0, 0, 0, 0]);
+        }
+        u.build(2, Instant::ZERO, 0, SetpointMode::Silent, &cmds, &uavs, &q);
+        assert!(u.batches()[0].is_empty());
     }
 
     #[test]
