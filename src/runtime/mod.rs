@@ -47,7 +47,7 @@ pub use wires::{ExitReason, OperatorPort};
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     /// A dongle could not be opened.
-    #[error("dongle {0}: {1}")]
+    #[error("dongle {0}: {1}{advice}", advice = if .1.is_permission_denied() { format!(" — {}", ::radio::dongle::PERMISSION_ADVICE) } else { String::new() })]
     Dongle(String, ::radio::dongle::Error),
     /// A robot's URI names a dongle that was not opened.
     #[error("robot {robot}: no open dongle {dongle}")]

@@ -176,4 +176,17 @@ impl Error {
     pub fn is_transient(&self) -> bool {
         matches!(self.kind(), ErrorKind::Timeout | ErrorKind::Protocol)
     }
+
+    /// True when the operating system refused to open the dongle (on Linux: no udev rule for
+    /// 1915:7777, so only root may open it; crtp-crazyradio.md §0.8).
+    pub fn is_permission_denied(&self) -> bool {
+        matches!(self, Error::Usb(e) if e.kind() == UsbErrorKind::Access)
+            || matches!(
+                self,
+                Error::NotFound(NotFoundReason::UsbUnavailable(UsbErrorKind::Access))
+            )
+    }
 }
+
+/// What to do when [`Error::is_permission_denied`]: shown by `flockd run` and `flockd scan`.
+pub const PERMISSION_ADVICE: &str = "the operating system refused to open the Crazyradio (USB 1915:7777): as root, install the udev rule in README \"USB permissions\" (cflib's 99-bitcraze.rules), re-plug the dongle, and make sure your user is in the plugdev group";
