@@ -2,9 +2,23 @@
 //! host library sends, a settings cache (no redundant control transfers), inline mode on CR2 ≥ 5.1,
 //! acked and no-ack sends (including the two-packets-per-OUT broadcast form), and a host-side
 //! channel scan. It decodes acks with `wire`; it knows nothing about safelink or CRTP ports.
+//!
+//! Firmware limits it works around (protocol notes §0; [`Capabilities`] names the sources):
+//! - **No broadcast before PA 99.55**: [`Crazyradio::send_no_ack`] refuses instead of sending
+//!   into the void; callers ask [`Crazyradio::capabilities`] and go unicast.
+//! - **Inline mode reaches only 2M**: a send at 1M while inline is on turns inline off for good on
+//!   this dongle and goes out in legacy mode (logged once), or, with
+//!   [`DriverConfig::inline_fallback`] off, fails with [`Error::InlineRate`].
+//! - **No bulk OUT of exactly 64 bytes** (CR2 5.4 holds it back): pairs are at most 2 × 31 bytes,
+//!   and every OUT goes through one guard.
+//! - **USB resynchronisation**: after a bulk timeout the reply may still come and would be read as
+//!   the answer to the next packet. Before the next OUT the driver drains EP 0x81 (first read
+//!   [`DriverConfig::resync_timeout`], then [`DriverConfig::drain_timeout`]), and in inline mode it
+//!   discards replies that cannot belong to the request (an ack for a no-ack packet; a not-acked
+//!   reply whose retry count is not ARC). Each discarded reply counts in [`Crazyradio::resyncs`].
 
-use super::usb::{request, UsbBackend, MAX_TRANSFER_LEN};
-use super::version::{DongleKind, FirmwareVersion};
+use super::usb::{request, UsbBackend, UsbErrorKind, MAX_TRANSFER_LEN};
+use super::version::{Capabilities, DongleKind, FirmwareVersion};
 use super::wire::{self, AckStatus, InlineMode, InlineOutHeader, RateCode};
 use super::{Error, Feature, InvalidSetting};
 use flocktime::Duration;
@@ -35,8 +49,14 @@ pub struct DriverConfig {
     pub bulk_in_timeout: Duration,
     /// Timeout of each read while draining stale IN packets (1 ms).
     pub drain_timeout: Duration,
+    /// Timeout of the first read of a resynchronisation after a bulk timeout (10 ms: the late
+    /// reply may still be on its way).
+    pub resync_timeout: Duration,
     /// Use the best inline mode the dongle has.
     pub use_inline: bool,
+    /// A send at a rate inline mode cannot reach (1M) turns inline off for this dongle and goes
+    /// out in legacy mode (default). Off: such a send fails with [`Error::InlineRate`].
+    pub inline_fallback: bool,
     /// Hardware retries (ARC), 0-15.
     pub arc: u8,
     /// Output power code 0-3 (3 = 0 dBm).
@@ -50,7 +70,9 @@ impl Default for DriverConfig {
             bulk_out_timeout: Duration::from_millis(100),
             bulk_in_timeout: Duration::from_millis(10),
             drain_timeout: Duration::from_millis(1),
+            resync_timeout: Duration::from_millis(10),
             use_inline: true,
+            inline_fallback: true,
             arc: DEFAULT_ARC,
             power: 3,
         }
@@ -176,8 +198,13 @@ pub struct Crazyradio<B: UsbBackend> {
     kind: DongleKind,
     cfg: DriverConfig,
     inline: InlineMode,
+    /// Inline mode was left because a target needed a rate it cannot carry: do not turn it on again.
+    inline_blocked: bool,
     cache: SettingsCache,
     control_transfers: u64,
+    loss_sim_on: bool,
+    resync_pending: bool,
+    resyncs: u64,
 }
 
 impl<B: UsbBackend> Crazyradio<B> {
@@ -201,8 +228,12 @@ impl<B: UsbBackend> Crazyradio<B> {
             kind,
             cfg,
             inline: InlineMode::Off,
+            inline_blocked: false,
             cache: SettingsCache::default(),
             control_transfers: 0,
+            loss_sim_on: false,
+            resync_pending: false,
+            resyncs: 0,
         };
         radio.reset()?;
         Ok(radio)
@@ -222,7 +253,8 @@ impl<B: UsbBackend> Crazyradio<B> {
         self.set_arc(self.cfg.arc)?;
         self.set_ard_bytes(INIT_ARD_BYTES)?;
         self.set_ack_enable(true)?;
-        if self.cfg.use_inline {
+        self.resync_pending = false;
+        if self.cfg.use_inline && !self.inline_blocked {
             // Like crazyradio-rs: try the best mode first, ignore refusals (STALL on older 5.x).
             for mode in [InlineMode::OnWithRssi, InlineMode::On] {
                 if self.set_inline_mode(mode).is_ok() {
@@ -254,6 +286,17 @@ impl<B: UsbBackend> Crazyradio<B> {
     /// PA or 2.0.
     pub fn kind(&self) -> DongleKind {
         self.kind
+    }
+
+    /// What the firmware can do (broadcast, pairs, inline, …), from its version.
+    pub fn capabilities(&self) -> Capabilities {
+        self.version.capabilities()
+    }
+
+    /// Stale IN packets discarded to resynchronise replies with requests (after bulk timeouts,
+    /// and inline replies that could not belong to their request), since open.
+    pub fn resyncs(&self) -> u64 {
+        self.resyncs
     }
 
     /// The inline mode in use.
@@ -423,6 +466,9 @@ impl<B: UsbBackend> Crazyradio<B> {
                 version: self.version,
             });
         }
+        if mode != InlineMode::Off {
+            self.inline_blocked = false;
+        }
         if mode == self.inline {
             return Ok(());
         }
@@ -454,7 +500,9 @@ impl<B: UsbBackend> Crazyradio<B> {
             request::CR2_PACKET_LOSS_SIM,
             0,
             &[packet_pct.min(100), ack_pct.min(100)],
-        )
+        )?;
+        self.loss_sim_on = packet_pct > 0 || ack_pct > 0;
+        Ok(())
     }
 
     fn check_payload(payload: &[u8]) -> Result<(), Error> {
@@ -473,6 +521,72 @@ impl<B: UsbBackend> Crazyradio<B> {
         self.set_ack_enable(ack)
     }
 
+    /// Drain EP 0x81 after a bulk timeout: a late reply would otherwise be read as the answer to
+    /// the next packet. Each packet found counts as one resync.
+    fn resync(&mut self) -> Result<(), Error> {
+        let mut buf = [0u8; MAX_TRANSFER_LEN];
+        let mut timeout = self.cfg.resync_timeout;
+        for _ in 0..DRAIN_MAX_PACKETS {
+            match self.backend.bulk_in(&mut buf, timeout) {
+                Ok(_) => {
+                    self.resyncs += 1;
+                    timeout = self.cfg.drain_timeout;
+                }
+                Err(e) if e.kind() == UsbErrorKind::Timeout => {
+                    self.resync_pending = false;
+                    return Ok(());
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        Err(Error::DrainFailed(DRAIN_MAX_PACKETS))
+    }
+
+    /// Every bulk OUT goes through here: resynchronise first if a transfer timed out, and never
+    /// send exactly 64 bytes (the CR2 5.4 would hold it back until the next OUT).
+    fn write_out(&mut self, data: &[u8]) -> Result<(), Error> {
+        if data.len() == wire::FULL_PACKET_OUT_LEN {
+            return Err(Error::InvalidSetting(InvalidSetting::PayloadLength(
+                data.len(),
+            )));
+        }
+        if self.resync_pending {
+            self.resync()?;
+        }
+        match self.backend.bulk_out(data, self.cfg.bulk_out_timeout) {
+            Ok(_) => Ok(()),
+            Err(e) => {
+                self.resync_pending |= e.kind() == UsbErrorKind::Timeout;
+                Err(e.into())
+            }
+        }
+    }
+
+    /// One bulk IN with the ack-read timeout; a timeout leaves a resync pending.
+    fn read_in(&mut self, buf: &mut [u8]) -> Result<usize, Error> {
+        match self.backend.bulk_in(buf, self.cfg.bulk_in_timeout) {
+            Ok(n) => Ok(n),
+            Err(e) => {
+                self.resync_pending |= e.kind() == UsbErrorKind::Timeout;
+                Err(e.into())
+            }
+        }
+    }
+
+    /// Whether an inline reply can be the answer to a request with `ack` on. From
+    /// `crazyradio2-firmware:src/legacy_usb.c` `usb_thread` and `src/esb.c` `esb_send_packet`:
+    /// without ack the ack bit and retry count are never set; with ack, a reply that is not acked
+    /// carries retries = ARC (`*retry = arc_counter - 1`), unless the loss simulation returned
+    /// early (then the count is stale) or the carrier is on.
+    fn inline_reply_fits(&self, ack: bool, status: &AckStatus) -> bool {
+        if !ack {
+            return !status.acked && status.retries == 0;
+        }
+        let arc = self.cache.arc.unwrap_or(self.cfg.arc);
+        let checkable = arc > 0 && !self.loss_sim_on && self.cache.cont_carrier == Some(false);
+        status.acked || status.invalid_settings || !checkable || status.retries == arc
+    }
+
     fn inline_out(
         &mut self,
         target: &RadioTarget,
@@ -481,6 +595,12 @@ impl<B: UsbBackend> Crazyradio<B> {
     ) -> Result<Ack, Error> {
         self.check_channel(target.channel)?;
         self.check_rate(target.rate)?;
+        if target.rate != RateCode::R2M {
+            return Err(Error::InlineRate {
+                rate: target.rate,
+                version: self.version,
+            });
+        }
         let header = InlineOutHeader {
             rate: target.rate,
             ack_enable: ack,
@@ -489,15 +609,18 @@ impl<B: UsbBackend> Crazyradio<B> {
         };
         let mut out = [0u8; wire::MAX_INLINE_OUT_LEN];
         let n = header.emit(payload, &mut out)?;
-        self.backend
-            .bulk_out(out.get(..n).unwrap_or(&[]), self.cfg.bulk_out_timeout)?;
+        self.write_out(out.get(..n).unwrap_or(&[]))?;
         let mut buf = [0u8; MAX_TRANSFER_LEN];
         for _ in 0..DRAIN_MAX_PACKETS {
-            let len = self.backend.bulk_in(&mut buf, self.cfg.bulk_in_timeout)?;
+            let len = self.read_in(&mut buf)?;
             if len > MAX_INLINE_REPLY_LEN {
                 continue; // a leftover sniffer frame
             }
             let reply = wire::parse_inline_reply(self.inline, buf.get(..len).unwrap_or(&[]))?;
+            if !self.inline_reply_fits(ack, &reply.status) {
+                self.resyncs += 1; // a late reply to an earlier request
+                continue;
+            }
             if reply.status.invalid_settings {
                 return Err(Error::InvalidSetting(InvalidSetting::RejectedByDongle));
             }
@@ -510,17 +633,45 @@ impl<B: UsbBackend> Crazyradio<B> {
         Err(Error::DrainFailed(DRAIN_MAX_PACKETS))
     }
 
+    /// Whether a packet to `target` goes inline. Inline mode carries only 2M (the firmware hands
+    /// the header's rate code to `esb_set_bitrate`, so 1M goes out at 2M): for any other rate the
+    /// dongle leaves inline mode for good, or the send fails (`inline_fallback` off).
+    fn use_inline_for(&mut self, target: &RadioTarget) -> Result<bool, Error> {
+        if self.inline == InlineMode::Off {
+            return Ok(false);
+        }
+        if target.rate == RateCode::R2M {
+            return Ok(true);
+        }
+        self.check_rate(target.rate)?;
+        if !self.cfg.inline_fallback {
+            return Err(Error::InlineRate {
+                rate: target.rate,
+                version: self.version,
+            });
+        }
+        tracing::warn!(
+            version = %self.version,
+            rate = ?target.rate,
+            "Crazyradio 2.0 inline mode cannot reach this data rate (the firmware sets 2M for 1M): \
+             this dongle continues in legacy mode"
+        );
+        self.set_inline_mode(InlineMode::Off)?;
+        self.inline_blocked = true;
+        Ok(false)
+    }
+
     /// Send one packet with auto-ack and return the decoded ack. A bulk IN timeout is an error of
-    /// kind `Timeout`, which the link layer counts as not acked.
+    /// kind `Timeout`, which the link layer counts as not acked; the next transfer resynchronises.
     pub fn send(&mut self, target: &RadioTarget, payload: &[u8]) -> Result<Ack, Error> {
         Self::check_payload(payload)?;
-        if self.inline != InlineMode::Off {
+        if self.use_inline_for(target)? {
             return self.inline_out(target, true, payload);
         }
         self.apply_legacy(target, true)?;
-        self.backend.bulk_out(payload, self.cfg.bulk_out_timeout)?;
+        self.write_out(payload)?;
         let mut buf = [0u8; MAX_TRANSFER_LEN];
-        let len = self.backend.bulk_in(&mut buf, self.cfg.bulk_in_timeout)?;
+        let len = self.read_in(&mut buf)?;
         let reply = wire::parse_legacy_reply(buf.get(..len).unwrap_or(&[]))?;
         if !reply.status.acked {
             return Ok(Ack::lost(self.cache.arc.unwrap_or(self.cfg.arc)));
@@ -528,26 +679,38 @@ impl<B: UsbBackend> Crazyradio<B> {
         Ok(Ack::new(reply.status, None, reply.payload))
     }
 
+    fn check_broadcast(&self) -> Result<(), Error> {
+        if self.capabilities().broadcast {
+            return Ok(());
+        }
+        Err(Error::Unsupported {
+            feature: Feature::Broadcast,
+            version: self.version,
+        })
+    }
+
     /// Send one packet without ack (broadcast). Legacy mode reads nothing back; inline mode reads
-    /// the reply the CR2 always sends.
+    /// the reply the CR2 always sends. Refused on a PA before 99.55, which accepts the OUT and
+    /// puts nothing on the air.
     pub fn send_no_ack(&mut self, target: &RadioTarget, payload: &[u8]) -> Result<(), Error> {
         Self::check_payload(payload)?;
-        if self.inline != InlineMode::Off {
+        self.check_broadcast()?;
+        if self.use_inline_for(target)? {
             return self.inline_out(target, false, payload).map(|_| ());
         }
         self.apply_legacy(target, false)?;
-        self.backend.bulk_out(payload, self.cfg.bulk_out_timeout)?;
-        Ok(())
+        self.write_out(payload)
     }
 
     /// Whether [`Self::send_no_ack_pair`] can put both packets in one USB transfer.
     pub fn pairs_in_one_transfer(&self) -> bool {
-        self.inline == InlineMode::Off && self.version.splits_no_ack_pairs()
+        self.inline == InlineMode::Off && self.capabilities().paired_broadcast
     }
 
-    /// Send two no-ack packets. On PA 99.55 and CR2 legacy mode, equal-length packets of 17-32
-    /// bytes go in one USB OUT (the firmware splits > 32 bytes in halves); otherwise two transfers.
-    /// Returns the number of USB OUT transfers used.
+    /// Send two no-ack packets. On PA 99.55 and CR2 legacy mode, equal-length packets of 17-31
+    /// bytes go in one USB OUT (the firmware splits > 32 bytes in halves; 2 × 32 would be the
+    /// 64-byte OUT a CR2 5.4 holds back); otherwise two transfers. Returns the number of USB OUT
+    /// transfers used.
     pub fn send_no_ack_pair(
         &mut self,
         target: &RadioTarget,
@@ -556,12 +719,13 @@ impl<B: UsbBackend> Crazyradio<B> {
     ) -> Result<u8, Error> {
         Self::check_payload(first)?;
         Self::check_payload(second)?;
+        self.check_broadcast()?;
+        let inline = self.use_inline_for(target)?;
         let mut out = [0u8; wire::MAX_PAIR_OUT_LEN];
-        if self.pairs_in_one_transfer() {
+        if !inline && self.pairs_in_one_transfer() {
             if let Ok(n) = wire::emit_pair(first, second, &mut out) {
                 self.apply_legacy(target, false)?;
-                self.backend
-                    .bulk_out(out.get(..n).unwrap_or(&[]), self.cfg.bulk_out_timeout)?;
+                self.write_out(out.get(..n).unwrap_or(&[]))?;
                 return Ok(1);
             }
         }

@@ -1,190 +1,54 @@
-//! An emulated Crazyradio behind the [`UsbBackend`] seam, behaving like the dongle firmware:
-//! Crazyradio PA 0.53 and 99.55 (two-packet no-ack OUT), Crazyradio 2.0 5.x (legacy and inline
-//! modes 1/2, no 250K, channels ≤ 100, ARD ignored, control requests that turn inline off, loss
-//! simulation request). The air side reaches [`AirPeer`]s through seeded per-peer loss with ARC
-//! retries. Every transfer advances a shared [`SimClock`] by the [`TimingModel`].
+//! An emulated Crazyradio behind the [`UsbBackend`] seam, behaving like the dongle firmware of a
+//! [`DongleModel`] (`emulated_model` names the source of every per-firmware behaviour): PA 0.53
+//! (no-ack packets never reach the air), PA 99.55 (two-packet no-ack OUT), Crazyradio 2.0 1.x
+//! (legacy only, broadcasts repeated ARC + 1 times before 1.2.1) and 5.x (legacy and inline
+//! modes 1/2 with the inline data-rate bug, no 250K, channels ≤ 100, ARD ignored, control
+//! requests that turn inline off, loss simulation, the 5.4 64-byte OUT hold-back). Faults: unplug,
+//! one failing transfer, stale IN packets, and late replies (a reply that arrives after the host's
+//! IN timeout and then waits in the IN endpoint). The air side reaches [`AirPeer`]s through
+//! seeded per-peer loss with ARC retries. Every transfer advances a shared [`SimClock`] by the
+//! [`TimingModel`].
 
 use super::emulated_air::{AirFrame, AirPeer, AirReply, LinkModel};
+use super::emulated_control::{EmulatedControl, TransferLog};
+use super::emulated_model::{DongleModel, TimingModel};
 use super::usb::{request, DeviceDescriptor, UsbBackend, UsbError, UsbErrorKind, UsbOp};
-use super::usb::{CRAZYRADIO_PID, CRAZYRADIO_VID};
-use super::version::{FirmwareVersion, BCD_PA_MASTER, BCD_PA_RELEASE_053};
-use super::wire::{self, AckStatus, InlineMode, InlineOutHeader, RateCode, Reply};
+use super::usb::{CRAZYRADIO_PID, CRAZYRADIO_VID, MAX_TRANSFER_LEN};
+use super::wire::{self, AckStatus, InlineMode, RateCode, Reply};
 use flocktime::{Clock, Duration, SimClock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 
-/// Which firmware the emulation behaves like.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DongleModel {
-    /// Crazyradio PA, release 0.53 (bcdDevice 0x0053).
-    PaRelease053,
-    /// Crazyradio PA, master build 99.55 (bcdDevice 0x9955): splits > 32-byte no-ack OUTs.
-    PaMaster9955,
-    /// Crazyradio 2.0 firmware 5.`minor` (bcdDevice 0x05mm): inline from 5.1, inline RSSI from 5.3.
-    Crazyradio2 {
-        /// Minor version (0-4).
-        minor: u8,
-    },
-}
-
-impl DongleModel {
-    /// The latest Crazyradio 2.0 (5.4).
-    pub const CR2_LATEST: DongleModel = DongleModel::Crazyradio2 { minor: 4 };
-
-    /// bcdDevice of this model.
-    pub const fn bcd(self) -> u16 {
-        match self {
-            DongleModel::PaRelease053 => BCD_PA_RELEASE_053,
-            DongleModel::PaMaster9955 => BCD_PA_MASTER,
-            DongleModel::Crazyradio2 { minor } => 0x0500 | minor as u16,
-        }
-    }
-
-    const fn is_cr2(self) -> bool {
-        matches!(self, DongleModel::Crazyradio2 { .. })
-    }
-}
-
-/// USB and air timing in simulated time, in microseconds.
-///
-/// Crazyradio 2.0 (protocol notes §7.4, crazyradio2-firmware#9): ≈2.5 ms per control transfer and
-/// ≈0.7 ms per bulk OUT+IN, split here 350 + 350 µs; each hardware retry adds 500 µs (the CR2
-/// ignores ARD; assumed). Crazyradio PA (no primary measurement exists, §10): USB full-speed 1 ms
-/// frames, OUT and IN in separate frames, so 1 ms each (≈500 acked packets/s, the 2012 wiki figure),
-/// 1 ms per control transfer (assumed), and each retry adds the ARD delay.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TimingModel {
-    /// One vendor control transfer.
-    pub control_us: u64,
-    /// One bulk OUT including the first radio attempt.
-    pub bulk_out_us: u64,
-    /// One bulk IN that returns data.
-    pub bulk_in_us: u64,
-    /// Each extra radio attempt (retry) when ARD is not applied.
-    pub retry_us: u64,
-    /// The second radio packet of a two-packet no-ack OUT.
-    pub second_packet_us: u64,
-    /// Use the dongle's ARD setting for the retry delay (PA) instead of `retry_us`.
-    pub retry_from_ard: bool,
-}
-
-impl TimingModel {
-    /// The Crazyradio 2.0 model.
-    pub const CRAZYRADIO2: TimingModel = TimingModel {
-        control_us: 2500,
-        bulk_out_us: 350,
-        bulk_in_us: 350,
-        retry_us: 500,
-        second_packet_us: 150,
-        retry_from_ard: false,
-    };
-    /// The Crazyradio PA model.
-    pub const CRAZYRADIO_PA: TimingModel = TimingModel {
-        control_us: 1000,
-        bulk_out_us: 1000,
-        bulk_in_us: 1000,
-        retry_us: 500,
-        second_packet_us: 150,
-        retry_from_ard: true,
-    };
-
-    /// The model for a firmware model.
-    pub const fn for_model(m: DongleModel) -> Self {
-        if m.is_cr2() {
-            TimingModel::CRAZYRADIO2
-        } else {
-            TimingModel::CRAZYRADIO_PA
-        }
-    }
-}
-
-/// Transfer counters of the emulation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct TransferLog {
-    /// Control transfers (accepted or stalled).
-    pub control: u64,
-    /// Bulk OUT transfers.
-    pub bulk_out: u64,
-    /// Bulk IN transfers that returned data.
-    pub bulk_in: u64,
-    /// Radio packets put on the air (first attempts; retries not counted).
-    pub radio_packets: u64,
-    /// Radio attempts including retries.
-    pub radio_attempts: u64,
-    /// Transactions reported acked.
-    pub acked: u64,
-    /// Simulated time spent in transfers, µs.
-    pub busy_us: u64,
-}
-
 const MAX_PENDING_IN: usize = 8;
-
-/// What a test or a simulated world changes on a dongle it no longer owns (the dongle belongs to
-/// a radio thread): unplug, per-peer link models, and a log of every bulk OUT transfer.
-#[derive(Debug, Default)]
-struct AirState {
-    unplugged: bool,
-    links: Vec<Option<LinkModel>>,
-    out_log: Option<Vec<(flocktime::Instant, Vec<u8>)>>,
-}
-
-/// A shareable handle on an emulated dongle's faults and OUT log ([`EmulatedCrazyradio::control`]).
-#[derive(Debug, Clone, Default)]
-pub struct EmulatedControl(std::sync::Arc<std::sync::Mutex<AirState>>);
-
-impl EmulatedControl {
-    fn with<R>(&self, f: impl FnOnce(&mut AirState) -> R) -> R {
-        let mut g = self
-            .0
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        f(&mut g)
-    }
-
-    /// Unplug (every later transfer fails with `Disconnected`) or plug back.
-    pub fn set_plugged(&self, plugged: bool) {
-        self.with(|s| s.unplugged = !plugged);
-    }
-
-    /// Change peer `peer`'s link model.
-    pub fn set_link(&self, peer: usize, link: LinkModel) {
-        self.with(|s| {
-            if s.links.len() <= peer {
-                s.links.resize(peer + 1, None);
-            }
-            if let Some(l) = s.links.get_mut(peer) {
-                *l = Some(link);
-            }
-        });
-    }
-
-    /// Start keeping every bulk OUT transfer with its (simulated) time.
-    pub fn record_out(&self) {
-        self.with(|s| s.out_log = Some(Vec::new()));
-    }
-
-    /// The bulk OUT transfers recorded so far (taken).
-    pub fn take_out_log(&self) -> Vec<(flocktime::Instant, Vec<u8>)> {
-        self.with(|s| s.out_log.as_mut().map(std::mem::take).unwrap_or_default())
-    }
-}
 
 struct Peer {
     air: Box<dyn AirPeer + Send>,
     link: LinkModel,
 }
 
+/// One packet waiting in the IN endpoint; `late` until the host's first read has timed out.
+#[derive(Debug)]
+struct InPacket {
+    data: Vec<u8>,
+    late: bool,
+}
+
 /// The emulated dongle. Build it, add peers, then hand it to `Crazyradio::open`.
 pub struct EmulatedCrazyradio {
     model: DongleModel,
-    version: FirmwareVersion,
     descriptor: DeviceDescriptor,
     clock: SimClock,
     timing: TimingModel,
     rng: ChaCha8Rng,
+    fault_rng: ChaCha8Rng,
+    /// The firmware's state: what the host set (CR2 `state.channel`, `state.datarate`).
     channel: u8,
     rate: RateCode,
+    /// What the radio really runs on (CR2: `esb_set_channel` applies only ≤ 100, `esb_set_bitrate`
+    /// only its enum values). On the PA always the same as the state.
+    air_channel: u8,
+    air_rate: RateCode,
     address: [u8; 5],
     power: u8,
     arc: u8,
@@ -193,8 +57,10 @@ pub struct EmulatedCrazyradio {
     cont_carrier: bool,
     inline: InlineMode,
     loss_sim: (u8, u8),
+    last_rssi: u8,
     scan_result: Vec<u8>,
-    pending_in: VecDeque<Vec<u8>>,
+    pending_in: VecDeque<InPacket>,
+    held_out: Option<Vec<u8>>,
     plugged: bool,
     fail_next: Option<(UsbOp, UsbErrorKind)>,
     peers: Vec<Peer>,
@@ -221,9 +87,9 @@ impl EmulatedCrazyradio {
     /// A freshly plugged dongle of `model`, advancing `clock`, with RNG `seed`.
     pub fn new(model: DongleModel, clock: SimClock, seed: u64) -> Self {
         let bcd = model.bcd();
+        let channel = model.initial_channel();
         EmulatedCrazyradio {
             model,
-            version: FirmwareVersion::from_bcd(bcd),
             descriptor: DeviceDescriptor {
                 vendor_id: CRAZYRADIO_VID,
                 product_id: CRAZYRADIO_PID,
@@ -233,8 +99,11 @@ impl EmulatedCrazyradio {
             clock,
             timing: TimingModel::for_model(model),
             rng: ChaCha8Rng::seed_from_u64(seed),
-            channel: if model.is_cr2() { 42 } else { 2 },
+            fault_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_1A7E_4E91_7000),
+            channel,
             rate: RateCode::R2M,
+            air_channel: channel,
+            air_rate: RateCode::R2M,
             address: [0xE7; 5],
             power: 3,
             arc: 3,
@@ -243,8 +112,10 @@ impl EmulatedCrazyradio {
             cont_carrier: false,
             inline: InlineMode::Off,
             loss_sim: (0, 0),
+            last_rssi: 0,
             scan_result: Vec::new(),
             pending_in: VecDeque::new(),
+            held_out: None,
             plugged: true,
             fail_next: None,
             peers: Vec::new(),
@@ -254,6 +125,11 @@ impl EmulatedCrazyradio {
             last_out: Vec::with_capacity(64),
             control_history: Vec::new(),
         }
+    }
+
+    /// The firmware profile.
+    pub fn model(&self) -> DongleModel {
+        self.model
     }
 
     /// Put a peer on the air with its link model.
@@ -271,6 +147,16 @@ impl EmulatedCrazyradio {
     /// handed to a driver (and to another thread).
     pub fn control(&self) -> EmulatedControl {
         self.control.clone()
+    }
+
+    /// See [`EmulatedControl::set_late_reply_prob`].
+    pub fn set_late_reply_prob(&mut self, p: f64) {
+        self.control.set_late_reply_prob(p);
+    }
+
+    /// See [`EmulatedControl::late_reply_next`].
+    pub fn late_reply_next(&mut self) {
+        self.control.late_reply_next();
     }
 
     fn link_of(&self, peer: usize) -> Option<LinkModel> {
@@ -305,7 +191,10 @@ impl EmulatedCrazyradio {
 
     /// Leave a stale packet in the IN endpoint (as after a host crash).
     pub fn inject_stale_in(&mut self, data: &[u8]) {
-        self.pending_in.push_back(data.to_vec());
+        self.pending_in.push_back(InPacket {
+            data: data.to_vec(),
+            late: false,
+        });
     }
 
     /// Counters.
@@ -328,7 +217,8 @@ impl EmulatedCrazyradio {
         &self.clock
     }
 
-    /// Current radio settings: (channel, rate, address, ack enabled, inline mode).
+    /// Current radio settings as the firmware stores them: (channel, rate, address, ack
+    /// enabled, inline mode).
     pub fn radio_state(&self) -> (u8, RateCode, [u8; 5], bool, InlineMode) {
         (
             self.channel,
@@ -339,6 +229,12 @@ impl EmulatedCrazyradio {
         )
     }
 
+    /// What the radio really transmits on: (channel, data rate). Differs from [`Self::radio_state`]
+    /// on a CR2 after an unapplied channel (> 100) or after an inline header's rate code.
+    pub fn air_state(&self) -> (u8, RateCode) {
+        (self.air_channel, self.air_rate)
+    }
+
     /// Current (power, ARC, ARD raw value, continuous carrier).
     pub fn tx_state(&self) -> (u8, u8, u8, bool) {
         (self.power, self.arc, self.ard, self.cont_carrier)
@@ -347,6 +243,12 @@ impl EmulatedCrazyradio {
     fn spend(&mut self, us: u64) {
         self.last_us = us;
         self.log.busy_us += us;
+        self.clock.advance(Duration::from_micros(us));
+    }
+
+    fn spend_extra(&mut self, us: u64) {
+        self.log.busy_us += us;
+        self.last_us += us;
         self.clock.advance(Duration::from_micros(us));
     }
 
@@ -364,14 +266,15 @@ impl EmulatedCrazyradio {
         Ok(())
     }
 
-    /// Whether current settings are valid for transmission (CR2: channel ≤ 100, no 250K).
-    fn settings_valid(&self, channel: u8, rate: RateCode) -> bool {
-        let rate_ok = match rate {
-            RateCode::R1M | RateCode::R2M => true,
-            RateCode::R250K => !self.model.is_cr2(),
-            RateCode::Unknown(_) => false,
-        };
-        rate_ok && channel <= self.version.max_channel()
+    /// Whether the stored settings let the firmware transmit. The PA sends whatever it is set
+    /// to (it refuses bad values at the request). The CR2 checks `state.datarate != 0 &&
+    /// state.channel <= 100` before each send (`crazyradio2-firmware:src/legacy_usb.c`
+    /// `usb_thread`): 250K and channels above 100 are stored but never sent.
+    fn settings_valid(&self) -> bool {
+        if !self.model.is_cr2() {
+            return true;
+        }
+        self.rate != RateCode::R250K && self.channel <= 100
     }
 
     fn retry_delay_us(&self) -> u64 {
@@ -400,8 +303,25 @@ impl EmulatedCrazyradio {
         p > 0.0 && self.rng.gen::<f64>() < p
     }
 
-    /// One acked transaction with ARC retries: returns (status, rssi magnitude, ack payload).
-    fn transact(&mut self, frame: &AirFrame<'_>) -> (AckStatus, u8, AirReply) {
+    fn frame<'a>(&self, payload: &'a [u8], ack_requested: bool) -> AirFrame<'a> {
+        AirFrame {
+            channel: self.air_channel,
+            rate: self.air_rate,
+            address: self.address,
+            ack_requested,
+            // The nRF radios send at most MAXLEN = 32 payload bytes.
+            payload: payload.get(..wire::MAX_RADIO_PAYLOAD).unwrap_or(payload),
+        }
+    }
+
+    /// One `esb_send_packet` / `radioSendPacket` with ARC retries: (status, rssi magnitude, ack
+    /// payload). Not acked reports `retries = ARC`, as the CR2 does (`*retry = arc_counter - 1`,
+    /// `crazyradio2-firmware:src/esb.c`); the PA's legacy reply drops it (status byte 0).
+    fn transact(&mut self, payload: &[u8]) -> (AckStatus, u8, AirReply) {
+        if self.cont_carrier {
+            // esb_send_packet returns false while the carrier is on (CR2).
+            return (AckStatus::default(), 0, AirReply::empty());
+        }
         self.log.radio_packets += 1;
         let now = self.clock.now();
         let (sim_pkt, sim_ack) = self.loss_sim;
@@ -414,8 +334,10 @@ impl EmulatedCrazyradio {
                 extra_us += self.retry_delay_us();
             }
             if sim_pkt_lost {
-                continue;
+                // The CR2 simulation drops the packet before the radio (esb.c): nothing is sent.
+                break;
             }
+            let frame = self.frame(payload, true);
             let mut got: Option<(AirReply, LinkModel)> = None;
             for i in 0..self.peers.len() {
                 let Some(link) = self.link_of(i) else {
@@ -427,13 +349,13 @@ impl EmulatedCrazyradio {
                 let reply = self
                     .peers
                     .get_mut(i)
-                    .and_then(|p| p.air.receive(now, frame));
+                    .and_then(|p| p.air.receive(now, &frame));
                 if let (Some(r), None) = (reply, got) {
                     got = Some((r, link));
                 }
             }
             let Some((reply, link)) = got else { continue };
-            if self.draw(link.ack_loss) || sim_ack_lost {
+            if self.draw(link.ack_loss) {
                 continue;
             }
             let jitter = if link.rssi_jitter_db > 0 {
@@ -444,7 +366,20 @@ impl EmulatedCrazyradio {
             };
             let rssi_dbm = (link.rssi_dbm + jitter).clamp(-127, 0);
             let mag = rssi_dbm.unsigned_abs() as u8;
+            self.last_rssi = mag;
             self.spend_extra(extra_us);
+            if sim_ack_lost {
+                // Acked on the air, dropped by the simulation after the loop (esb.c).
+                return (
+                    AckStatus {
+                        retries: attempt,
+                        power_detector: mag < 64,
+                        ..AckStatus::default()
+                    },
+                    mag,
+                    AirReply::empty(),
+                );
+            }
             self.log.acked += 1;
             let status = AckStatus {
                 acked: true,
@@ -455,129 +390,228 @@ impl EmulatedCrazyradio {
             return (status, mag, reply);
         }
         self.spend_extra(extra_us);
-        (AckStatus::default(), 0, AirReply::empty())
+        let status = AckStatus {
+            retries: if sim_pkt_lost { 0 } else { self.arc },
+            // No ack: the RSSI sample is the previous one (RSSISTART runs on an address match).
+            power_detector: self.last_rssi < 64,
+            ..AckStatus::default()
+        };
+        (status, self.last_rssi, AirReply::empty())
     }
 
-    fn spend_extra(&mut self, us: u64) {
-        self.log.busy_us += us;
-        self.last_us += us;
-        self.clock.advance(Duration::from_micros(us));
-    }
-
-    fn broadcast(&mut self, frame: &AirFrame<'_>) {
-        self.log.radio_packets += 1;
-        self.log.radio_attempts += 1;
+    /// One no-ack packet: `no_ack_copies` times on the air, never acked; nothing at all on a
+    /// PA 0.53 (`emulated_model::DongleModel::no_ack_reaches_air`).
+    fn broadcast(&mut self, payload: &[u8]) {
+        if !self.model.no_ack_reaches_air() || self.cont_carrier {
+            return;
+        }
+        let (sim_pkt, _) = self.loss_sim;
+        if self.draw(f64::from(sim_pkt) / 100.0) {
+            return;
+        }
+        let copies = self.model.no_ack_copies(self.arc);
         let now = self.clock.now();
-        for i in 0..self.peers.len() {
-            let Some(link) = self.link_of(i) else {
-                continue;
-            };
-            if self.draw(link.uplink_loss) {
-                continue;
+        self.log.radio_packets += 1;
+        for copy in 0..copies {
+            self.log.radio_attempts += 1;
+            if copy > 0 {
+                self.spend_extra(self.timing.second_packet_us);
             }
-            if let Some(p) = self.peers.get_mut(i) {
-                let _ = p.air.receive(now, frame);
+            let frame = self.frame(payload, false);
+            for i in 0..self.peers.len() {
+                let Some(link) = self.link_of(i) else {
+                    continue;
+                };
+                if self.draw(link.uplink_loss) {
+                    continue;
+                }
+                if let Some(p) = self.peers.get_mut(i) {
+                    let _ = p.air.receive(now, &frame);
+                }
             }
         }
     }
 
-    fn queue_in(&mut self, data: Vec<u8>) {
+    fn queue_in(&mut self, data: Vec<u8>, awaited: bool) {
         if self.pending_in.len() >= MAX_PENDING_IN {
             self.pending_in.pop_front();
         }
-        self.pending_in.push_back(data);
+        let late = awaited && self.draw_late();
+        self.pending_in.push_back(InPacket { data, late });
     }
 
-    fn queue_reply(&mut self, mode: InlineMode, status: AckStatus, rssi: u8, payload: &[u8]) {
+    fn draw_late(&mut self) -> bool {
+        let (p, forced) = self.control.with(|s| {
+            let forced = s.late_next > 0;
+            if forced {
+                s.late_next -= 1;
+            }
+            (s.late_reply_prob, forced)
+        });
+        forced || (p > 0.0 && self.fault_rng.gen::<f64>() < p)
+    }
+
+    /// The legacy reply: not acked is the single byte 00 on both PA (`IN1BUF[0] = ack`, ack = 0)
+    /// and CR2 (`no_ack_answer`); acked is status + ack payload.
+    fn queue_legacy_reply(&mut self, status: AckStatus, payload: &[u8]) {
+        let mut out = [0u8; 40];
+        let n = if status.acked {
+            wire::emit_legacy_reply(status, payload, &mut out)
+        } else {
+            wire::emit_legacy_reply(AckStatus::default(), &[], &mut out)
+        };
+        if let Ok(n) = n {
+            self.queue_in(out.get(..n).unwrap_or(&[]).to_vec(), true);
+        }
+    }
+
+    fn queue_inline_reply(&mut self, status: AckStatus, rssi: u8, payload: &[u8]) {
         let mut out = [0u8; 40];
         let reply = Reply {
             status,
             rssi_magnitude_db: Some(rssi),
             payload,
         };
-        let n = if mode == InlineMode::Off {
-            wire::emit_legacy_reply(status, payload, &mut out)
-        } else {
-            wire::emit_inline_reply(mode, &reply, &mut out)
-        };
-        if let Ok(n) = n {
-            self.queue_in(out.get(..n).unwrap_or(&[]).to_vec());
+        if let Ok(n) = wire::emit_inline_reply(self.inline, &reply, &mut out) {
+            self.queue_in(out.get(..n).unwrap_or(&[]).to_vec(), true);
         }
     }
 
-    fn inline_out(&mut self, data: &[u8]) {
-        let Ok((h, payload)) = InlineOutHeader::parse(data) else {
-            return; // malformed: the firmware drops it, the host times out
-        };
-        // Inline settings stick as if set by control requests.
-        self.channel = h.channel;
-        self.rate = h.rate;
-        self.address = h.address;
-        self.ack_enable = h.ack_enable;
-        let mode = self.inline;
-        if !self.settings_valid(h.channel, h.rate) || payload.is_empty() {
-            let status = AckStatus {
-                invalid_settings: true,
-                ..AckStatus::default()
-            };
-            self.queue_reply(mode, status, 0, &[]);
-            return;
-        }
-        let frame = AirFrame {
-            channel: h.channel,
-            rate: h.rate,
-            address: h.address,
-            ack_requested: h.ack_enable,
-            payload,
-        };
-        if h.ack_enable {
-            let (status, rssi, reply) = self.transact(&frame);
-            self.queue_reply(mode, status, rssi, reply.payload());
-        } else {
-            self.broadcast(&frame);
-            self.queue_reply(mode, AckStatus::default(), 0, &[]);
+    /// `esb_set_bitrate(code)` with a SET_DATA_RATE / inline-header code: the firmware's enum is
+    /// 1M = 0, 2M = 1, and any other value changes nothing (`crazyradio2-firmware:src/esb.c`
+    /// `esb_set_bitrate`, `src/esb.h` `esbBitrate_t`).
+    fn esb_set_bitrate(&mut self, enum_value: u8) {
+        match enum_value {
+            0 => self.air_rate = RateCode::R1M,
+            1 => self.air_rate = RateCode::R2M,
+            _ => {}
         }
     }
 
-    fn legacy_out(&mut self, data: &[u8]) {
-        if self.cont_carrier {
-            return;
+    /// `esb_set_channel`: only 0-100 reaches the radio.
+    fn esb_set_channel(&mut self, channel: u8) {
+        if channel <= 100 {
+            self.air_channel = channel;
         }
-        let (channel, rate, address) = (self.channel, self.rate, self.address);
-        if !self.settings_valid(channel, rate) {
-            // CR2: a single 00 reply, even with ack disabled (§1.7). PA never gets here.
-            self.queue_in(vec![0x00]);
+    }
+
+    /// One inline command (CR2 ≥ 5.1, `crazyradio2-firmware:src/legacy_usb.c` `usb_thread`):
+    /// the header's settings stick, its rate code goes to `esb_set_bitrate` unchanged (1M → 2M,
+    /// 2M → unchanged), and a reply is always written, also for no-ack packets.
+    fn inline_command(&mut self, data: &[u8]) {
+        let (Some(&len), Some(&flags), Some(&channel), Some(addr)) = (
+            data.first(),
+            data.get(1),
+            data.get(2),
+            data.get(3..wire::INLINE_OUT_HEADER_LEN),
+        ) else {
+            return; // shorter than the header: garbage from the static buffer; not modelled
+        };
+        let code = flags & 0x03;
+        self.channel = channel;
+        self.esb_set_channel(channel);
+        self.rate = RateCode::from_code(code);
+        self.esb_set_bitrate(code);
+        self.ack_enable = flags & 0x10 != 0;
+        self.address.copy_from_slice(addr);
+        // The payload length comes from the header's length byte, not the transfer.
+        let Some(payload_len) = usize::from(len).checked_sub(wire::INLINE_OUT_HEADER_LEN) else {
+            return; // a negative length: memcpy of a huge size on the real dongle; not modelled
+        };
+        let payload_len = payload_len.min(wire::MAX_INLINE_OUT_LEN);
+        let mut payload = [0u8; wire::MAX_INLINE_OUT_LEN];
+        let body = data.get(wire::INLINE_OUT_HEADER_LEN..).unwrap_or(&[]);
+        let n = body.len().min(payload_len);
+        if let (Some(d), Some(s)) = (payload.get_mut(..n), body.get(..n)) {
+            d.copy_from_slice(s);
+        }
+        let payload = payload.get(..payload_len).unwrap_or(&[]);
+        if code == 0 || channel > 100 {
+            if self.model.invalid_inline_reply_is_legacy() {
+                self.queue_in(vec![0x00], true);
+            } else {
+                let status = AckStatus {
+                    invalid_settings: true,
+                    ..AckStatus::default()
+                };
+                self.queue_inline_reply(status, 0, &[]);
+            }
             return;
         }
         if self.ack_enable {
-            if data.is_empty() || data.len() > wire::MAX_RADIO_PAYLOAD {
-                return;
-            }
-            let frame = AirFrame {
-                channel,
-                rate,
-                address,
-                ack_requested: true,
-                payload: data,
-            };
-            let (status, _, reply) = self.transact(&frame);
-            self.queue_reply(InlineMode::Off, status, 0, reply.payload());
+            let (status, rssi, reply) = self.transact(payload);
+            self.queue_inline_reply(status, rssi, reply.payload());
+        } else {
+            self.broadcast(payload);
+            // ack, RSSI flag and retry count are filled in only when ack is enabled.
+            self.queue_inline_reply(AckStatus::default(), self.last_rssi, &[]);
+        }
+    }
+
+    /// One legacy command: PA `main`/`legacyRun`, CR2 `usb_thread` (legacy branch).
+    fn legacy_command(&mut self, data: &[u8]) {
+        if self.cont_carrier && !self.model.is_cr2() {
+            return; // the PA does not look at OUT1 while the carrier is on
+        }
+        let data = data.get(..self.model.max_command_len()).unwrap_or(data);
+        let cr2 = self.model.is_cr2();
+        let mut packet = data;
+        if !self.ack_enable && data.len() > wire::MAX_RADIO_PAYLOAD && self.model.splits_no_ack() {
+            let (first, second) = wire::split_no_ack_out(data, true);
+            // The CR2 sends the first half before it checks the settings.
+            self.broadcast(first);
+            self.spend_extra(self.timing.second_packet_us);
+            packet = second.unwrap_or(&[]);
+        } else {
+            packet = packet.get(..wire::MAX_RADIO_PAYLOAD).unwrap_or(packet);
+        }
+        if cr2 && !self.settings_valid() {
+            // A single 00 IN, even with ack disabled (§1.7).
+            self.queue_in(vec![0x00], self.ack_enable);
             return;
         }
-        let (first, second) = wire::split_no_ack_out(data, self.version.splits_no_ack_pairs());
-        let first = first.get(..wire::MAX_RADIO_PAYLOAD).unwrap_or(first);
-        for (i, p) in [Some(first), second].into_iter().flatten().enumerate() {
-            if i > 0 {
-                self.spend_extra(self.timing.second_packet_us);
+        if self.ack_enable {
+            let (status, _, reply) = self.transact(packet);
+            self.queue_legacy_reply(status, reply.payload());
+        } else {
+            self.broadcast(packet);
+        }
+    }
+
+    fn command(&mut self, data: &[u8]) {
+        if self.inline != InlineMode::Off {
+            self.inline_command(data);
+        } else {
+            self.legacy_command(data);
+        }
+    }
+
+    /// The OUT endpoint: a transfer arrives as 64-byte USB packets plus a short one. The 5.4
+    /// merges a full packet with what follows; older firmware takes each USB packet as one command.
+    fn out_packets(&mut self, data: &[u8]) {
+        let mut chunks: Vec<&[u8]> = data.chunks(MAX_TRANSFER_LEN).collect();
+        if data.is_empty() {
+            chunks.push(&[]); // a zero-length packet
+        }
+        for chunk in chunks {
+            if !self.model.holds_full_packet() {
+                self.command(chunk);
+                continue;
             }
-            let frame = AirFrame {
-                channel,
-                rate,
-                address,
-                ack_requested: false,
-                payload: p,
-            };
-            self.broadcast(&frame);
+            if let Some(mut held) = self.held_out.take() {
+                let room = self.model.max_command_len().saturating_sub(held.len());
+                held.extend_from_slice(chunk.get(..room).unwrap_or(chunk));
+                if chunk.len() < MAX_TRANSFER_LEN {
+                    self.command(&held);
+                } else {
+                    self.held_out = Some(held);
+                }
+            } else if chunk.len() == wire::FULL_PACKET_OUT_LEN {
+                self.log.held_outs += 1;
+                self.held_out = Some(chunk.to_vec());
+            } else {
+                self.command(chunk);
+            }
         }
     }
 
@@ -585,10 +619,10 @@ impl EmulatedCrazyradio {
         UsbError::new(op, UsbErrorKind::Stall)
     }
 
+    /// CR2 5.x: SET_RADIO_CHANNEL, SET_RADIO_ADDRESS, SET_DATA_RATE and ACK_ENABLE reset inline
+    /// mode (`crazyradio2-firmware:src/legacy_usb.c` `handle_vendor_command`).
     fn inline_off(&mut self) {
-        if self.model.is_cr2() {
-            self.inline = InlineMode::Off;
-        }
+        self.inline = InlineMode::Off;
     }
 
     fn vendor_out(&mut self, req: u8, value: u16, index: u16, data: &[u8]) -> Result<(), UsbError> {
@@ -597,18 +631,17 @@ impl EmulatedCrazyradio {
         let low = (value & 0xFF) as u8;
         match req {
             request::SET_RADIO_CHANNEL => {
-                if cr2 || value <= 125 {
-                    self.channel = low; // CR2 stores any value; only ≤ 100 is usable
+                if cr2 {
+                    self.channel = low; // stored; only ≤ 100 reaches the radio
+                    self.esb_set_channel(low);
+                } else if value <= 125 {
+                    self.channel = low;
+                    self.air_channel = low;
                 }
                 self.inline_off();
             }
             request::SET_RADIO_ADDRESS => {
-                let ok = if cr2 {
-                    data.len() == 5
-                } else {
-                    (3..=5).contains(&data.len())
-                };
-                if !ok {
+                if !self.model.address_len_ok(data.len()) {
                     return Err(Self::stall(op));
                 }
                 let mut a = [0u8; 5];
@@ -620,12 +653,22 @@ impl EmulatedCrazyradio {
                 self.inline_off();
             }
             request::SET_DATA_RATE => {
-                if cr2 || value <= 2 {
+                if value >= 3 && self.model.stalls_bad_rate() {
+                    return Err(Self::stall(op));
+                }
+                if value <= 2 {
                     self.rate = RateCode::from_code(low);
+                    match (cr2, low) {
+                        // SET_DATA_RATE maps 1 → radioBitrate1M, 2 → radioBitrate2M, 0 → nothing.
+                        (true, 1) => self.esb_set_bitrate(0),
+                        (true, 2) => self.esb_set_bitrate(1),
+                        (true, _) => {}
+                        (false, _) => self.air_rate = self.rate,
+                    }
                 }
                 self.inline_off();
             }
-            request::SET_RADIO_POWER => self.power = low & 0x03,
+            request::SET_RADIO_POWER => self.power = low.min(3),
             request::SET_RADIO_ARD => {
                 if !cr2 {
                     self.ard = low;
@@ -638,17 +681,18 @@ impl EmulatedCrazyradio {
             }
             request::SET_CONT_CARRIER => self.cont_carrier = value != 0,
             request::SCAN_CHANNELS => self.fw_scan(low, (index & 0xFF) as u8, data),
-            request::SET_MODE if self.model == DongleModel::PaMaster9955 || cr2 => {}
-            request::SET_INLINE_MODE if self.version.has_inline() => {
-                match InlineMode::from_value(value) {
-                    Some(InlineMode::OnWithRssi) if !self.version.has_inline_rssi() => {
-                        return Err(Self::stall(op))
+            request::SET_MODE if self.model.accepts_set_mode() => {}
+            request::SET_INLINE_MODE => {
+                match (InlineMode::from_value(value), self.model.inline_max()) {
+                    (Some(InlineMode::Off), Some(_)) => self.inline = InlineMode::Off,
+                    (Some(InlineMode::On), Some(_)) => self.inline = InlineMode::On,
+                    (Some(InlineMode::OnWithRssi), Some(InlineMode::OnWithRssi)) => {
+                        self.inline = InlineMode::OnWithRssi
                     }
-                    Some(m) => self.inline = m,
-                    None => return Err(Self::stall(op)),
+                    _ => return Err(Self::stall(op)),
                 }
             }
-            request::CR2_PACKET_LOSS_SIM if self.version.has_loss_simulation() => {
+            request::CR2_PACKET_LOSS_SIM if self.model.has_loss_simulation() => {
                 let [p, a] = data else {
                     return Err(Self::stall(op));
                 };
@@ -669,18 +713,12 @@ impl EmulatedCrazyradio {
         } else {
             1
         };
-        let last = last.min(self.version.max_channel());
+        let last = last.min(if self.model.is_cr2() { 100 } else { 125 });
         let mut ch = first;
         while ch <= last {
             self.channel = ch;
-            let frame = AirFrame {
-                channel: ch,
-                rate: self.rate,
-                address: self.address,
-                ack_requested: true,
-                payload: probe,
-            };
-            if self.transact(&frame).0.acked && self.scan_result.len() < 63 {
+            self.air_channel = ch;
+            if self.transact(probe).0.acked && self.scan_result.len() < 63 {
                 self.scan_result.push(ch);
             }
             ch = match ch.checked_add(step) {
@@ -743,29 +781,35 @@ impl UsbBackend for EmulatedCrazyradio {
         self.spend(self.timing.bulk_out_us);
         self.last_out.clear();
         self.last_out.extend_from_slice(data);
-        if self.inline != InlineMode::Off {
-            self.inline_out(data);
-        } else {
-            self.legacy_out(data);
-        }
+        self.out_packets(data);
         Ok(data.len())
     }
 
     fn bulk_in(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, UsbError> {
         self.gate(UsbOp::BulkIn)?;
+        let timeout_us = u64::try_from(timeout.as_micros()).unwrap_or(u64::MAX);
+        let Some(front) = self.pending_in.front_mut() else {
+            self.spend(timeout_us);
+            return Err(UsbError::new(UsbOp::BulkIn, UsbErrorKind::Timeout));
+        };
+        if front.late {
+            // The reply arrives just after this read gave up, and waits for the next one.
+            front.late = false;
+            self.log.late_replies += 1;
+            self.spend(timeout_us);
+            return Err(UsbError::new(UsbOp::BulkIn, UsbErrorKind::Timeout));
+        }
         let Some(p) = self.pending_in.pop_front() else {
-            let us = u64::try_from(timeout.as_micros()).unwrap_or(u64::MAX);
-            self.spend(us);
             return Err(UsbError::new(UsbOp::BulkIn, UsbErrorKind::Timeout));
         };
         self.log.bulk_in += 1;
         self.spend(self.timing.bulk_in_us);
-        if p.len() > buf.len() {
+        if p.data.len() > buf.len() {
             return Err(UsbError::new(UsbOp::BulkIn, UsbErrorKind::Overflow));
         }
-        if let Some(d) = buf.get_mut(..p.len()) {
-            d.copy_from_slice(&p);
+        if let Some(d) = buf.get_mut(..p.data.len()) {
+            d.copy_from_slice(&p.data);
         }
-        Ok(p.len())
+        Ok(p.data.len())
     }
 }

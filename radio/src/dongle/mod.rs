@@ -1,7 +1,8 @@
 //! The Crazyradio dongle: the [`UsbBackend`] seam, its rusb implementation (the only module that
 //! imports rusb), the pure wire codec of the USB data path, firmware-version gating, the
-//! [`Crazyradio`] driver, a channel/address [`scan`], and an emulated Crazyradio (PA 0.53, PA 99.55,
-//! Crazyradio 2.0 legacy and inline) whose air side reaches emulated Crazyflies through [`AirPeer`].
+//! [`Crazyradio`] driver, a channel/address [`scan`], and an emulated Crazyradio with one firmware
+//! profile per [`DongleModel`] (PA 0.53, PA 99.55, Crazyradio 2.0 1.x legacy, 5.x legacy and
+//! inline) whose air side reaches emulated Crazyflies through [`AirPeer`].
 //!
 //! This module is hardware access only. Sequence bits, resends, polling and link statistics are
 //! the link layer's (`radio::link`); which Crazyflie to talk to when is the scheduler's.
@@ -9,6 +10,8 @@
 mod driver;
 mod emulated;
 mod emulated_air;
+mod emulated_control;
+mod emulated_model;
 mod rusb_backend;
 mod scan;
 pub mod usb;
@@ -18,12 +21,14 @@ pub mod wire;
 pub use driver::{
     Ack, ChannelSet, Crazyradio, DriverConfig, RadioTarget, BROADCAST_ADDRESS, DEFAULT_ADDRESS,
 };
-pub use emulated::{DongleModel, EmulatedControl, EmulatedCrazyradio, TimingModel, TransferLog};
+pub use emulated::EmulatedCrazyradio;
 pub use emulated_air::{AirFrame, AirPeer, AirReply, LinkModel, ScriptedPeer};
+pub use emulated_control::{EmulatedControl, TransferLog};
+pub use emulated_model::{DongleModel, TimingModel};
 pub use rusb_backend::{list_dongles, DongleInfo, RusbBackend};
 pub use scan::{scan, ScanHit, ScanReport};
 pub use usb::{DeviceDescriptor, UsbBackend, UsbError, UsbErrorKind, UsbOp};
-pub use version::{DongleKind, FirmwareVersion};
+pub use version::{Capabilities, DongleKind, FirmwareVersion};
 pub use wire::{AckStatus, InlineMode, RateCode, WireError};
 
 /// Why no dongle could be opened.
@@ -68,6 +73,8 @@ pub enum Feature {
     LossSimulation,
     /// 250 kbit/s (PA only).
     Rate250K,
+    /// No-ack (broadcast) packets (PA ≥ 99.55, every Crazyradio 2.0).
+    Broadcast,
 }
 
 /// A setting the driver refuses before touching USB, or the dongle reported as invalid.
@@ -122,6 +129,18 @@ pub enum Error {
         /// The dongle's firmware.
         version: FirmwareVersion,
     },
+    /// Crazyradio 2.0 inline mode cannot reach this data rate: the firmware (5.1-5.4) passes the
+    /// header's rate code to `esb_set_bitrate`, so 1M goes out at 2M (protocol notes §0.5).
+    #[error(
+        "Crazyradio 2.0 firmware {version} cannot send at {rate:?} in inline mode (it sets the wrong \
+         data rate); use legacy mode for this dongle (DriverConfig::inline_fallback) or 2M"
+    )]
+    InlineRate {
+        /// The rate asked for.
+        rate: RateCode,
+        /// The dongle's firmware.
+        version: FirmwareVersion,
+    },
     /// A setting is out of range for this dongle.
     #[error("invalid radio setting: {0:?}")]
     InvalidSetting(InvalidSetting),
@@ -166,7 +185,8 @@ impl Error {
             },
             Error::NotACrazyradio { .. }
             | Error::UnsupportedFirmware(_)
-            | Error::Unsupported { .. } => ErrorKind::Unsupported,
+            | Error::Unsupported { .. }
+            | Error::InlineRate { .. } => ErrorKind::Unsupported,
             Error::InvalidSetting(_) => ErrorKind::InvalidSetting,
             Error::BadReply(_) | Error::DrainFailed(_) => ErrorKind::Protocol,
         }

@@ -11,8 +11,13 @@ pub const INLINE_OUT_HEADER_LEN: usize = 8;
 pub const MAX_INLINE_OUT_LEN: usize = INLINE_OUT_HEADER_LEN + MAX_RADIO_PAYLOAD;
 /// Largest legacy IN reply (status byte + 32 ack payload bytes).
 pub const MAX_LEGACY_REPLY_LEN: usize = 1 + MAX_RADIO_PAYLOAD;
-/// Largest bulk OUT of the two-packet no-ack form (2 × 32 bytes).
-pub const MAX_PAIR_OUT_LEN: usize = 2 * MAX_RADIO_PAYLOAD;
+/// A bulk OUT of exactly this length (one full 64-byte USB packet and no short packet after it)
+/// is held back by the Crazyradio 2.0 5.4 until the next OUT arrives, then merged with it
+/// (`crazyradio2-firmware@5.4:src/legacy_usb.c` `crazyradio_out_cb`). Nothing here emits it.
+pub const FULL_PACKET_OUT_LEN: usize = 64;
+/// Largest bulk OUT of the two-packet no-ack form: 2 × 31 bytes, since 2 × 32 would be a
+/// [`FULL_PACKET_OUT_LEN`] transfer.
+pub const MAX_PAIR_OUT_LEN: usize = 2 * (MAX_RADIO_PAYLOAD - 1);
 
 mod status_bits {
     pub const ACK: u8 = 0x01;
@@ -57,8 +62,9 @@ pub enum WireError {
         /// Actual transfer length.
         got: usize,
     },
-    /// The two halves of a two-packet no-ack transfer differ in length or fit in 32 bytes.
-    #[error("two-packet transfer needs two equal halves of 17-32 bytes, got {first} and {second}")]
+    /// The two halves of a two-packet no-ack transfer differ in length, fit in 32 bytes, or would
+    /// make a 64-byte OUT.
+    #[error("two-packet transfer needs two equal halves of 17-31 bytes, got {first} and {second}")]
     BadPair {
         /// Length of the first packet.
         first: usize,
@@ -252,11 +258,17 @@ pub fn emit_legacy_reply(
     Ok(len)
 }
 
+/// Whether two no-ack packets of `len` bytes each can share one OUT: the total must exceed 32
+/// bytes (so the firmware splits it) and must not be [`FULL_PACKET_OUT_LEN`] (17-31 bytes each).
+pub const fn pairable(len: usize) -> bool {
+    2 * len > MAX_RADIO_PAYLOAD && 2 * len <= MAX_PAIR_OUT_LEN
+}
+
 /// Emit the two-packets-in-one-OUT no-ack form (PA 99.55 and CR2 legacy mode): both packets must
-/// have the same length, and the total must exceed 32 bytes so the firmware splits it.
+/// have the same length and be [`pairable`].
 pub fn emit_pair(first: &[u8], second: &[u8], out: &mut [u8]) -> Result<usize, WireError> {
     let (a, b) = (first.len(), second.len());
-    if a != b || a + b <= MAX_RADIO_PAYLOAD || a > MAX_RADIO_PAYLOAD {
+    if a != b || !pairable(a) {
         return Err(WireError::BadPair {
             first: a,
             second: b,
@@ -510,6 +522,10 @@ mod tests {
         assert_eq!(emit_pair(&a, &a, &mut out), Ok(58));
         assert!(emit_pair(&a[..16], &a[..16], &mut out).is_err());
         assert!(emit_pair(&a[..20], &a[..19], &mut out).is_err());
+        // 2 × 32 bytes would be a 64-byte OUT, which the CR2 5.4 holds back.
+        let full = [0x6E; 32];
+        assert!(emit_pair(&full, &full, &mut out).is_err());
+        assert_eq!(emit_pair(&full[..31], &full[..31], &mut out), Ok(62));
         let (x, y) = split_no_ack_out(&out[..58], true);
         assert_eq!((x.len(), y.map(<[u8]>::len)), (29, Some(29)));
         assert_eq!(split_no_ack_out(&out[..58], false).1, None);

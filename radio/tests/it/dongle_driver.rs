@@ -329,7 +329,7 @@ fn no_ack_broadcasts_and_the_pa_pair_split() {
     let bt = RadioTarget::broadcast(80, RateCode::R2M);
     for (model, transfers) in [
         (DongleModel::PaMaster9955, 1),
-        (DongleModel::PaRelease053, 2),
+        (DongleModel::Crazyradio2V1 { patched: true }, 1),
         (DongleModel::Crazyradio2 { minor: 0 }, 1),
         (DongleModel::CR2_LATEST, 2),
     ] {
@@ -358,6 +358,17 @@ fn no_ack_broadcasts_and_the_pa_pair_split() {
         let ack = r.send(&target(80), &[0xFF]).unwrap();
         assert!(ack.acked, "the next unicast reads its own ack ({model:?})");
     }
+    // The PA 0.53 cannot broadcast: the driver refuses rather than send into the void.
+    let (mut r, peer) = with_peer(DongleModel::PaRelease053, LinkModel::PERFECT);
+    assert!(matches!(
+        r.send_no_ack_pair(&bt, a, b),
+        Err(Error::Unsupported {
+            feature: Feature::Broadcast,
+            ..
+        })
+    ));
+    assert!(r.send_no_ack(&bt, &[0x6D, 0x09]).is_err());
+    assert!(peer.lock().unwrap().heard_broadcast.is_empty());
     // Unequal halves never go as one transfer.
     let (mut r, _) = with_peer(DongleModel::PaMaster9955, LinkModel::PERFECT);
     assert_eq!(r.send_no_ack_pair(&bt, a, &b[..20]).unwrap(), 2);

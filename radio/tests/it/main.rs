@@ -9,6 +9,7 @@
 
 mod dongle_driver;
 mod dongle_fixtures;
+mod dongle_profiles;
 mod link_safelink;
 mod link_scheduler;
 mod link_stats;
