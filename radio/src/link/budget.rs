@@ -7,7 +7,9 @@
 //! - acked unicast: CR2 inline 700; CR2 legacy 700 (+2500 address switch when > 1 UAV on the
 //!   dongle); PA 2000 (+1000 address switch when > 1 UAV).
 //! - broadcast packet: CR2 inline 700 (one packet per transfer, reply read); CR2 legacy and PA
-//!   99.55: one OUT (350 / 1000) carries two packets; PA 0.53: one OUT per packet.
+//!   99.55: one OUT (350 / 1000) carries two packets. PA 0.53 cannot broadcast at all (protocol
+//!   notes §0.1): its poses go unicast, one acked packet per UAV per pose tick, whatever the
+//!   requested pose mode, and the report says so.
 //! - legacy mode mixing broadcast and unicast: 4 control transfers per tick (ack off, broadcast
 //!   address, ack on, unicast address).
 //!
@@ -19,14 +21,32 @@ use crate::dongle::TimingModel;
 /// A dongle and the protocol it runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DongleProtocol {
-    /// Crazyradio PA 0.53: legacy, one no-ack packet per OUT.
+    /// Crazyradio PA 0.53 (any PA before 99.55): legacy, no broadcasts.
     PaRelease,
     /// Crazyradio PA 99.55: legacy, two no-ack packets per OUT.
     PaMaster,
-    /// Crazyradio 2.0 with inline mode off (firmware < 5.1).
+    /// Crazyradio 2.0 with inline mode off (firmware 1.x, 5.0, or inline not used).
     Cr2Legacy,
     /// Crazyradio 2.0 ≥ 5.1 in inline mode.
     Cr2Inline,
+}
+
+impl DongleProtocol {
+    /// Whether the dongle can send no-ack broadcasts (every one but a PA before 99.55).
+    pub const fn can_broadcast(self) -> bool {
+        !matches!(self, DongleProtocol::PaRelease)
+    }
+
+    /// The pose mode the dongle really carries: a packed broadcast mode becomes unicast on a
+    /// dongle that cannot broadcast.
+    pub const fn effective_pose_mode(self, wanted: PoseMode) -> PoseMode {
+        match wanted {
+            PoseMode::PackedPose | PoseMode::PackedPosition if !self.can_broadcast() => {
+                PoseMode::Unicast
+            }
+            m => m,
+        }
+    }
 }
 
 /// How poses reach the Crazyflies.
@@ -71,6 +91,8 @@ pub struct DongleLoad {
     pub protocol: DongleProtocol,
     /// UAVs assigned.
     pub uavs: usize,
+    /// How its poses go out (unicast on a dongle that cannot broadcast).
+    pub pose_mode: PoseMode,
     /// Radio packets per second it must carry.
     pub packets_per_s: f64,
     /// Busy fraction of its USB time (1.0 = saturated).
@@ -132,7 +154,7 @@ fn load(p: DongleProtocol, n: usize, i: &BudgetInput<'_>) -> (f64, f64) {
     let polls = (i.poll_rate_hz - i.setpoint_rate_hz).max(0.0);
     let mut unicast = nf * (i.setpoint_rate_hz.max(0.0) + polls);
     let per_packet = |k: usize| nf.div_euclid(k as f64) + if n % k == 0 { 0.0 } else { 1.0 };
-    let bcast = match i.pose_mode {
+    let bcast = match p.effective_pose_mode(i.pose_mode) {
         PoseMode::None => 0.0,
         PoseMode::PackedPose => per_packet(2) * reps * i.pose_rate_hz,
         PoseMode::PackedPosition => per_packet(4) * reps * i.pose_rate_hz,
@@ -144,7 +166,7 @@ fn load(p: DongleProtocol, n: usize, i: &BudgetInput<'_>) -> (f64, f64) {
     let bcast_us = match p {
         DongleProtocol::Cr2Inline => pair,
         DongleProtocol::Cr2Legacy | DongleProtocol::PaMaster => us(t.bulk_out_us) / 2.0,
-        DongleProtocol::PaRelease => us(t.bulk_out_us),
+        DongleProtocol::PaRelease => 0.0, // never broadcasts (bcast is 0 here)
     };
     let mode_switch = if bcast > 0.0 && unicast > 0.0 && p != DongleProtocol::Cr2Inline {
         4.0 * us(t.control_us) * i.pose_rate_hz
@@ -172,6 +194,7 @@ fn evaluate_loads(i: &BudgetInput<'_>) -> Vec<DongleLoad> {
             DongleLoad {
                 protocol,
                 uavs,
+                pose_mode: protocol.effective_pose_mode(i.pose_mode),
                 packets_per_s,
                 utilisation: busy_us / 1e6,
             }
@@ -198,9 +221,20 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
         report.message = "no dongle configured: add at least one Crazyradio".into();
         return report;
     }
+    let forced_unicast = i.pose_mode != PoseMode::None
+        && i.pose_mode != PoseMode::Unicast
+        && i.dongles.iter().any(|d| !d.can_broadcast());
+    let poses_note = if forced_unicast {
+        format!(
+            "; poses unicast, {:.0} acked packets/s per UAV (a Crazyradio PA before firmware 99.55 cannot broadcast)",
+            i.pose_rate_hz
+        )
+    } else {
+        String::new()
+    };
     if report.fits() {
         report.message = format!(
-            "radio budget fits: {} UAVs on {} dongle(s), worst dongle {:.0}% busy (limit {:.0}%)",
+            "radio budget fits: {} UAVs on {} dongle(s), worst dongle {:.0}% busy (limit {:.0}%){poses_note}",
             i.uavs,
             i.dongles.len(),
             report.worst() * 100.0,
@@ -221,6 +255,17 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
     match need {
         Some(k) => advice.push(format!("use {k} {kind:?} dongles")),
         None => advice.push(format!("no number of {kind:?} dongles carries this")),
+    }
+    if forced_unicast && kind == DongleProtocol::PaRelease {
+        let master = (1..=64).find(|&k| {
+            let ds = vec![DongleProtocol::PaMaster; k];
+            fits(&BudgetInput { dongles: &ds, ..*i })
+        });
+        if let Some(k) = master {
+            advice.push(format!(
+                "or {k} PA dongle(s) on firmware 99.55 (broadcast poses)"
+            ));
+        }
     }
     if kind != DongleProtocol::Cr2Inline {
         let inline = (1..=64).find(|&k| {
@@ -256,7 +301,7 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
         advice.push("or stream poses as packed broadcasts".into());
     }
     report.message = format!(
-        "radio budget exceeded: {} UAVs at {} Hz need {:.0}% of the busiest dongle's time (limit {:.0}%); {}",
+        "radio budget exceeded: {} UAVs at {} Hz need {:.0}% of the busiest dongle's time (limit {:.0}%){poses_note}; {}",
         i.uavs,
         i.setpoint_rate_hz,
         report.worst() * 100.0,
@@ -302,6 +347,35 @@ mod tests {
             vec![4, 3, 3]
         );
         assert!(!evaluate(&swarm(&cr2[..2])).fits());
+    }
+
+    #[test]
+    fn a_pa_before_99_55_carries_poses_unicast_and_says_so() {
+        let three = |p| BudgetInput {
+            uavs: 3,
+            setpoint_rate_hz: 50.0,
+            pose_rate_hz: 50.0,
+            broadcast_repeats: 2,
+            ..swarm(p)
+        };
+        let r = evaluate(&three(&[DongleProtocol::PaRelease]));
+        assert_eq!(r.loads[0].pose_mode, PoseMode::Unicast);
+        // 3 × (50 setpoints + 50 poses) acked packets, no broadcasts.
+        assert!((r.loads[0].packets_per_s - 300.0).abs() < 1e-9);
+        assert!(r.message.contains("poses unicast"), "{}", r.message);
+        let m = evaluate(&three(&[DongleProtocol::PaMaster]));
+        assert_eq!(m.loads[0].pose_mode, PoseMode::PackedPose);
+        assert!(!m.message.contains("unicast"), "{}", m.message);
+        // Four at 50 Hz with 100 Hz poses do not fit a 0.53; the advice names the 99.55 firmware.
+        let four = BudgetInput {
+            uavs: 4,
+            setpoint_rate_hz: 50.0,
+            pose_rate_hz: 100.0,
+            ..swarm(&[DongleProtocol::PaRelease])
+        };
+        let r = evaluate(&four);
+        assert!(!r.fits(), "{}", r.message);
+        assert!(r.message.contains("firmware 99.55"), "{}", r.message);
     }
 
     #[test]

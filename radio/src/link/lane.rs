@@ -4,6 +4,11 @@
 //! for the downlink; one USB transfer per poll) and `udp_lane::UdpLane` (`udp://` peers, one
 //! CRTP packet per datagram). The daemon's radio core drives either through this trait, so kill
 //! handling, batches, services, console, relink and link state exist once.
+//!
+//! A lane says whether it can broadcast ([`CrtpLink::can_broadcast`]). A `DongleLane` whose
+//! dongle cannot (a Crazyradio PA before 99.55) refuses [`CrtpLink::broadcast`] with
+//! [`LinkError::BroadcastUnsupported`] instead of letting poses vanish, and sends the broadcast
+//! e-stop form unicast to every link, acked, right after the unicast form.
 
 use std::sync::Arc;
 
@@ -61,6 +66,9 @@ pub struct LinkReport {
     pub quality: f32,
     /// Mean RSSI of recent acks, dBm.
     pub rssi_dbm: Option<f32>,
+    /// USB resynchronisations of the lane's dongle since open (stale replies discarded after
+    /// bulk timeouts, `Crazyradio::resyncs`); the same for every link of the lane, 0 over UDP.
+    pub usb_resyncs: u64,
 }
 
 /// One radio lane.
@@ -70,9 +78,14 @@ pub trait CrtpLink {
     /// Queue `frame` for `link` in traffic class `class`: setpoints and unicast poses are
     /// latest-value (a newer one replaces an unsent one), params/logs a bounded FIFO.
     fn send(&mut self, link: usize, class: Class, frame: &Frame) -> Result<(), LinkError>;
+    /// Whether [`Self::broadcast`] reaches every Crazyflie with one no-ack packet each. False for
+    /// a Crazyradio PA before 99.55 (`broadcast` then fails: send poses unicast with
+    /// [`Self::send`] and `Class::Pose`) and for UDP (each broadcast is sent to every peer).
+    fn can_broadcast(&self) -> bool;
     /// Pose broadcasts to every Crazyflie of the lane (replace any unsent ones).
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError>;
-    /// Emergency stop, ahead of everything else: `unicast` to every link, `broadcast` to all.
+    /// Emergency stop, ahead of everything else: `unicast` to every link, `broadcast` to all (on
+    /// a lane that cannot broadcast, `broadcast` goes unicast to every link too).
     /// Queued setpoints, poses and params are dropped.
     fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError>;
     /// Carry out at most one transfer at `now` and report it.
@@ -143,12 +156,24 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
         }
     }
 
+    fn can_broadcast(&self) -> bool {
+        self.radio.capabilities().broadcast
+    }
+
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
+        if !self.can_broadcast() {
+            return Err(LinkError::BroadcastUnsupported);
+        }
         self.sched.submit_broadcasts(frames);
         Ok(())
     }
 
     fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError> {
+        if !self.can_broadcast() {
+            return self
+                .sched
+                .emergency_stop_unicast(unicast.bytes(), broadcast.bytes());
+        }
         self.sched
             .emergency_stop(unicast.bytes(), Some(broadcast.bytes()))
     }
@@ -197,6 +222,7 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
             lost: !self.alive || h.lost,
             quality: if self.alive { h.quality } else { 0.0 },
             rssi_dbm: h.rssi_dbm,
+            usb_resyncs: self.radio.resyncs(),
         }
     }
 

@@ -35,6 +35,10 @@ pub enum LinkError {
     /// No link with this index.
     #[error("no link {0}")]
     NoSuchLink(usize),
+    /// The lane's dongle cannot send broadcasts (a Crazyradio PA before firmware 99.55): send
+    /// poses unicast ([`CrtpLink::can_broadcast`]).
+    #[error("this dongle cannot broadcast (Crazyradio PA firmware before 99.55): send unicast")]
+    BroadcastUnsupported,
 }
 
 impl From<FrameLengthError> for LinkError {

@@ -61,7 +61,8 @@ pub struct SchedulerConfig {
     pub broadcast_channel: u8,
     /// Broadcast data rate.
     pub broadcast_rate: RateCode,
-    /// Put two equal-length broadcasts in one USB transfer (PA 99.55 / CR2 legacy).
+    /// Put two equal-length broadcasts of 17-31 bytes in one USB transfer (PA 99.55 / CR2
+    /// legacy; never 2 × 32, the 64-byte OUT a CR2 5.4 holds back).
     pub pair_broadcasts: bool,
     /// Poll idle links (downlink); off means the radio idles when nothing is queued.
     pub poll: bool,
@@ -177,6 +178,9 @@ struct Slot {
     target: RadioTarget,
     link: Link,
     estop: Option<Frame>,
+    /// A second e-stop form sent right after `estop` (the broadcast form, on a dongle that
+    /// cannot broadcast).
+    estop_next: Option<Frame>,
     setpoint: Option<Frame>,
     pose: Option<Frame>,
     params: Ring,
@@ -254,6 +258,7 @@ impl Scheduler {
             target,
             link: Link::new(cfg, now),
             estop: None,
+            estop_next: None,
             setpoint: None,
             pose: None,
             params: Ring::new(self.cfg.param_queue_len),
@@ -309,20 +314,37 @@ impl Scheduler {
         broadcast: Option<&[u8]>,
     ) -> Result<(), LinkError> {
         let f = Frame::new(unicast)?;
+        let b = broadcast.map(Frame::new).transpose()?;
+        self.stop_every_link(f, None);
+        if let Some(b) = b {
+            self.estop_bcast = Some(Broadcast {
+                frame: b,
+                repeats_left: self.cfg.broadcast_repeats.max(1),
+            });
+        }
+        Ok(())
+    }
+
+    /// Emergency stop on a dongle that cannot broadcast: `unicast` and then `also` (the broadcast
+    /// form, whose port the Crazyflie's firmware may be the one to obey) go to every link, acked,
+    /// ahead of everything else. Pending setpoints, poses, params and broadcasts are dropped.
+    pub fn emergency_stop_unicast(&mut self, unicast: &[u8], also: &[u8]) -> Result<(), LinkError> {
+        let f = Frame::new(unicast)?;
+        let g = Frame::new(also)?;
+        self.stop_every_link(f, Some(g));
+        self.estop_bcast = None;
+        Ok(())
+    }
+
+    fn stop_every_link(&mut self, first: Frame, second: Option<Frame>) {
         for s in &mut self.slots {
-            s.estop = Some(f);
+            s.estop = Some(first);
+            s.estop_next = second;
             s.setpoint = None;
             s.pose = None;
             s.params.clear();
         }
         self.pose_bcast.clear();
-        if let Some(b) = broadcast {
-            self.estop_bcast = Some(Broadcast {
-                frame: Frame::new(b)?,
-                repeats_left: self.cfg.broadcast_repeats.max(1),
-            });
-        }
-        Ok(())
     }
 
     /// Pose broadcasts, ready to send (e.g. packed ext-poses built by the core's uplink): they
@@ -455,7 +477,7 @@ impl Scheduler {
         let (frame, consumed) = s.link.transmit(now, data.as_ref().map(Frame::bytes)).ok()?;
         if consumed {
             match class {
-                Class::EmergencyStop => s.estop = None,
+                Class::EmergencyStop => s.estop = s.estop_next.take(),
                 Class::Setpoint => s.setpoint = None,
                 Class::Pose => s.pose = None,
                 Class::Param => s.params.pop(),
@@ -499,7 +521,10 @@ impl Scheduler {
             let f = self.pose_bcast.get(first)?.frame;
             let second = if pair {
                 self.pose_bcast.iter().enumerate().position(|(k, b)| {
-                    k != first && b.repeats_left > 0 && b.frame.len() == f.len() && f.len() > 16
+                    k != first
+                        && b.repeats_left > 0
+                        && b.frame.len() == f.len()
+                        && crate::dongle::wire::pairable(f.len())
                 })
             } else {
                 None

@@ -71,6 +71,10 @@ impl CrtpLink for UdpLane {
         self.send_to(link, frame.bytes())
     }
 
+    fn can_broadcast(&self) -> bool {
+        false // no broadcast address: `broadcast` sends each frame to every peer
+    }
+
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
         for k in 0..self.peers.len() {
             for f in frames {
@@ -140,6 +144,7 @@ impl CrtpLink for UdpLane {
             lost: !alive,
             quality: if alive { 1.0 } else { 0.0 },
             rssi_dbm: None,
+            usb_resyncs: 0,
         }
     }
 

@@ -172,6 +172,36 @@ fn packed_positions_and_pa_pairing() {
 }
 
 #[test]
+fn r11_never_pairs_two_32_byte_broadcasts() {
+    // 2 × 32 bytes would be a 64-byte OUT, which a Crazyradio 2.0 5.4 holds back.
+    let now = Instant::ZERO;
+    let mut s = Scheduler::new(SchedulerConfig {
+        pair_broadcasts: true,
+        poll: false,
+        ..SchedulerConfig::default()
+    });
+    s.add_link(target(1), no_safelink(), now).unwrap();
+    let f32 = radio::link::Frame::new(&[0x6E; 32]).unwrap();
+    let f31 = radio::link::Frame::new(&[0x6E; 31]).unwrap();
+    s.submit_broadcasts(&[f32, f32]);
+    for _ in 0..2 {
+        assert!(matches!(
+            s.next(now),
+            Some(Transfer::Broadcast { second: None, .. })
+        ));
+        s.complete(now, Ok(None));
+    }
+    s.submit_broadcasts(&[f31, f31]);
+    assert!(matches!(
+        s.next(now),
+        Some(Transfer::Broadcast {
+            second: Some(_),
+            ..
+        })
+    ));
+}
+
+#[test]
 fn bounded_queues() {
     let now = Instant::ZERO;
     let mut s = Scheduler::new(SchedulerConfig {
