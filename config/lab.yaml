@@ -45,6 +45,11 @@ radio:
     - dongle: 0               # index or serial, as in the URIs
       kind: crazyradio2       # crazyradio-pa | crazyradio2 (CR2: channels 0..100, no 250K)
       inline_mode: true       # Crazyradio 2.0 firmware 5.1+ only; ~1400 packets/s instead of ~300
+                              # (inline mode reaches only 2M: with a 1M Crazyflie the dongle runs legacy)
+      firmware: "5.4"         # optional: crazyradio-pa "0.53" | "99.55"; crazyradio2 "1.x" | "1.2.1" |
+                              # "5.0".."5.9" (`flockd scan` prints it). A PA on 0.53 cannot broadcast:
+                              # its poses go unicast, one acked packet per Crazyflie per pose tick.
+                              # Not declared: the slowest is budgeted (PA 0.53; CR2 1.x, or 5.4 inline)
       # A Crazyradio PA carries about 300 acked packets/s once it serves several Crazyflies:
       # `flockd check` refuses a swarm that does not fit and says what to change.
   setpoint_rate_hz: 100       # per UAV; must divide controller.rate_hz (default 100)

@@ -274,16 +274,30 @@ fn radio(o: &mut String, c: &Config) -> std::fmt::Result {
     for d in &r.dongles {
         writeln!(
             o,
-            "  dongle {}: {:?}{}",
+            "  dongle {}: {:?}{}, firmware {}",
             d.selector,
             d.kind,
-            if d.inline_mode { ", inline mode" } else { "" }
+            if d.inline_mode { ", inline mode" } else { "" },
+            match d.firmware {
+                Some(f) => f.to_string(),
+                None => format!("not declared ({} assumed)", d.firmware_or_assumed()),
+            }
         )?;
     }
     for d in crate::config::analysis::radio_budget(r, &c.robots) {
+        let firmware = if d.assumed {
+            String::new()
+        } else if d.firmware_assumed {
+            format!(
+                ", firmware {} assumed (not declared in radio.dongles[].firmware)",
+                d.firmware
+            )
+        } else {
+            format!(", firmware {}", d.firmware)
+        };
         writeln!(
             o,
-            "  budget, dongle {} ({:?}{}, {}): {}",
+            "  budget, dongle {} ({:?}{}{firmware}, {}): {}",
             d.selector,
             d.protocol,
             if d.assumed {

@@ -3,11 +3,11 @@
 //! is refused, with a message that says what to change.
 
 use radio::link::budget::{self, BudgetInput, BudgetReport, DongleProtocol, PoseMode};
-use radio::uri::{DongleSelector, Uri};
+use radio::uri::{DataRate, DongleSelector, Uri};
 
+use super::dongle::DongleFirmware;
 use super::error::{ConfigError, Problem};
 use super::types::{Graph, PoseStreaming, RadioConfig, Robot};
-use super::DongleKind;
 use crate::control::bound;
 
 /// Highest busy fraction of a dongle's time the budget allows (headroom for retries).
@@ -22,20 +22,38 @@ pub struct DongleBudget {
     pub protocol: DongleProtocol,
     /// True when `radio.dongles` does not declare it, so the slowest kind (PA 0.53) is assumed.
     pub assumed: bool,
+    /// The firmware budgeted: declared, or the unkind case of the kind (PA 0.53, CR2 1.x).
+    pub firmware: DongleFirmware,
+    /// True when the firmware was not declared and `firmware` is the assumed unkind case.
+    pub firmware_assumed: bool,
+    /// A Crazyradio 2.0 declared in inline mode carries a Crazyflie at another rate than 2M:
+    /// inline mode reaches only 2M (protocol notes §0.5), so the driver runs this dongle in legacy
+    /// mode and the budget counts it as `Cr2Legacy`.
+    pub inline_fallback: bool,
     /// Robots on it, by name.
     pub robots: Vec<String>,
     /// The verdict.
     pub report: BudgetReport,
 }
 
-fn protocol_of(radio: &RadioConfig, sel: &DongleSelector) -> (DongleProtocol, bool) {
+/// (protocol, firmware, kind assumed, firmware assumed) of a dongle.
+fn protocol_of(
+    radio: &RadioConfig,
+    sel: &DongleSelector,
+) -> (DongleProtocol, DongleFirmware, bool, bool) {
     match radio.dongle(sel) {
-        Some(d) => match (d.kind, d.inline_mode) {
-            (DongleKind::Crazyradio2, true) => (DongleProtocol::Cr2Inline, false),
-            (DongleKind::Crazyradio2, false) => (DongleProtocol::Cr2Legacy, false),
-            (DongleKind::CrazyradioPa, _) => (DongleProtocol::PaRelease, false),
-        },
-        None => (DongleProtocol::PaRelease, true),
+        Some(d) => (
+            d.protocol(),
+            d.firmware_or_assumed(),
+            false,
+            d.firmware.is_none(),
+        ),
+        None => (
+            DongleProtocol::PaRelease,
+            DongleFirmware::PaRelease053,
+            true,
+            true,
+        ),
     }
 }
 
@@ -44,14 +62,22 @@ pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> 
     let mut out: Vec<DongleBudget> = Vec::new();
     for r in robots {
         if let Uri::Radio(u) = &r.uri {
+            let not_2m = u.rate != DataRate::Dr2M;
             match out.iter_mut().find(|d| d.selector == u.dongle) {
-                Some(d) => d.robots.push(r.name.clone()),
+                Some(d) => {
+                    d.robots.push(r.name.clone());
+                    d.inline_fallback |= not_2m && d.protocol == DongleProtocol::Cr2Inline;
+                }
                 None => {
-                    let (protocol, assumed) = protocol_of(radio, &u.dongle);
+                    let (protocol, firmware, assumed, firmware_assumed) =
+                        protocol_of(radio, &u.dongle);
                     out.push(DongleBudget {
                         selector: u.dongle,
                         protocol,
                         assumed,
+                        firmware,
+                        firmware_assumed,
+                        inline_fallback: not_2m && protocol == DongleProtocol::Cr2Inline,
                         robots: vec![r.name.clone()],
                         report: BudgetReport {
                             loads: Vec::new(),
@@ -68,6 +94,9 @@ pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> 
         PoseStreaming::Unicast => PoseMode::Unicast,
     };
     for d in &mut out {
+        if d.inline_fallback {
+            d.protocol = DongleProtocol::Cr2Legacy;
+        }
         let dongles = [d.protocol];
         d.report = budget::evaluate(&BudgetInput {
             dongles: &dongles,
@@ -79,6 +108,12 @@ pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> 
             poll_rate_hz: 0.0,
             max_utilisation: MAX_DONGLE_UTILISATION,
         });
+        if d.inline_fallback {
+            d.report.message.push_str(
+                "; legacy mode: inline mode reaches only 2M Crazyflies (the Crazyradio 2.0 sends \
+                 inline 1M packets at 2M), so the driver leaves it for this dongle",
+            );
+        }
     }
     out
 }
@@ -89,11 +124,18 @@ pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> 
 pub(crate) fn check_radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Result<(), ConfigError> {
     for d in radio_budget(radio, robots) {
         if !d.report.fits() && !d.assumed {
+            let mut message = d.report.message;
+            if d.firmware_assumed {
+                message.push_str(&format!(
+                    " (firmware not declared: {} assumed; declare it in radio.dongles[].firmware)",
+                    d.firmware
+                ));
+            }
             return Err(ConfigError::invalid(
                 "radio",
                 Problem::RadioBudget {
                     dongle: d.selector.to_string(),
-                    message: d.report.message,
+                    message,
                 },
             ));
         }

@@ -194,6 +194,16 @@ pub enum Problem {
     /// No enabled robots.
     #[error("no enabled robots")]
     NoRobots,
+    /// A dongle firmware version that is not one of the known ones for its kind.
+    #[error("`{value}` is not a known {kind} firmware (accepted: {accepted})")]
+    UnknownFirmware {
+        /// What was written.
+        value: String,
+        /// The dongle kind, as in the config (`crazyradio-pa`).
+        kind: &'static str,
+        /// The accepted values.
+        accepted: &'static str,
+    },
     /// A URI the dongle cannot use.
     #[error("{what} is not supported by the Crazyradio 2.0 (dongle {dongle}){hint}")]
     DongleLimit {

@@ -6,6 +6,7 @@
 pub mod analysis;
 pub mod crazyswarm;
 mod defaults;
+pub mod dongle;
 pub mod error;
 mod fields;
 pub mod graph;

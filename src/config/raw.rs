@@ -106,6 +106,36 @@ impl<'de> Deserialize<'de> for DongleKey {
     }
 }
 
+/// A dongle firmware version as written (`"0.53"`, `99.55`, `"1.x"`, `5.4`): YAML strings and
+/// numbers both work; a number keeps its shortest text (`5.0` arrives as `"5"`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FirmwareKey(pub String);
+
+impl<'de> Deserialize<'de> for FirmwareKey {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct FwVisitor;
+        impl Visitor<'_> for FwVisitor {
+            type Value = FirmwareKey;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a firmware version such as \"0.53\" or \"5.4\"")
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<FirmwareKey, E> {
+                Ok(FirmwareKey(v.to_string()))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<FirmwareKey, E> {
+                Ok(FirmwareKey(v.to_string()))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<FirmwareKey, E> {
+                Ok(FirmwareKey(v.to_string()))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<FirmwareKey, E> {
+                Ok(FirmwareKey(v.to_owned()))
+            }
+        }
+        d.deserialize_any(FwVisitor)
+    }
+}
+
 /// A 3-vector in metres (or newtons), written `[x, y, z]`.
 pub type Vec3 = [Finite; 3];
 
@@ -204,6 +234,7 @@ pub struct RawDongle {
     pub dongle: DongleKey,
     pub kind: DongleKind,
     pub inline_mode: Option<bool>,
+    pub firmware: Option<FirmwareKey>,
 }
 
 /// Kind of motion-capture source.

@@ -10,6 +10,7 @@ use std::time::Duration;
 use nalgebra::{Matrix2, Vector3};
 use radio::uri::{DongleSelector, Uri};
 
+pub use super::dongle::{DongleFirmware, DongleInfo};
 pub use super::graph::Graph;
 pub use super::raw::{
     DisturbanceKind, DongleKind, LinkLostAction, MissionAction, MocapKind, PoseStreaming,
@@ -91,17 +92,6 @@ pub struct RobotType {
     pub mass_kg: f64,
     /// PWM thrust that holds hover on a full battery.
     pub hover_thrust_pwm: u16,
-}
-
-/// What is known about one dongle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct DongleInfo {
-    /// Which dongle.
-    pub selector: DongleSelector,
-    /// Its model.
-    pub kind: DongleKind,
-    /// Crazyradio 2.0 inline-settings mode (firmware 5.1+).
-    pub inline_mode: bool,
 }
 
 /// Radio options.

@@ -9,6 +9,7 @@ use std::time::Duration;
 use nalgebra::{DMatrix, DVector, Matrix2, Vector3};
 
 use super::defaults::*;
+use super::dongle::{DongleFirmware, CR2_FIRMWARE_VALUES, PA_FIRMWARE_VALUES};
 use super::error::{ConfigError, Problem};
 use super::fields::{
     firmware_params, index_of, int_range, merge_params, or_range, order, positive, rate, vec3,
@@ -129,10 +130,38 @@ fn radio_section(
                 },
             ));
         }
+        let firmware = d
+            .firmware
+            .map(|f| {
+                let (kind, accepted) = match d.kind {
+                    DongleKind::CrazyradioPa => ("crazyradio-pa", PA_FIRMWARE_VALUES),
+                    DongleKind::Crazyradio2 => ("crazyradio2", CR2_FIRMWARE_VALUES),
+                };
+                DongleFirmware::parse(d.kind, &f.0).ok_or_else(|| {
+                    ConfigError::invalid(
+                        format!("{key}.firmware"),
+                        Problem::UnknownFirmware {
+                            value: f.0.clone(),
+                            kind,
+                            accepted,
+                        },
+                    )
+                })
+            })
+            .transpose()?;
+        if d.inline_mode == Some(true) && firmware.is_some_and(|f| !f.has_inline()) {
+            return Err(ConfigError::invalid(
+                format!("{key}.inline_mode"),
+                Problem::NotAllowed {
+                    context: "with this firmware (inline mode is Crazyradio 2.0 firmware 5.1+)",
+                },
+            ));
+        }
         dongles.push(DongleInfo {
             selector,
             kind: d.kind,
             inline_mode: d.inline_mode.unwrap_or(false),
+            firmware,
         });
     }
     let setpoint_rate_hz = rate(

@@ -124,6 +124,7 @@ fn budget_refusal<B: UsbBackend>(c: &Config, dongles: &[DongleInput<B>]) -> Opti
                 radio::dongle::DongleKind::Crazyradio2 => DongleKind::Crazyradio2,
             },
             inline_mode: r.inline_mode() != radio::dongle::InlineMode::Off,
+            firmware: crate::config::DongleFirmware::from_version(r.version()),
         })
         .collect();
     let reports = crate::config::analysis::radio_budget(&radio_cfg, &c.robots);

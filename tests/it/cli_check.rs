@@ -71,6 +71,36 @@ fn check_accepts_lab_and_sim_configs() {
 }
 
 #[test]
+fn r11_check_reports_unicast_poses_on_a_pa_053() {
+    let out = stdout_of("fixtures/config/ok/pa-053-unicast-poses.yaml");
+    assert!(
+        out.contains("dongle 0: CrazyradioPa, firmware 0.53"),
+        "{out}"
+    );
+    let budget = out
+        .lines()
+        .find(|l| l.contains("budget, dongle 0"))
+        .unwrap_or_else(|| panic!("no budget line:\n{out}"));
+    assert!(budget.contains("PaRelease, firmware 0.53"), "{budget}");
+    assert!(budget.contains("radio budget fits"), "{budget}");
+    assert!(
+        budget.contains("poses unicast, 50 acked packets/s per UAV"),
+        "{budget}"
+    );
+    assert!(budget.contains("cannot broadcast"), "{budget}");
+    // A PA 99.55 broadcasts: no unicast note. Undeclared firmware: 0.53 is assumed, and said.
+    let lab = stdout_of("config/lab.yaml");
+    assert!(lab.contains("firmware 5.4"), "{lab}");
+    assert!(!lab.contains("poses unicast"), "{lab}");
+    let minimal = stdout_of("fixtures/config/ok/minimal.yaml");
+    assert!(minimal.contains("poses unicast"), "{minimal}");
+    // A 1M Crazyflie on an inline Crazyradio 2.0: budgeted in legacy mode, and said.
+    let ds = stdout_of("fixtures/config/ok/datastream-cr2.yaml");
+    assert!(ds.contains("(Cr2Legacy"), "{ds}");
+    assert!(ds.contains("inline mode reaches only 2M"), "{ds}");
+}
+
+#[test]
 fn check_rejects_a_bad_config_with_the_key_path() {
     let out = flockd_check("fixtures/config/bad/bad-channel.yaml");
     assert!(!out.status.success());
