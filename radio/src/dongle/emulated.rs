@@ -451,8 +451,9 @@ impl EmulatedCrazyradio {
         forced || (p > 0.0 && self.fault_rng.gen::<f64>() < p)
     }
 
-    /// The legacy reply: not acked is the single byte 00 on both PA (`IN1BUF[0] = ack`, ack = 0)
-    /// and CR2 (`no_ack_answer`); acked is status + ack payload.
+    /// The legacy reply: not acked is the single byte 00 on both PA (`IN1BUF[0] = ack`, ack = 0,
+    /// `crazyradio-firmware:firmware/src/main.c` `legacyRun`) and CR2 (`no_ack_answer`,
+    /// `crazyradio2-firmware:src/legacy_usb.c` `usb_thread`); acked is status + ack payload.
     fn queue_legacy_reply(&mut self, status: AckStatus, payload: &[u8]) {
         let mut out = [0u8; 40];
         let n = if status.acked {
@@ -548,17 +549,19 @@ impl EmulatedCrazyradio {
         }
     }
 
-    /// One legacy command: PA `main`/`legacyRun`, CR2 `usb_thread` (legacy branch).
+    /// One legacy command: PA `crazyradio-firmware@0.53:firmware/src/main.c` `main` and
+    /// `crazyradio-firmware:firmware/src/main.c` `legacyRun`; CR2
+    /// `crazyradio2-firmware:src/legacy_usb.c` `usb_thread` (legacy branch).
     fn legacy_command(&mut self, data: &[u8]) {
         if self.cont_carrier && !self.model.is_cr2() {
-            return; // the PA does not look at OUT1 while the carrier is on
+            return; // the PA does not look at OUT1 while the carrier is on (`!contCarrier`, main.c)
         }
         let data = data.get(..self.model.max_command_len()).unwrap_or(data);
         let cr2 = self.model.is_cr2();
         let mut packet = data;
         if !self.ack_enable && data.len() > wire::MAX_RADIO_PAYLOAD && self.model.splits_no_ack() {
             let (first, second) = wire::split_no_ack_out(data, true);
-            // The CR2 sends the first half before it checks the settings.
+            // The CR2 sends the first half before it checks the settings (legacy_usb.c usb_thread).
             self.broadcast(first);
             self.spend_extra(self.timing.second_packet_us);
             packet = second.unwrap_or(&[]);
@@ -587,7 +590,9 @@ impl EmulatedCrazyradio {
     }
 
     /// The OUT endpoint: a transfer arrives as 64-byte USB packets plus a short one. The 5.4
-    /// merges a full packet with what follows; older firmware takes each USB packet as one command.
+    /// merges a full packet with what follows (`crazyradio2-firmware@5.4:src/legacy_usb.c`
+    /// `crazyradio_out_cb`); older firmware takes each USB packet as one command
+    /// (`crazyradio2-firmware@5.3:src/legacy_usb.c` `crazyradio_out_cb`, the PA's OUT1BC).
     fn out_packets(&mut self, data: &[u8]) {
         let mut chunks: Vec<&[u8]> = data.chunks(MAX_TRANSFER_LEN).collect();
         if data.is_empty() {

@@ -89,8 +89,9 @@ impl DongleModel {
         }
     }
 
-    /// A no-ack OUT of 33-64 bytes is two packets of length/2 (PA master `legacyRun`; CR2
-    /// `usb_thread` since `crazyradio2-firmware@1.0`). PA 0.53 has already capped it at 32.
+    /// A no-ack OUT of 33-64 bytes is two packets of length/2
+    /// (`crazyradio-firmware:firmware/src/main.c` `legacyRun`; `crazyradio2-firmware@1.0:src/legacy_usb.c`
+    /// `usb_thread` and every later tag). PA 0.53 has already capped it at 32.
     pub(super) const fn splits_no_ack(self) -> bool {
         !matches!(self, DongleModel::PaRelease053)
     }
@@ -135,8 +136,10 @@ impl DongleModel {
         matches!(self, DongleModel::Crazyradio2 { minor: 1 })
     }
 
-    /// SET_RADIO_ADDRESS data lengths accepted: PA 0.53 exactly 5 (`@0.53:firmware/src/main.c`
-    /// `handleUsbVendorSetup`), PA master 3-5 (master `main.c`), CR2 exactly 5.
+    /// SET_RADIO_ADDRESS data lengths accepted: PA 0.53 exactly 5
+    /// (`crazyradio-firmware@0.53:firmware/src/main.c` `handleUsbVendorSetup`), PA master 3-5
+    /// (`crazyradio-firmware:firmware/src/main.c`), CR2 exactly 5
+    /// (`crazyradio2-firmware:src/legacy_usb.c` `handle_vendor_command`, `wLength == 5`).
     pub(super) fn address_len_ok(self, n: usize) -> bool {
         match self {
             DongleModel::PaMaster9955 => (3..=5).contains(&n),
@@ -144,8 +147,9 @@ impl DongleModel {
         }
     }
 
-    /// SET_MODE (0x22) is accepted: PA master handles it, every CR2 accepts and ignores it; PA
-    /// 0.53 does not know it (STALL).
+    /// SET_MODE (0x22) is accepted: PA master handles it (`crazyradio-firmware:firmware/inc/usb.h`),
+    /// every CR2 accepts and ignores it (`crazyradio2-firmware:src/legacy_usb.c`); PA 0.53 does not
+    /// know it (`crazyradio-firmware@0.53:firmware/src/main.c`: STALL).
     pub(super) const fn accepts_set_mode(self) -> bool {
         !matches!(self, DongleModel::PaRelease053)
     }
@@ -157,8 +161,10 @@ impl DongleModel {
         matches!(self, DongleModel::Crazyradio2V1 { .. })
     }
 
-    /// The channel the firmware's state starts on: PA 2 (`radio.c` `radioConf`), CR2 1.x 2
-    /// (`@1.2:src/legacy_usb.c` `state`), CR2 5.x 42.
+    /// The channel the firmware's state starts on: PA 2 (`crazyradio-firmware:firmware/src/radio.c`
+    /// `radioConf`), CR2 1.x 2 (`crazyradio2-firmware@1.2:src/legacy_usb.c` `state`; its radio is
+    /// on 47 until the host sets a channel, not modelled), CR2 5.x 42
+    /// (`crazyradio2-firmware:src/legacy_usb.c` `state`, `src/esb.c` `esb_init`).
     pub(super) const fn initial_channel(self) -> u8 {
         match self {
             DongleModel::Crazyradio2 { .. } => 42,
