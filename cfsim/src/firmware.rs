@@ -1,47 +1,85 @@
-//! The emulated Crazyflie's flight firmware (the STM32 side), reduced to what flockd depends on:
-//! commander priorities, the legacy thrust lock, the 0.5 s / 2 s setpoint watchdog, the supervisor
-//! (auto-arm, can-fly/is-flying, the emergency-stop latch and its watchdog), the high-level
-//! commander (take-off, land, go-to, stop) and an onboard position controller for HL and position
-//! setpoints. Semantics follow `crtp-crazyradio.md` §4 and §6; CRTP decoding, params, logs and the
-//! radio link live elsewhere (`services.rs`, the radio crate).
+//! The emulated Crazyflie's flight firmware (the STM32 side), per [`FirmwareProfile`], reduced
+//! to what flockd depends on: the commander (setpoint priorities, the setpoint it holds and its
+//! age), the legacy RPYT thrust lock, the setpoint watchdog (in `commander.c` for 2023.02, in
+//! the supervisor from 2023.06), the e-stop sources, and the 1 kHz stabilizer loop that ties
+//! the HL planner ([`crate::planner`]), the supervisor ([`crate::supervisor`]) and an onboard
+//! position controller together. Release facts are in [`crate::profile`]; CRTP decoding,
+//! params, logs and the radio link live elsewhere (`services.rs`, the radio crate).
 //!
-//! Simplification, stated once: the onboard state estimate is the true state (the Kalman filter
-//! fed by external positions is modelled as perfect). Attitude inputs use the firmware meaning
-//! (see `plant.rs`): +roll accelerates toward −y, +pitch toward −x, yaw rate counter-clockwise.
+//! Sources, `bitcraze/crazyflie-firmware` at the profile's tag: `src/modules/src/stabilizer.c`
+//! (loop order, @2026.04 ~l.323-357, @2023.02 ~l.284-313), `commander.c`,
+//! `crtp_commander_rpyt.c`, `crtp_commander.c`, `crtp_localization_service.c`,
+//! `crtp_supervisor.c`. Simplification, stated once: the onboard state estimate is the true
+//! state (the Kalman filter fed by external positions is modelled as perfect), and the PID
+//! controllers are a cascaded position → attitude/thrust law of our own. Attitude inputs use
+//! the firmware meaning (see `plant.rs`): +roll accelerates toward −y, +pitch toward −x, yaw
+//! rate counter-clockwise.
 
-use super::plant::{wrap_pi, AirframeState, MotorCommand, GRAVITY_MPS2};
-use flocktime::{Duration, Instant};
+use crate::planner::{HlMove, Planner, PlannerState, HL_PERIOD_STEPS};
+pub use crate::planner::{EBUSY, PLAN_REFUSED};
+use crate::plant::{wrap_pi, AirframeState, MotorCommand, GRAVITY_MPS2};
+pub use crate::profile::FirmwareProfile;
+use crate::supervisor::{Override, Supervisor, SUPERVISOR_PERIOD_STEPS};
+pub use crate::supervisor::{SupervisorState, ESTOP_WDT_TIMEOUT, WDT_LEVEL_OUT, WDT_SHUTDOWN};
+use flocktime::Instant;
 use nalgebra::Vector3;
 
-/// Setpoint age after which the supervisor levels a flying Crazyflie out (`COMMANDER_WDT_TIMEOUT_STABILIZE`).
-pub const WDT_LEVEL_OUT: Duration = Duration::from_millis(500);
-/// Setpoint age after which the supervisor cuts the motors and locks (`COMMANDER_WDT_TIMEOUT_SHUTDOWN`).
-pub const WDT_SHUTDOWN: Duration = Duration::from_millis(2000);
-/// Gap between emergency-stop watchdog packets that trips the emergency stop, once armed.
-pub const ESTOP_WDT_TIMEOUT: Duration = Duration::from_millis(1000);
+/// 2023.02's e-stop watchdog, in stabilizer ticks: `DEFAULT_EMERGENCY_STOP_TIMEOUT` =
+/// `1 * RATE_MAIN_LOOP` (@2023.02:src/modules/src/crtp_localization_service.c ~l.62).
+const LEGACY_ESTOP_TIMEOUT_TICKS: i32 = 1000;
+/// 2023.02 `isFlyingCheck`: the summed motor ratios above 1000 (@2023.02:supervisor.c ~l.40,
+/// 80-88); the emulation has one collective thrust for four motors.
+const LEGACY_FLIGHT_THRESHOLD_PWM: f64 = 1000.0 / 4.0;
+/// RPYT thrust below this is 0 (`MIN_THRUST`), above `MAX_THRUST` capped
+/// (@2026.04:src/modules/src/crtp_commander_rpyt.c ~l.45-46, 132-139).
+const MIN_THRUST: u16 = 1000;
+const MAX_THRUST: u16 = 60_000;
 
-/// Supervisor states (a subset of `supervisor_state_machine.c`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SupervisorState {
-    /// Auto-armed and ready; motors may run.
-    ReadyToFly,
-    /// Motors running with thrust.
-    Flying,
-    /// Setpoints stopped for > 0.5 s while flying: level, hold z.
-    WarningLevelOut,
-    /// Motors stopped after an emergency stop or a 2 s setpoint timeout; needs a reboot.
-    Locked,
-}
-
-/// Commander priority of the active setpoint source (`commander.h`).
+/// Commander priority of the active setpoint source (`commander.h`: DISABLE 0, LOWEST =
+/// HIGHLEVEL 1, CRTP 2; @2023.02:src/modules/interface/commander.h ~l.38-44).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Priority {
-    /// Nothing yet since boot.
+    /// Boot (and, in 2023.02, after every 500 ms without a setpoint).
     Disable,
-    /// High-level commander.
+    /// High-level commander (also what notify-setpoint-stop relaxes to).
     HighLevel,
     /// Low-level CRTP setpoints (ports 3 and 7).
     Crtp,
+}
+
+/// A setpoint in the firmware's meaning (`setpoint_t`, reduced to the modes flockd uses).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setpoint {
+    /// `nullSetpoint`: every mode disabled, thrust 0: motors off.
+    Null,
+    /// RPYT: roll/pitch absolute (deg), yaw rate (deg/s), z mode disabled with this thrust.
+    Attitude {
+        /// Roll, deg.
+        roll_deg: f64,
+        /// Pitch, deg.
+        pitch_deg: f64,
+        /// Yaw rate, deg/s.
+        yaw_rate_dps: f64,
+        /// Thrust after the lock and the 1000/60000 limits, PWM.
+        thrust_pwm: f64,
+    },
+    /// Absolute position with a velocity feed-forward and an absolute yaw (generic position
+    /// and full-state setpoints, HL plans).
+    Position {
+        /// Position, m (world).
+        pos_m: Vector3<f64>,
+        /// Velocity feed-forward, m/s.
+        vel_mps: Vector3<f64>,
+        /// Yaw, rad.
+        yaw_rad: f64,
+    },
+    /// World-frame velocity and yaw rate.
+    Velocity {
+        /// Velocity, m/s (world).
+        vel_mps: Vector3<f64>,
+        /// Yaw rate, deg/s.
+        yaw_rate_dps: f64,
+    },
 }
 
 /// A decoded uplink command, in physical units and firmware meaning.
@@ -58,7 +96,8 @@ pub enum FirmwareInput {
         /// Raw thrust 0..=65535.
         thrust_raw: u16,
     },
-    /// Generic "stop" setpoint: motors off.
+    /// Generic "stop" setpoint, or a setpoint type this release does not know (decoded to all
+    /// zeros): motors off at CRTP priority.
     Stop,
     /// Absolute position setpoint (world, m; yaw deg).
     Position {
@@ -118,70 +157,27 @@ pub enum FirmwareInput {
     },
     /// Set the HL group mask.
     SetGroupMask(u8),
-    /// Emergency stop (any port): latches until reboot.
+    /// Emergency-stop request (localization type 3, or supervisor cmd 3 on protocol 12).
     EmergencyStop,
     /// Feed (and arm) the emergency-stop watchdog.
     EmergencyStopWatchdog,
+    /// Param `stabilizer.stop` written.
+    ParamStop(bool),
     /// External position measurement (m).
     ExtPos(Vector3<f64>),
 }
 
-/// Result of an HL command: 0 ok, or an errno (`EBUSY` while the supervisor blocks flight).
+/// Result of an HL command: 0 ok, or an errno / planner code.
 pub type HlResult = u8;
-/// errno EBUSY.
-pub const EBUSY: u8 = 16;
-
-#[derive(Debug, Clone, Copy)]
-struct HlPlan {
-    start_s: f64,
-    duration_s: f64,
-    from_m: Vector3<f64>,
-    to_m: Vector3<f64>,
-    from_yaw: f64,
-    to_yaw: f64,
-    /// Motors off when a landing plan completes.
-    landing: bool,
-}
-
-impl HlPlan {
-    /// Smooth (cosine) interpolation from `from` to `to`; returns position and velocity.
-    fn at(&self, t_s: f64) -> (Vector3<f64>, Vector3<f64>, f64, bool) {
-        let d = self.duration_s.max(1e-3);
-        let s = ((t_s - self.start_s) / d).clamp(0.0, 1.0);
-        let blend = 0.5 - 0.5 * (std::f64::consts::PI * s).cos();
-        let dblend = if s > 0.0 && s < 1.0 {
-            0.5 * std::f64::consts::PI * (std::f64::consts::PI * s).sin() / d
-        } else {
-            0.0
-        };
-        let pos = self.from_m + (self.to_m - self.from_m) * blend;
-        let vel = (self.to_m - self.from_m) * dblend;
-        let yaw = self.from_yaw + wrap_pi(self.to_yaw - self.from_yaw) * blend;
-        (pos, vel, yaw, s >= 1.0)
-    }
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Active {
-    None,
-    Rpyt(MotorCommand),
-    Stop,
-    Position {
-        pos_m: Vector3<f64>,
-        yaw_rad: f64,
-    },
-    Velocity {
-        vel_mps: Vector3<f64>,
-        yaw_rate_dps: f64,
-    },
-}
 
 /// Tunables of the emulated firmware.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FirmwareParams {
     /// Hover PWM the onboard controller assumes (calibrated value for the airframe).
     pub hover_pwm: f64,
-    /// The CF's HL group mask.
+    /// The CF's HL group mask at boot. A real Crazyflie boots with 0 (a zero-initialised
+    /// static, `crtp_commander_high_level.c` ~l.99 at every tag), so only group-0 commands
+    /// reach it until the mask is set.
     pub group_mask: u8,
     /// Onboard position controller natural frequency, rad/s.
     pub pos_omega: f64,
@@ -191,7 +187,7 @@ impl Default for FirmwareParams {
     fn default() -> Self {
         FirmwareParams {
             hover_pwm: 40_000.0,
-            group_mask: 1,
+            group_mask: 0,
             pos_omega: 2.0,
         }
     }
@@ -201,43 +197,85 @@ impl Default for FirmwareParams {
 #[derive(Debug, Clone)]
 pub struct Firmware {
     params: FirmwareParams,
-    state: SupervisorState,
+    profile: FirmwareProfile,
+    /// `stabilizerStep`, starting at 1 (@2026.04:stabilizer.c ~l.306).
+    step: u64,
     priority: Priority,
+    setpoint: Setpoint,
+    setpoint_at: Option<Instant>,
     thrust_locked: bool,
-    active: Active,
-    last_setpoint: Option<Instant>,
-    hl_plan: Option<HlPlan>,
-    hl_idle_motors_off: bool,
+    planner: Planner,
+    supervisor: Supervisor,
+    /// The latched e-stop request (`isEmergencyStopRequested`, localization or supervisor port).
+    estop_requested: bool,
     estop_wdt_last: Option<Instant>,
-    level_out_z_m: f64,
+    param_stop: bool,
+    /// 2023.02: the stabilizer's `emergencyStop` flag and its watchdog counter.
+    legacy_estop: bool,
+    legacy_estop_ticks: i32,
+    legacy_level_out: bool,
     last_output: MotorCommand,
     last_ext_pos_m: Option<(Instant, Vector3<f64>)>,
     lock_reason: Option<&'static str>,
 }
 
 impl Firmware {
-    /// A freshly booted firmware: auto-armed, thrust locked, no setpoint yet.
+    /// A freshly booted firmware of the newest brushed release.
     pub fn new(params: FirmwareParams) -> Self {
+        Self::with_profile(params, FirmwareProfile::default())
+    }
+
+    /// A freshly booted firmware of `profile`: thrust locked (`thrustLocked = true`,
+    /// crtp_commander_rpyt.c ~l.76), priority DISABLE, planner idle, supervisor not initialised.
+    pub fn with_profile(params: FirmwareParams, profile: FirmwareProfile) -> Self {
         Firmware {
             params,
-            state: SupervisorState::ReadyToFly,
+            profile,
+            step: 0,
             priority: Priority::Disable,
+            setpoint: Setpoint::Null,
+            setpoint_at: None,
             thrust_locked: true,
-            active: Active::None,
-            last_setpoint: None,
-            hl_plan: None,
-            hl_idle_motors_off: true,
+            planner: Planner::new(
+                params.group_mask,
+                profile.hl_blocks_when_motors_not_allowed(),
+            ),
+            supervisor: Supervisor::new(profile),
+            estop_requested: false,
             estop_wdt_last: None,
-            level_out_z_m: 0.0,
+            param_stop: false,
+            legacy_estop: false,
+            legacy_estop_ticks: -1,
+            legacy_level_out: false,
             last_output: MotorCommand::default(),
             last_ext_pos_m: None,
             lock_reason: None,
         }
     }
 
-    /// The supervisor state.
+    /// The release this firmware reproduces.
+    pub fn profile(&self) -> FirmwareProfile {
+        self.profile
+    }
+
+    /// The supervisor state. 2023.02 has no state machine: there it is a projection (Flying
+    /// while the motors sum above its flight threshold, WarningLevelOut while the commander
+    /// levels out, ReadyToFly otherwise; never Locked).
     pub fn supervisor_state(&self) -> SupervisorState {
-        self.state
+        if self.profile.has_supervisor_state_machine() {
+            return self.supervisor.state();
+        }
+        if self.legacy_level_out && self.legacy_flying() {
+            SupervisorState::WarningLevelOut
+        } else if self.legacy_flying() {
+            SupervisorState::Flying
+        } else {
+            SupervisorState::ReadyToFly
+        }
+    }
+
+    fn legacy_flying(&self) -> bool {
+        self.last_output.thrust_pwm > LEGACY_FLIGHT_THRESHOLD_PWM
     }
 
     /// Why the firmware locked, if it did.
@@ -245,9 +283,46 @@ impl Firmware {
         self.lock_reason
     }
 
-    /// True until a zero-thrust legacy setpoint has been received.
+    /// True while an emergency stop holds the motors: Locked by an e-stop (≥ 2023.06, until
+    /// reboot) or the stabilizer's `emergencyStop` flag (2023.02, which a watchdog packet or
+    /// `stabilizer.stop = 0` clears again: @2023.02:stabilizer.c ~l.340-354).
+    pub fn emergency_stopped(&self) -> bool {
+        if self.profile.has_supervisor_state_machine() {
+            self.supervisor.state() == SupervisorState::Locked && self.lock_reason != WDT_REASON
+        } else {
+            self.legacy_estop
+        }
+    }
+
+    /// True until a zero-thrust legacy setpoint has been received (and again, in 2023.02,
+    /// after a setpoint pause that dropped the priority to DISABLE).
     pub fn thrust_locked(&self) -> bool {
         self.thrust_locked
+    }
+
+    /// The active commander priority.
+    pub fn priority(&self) -> Priority {
+        self.priority
+    }
+
+    /// The HL planner's state.
+    pub fn planner_state(&self) -> PlannerState {
+        self.planner.state()
+    }
+
+    /// The HL group mask.
+    pub fn group_mask(&self) -> u8 {
+        self.planner.group_mask()
+    }
+
+    /// The z the HL planner starts a take-off or landing from, m.
+    pub fn hl_reference_z_m(&self) -> f64 {
+        self.planner.reference_z_m()
+    }
+
+    /// Armed? (2023.02: `systemIsArmed`, true from boot, @2023.02:system.c ~l.80-88.)
+    pub fn is_armed(&self) -> bool {
+        !self.profile.has_supervisor_state_machine() || self.supervisor.is_armed()
     }
 
     /// The motor command of the last `step`.
@@ -260,58 +335,83 @@ impl Firmware {
         self.last_ext_pos_m
     }
 
-    /// Can the supervisor let it fly (ReadyToFly, Flying, WarningLevelOut)?
+    /// May the motors run (`supervisorAreMotorsAllowedToRun`; 2023.02: not e-stopped)?
     pub fn can_fly(&self) -> bool {
-        self.state != SupervisorState::Locked
+        if self.profile.has_supervisor_state_machine() {
+            self.supervisor.motors_allowed()
+        } else {
+            !self.legacy_estop
+        }
     }
 
-    /// Are motors producing thrust?
+    /// Is the supervisor in Flying or WarningLevelOut?
     pub fn is_flying(&self) -> bool {
         matches!(
-            self.state,
+            self.supervisor_state(),
             SupervisorState::Flying | SupervisorState::WarningLevelOut
         )
     }
 
-    /// Supervisor state bitfield as reported on port 9 (bit 0 can-be-armed, 1 armed, 2 auto-arm,
-    /// 3 can fly, 4 flying, 6 locked, 8 HL flying).
-    pub fn state_bitfield(&self) -> u16 {
-        use radio::crtp::supervisor::SupervisorState as Bits;
-        let mut b = 0u16;
-        if self.can_fly() {
-            b |= Bits::CAN_BE_ARMED | Bits::IS_ARMED | Bits::CAN_FLY;
+    /// `supervisor.info` as reported on port 9 and in the log: the supervisor bits plus, from
+    /// 2025.09, bit 8 HL active, 9 trajectory finished, 10 HL disabled
+    /// (@2025.12:supervisor.c ~l.374-417). 2023.02 has no such variable; it gets the 2023.06
+    /// layout of its projected state (can fly, flying, auto-armed).
+    pub fn state_bitfield(&self, now: Instant) -> u16 {
+        if !self.profile.has_supervisor_state_machine() {
+            let mut b = 1 << 1 | 1 << 2;
+            if self.can_fly() {
+                b |= 1 << 3;
+            }
+            if self.is_flying() {
+                b |= 1 << 4;
+            }
+            return b;
         }
-        b |= Bits::AUTO_ARMED;
-        if self.is_flying() {
-            b |= Bits::IS_FLYING;
+        let mut b = self.supervisor.info_bits();
+        if self.planner.is_active() {
+            b |= 1 << 8;
         }
-        if self.state == SupervisorState::Locked {
-            b |= Bits::IS_LOCKED;
+        if self.planner.trajectory_finished(now.as_secs_f64()) {
+            b |= 1 << 9;
         }
-        if self.priority == Priority::HighLevel && self.hl_plan.is_some() {
-            b |= Bits::HL_FLYING;
+        if self.planner.state() == PlannerState::Disabled {
+            b |= 1 << 10;
         }
-        b
+        b & self.profile.info_bits_mask()
     }
 
-    fn lock(&mut self, reason: &'static str) {
-        self.state = SupervisorState::Locked;
-        self.lock_reason.get_or_insert(reason);
-        self.active = Active::None;
-        self.hl_plan = None;
-    }
-
-    fn accept_low_level(&mut self, now: Instant, a: Active) {
-        if self.priority < Priority::Crtp {
-            self.hl_plan = None; // a higher priority stops the HL planner
+    /// An arm or disarm request (`supervisorRequestArming`); returns (success, is armed).
+    /// 2023.02 has no arming: (false, true).
+    pub fn request_arming(&mut self, arm: bool) -> (bool, bool) {
+        if !self.profile.has_supervisor_state_machine() {
+            return (false, true);
         }
-        self.priority = Priority::Crtp;
-        self.active = a;
-        self.last_setpoint = Some(now);
+        let ok = self.supervisor.request_arming(arm);
+        (ok, self.supervisor.is_armed())
     }
 
-    fn in_group(&self, mask: u8) -> bool {
-        mask == 0 || mask & self.params.group_mask != 0
+    /// A crash-recovery request (`supervisorRequestCrashRecovery(true)`): without a crash model
+    /// it always succeeds and the CF is not crashed; it never unlocks a lock.
+    pub fn request_recovery(&mut self) -> (bool, bool) {
+        (true, true)
+    }
+
+    /// `commanderSetSetpoint` (@2025.12:commander.c ~l.74-91): accepted at or above the active
+    /// priority, stamped now; above HL it disables (≤ 2023.06) or stops (≥ 2023.07) the planner.
+    fn set_setpoint(&mut self, now: Instant, sp: Setpoint, prio: Priority) {
+        if prio < self.priority {
+            return;
+        }
+        self.setpoint = sp;
+        self.setpoint_at = Some(now);
+        self.priority = prio;
+        if prio > Priority::HighLevel {
+            if self.profile.low_level_disables_planner() {
+                self.planner.disable();
+            } else {
+                self.planner.stop();
+            }
+        }
     }
 
     /// Handle one decoded uplink command. Returns the HL result code for HL commands.
@@ -329,60 +429,58 @@ impl Firmware {
                 yaw_rate_dps,
                 thrust_raw,
             } => {
+                // crtpCommanderRpytDecodeSetpoint (@2026.04 ~l.125-139, same in @2023.02): the
+                // lock re-engages whenever the active priority is DISABLE.
                 if self.priority == Priority::Disable {
                     self.thrust_locked = true;
                 }
                 if thrust_raw == 0 {
                     self.thrust_locked = false;
                 }
-                let thrust = if self.thrust_locked || thrust_raw < 1000 {
+                let thrust_pwm = if self.thrust_locked || thrust_raw < MIN_THRUST {
                     0.0
                 } else {
-                    f64::from(thrust_raw.min(60_000))
+                    f64::from(thrust_raw.min(MAX_THRUST))
                 };
-                self.accept_low_level(
-                    now,
-                    Active::Rpyt(MotorCommand {
-                        roll_deg,
-                        pitch_deg,
-                        yaw_rate_dps,
-                        thrust_pwm: thrust,
-                    }),
-                );
+                let sp = Setpoint::Attitude {
+                    roll_deg,
+                    pitch_deg,
+                    yaw_rate_dps,
+                    thrust_pwm,
+                };
+                self.set_setpoint(now, sp, Priority::Crtp);
                 None
             }
             FirmwareInput::Stop => {
-                self.accept_low_level(now, Active::Stop);
+                self.set_setpoint(now, Setpoint::Null, Priority::Crtp);
                 None
             }
             FirmwareInput::Position { pos_m, yaw_deg } => {
-                self.accept_low_level(
-                    now,
-                    Active::Position {
-                        pos_m,
-                        yaw_rad: yaw_deg.to_radians(),
-                    },
-                );
+                let sp = Setpoint::Position {
+                    pos_m,
+                    vel_mps: Vector3::zeros(),
+                    yaw_rad: yaw_deg.to_radians(),
+                };
+                self.set_setpoint(now, sp, Priority::Crtp);
                 None
             }
             FirmwareInput::VelocityWorld {
                 vel_mps,
                 yaw_rate_dps,
             } => {
-                self.accept_low_level(
-                    now,
-                    Active::Velocity {
-                        vel_mps,
-                        yaw_rate_dps,
-                    },
-                );
+                let sp = Setpoint::Velocity {
+                    vel_mps,
+                    yaw_rate_dps,
+                };
+                self.set_setpoint(now, sp, Priority::Crtp);
                 None
             }
             FirmwareInput::NotifySetpointStop => {
+                // commanderRelaxPriority (@2025.12:commander.c ~l.93-98, @2023.02 ~l.94-99): the
+                // planner is told the state and the priority drops to LOWEST; the planner's own
+                // state (idle or disabled) is left as it is.
+                self.planner.tell_state(truth);
                 self.priority = Priority::HighLevel;
-                self.active = Active::None;
-                self.hl_plan = None;
-                self.hl_idle_motors_off = true;
                 None
             }
             FirmwareInput::Takeoff {
@@ -390,69 +488,75 @@ impl Firmware {
                 height_m,
                 yaw_rad,
                 duration_s,
-            }
-            | FirmwareInput::Land {
+            } => Some(self.planner.takeoff(
+                t_s,
+                &HlMove {
+                    group_mask,
+                    height_m,
+                    yaw_rad,
+                    duration_s,
+                },
+            )),
+            FirmwareInput::Land {
                 group_mask,
                 height_m,
                 yaw_rad,
                 duration_s,
-            } => {
-                if !self.can_fly() {
-                    return Some(EBUSY);
-                }
-                if !self.in_group(group_mask) {
-                    return Some(0);
-                }
-                let landing = matches!(input, FirmwareInput::Land { .. });
-                let to = Vector3::new(truth.pos_m.x, truth.pos_m.y, height_m);
-                self.start_plan(
-                    t_s,
-                    truth,
-                    to,
-                    yaw_rad.unwrap_or(truth.yaw_rad),
+            } => Some(self.planner.land(
+                t_s,
+                &HlMove {
+                    group_mask,
+                    height_m,
+                    yaw_rad,
                     duration_s,
-                    landing,
-                );
-                Some(0)
-            }
+                },
+            )),
             FirmwareInput::GoTo {
                 group_mask,
                 relative,
                 pos_m,
                 yaw_rad,
                 duration_s,
-            } => {
-                if !self.can_fly() {
-                    return Some(EBUSY);
-                }
-                if !self.in_group(group_mask) {
-                    return Some(0);
-                }
-                let (to, yaw) = if relative {
-                    (truth.pos_m + pos_m, truth.yaw_rad + yaw_rad)
-                } else {
-                    (pos_m, yaw_rad)
-                };
-                self.start_plan(t_s, truth, to, yaw, duration_s, false);
-                Some(0)
-            }
-            FirmwareInput::HlStop { group_mask } => {
-                if self.in_group(group_mask) {
-                    self.hl_plan = None;
-                    self.hl_idle_motors_off = true;
-                }
-                Some(0)
-            }
+            } => Some(
+                self.planner
+                    .go_to(t_s, group_mask, relative, pos_m, yaw_rad, duration_s),
+            ),
+            FirmwareInput::HlStop { group_mask } => Some(self.planner.stop_cmd(group_mask)),
             FirmwareInput::SetGroupMask(m) => {
-                self.params.group_mask = m;
+                self.planner.set_group_mask(m);
                 Some(0)
             }
             FirmwareInput::EmergencyStop => {
-                self.lock("emergency stop");
+                if self.profile.has_supervisor_state_machine() {
+                    // A latch read by the supervisor every tick (@2023.06:
+                    // crtp_localization_service.c ~l.298-300; @2026.04: crtp_supervisor.c
+                    // ~l.150-152 and the localization forward ~l.327-329).
+                    self.estop_requested = true;
+                } else {
+                    // stabilizerSetEmergencyStop (@2023.02:crtp_localization_service.c ~l.296-298).
+                    self.legacy_estop = true;
+                }
                 None
             }
             FirmwareInput::EmergencyStopWatchdog => {
-                self.estop_wdt_last = Some(now);
+                if self.profile.has_supervisor_state_machine() {
+                    self.estop_wdt_last = Some(now);
+                } else {
+                    // stabilizerSetEmergencyStopTimeout clears the stop and rearms the counter
+                    // (@2023.02:stabilizer.c ~l.350-354).
+                    self.legacy_estop = false;
+                    self.legacy_estop_ticks = LEGACY_ESTOP_TIMEOUT_TICKS;
+                }
+                None
+            }
+            FirmwareInput::ParamStop(stop) => {
+                if self.profile.has_supervisor_state_machine() {
+                    // `paramEmergencyStop` (@2025.12:supervisor.c ~l.355-357).
+                    self.param_stop = stop;
+                } else {
+                    // The param is the flag itself (@2023.02:stabilizer.c ~l.374).
+                    self.legacy_estop = stop;
+                }
                 None
             }
             FirmwareInput::ExtPos(p) => {
@@ -464,124 +568,174 @@ impl Firmware {
         }
     }
 
-    fn start_plan(
-        &mut self,
-        t_s: f64,
-        truth: &AirframeState,
-        to: Vector3<f64>,
-        to_yaw: f64,
-        duration_s: f64,
-        landing: bool,
-    ) {
-        // HL commands only drive the motors while the priority is HIGHLEVEL (after boot, or after
-        // a notify-setpoint-stop); otherwise they are planned but their output is ignored.
-        if self.priority == Priority::Disable {
-            self.priority = Priority::HighLevel;
+    /// The value `stabilizer.stop` reads back (2023.02: the e-stop flag itself).
+    pub fn stabilizer_stop(&self) -> bool {
+        if self.profile.has_supervisor_state_machine() {
+            self.param_stop
+        } else {
+            self.legacy_estop
         }
-        let from = match self.hl_plan {
-            Some(p) => p.at(t_s).0,
-            None => truth.pos_m,
-        };
-        self.hl_plan = Some(HlPlan {
-            start_s: t_s,
-            duration_s: if duration_s.is_finite() {
-                duration_s
-            } else {
-                1.0
-            },
-            from_m: from,
-            to_m: to,
-            from_yaw: truth.yaw_rad,
-            to_yaw,
-            landing,
-        });
-        self.hl_idle_motors_off = false;
     }
 
-    /// Advance the firmware to `now` and produce the motor command for the plant.
+    /// Advance the firmware by one 1 kHz stabilizer step to `now` and produce the motor
+    /// command for the plant.
     pub fn step(&mut self, now: Instant, truth: &AirframeState) -> MotorCommand {
-        let t_s = now.as_secs_f64();
-        if let Some(last) = self.estop_wdt_last {
-            if now - last > ESTOP_WDT_TIMEOUT {
-                self.lock("emergency-stop watchdog");
-            }
-        }
-        if self.priority == Priority::Crtp && self.is_flying() {
-            let age = self.last_setpoint.map_or(Duration::ZERO, |t| now - t);
-            if age > WDT_SHUTDOWN {
-                self.lock("commander watchdog: no setpoint for 2 s");
-            } else if age > WDT_LEVEL_OUT && self.state == SupervisorState::Flying {
-                self.state = SupervisorState::WarningLevelOut;
-                self.level_out_z_m = truth.pos_m.z;
-            }
-        }
-        let out = match self.state {
-            SupervisorState::Locked => MotorCommand::default(),
-            SupervisorState::WarningLevelOut => {
-                let mut c = self.position_control(
-                    truth,
-                    Vector3::new(truth.pos_m.x, truth.pos_m.y, self.level_out_z_m),
-                    Vector3::zeros(),
-                    truth.yaw_rad,
-                );
-                c.roll_deg = 0.0;
-                c.pitch_deg = 0.0;
-                c.yaw_rate_dps = 0.0;
-                c
-            }
-            SupervisorState::ReadyToFly | SupervisorState::Flying => self.flight_output(t_s, truth),
+        self.step += 1;
+        // The boot setpoint is stamped when the commander starts (@2026.04:commander.c
+        // `commanderInit`): here, at the first step.
+        self.setpoint_at.get_or_insert(now);
+        let out = if self.profile.has_supervisor_state_machine() {
+            self.step_supervised(now, truth)
+        } else {
+            self.step_legacy(now, truth)
         };
-        if self.state != SupervisorState::Locked {
-            let flying = out.thrust_pwm > 0.0;
-            if self.state == SupervisorState::WarningLevelOut {
-                // Leaves level-out only when fresh setpoints arrive.
-                let fresh = self.last_setpoint.is_some_and(|t| now - t <= WDT_LEVEL_OUT);
-                if fresh {
-                    self.state = SupervisorState::Flying;
-                }
-            } else {
-                self.state = if flying {
-                    SupervisorState::Flying
-                } else {
-                    SupervisorState::ReadyToFly
-                };
-            }
-        }
         self.last_output = out;
         out
     }
 
-    fn flight_output(&mut self, t_s: f64, truth: &AirframeState) -> MotorCommand {
-        match self.priority {
-            Priority::Disable => MotorCommand::default(),
-            Priority::HighLevel => match self.hl_plan {
-                None => MotorCommand::default(),
-                Some(plan) => {
-                    let (p, v, yaw, done) = plan.at(t_s);
-                    if done && plan.landing && truth.pos_m.z < 0.05 {
-                        self.hl_plan = None;
-                        self.hl_idle_motors_off = true;
-                        return MotorCommand::default();
-                    }
-                    self.position_control(truth, p, v, yaw)
-                }
+    fn hl_tick(&mut self, now: Instant, truth: &AirframeState) {
+        if self.step % HL_PERIOD_STEPS == 0 {
+            if let Some(sp) = self.planner.tick(now.as_secs_f64(), truth) {
+                self.set_setpoint(now, sp, Priority::HighLevel);
+            }
+        }
+    }
+
+    /// ≥ 2023.06 (@2026.04:stabilizer.c ~l.327-357): block HL → HL setpoint → read setpoint →
+    /// supervisor update (25 Hz) → override → controller → motors if allowed.
+    fn step_supervised(&mut self, now: Instant, truth: &AirframeState) -> MotorCommand {
+        let allowed = self.supervisor.motors_allowed();
+        self.planner.block(!allowed);
+        self.hl_tick(now, truth);
+        let age = now.saturating_duration_since(self.setpoint_at.unwrap_or(now));
+        if self.step % SUPERVISOR_PERIOD_STEPS == 0 {
+            let estop = self.estop_condition(now);
+            let t = self
+                .supervisor
+                .update(now, self.last_output.thrust_pwm, age, estop.is_some());
+            if let Some((_, SupervisorState::ExceptFreeFall)) = t {
+                let c = self.supervisor.conditions();
+                let reason = estop.unwrap_or(if c.wdt_timeout {
+                    WDT_REASON_STR
+                } else {
+                    "disarmed in flight"
+                });
+                self.lock_reason.get_or_insert(reason);
+            }
+        }
+        let sp = self.setpoint;
+        let cmd = match self.supervisor.override_kind() {
+            Override::None => self.control(&sp, false, truth),
+            Override::LevelOut => self.control(&sp, true, truth),
+            Override::Null => MotorCommand::default(),
+        };
+        if !allowed {
+            return MotorCommand::default();
+        }
+        with_idle(cmd, self.profile.idle_thrust_pwm())
+    }
+
+    /// Which e-stop source holds, if any (`updateAndPopulateConditions`).
+    fn estop_condition(&self, now: Instant) -> Option<&'static str> {
+        if self.estop_requested {
+            return Some("emergency stop");
+        }
+        if self.param_stop {
+            return Some("emergency stop (stabilizer.stop)");
+        }
+        // checkEmergencyStopWatchdog: off until the first notification, then `tick < last +
+        // 1000 ms` (@2025.12:supervisor.c ~l.261-270).
+        if self
+            .estop_wdt_last
+            .is_some_and(|t| now >= t + ESTOP_WDT_TIMEOUT)
+        {
+            return Some("emergency-stop watchdog");
+        }
+        None
+    }
+
+    /// 2023.02 (@2023.02:stabilizer.c ~l.287-313): HL setpoint → `commanderGetSetpoint` with
+    /// its watchdog → e-stop counter → controller → motors unless e-stopped.
+    fn step_legacy(&mut self, now: Instant, truth: &AirframeState) -> MotorCommand {
+        self.hl_tick(now, truth);
+        let at = self.setpoint_at.unwrap_or(now);
+        let age = now.saturating_duration_since(at);
+        // @2023.02:commander.c ~l.101-126: > 2 s a motors-off setpoint (no lock); > 0.5 s the
+        // priority drops to DISABLE (so the next RPYT packet re-locks the thrust) and roll /
+        // pitch are levelled, z kept as the setpoint had it.
+        let (sp, level) = if age > WDT_SHUTDOWN {
+            (Setpoint::Null, false)
+        } else if age > WDT_LEVEL_OUT {
+            self.priority = Priority::Disable;
+            (self.setpoint, true)
+        } else {
+            (self.setpoint, false)
+        };
+        self.legacy_level_out = level;
+        // checkEmergencyStopTimeout (@2023.02:stabilizer.c ~l.207-216).
+        if self.legacy_estop_ticks >= 0 {
+            self.legacy_estop_ticks -= 1;
+            if self.legacy_estop_ticks == 0 {
+                self.legacy_estop = true;
+            }
+        }
+        let cmd = self.control(&sp, level, truth);
+        if self.legacy_estop {
+            return MotorCommand::default();
+        }
+        cmd
+    }
+
+    /// The controller on a setpoint; `level_out` applies the level-out override: x/y disabled,
+    /// roll/pitch 0 (absolute), yaw rate 0, the z mode kept (@2026.04:supervisor.c ~l.457-467,
+    /// @2023.02:commander.c ~l.109-121). So an RPYT setpoint keeps its thrust (no altitude
+    /// hold), a position setpoint holds its z, a velocity setpoint keeps its vz.
+    fn control(&self, sp: &Setpoint, level_out: bool, truth: &AirframeState) -> MotorCommand {
+        let mut c = match *sp {
+            Setpoint::Null => return MotorCommand::default(),
+            Setpoint::Attitude {
+                roll_deg,
+                pitch_deg,
+                yaw_rate_dps,
+                thrust_pwm,
+            } => MotorCommand {
+                roll_deg,
+                pitch_deg,
+                yaw_rate_dps,
+                thrust_pwm,
             },
-            Priority::Crtp => match self.active {
-                Active::None | Active::Stop => MotorCommand::default(),
-                Active::Rpyt(c) => c,
-                Active::Position { pos_m, yaw_rad } => {
-                    self.position_control(truth, pos_m, Vector3::zeros(), yaw_rad)
+            Setpoint::Position {
+                pos_m,
+                vel_mps,
+                yaw_rad,
+            } => {
+                if level_out {
+                    let w = self.params.pos_omega;
+                    let az = (pos_m.z - truth.pos_m.z) * w * w;
+                    self.vertical_control(truth, vel_mps.z, az)
+                } else {
+                    self.position_control(truth, pos_m, vel_mps, yaw_rad)
                 }
-                Active::Velocity {
-                    vel_mps,
-                    yaw_rate_dps,
-                } => {
+            }
+            Setpoint::Velocity {
+                vel_mps,
+                yaw_rate_dps,
+            } => {
+                if level_out {
+                    self.vertical_control(truth, vel_mps.z, 0.0)
+                } else {
                     let mut c = self.velocity_control(truth, vel_mps, Vector3::zeros());
                     c.yaw_rate_dps = yaw_rate_dps;
                     c
                 }
-            },
+            }
+        };
+        if level_out {
+            c.roll_deg = 0.0;
+            c.pitch_deg = 0.0;
+            c.yaw_rate_dps = 0.0;
         }
+        c
     }
 
     /// Onboard cascaded position → acceleration → attitude/thrust controller.
@@ -601,6 +755,19 @@ impl Firmware {
         c
     }
 
+    /// Thrust only, level attitude: z velocity tracking plus an extra vertical acceleration.
+    fn vertical_control(&self, truth: &AirframeState, vz_ref: f64, az_extra: f64) -> MotorCommand {
+        let a = Vector3::new(
+            0.0,
+            0.0,
+            az_extra + (vz_ref - truth.vel_mps.z) * 2.0 * self.params.pos_omega,
+        );
+        let mut c = self.thrust_for(a, 0.0, 0.0);
+        c.roll_deg = 0.0;
+        c.pitch_deg = 0.0;
+        c
+    }
+
     fn velocity_control(
         &self,
         truth: &AirframeState,
@@ -615,6 +782,10 @@ impl Firmware {
         let lim = 20.0;
         let pitch_deg = (-ax_h / GRAVITY_MPS2).to_degrees().clamp(-lim, lim);
         let roll_deg = (-ay_h / GRAVITY_MPS2).to_degrees().clamp(-lim, lim);
+        self.thrust_for(a, roll_deg, pitch_deg)
+    }
+
+    fn thrust_for(&self, a: Vector3<f64>, roll_deg: f64, pitch_deg: f64) -> MotorCommand {
         let az = a.z.clamp(-GRAVITY_MPS2 / 2.0, GRAVITY_MPS2 / 2.0);
         let tilt = (roll_deg.to_radians().cos() * pitch_deg.to_radians().cos()).max(0.5);
         let thrust = (self.params.hover_pwm * (GRAVITY_MPS2 + az) / (GRAVITY_MPS2 * tilt))
@@ -628,134 +799,18 @@ impl Firmware {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::plant::{Airframe, AirframeParams};
+const WDT_REASON_STR: &str = "commander watchdog: no setpoint for 2 s";
+const WDT_REASON: Option<&str> = Some(WDT_REASON_STR);
 
-    fn rpyt(thrust: u16) -> FirmwareInput {
-        FirmwareInput::Rpyt {
-            roll_deg: 0.0,
-            pitch_deg: 0.0,
-            yaw_rate_dps: 0.0,
-            thrust_raw: thrust,
-        }
+/// `capMinThrust`: armed motors never run below the idle thrust
+/// (@2026.04:power_distribution_quadrotor.c ~l.76-82, 137).
+fn with_idle(mut c: MotorCommand, idle_pwm: f64) -> MotorCommand {
+    if c.thrust_pwm < idle_pwm {
+        c.thrust_pwm = idle_pwm;
     }
-
-    /// Fly `fw` + airframe for `secs`, sending `input` every 10 ms while `feed(t)` is true.
-    fn fly(
-        fw: &mut Firmware,
-        af: &mut Airframe,
-        t0_ms: u64,
-        secs: f64,
-        input: FirmwareInput,
-        feed: impl Fn(u64) -> bool,
-    ) -> u64 {
-        let steps = (secs * 1000.0) as u64;
-        for k in 0..steps {
-            let t_ms = t0_ms + k;
-            let now = Instant::from_millis(t_ms);
-            if k % 10 == 0 && feed(t_ms) {
-                fw.handle(now, &input, af.state());
-            }
-            let cmd = fw.step(now, af.state());
-            af.advance(0.001, &cmd, Vector3::zeros());
-        }
-        t0_ms + steps
-    }
-
-    #[test]
-    fn no_thrust_before_the_zero_thrust_unlock() {
-        let mut fw = Firmware::new(FirmwareParams::default());
-        let mut af = Airframe::new(AirframeParams::default(), Vector3::zeros());
-        let t = fly(&mut fw, &mut af, 0, 1.0, rpyt(50_000), |_| true);
-        assert_eq!(fw.last_output().thrust_pwm, 0.0);
-        assert!(fw.thrust_locked());
-        assert_eq!(af.state().pos_m.z, 0.0);
-        let t = fly(&mut fw, &mut af, t, 0.02, rpyt(0), |_| true);
-        assert!(!fw.thrust_locked());
-        fly(&mut fw, &mut af, t, 0.5, rpyt(50_000), |_| true);
-        assert_eq!(fw.last_output().thrust_pwm, 50_000.0);
-        assert!(af.state().pos_m.z > 0.05);
-    }
-
-    #[test]
-    fn setpoint_silence_levels_then_locks() {
-        let mut fw = Firmware::new(FirmwareParams::default());
-        let mut af = Airframe::new(AirframeParams::default(), Vector3::zeros());
-        let t = fly(&mut fw, &mut af, 0, 0.02, rpyt(0), |_| true);
-        let tilted = FirmwareInput::Rpyt {
-            roll_deg: 3.0,
-            pitch_deg: 0.0,
-            yaw_rate_dps: 0.0,
-            thrust_raw: 42_000,
-        };
-        let t_last = t + 1000;
-        // Stream for 1 s, then silence: 0.6 s later it is level, 2.1 s later locked.
-        let t = fly(&mut fw, &mut af, t, 1.6, tilted, |t| t < t_last);
-        assert_eq!(fw.supervisor_state(), SupervisorState::WarningLevelOut);
-        assert_eq!(fw.last_output().roll_deg, 0.0);
-        assert!(fw.last_output().thrust_pwm > 0.0);
-        fly(&mut fw, &mut af, t, 1.5, tilted, |_| false); // 2.1 s of silence in all
-        assert_eq!(fw.supervisor_state(), SupervisorState::Locked);
-        assert_eq!(fw.last_output().thrust_pwm, 0.0);
-    }
-
-    #[test]
-    fn emergency_stop_latches() {
-        let mut fw = Firmware::new(FirmwareParams::default());
-        let mut af = Airframe::new(AirframeParams::default(), Vector3::zeros());
-        let t = fly(&mut fw, &mut af, 0, 0.02, rpyt(0), |_| true);
-        let t = fly(&mut fw, &mut af, t, 0.3, rpyt(45_000), |_| true);
-        fw.handle(
-            Instant::from_millis(t),
-            &FirmwareInput::EmergencyStop,
-            af.state(),
-        );
-        let t = fly(&mut fw, &mut af, t, 0.3, rpyt(45_000), |_| true);
-        assert_eq!(fw.supervisor_state(), SupervisorState::Locked);
-        assert_eq!(fw.last_output().thrust_pwm, 0.0);
-        let r = fw.handle(
-            Instant::from_millis(t),
-            &FirmwareInput::Takeoff {
-                group_mask: 0,
-                height_m: 0.5,
-                yaw_rad: None,
-                duration_s: 2.0,
-            },
-            af.state(),
-        );
-        assert_eq!(r, Some(EBUSY));
-        assert_ne!(fw.state_bitfield() & (1 << 6), 0);
-    }
-
-    #[test]
-    fn hl_takeoff_reaches_height_and_land_stops_motors() {
-        let mut fw = Firmware::new(FirmwareParams::default());
-        let mut af = Airframe::new(AirframeParams::default(), Vector3::new(0.3, -0.2, 0.0));
-        let takeoff = FirmwareInput::Takeoff {
-            group_mask: 0,
-            height_m: 0.5,
-            yaw_rad: None,
-            duration_s: 2.0,
-        };
-        assert_eq!(fw.handle(Instant::ZERO, &takeoff, af.state()), Some(0));
-        let t = fly(&mut fw, &mut af, 0, 4.0, takeoff, |_| false);
-        assert!(
-            (af.state().pos_m.z - 0.5).abs() < 0.05,
-            "{}",
-            af.state().pos_m.z
-        );
-        assert!((af.state().pos_m.x - 0.3).abs() < 0.05);
-        let land = FirmwareInput::Land {
-            group_mask: 0,
-            height_m: 0.0,
-            yaw_rad: None,
-            duration_s: 2.0,
-        };
-        fw.handle(Instant::from_millis(t), &land, af.state());
-        fly(&mut fw, &mut af, t, 4.0, land, |_| false);
-        assert!(af.state().pos_m.z < 0.06, "{}", af.state().pos_m.z);
-        assert_eq!(fw.last_output().thrust_pwm, 0.0);
-    }
+    c
 }
+
+#[cfg(test)]
+#[path = "firmware_tests.rs"]
+mod tests;

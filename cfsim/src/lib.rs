@@ -16,13 +16,17 @@ pub mod firmware;
 pub mod logging;
 pub mod nrf;
 pub mod params;
+pub mod planner;
 pub mod plant;
+pub mod profile;
 mod services;
+pub mod supervisor;
 pub mod toc;
 pub mod udp_server;
 
 use crate::firmware::{Firmware, FirmwareInput, FirmwareParams, SupervisorState};
 use crate::plant::{Airframe, AirframeParams, AirframeState};
+pub use crate::profile::FirmwareProfile;
 use flocktime::{Duration, Instant};
 use logging::LogBlocks;
 use nalgebra::Vector3;
@@ -52,8 +56,9 @@ pub struct CfConfig {
     pub start_pos_m: Vector3<f64>,
     /// Downlink queue capacity in packets; packets beyond it are dropped and counted.
     pub downlink_capacity: usize,
-    /// CRTP protocol version reported on port 13 (12 = firmware 2026.04).
-    pub protocol_version: u8,
+    /// The firmware release it runs (protocol version, watchdog and lock behaviour, which
+    /// e-stop it obeys, arming); the default is the newest brushed release.
+    pub profile: FirmwareProfile,
 }
 
 impl Default for CfConfig {
@@ -64,12 +69,17 @@ impl Default for CfConfig {
             firmware: FirmwareParams::default(),
             start_pos_m: Vector3::zeros(),
             downlink_capacity: 64,
-            protocol_version: 12,
+            profile: FirmwareProfile::default(),
         }
     }
 }
 
 impl CfConfig {
+    /// The CRTP protocol version its firmware answers on port 13.
+    pub fn protocol_version(&self) -> u8 {
+        self.profile.protocol_version()
+    }
+
     /// The CF's id: the low byte of its radio address.
     pub fn id(&self) -> u8 {
         (self.address & 0xFF) as u8
@@ -162,7 +172,7 @@ impl EmulatedCrazyflie {
     pub fn new(cfg: CfConfig, now: Instant) -> Self {
         let mut cf = EmulatedCrazyflie {
             airframe: Airframe::new(cfg.airframe, cfg.start_pos_m),
-            firmware: Firmware::new(cfg.firmware),
+            firmware: Firmware::with_profile(cfg.firmware, cfg.profile),
             params: ParamStore::new(cfg.firmware.group_mask),
             logs: LogBlocks::default(),
             boot: now,
@@ -174,7 +184,7 @@ impl EmulatedCrazyflie {
                 len: 0,
             },
             echoes: [None; MAX_PENDING_ECHOES],
-            last_state: SupervisorState::ReadyToFly,
+            last_state: SupervisorState::NotInitialized,
             log_crc: toc::log_toc_crc(),
             param_crc: toc::param_toc_crc(),
             window_start: now,
@@ -187,8 +197,19 @@ impl EmulatedCrazyflie {
             cfg,
         };
         cf.print(b"SYS: flockd emulated Crazyflie booted\n");
-        cf.print(b"SYS: auto-armed, thrust locked until a zero-thrust setpoint\n");
+        cf.print(b"SYS: firmware ");
+        cf.print(cfg.profile.release_tag().as_bytes());
+        if cfg.profile.requires_arming() {
+            cf.print(b", arming required, thrust locked until a zero-thrust setpoint\n");
+        } else {
+            cf.print(b", auto-armed, thrust locked until a zero-thrust setpoint\n");
+        }
         cf
+    }
+
+    /// The firmware release it runs.
+    pub fn profile(&self) -> FirmwareProfile {
+        self.cfg.profile
     }
 
     /// Its configuration.
@@ -310,8 +331,23 @@ impl EmulatedCrazyflie {
         r
     }
 
+    /// 2023.02's `stabilizer.stop` *is* the stabilizer's e-stop flag (@2023.02:stabilizer.c
+    /// ~l.374), which the localization e-stop and its watchdog also set and clear.
+    fn sync_stop_param(&mut self) {
+        if self.cfg.profile.has_supervisor_state_machine() {
+            return;
+        }
+        if let Some(id) = toc::find_param_full("stabilizer.stop") {
+            let v = f64::from(u8::from(self.firmware.stabilizer_stop()));
+            if self.params.get(id) != Some(v) {
+                self.params.set_internal(id, v);
+            }
+        }
+    }
+
     /// Print supervisor transitions to the console.
     fn note_state(&mut self) {
+        self.sync_stop_param();
         let s = self.firmware.supervisor_state();
         if s == self.last_state {
             return;
@@ -322,12 +358,15 @@ impl EmulatedCrazyflie {
                 self.print(b"SUP: no setpoint for 500 ms, levelling out\n");
             }
             SupervisorState::Locked => {
+                // The firmware's own line is "SUP: Locked, reboot required"
+                // (@2026.04:supervisor.c ~l.296-298); the reason is the emulation's.
                 let reason = self.firmware.lock_reason().unwrap_or("locked");
+                self.print(b"SUP: Locked, reboot required\n");
                 self.print(b"SYS: ");
                 self.print(reason.as_bytes());
                 self.print(b": locked until reboot\n");
             }
-            SupervisorState::ReadyToFly | SupervisorState::Flying => {}
+            _ => {}
         }
     }
 
@@ -444,7 +483,7 @@ impl EmulatedCrazyflie {
             connected,
             rx_rate: self.rx_rate,
             tx_rate: self.tx_rate,
-            supervisor: self.firmware.state_bitfield(),
+            supervisor: self.firmware.state_bitfield(t),
         }
     }
 

@@ -1,7 +1,9 @@
 //! The emulated Crazyflie's CRTP services, one handler per port: decoding setpoints, HL
 //! commands and localization into [`FirmwareInput`] (firmware meaning, protocol notes §4), and
 //! answering supervisor, platform, link, memory, TOC, param and log requests with the firmware's
-//! replies. Wire sign conventions are already undone by `radio::crtp`'s parsers.
+//! replies, as the configured [`crate::FirmwareProfile`]'s release does (which ports and
+//! commands exist, reply lengths; facts and sources in `profile.rs`). Wire sign conventions are
+//! already undone by `radio::crtp`'s parsers.
 
 use super::toc::{self, ParamEffect, PARAM_GROUPMASK};
 use super::{CfRxError, EmulatedCrazyflie};
@@ -9,11 +11,11 @@ use crate::firmware::FirmwareInput;
 use flocktime::{Duration, Instant};
 use nalgebra::Vector3;
 use radio::crtp::dispatch::Uplink;
-use radio::crtp::generic::GenericSetpoint;
-use radio::crtp::hl::{HlCode, HlCommand, HlReply};
+use radio::crtp::generic::{GenericSetpoint, SetpointForm};
+use radio::crtp::hl::{HlCode, HlCommand, HlForm, HlReply};
 use radio::crtp::link::{Echo, LinkSourceReply};
 use radio::crtp::localization::LocGeneric;
-use radio::crtp::platform::{PlatformCommand, PlatformReply, VersionQuery, VersionReply};
+use radio::crtp::platform::{VersionQuery, VersionReply};
 use radio::crtp::supervisor::{
     SupervisorCommand, SupervisorCommandReply, SupervisorInfoReply, SupervisorQuery,
     SupervisorState,
@@ -24,10 +26,6 @@ use radio::crtp::{CrtpError, CrtpPacket, CrtpPort, FwStatus};
 
 /// The link-source reply text; the reply is zero-padded to 30 bytes.
 pub const LINK_SOURCE_TEXT: &[u8] = b"Bitcraze Crazyflie";
-/// The firmware tag reported on port 13 ch 1.
-pub const FIRMWARE_TAG: &[u8] = b"2026.04+flockd-sim";
-/// The device type name reported on port 13 ch 1.
-pub const DEVICE_TYPE: &[u8] = b"Crazyflie 2.1 (emulated)";
 
 const ENOEXEC: u8 = 8;
 
@@ -59,6 +57,12 @@ impl EmulatedCrazyflie {
         match (h.port, h.channel) {
             (CrtpPort::Memory, _) => return self.memory(pkt),
             (CrtpPort::Link, 2) => return Ok(()), // sink
+            // Below protocol 12 nothing listens on port 9: acked by the nRF51, then dropped by
+            // `crtpRxTask` (profile.rs `has_supervisor_port`).
+            (CrtpPort::Supervisor, _) if !self.cfg.profile.has_supervisor_port() => {
+                return Err(unsupported(pkt));
+            }
+            (CrtpPort::Platform, 0) => return self.platform(pkt),
             _ => {}
         }
         let u = match Uplink::decode(pkt) {
@@ -104,8 +108,8 @@ impl EmulatedCrazyflie {
                 }
             }
             Uplink::Supervisor(c) => self.supervisor(now, c),
-            Uplink::SupervisorInfo(q) => self.supervisor_info(pkt, q.query)?,
-            Uplink::Platform(c) => self.platform(c),
+            Uplink::SupervisorInfo(q) => self.supervisor_info(now, pkt, q.query)?,
+            Uplink::Platform(_) => return self.platform(pkt),
             Uplink::Version(q) => self.version(pkt, q.query)?,
             Uplink::Echo(e) => self.echo(now, e),
             Uplink::LinkSource(_) => {
@@ -153,8 +157,19 @@ impl EmulatedCrazyflie {
         pkt: &CrtpPacket,
         g: GenericSetpoint,
     ) -> Result<(), CfRxError> {
+        let p = self.cfg.profile;
         let input = match g {
             GenericSetpoint::Stop => FirmwareInput::Stop,
+            // A type this release does not know decodes to an all-zero setpoint that is still
+            // applied: motors off (profile.rs `has_current_setpoint_types`).
+            GenericSetpoint::VelocityWorld(SetpointForm::Current, _)
+            | GenericSetpoint::ZDistance(SetpointForm::Current, _)
+            | GenericSetpoint::Hover(SetpointForm::Current, _)
+                if !p.has_current_setpoint_types() =>
+            {
+                FirmwareInput::Stop
+            }
+            GenericSetpoint::Manual(_) if !p.has_manual_setpoint() => FirmwareInput::Stop,
             GenericSetpoint::VelocityWorld(_, v) => FirmwareInput::VelocityWorld {
                 vel_mps: v3([v.vx_mps, v.vy_mps, v.vz_mps]),
                 yaw_rate_dps: v.yaw_rate_dps.into(),
@@ -186,7 +201,21 @@ impl EmulatedCrazyflie {
     }
 
     fn hl(&mut self, now: Instant, pkt: &CrtpPacket, c: HlCommand) {
-        let z = self.airframe.state().pos_m.z;
+        // The planner's last setpoint z (`pos.z`), which the velocity forms start from
+        // (@2026.04:crtp_commander_high_level.c ~l.533-560, 601-627).
+        let z = self.firmware.hl_reference_z_m();
+        let p = self.cfg.profile;
+        let missing = match c {
+            HlCommand::GoTo(HlForm::V2, _) | HlCommand::Spiral(_) => !p.has_go_to_2(),
+            HlCommand::StartTrajectory(HlForm::V2, _) => !p.has_start_trajectory_2(),
+            _ => false,
+        };
+        if missing {
+            // `handleCommand`'s default: ENOEXEC (profile.rs `has_go_to_2`).
+            self.counters.rx_unsupported += 1;
+            self.hl_reply(pkt, ENOEXEC);
+            return;
+        }
         let input = match c {
             HlCommand::SetGroupMask { group_mask } => {
                 self.params
@@ -226,18 +255,25 @@ impl EmulatedCrazyflie {
                 }
             }
             HlCommand::TakeoffWithVelocity(t) | HlCommand::LandWithVelocity(t) => {
+                let taking_off = matches!(c, HlCommand::TakeoffWithVelocity(_));
                 let mut height_m = f64::from(t.height_m);
                 if t.height_is_relative {
-                    height_m += z;
+                    // Take-off: up from pos.z; land: down from it.
+                    height_m = if taking_off {
+                        z + height_m
+                    } else {
+                        z - height_m
+                    };
                 }
-                let v = f64::from(t.velocity_mps).abs();
-                let duration_s = if v > 1e-3 {
-                    (height_m - z).abs() / v
+                let v = f64::from(t.velocity_mps);
+                let v = if v > 0.0 {
+                    v
                 } else {
-                    1.0
+                    crate::planner::DEFAULT_VELOCITY_MPS
                 };
+                let duration_s = (height_m - z).abs() / v;
                 let yaw_rad = (!t.use_current_yaw).then_some(f64::from(t.yaw_rad));
-                if matches!(c, HlCommand::TakeoffWithVelocity(_)) {
+                if taking_off {
                     FirmwareInput::Takeoff {
                         group_mask: t.group_mask,
                         height_m,
@@ -298,23 +334,17 @@ impl EmulatedCrazyflie {
         }
     }
 
+    /// Port 9 ch 1 (protocol 12 only; @2026.04:crtp_supervisor.c ~l.139-190).
     fn supervisor(&mut self, now: Instant, c: SupervisorCommand) {
         match c {
-            SupervisorCommand::Arm { .. } => {
-                // Auto-armed build: arming is a no-op that succeeds while the CF can fly.
-                let ok = self.firmware.can_fly();
-                self.send(&SupervisorCommandReply::Arm {
-                    success: ok,
-                    is_armed: ok,
-                });
+            SupervisorCommand::Arm { arm } => {
+                let (success, is_armed) = self.firmware.request_arming(arm);
+                self.send(&SupervisorCommandReply::Arm { success, is_armed });
             }
             SupervisorCommand::Recover => {
-                // No crash model: nothing to recover from; a lock is never recovered.
-                let ok = self.firmware.can_fly();
-                self.send(&SupervisorCommandReply::Recover {
-                    success: ok,
-                    recovered: ok,
-                });
+                // No crash model: never crashed, so recovery succeeds; it never unlocks.
+                let (success, recovered) = self.firmware.request_recovery();
+                self.send(&SupervisorCommandReply::Recover { success, recovered });
             }
             SupervisorCommand::EmergencyStop => {
                 self.apply(now, &FirmwareInput::EmergencyStop);
@@ -325,8 +355,14 @@ impl EmulatedCrazyflie {
         }
     }
 
-    fn supervisor_info(&mut self, pkt: &CrtpPacket, q: SupervisorQuery) -> Result<(), CfRxError> {
-        let bits = self.firmware.state_bitfield();
+    /// Port 9 ch 0 (@2026.04:crtp_supervisor.c ~l.101-136).
+    fn supervisor_info(
+        &mut self,
+        now: Instant,
+        pkt: &CrtpPacket,
+        q: SupervisorQuery,
+    ) -> Result<(), CfRxError> {
+        let bits = self.firmware.state_bitfield(now);
         let reply = match q {
             SupervisorQuery::StateBitfield => SupervisorInfoReply::State(SupervisorState { bits }),
             SupervisorQuery::Unknown(_) => return Err(unsupported(pkt)),
@@ -342,34 +378,57 @@ impl EmulatedCrazyflie {
         Ok(())
     }
 
-    fn platform(&mut self, c: PlatformCommand) {
-        let ok = self.firmware.can_fly();
-        match c {
-            PlatformCommand::ContinuousWave { enable } => {
-                self.send(&PlatformReply::ContinuousWave { enable })
+    /// Port 13 ch 0, from the raw bytes as `platformCommandProcess` reads them: the known
+    /// commands of the release rewrite the packet, and every ch 0 packet goes back, so an
+    /// unknown command is echoed unchanged (@2026.04:platformservice.c ~l.104-176; reply
+    /// lengths per release in profile.rs `platform_arm_reply_len`).
+    fn platform(&mut self, pkt: &CrtpPacket) -> Result<(), CfRxError> {
+        let p = self.cfg.profile;
+        let d = pkt.data();
+        let arg = d.get(1).copied();
+        let (reply, len) = match (d.first().copied(), p.platform_arm_reply_len()) {
+            (Some(1), Some(len)) => {
+                let r = match arg {
+                    // @2026.04 ~l.139-145: no argument → [01][0][isArmed]. Older releases read
+                    // a stale buffer byte; the emulation reads 0 (disarm) there.
+                    None if len == 3 => [1, 0, u8::from(self.firmware.is_armed())],
+                    a => {
+                        let (ok, armed) = self.firmware.request_arming(a.unwrap_or(0) != 0);
+                        [1, u8::from(ok), u8::from(armed)]
+                    }
+                };
+                (r, len)
             }
-            PlatformCommand::Arm { .. } => self.send(&PlatformReply::Arm {
-                success: ok,
-                is_armed: ok,
-            }),
-            PlatformCommand::Recover => self.send(&PlatformReply::Recover {
-                success: ok,
-                recovered: ok,
-            }),
-            PlatformCommand::UserNotification { .. } => {
-                self.send_raw(CrtpPort::Platform, 0, &[]);
+            (Some(2), _) if p.platform_recover_reply_len().is_some() => {
+                let (ok, recovered) = self.firmware.request_recovery();
+                let len = p.platform_recover_reply_len().unwrap_or(3);
+                ([2, u8::from(ok), u8::from(recovered)], len)
             }
-        }
+            (Some(3), _) if p.has_user_notification() => ([0; 3], 0),
+            _ => {
+                // Continuous wave (forwarded to the nRF51) and unknown commands: echoed.
+                self.send_raw(CrtpPort::Platform, 0, d);
+                return Ok(());
+            }
+        };
+        self.send_raw(CrtpPort::Platform, 0, reply.get(..len).unwrap_or(&reply));
+        Ok(())
     }
 
     fn version(&mut self, pkt: &CrtpPacket, q: VersionQuery) -> Result<(), CfRxError> {
         let text = |t: &[u8]| Bytes30::new(t).map_err(CfRxError::Malformed);
         let reply = match q {
+            // @2026.04:platformservice.c ~l.194-214: `[00][int32 version]`, `V_STAG`, the
+            // platform's device type name.
             VersionQuery::ProtocolVersion => VersionReply::ProtocolVersion {
-                version: self.cfg.protocol_version.into(),
+                version: self.cfg.protocol_version().into(),
             },
-            VersionQuery::FirmwareVersion => VersionReply::FirmwareVersion(text(FIRMWARE_TAG)?),
-            VersionQuery::DeviceType => VersionReply::DeviceType(text(DEVICE_TYPE)?),
+            VersionQuery::FirmwareVersion => {
+                VersionReply::FirmwareVersion(text(self.cfg.profile.release_tag().as_bytes())?)
+            }
+            VersionQuery::DeviceType => {
+                VersionReply::DeviceType(text(self.cfg.profile.device_type_name().as_bytes())?)
+            }
             VersionQuery::Unknown(_) => return Err(unsupported(pkt)),
         };
         self.send(&reply);
@@ -408,13 +467,13 @@ impl EmulatedCrazyflie {
 
     fn param_effect(&mut self, now: Instant, (effect, value): (ParamEffect, f64)) {
         match effect {
-            ParamEffect::EmergencyStop if value != 0.0 => {
-                self.apply(now, &FirmwareInput::EmergencyStop);
+            ParamEffect::EmergencyStop => {
+                self.apply(now, &FirmwareInput::ParamStop(value != 0.0));
             }
             ParamEffect::GroupMask => {
                 self.apply(now, &FirmwareInput::SetGroupMask(value as u8));
             }
-            ParamEffect::EmergencyStop | ParamEffect::EchoDelay | ParamEffect::None => {}
+            ParamEffect::EchoDelay | ParamEffect::None => {}
         }
     }
 

@@ -194,8 +194,15 @@ fn emergency_stop_on_the_supervisor_port_latches_until_reboot() {
 fn emergency_stop_by_localization_param_and_watchdog() {
     // Localization generic type 3 (the pre-protocol-12 path).
     let mut cf = boot();
+    // The supervisor acts on its 25 Hz tick, and from boot it first leaves "not initialised":
+    // free fall at the second tick (80 ms), Locked at the third.
     send(&mut cf, 0, &LocGeneric::EmergencyStop.to_packet().unwrap());
-    cf.step(Instant::from_millis(1), 0.001, Vector3::zeros());
+    run(&mut cf, 0, 119, None);
+    assert_eq!(
+        cf.firmware().supervisor_state(),
+        SupervisorState::ExceptFreeFall
+    );
+    run(&mut cf, 119, 1, None);
     assert_eq!(cf.firmware().supervisor_state(), SupervisorState::Locked);
     // Param stabilizer.stop ≠ 0.
     let mut cf = boot();
@@ -205,6 +212,7 @@ fn emergency_stop_by_localization_param_and_watchdog() {
         value: RawValue::new(&[1]).unwrap(),
     };
     send(&mut cf, 0, &w.to_packet().unwrap());
+    run(&mut cf, 0, 200, None);
     assert_eq!(cf.firmware().supervisor_state(), SupervisorState::Locked);
     assert_eq!(cf.param("stabilizer.stop"), Some(1.0));
     // The e-stop watchdog: off until the first packet, then a gap > 1 s trips it.
@@ -228,13 +236,23 @@ fn emergency_stop_by_localization_param_and_watchdog() {
 fn hl_takeoff_to_half_a_metre_shows_in_the_state_estimate_log() {
     let mut cf = boot();
     drain(&mut cf);
-    // Another group: acknowledged, but this CF (group mask 1) stays down.
-    send(&mut cf, 0, &takeoff(0b10, 0.5));
+    // A real Crazyflie boots with HL group mask 0: it belongs to no group, so a command for
+    // group 1 is acknowledged but ignored (`isInGroup`).
+    assert_eq!(cf.param("hlCommander.groupmask"), Some(0.0));
+    let t = run(&mut cf, 0, 300, None);
+    send(&mut cf, t, &takeoff(0b01, 0.5));
     assert_eq!(
         hl_status(&drain(&mut cf)),
         vec![(HlCode::Takeoff2, FwStatus::Ok)]
     );
-    let t = run(&mut cf, 0, 500, None);
+    let t = run(&mut cf, t, 500, None);
+    assert_eq!(cf.truth().pos_m.z, 0.0);
+    // Join group 1; then a group-2 command is still ignored.
+    let mask = HlCommand::SetGroupMask { group_mask: 0b01 };
+    send(&mut cf, t, &mask.to_packet().unwrap());
+    assert_eq!(cf.param("hlCommander.groupmask"), Some(1.0));
+    send(&mut cf, t, &takeoff(0b10, 0.5));
+    let t = run(&mut cf, t, 500, None);
     assert_eq!(cf.truth().pos_m.z, 0.0);
     let z = toc::find_log("stateEstimate.z").unwrap();
     let create = LogControl::CreateV2 {

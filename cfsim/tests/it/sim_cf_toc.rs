@@ -377,10 +377,20 @@ fn log_data_at_the_block_period_with_ms_timestamps() {
         assert!(d.matches_layout(&layout));
         let vals: Vec<f64> = d.values(&layout).map(|v| v.unwrap().as_f64()).collect();
         assert!((vals[0] - 4.15).abs() < 0.01, "vbat {vals:?}");
-        assert_eq!(vals[1], f64::from(cf.firmware().state_bitfield()));
+        // The supervisor is still booting (ready at 120 ms): auto-arm bit set throughout.
+        assert_ne!(vals[1] as u16 & 1 << 2, 0, "{vals:?}");
         assert_eq!(vals[2], 0.0);
         assert_eq!(vals[3], 1.0, "a packet arrived within the last second");
     }
+    let last = data
+        .last()
+        .unwrap()
+        .values(&layout)
+        .nth(1)
+        .unwrap()
+        .unwrap();
+    let now = Instant::from_millis(100);
+    assert_eq!(last.as_f64(), f64::from(cf.firmware().state_bitfield(now)));
     // Stop: no more data.
     control(&mut cf, 100, LogControl::Stop { block_id: 7 });
     for ms in 101..=200 {
