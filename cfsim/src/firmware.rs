@@ -15,7 +15,8 @@
 //! the firmware meaning (see `plant.rs`): +roll accelerates toward −y, +pitch toward −x, yaw
 //! rate counter-clockwise.
 
-use crate::planner::{HlMove, Planner, PlannerState, HL_PERIOD_STEPS};
+pub use crate::planner::PlannerState;
+use crate::planner::{HlMove, Planner, HL_PERIOD_STEPS};
 pub use crate::planner::{EBUSY, PLAN_REFUSED};
 use crate::plant::{wrap_pi, AirframeState, MotorCommand, GRAVITY_MPS2};
 pub use crate::profile::FirmwareProfile;

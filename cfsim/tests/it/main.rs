@@ -12,5 +12,6 @@ mod link_scheduler;
 mod link_stats;
 mod sim_cf_firmware;
 mod sim_cf_link;
+mod sim_cf_profiles;
 mod sim_cf_toc;
 mod sim_cf_udp;
