@@ -2,6 +2,9 @@
 //! units and v2 ms), stop, delete, reset with the firmware's errnos and limits (16 blocks, 128
 //! variables, 26 value bytes per block), and the periodic log data packets with the 24-bit
 //! millisecond timestamp. Variable values are supplied by the caller per [`LogSource`].
+//! Stray bytes after the last whole record of a create/append (cflib's 10-variable block) are
+//! ignored, as the firmware reads only `(size − 2) / 3` records
+//! (`bitcraze/crazyflie-firmware@2026.04:src/modules/src/log.c` ~l.339-347).
 
 use super::toc::{LogSource, LOG_MAX_BLOCKS, LOG_MAX_OPS, LOG_TOC};
 use radio::crtp::log::{LogCommand, LogControl, LogControlReply, LogData, LogType, LogValue};

@@ -1,6 +1,8 @@
 //! Logging, port 5 (§5.3): log types, block control on ch 1 (create/append v2, start, start
 //! v2, stop, delete, reset) and its 3-byte reply, and log data on ch 2 decoded by a
-//! caller-supplied type list without allocating. TOC access is in [`super::toc`].
+//! caller-supplied type list without allocating. A create/append whose last record is cut
+//! short (cflib's stray type byte, §0.10) parses as the firmware reads it: whole records only,
+//! the rest kept as [`LogVarList::stray`]. TOC access is in [`super::toc`].
 
 use super::wire::{Reader, Writer};
 use super::{CrtpError, CrtpPort, FwStatus, Payload};
@@ -93,11 +95,25 @@ const EMPTY_VAR: LogVar = LogVar {
     source: LogVarSource::Toc { id: 0 },
 };
 
-/// Up to 9 block variables (what fits in 28 bytes after `[cmd][block id]`).
+/// Up to 9 block variables (what fits in 28 bytes after `[cmd][block id]`), plus the stray
+/// bytes of a trailing partial record.
+///
+/// **Trailing partial record.** The firmware reads `(size − 2) / 3` whole records
+/// (`struct ops_setting_v2`, 3 bytes) and never looks at the 1 or 2 bytes after them
+/// (`bitcraze/crazyflie-firmware@2026.04:src/modules/src/log.c` ~l.339-347, the same in every
+/// release with v2 blocks). cflib 0.1.34 leaves exactly that: when the packet is full it has
+/// already appended the next variable's type byte, stops, and sends that variable again at the
+/// start of the following APPEND (`cflib/crazyflie/log.py` `_setup_log_elements`). So with ten
+/// 1-byte variables the CREATE carries 9 variables and a stray type byte. The parser keeps
+/// those bytes in [`LogVarList::stray`] (they name no variable: the firmware creates the block
+/// with the whole records only) and `emit` writes them back, so the packet round-trips
+/// byte for byte.
 #[derive(Debug, Clone, Copy)]
 pub struct LogVarList {
     len: u8,
     vars: [LogVar; LogVarList::MAX_VARS],
+    stray_len: u8,
+    stray: [u8; LogVarList::MAX_STRAY],
 }
 
 impl LogVarList {
@@ -105,6 +121,10 @@ impl LogVarList {
     pub const MAX_VARS: usize = 9;
     /// Bytes available for variables.
     pub const MAX_BYTES: usize = 28;
+    /// Bytes of one TOC variable record (`[type][u16 id]`).
+    pub const RECORD_LEN: usize = 3;
+    /// Most stray bytes after the last whole record: fewer than one record.
+    pub const MAX_STRAY: usize = Self::RECORD_LEN - 1;
 
     /// From a slice; errors if it would not fit in one packet.
     pub fn new(vars: &[LogVar]) -> Result<Self, CrtpError> {
@@ -119,26 +139,52 @@ impl LogVarList {
         let l = LogVarList {
             len: vars.len() as u8,
             vars: a,
+            stray_len: 0,
+            stray: [0; Self::MAX_STRAY],
         };
-        if l.wire_len() > Self::MAX_BYTES {
+        l.check_fits()?;
+        Ok(l)
+    }
+    /// The same variables followed by `stray` bytes (at most [`Self::MAX_STRAY`]), as cflib
+    /// sends a packet it filled mid-record; errors if they do not fit.
+    pub fn with_stray(mut self, stray: &[u8]) -> Result<Self, CrtpError> {
+        let dst = self
+            .stray
+            .get_mut(..stray.len())
+            .ok_or(CrtpError::TooManyItems {
+                max: Self::MAX_STRAY,
+                got: stray.len(),
+            })?;
+        dst.copy_from_slice(stray);
+        self.stray_len = stray.len() as u8;
+        self.check_fits()?;
+        Ok(self)
+    }
+    fn check_fits(&self) -> Result<(), CrtpError> {
+        if self.wire_len() > Self::MAX_BYTES {
             return Err(CrtpError::PayloadTooLong {
-                len: 2 + l.wire_len(),
+                len: 2 + self.wire_len(),
                 max: 30,
             });
         }
-        Ok(l)
+        Ok(())
     }
     /// The variables.
     pub fn vars(&self) -> &[LogVar] {
         self.vars.get(..usize::from(self.len)).unwrap_or(&[])
     }
+    /// The bytes after the last whole record (0-2), which the firmware ignores; see the type
+    /// doc.
+    pub fn stray(&self) -> &[u8] {
+        self.stray.get(..usize::from(self.stray_len)).unwrap_or(&[])
+    }
     fn wire_len(&self) -> usize {
-        self.vars().iter().map(LogVar::wire_len).sum()
+        self.vars().iter().map(LogVar::wire_len).sum::<usize>() + self.stray().len()
     }
     fn read(r: &mut Reader<'_>) -> Result<Self, CrtpError> {
         let mut vars = [EMPTY_VAR; Self::MAX_VARS];
         let mut n = 0usize;
-        while r.remaining() > 0 {
+        while r.remaining() >= Self::RECORD_LEN {
             let t = r.u8()?;
             let id = r.u16()?;
             let source = if id == 0xFFFF {
@@ -157,7 +203,22 @@ impl LogVarList {
             };
             n += 1;
         }
-        Ok(LogVarList { len: n as u8, vars })
+        // Fewer than 3 bytes left: a partial record the firmware never reads.
+        let tail = r.rest();
+        let mut stray = [0u8; Self::MAX_STRAY];
+        stray
+            .get_mut(..tail.len())
+            .ok_or(CrtpError::TrailingBytes {
+                expected: Self::MAX_STRAY,
+                got: tail.len(),
+            })?
+            .copy_from_slice(tail);
+        Ok(LogVarList {
+            len: n as u8,
+            vars,
+            stray_len: tail.len() as u8,
+            stray,
+        })
     }
     fn write(&self, w: &mut Writer<'_>) -> Result<(), CrtpError> {
         for v in self.vars() {
@@ -175,13 +236,13 @@ impl LogVarList {
                 }
             }
         }
-        Ok(())
+        w.put(self.stray())
     }
 }
 
 impl PartialEq for LogVarList {
     fn eq(&self, o: &Self) -> bool {
-        self.vars() == o.vars()
+        self.vars() == o.vars() && self.stray() == o.stray()
     }
 }
 impl Eq for LogVarList {}

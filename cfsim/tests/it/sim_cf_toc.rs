@@ -398,3 +398,63 @@ fn log_data_at_the_block_period_with_ms_timestamps() {
     }
     assert_eq!(cf.downlink_len(), 0);
 }
+
+/// Issue 11 item 7: the packets cflib 0.1.34 builds for a block of ten 1-byte variables
+/// (`fixtures/crtp/r11_log_create_cflib_ten_u8.hex` has the captured bytes; here the same
+/// layout over the emulated TOC's 1-byte variables). The CREATE carries 9 records plus the
+/// tenth variable's type byte, which the firmware ignores ((size − 2) / 3 records, log.c
+/// @2026.04 ~l.339-342); the APPEND adds the tenth. The block then logs 10 bytes.
+#[test]
+fn r11_cflib_ten_variable_block_with_a_stray_byte_is_created_and_logs_ten_values() {
+    let mut cf = boot();
+    let one_byte = [
+        ("pm.state", 0x44u8),
+        ("pm.batteryLevel", 0x11),
+        ("radio.rssi", 0x11),
+        ("radio.isConnected", 0x11),
+    ];
+    let ten: Vec<(u16, u8)> = (0..10)
+        .map(|k| {
+            let (name, ty) = one_byte[k % one_byte.len()];
+            (find_log(name).unwrap(), ty)
+        })
+        .collect();
+    let record = |(id, ty): (u16, u8)| [ty, id.to_le_bytes()[0], id.to_le_bytes()[1]];
+    let mut create = vec![0x5D, 0x06, 0x04];
+    for &v in &ten[..9] {
+        create.extend(record(v));
+    }
+    create.push(ten[9].1);
+    assert_eq!(create.len() - 1, 30, "a full CRTP payload");
+    let mut append = vec![0x5D, 0x07, 0x04];
+    append.extend(record(ten[9]));
+    for (frame, cmd) in [
+        (&create, LogCommand::CreateV2),
+        (&append, LogCommand::AppendV2),
+    ] {
+        let reply = ask(&mut cf, 0, &CrtpPacket::parse(frame).unwrap());
+        match reply.as_slice() {
+            [Downlink::LogControl(r)] => {
+                assert_eq!((r.command, r.block_id, r.status), (cmd, 4, FwStatus::Ok))
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    assert_eq!(cf.counters().rx_malformed, 0);
+    let start = LogControl::Start {
+        block_id: 4,
+        period_10ms: 10,
+    };
+    assert_eq!(control(&mut cf, 0, start).2, FwStatus::Ok);
+    for ms in 1..=100 {
+        cf.step(Instant::from_millis(ms), 0.001, Vector3::zeros());
+    }
+    let data: Vec<_> = std::iter::from_fn(|| cf.pop_downlink())
+        .filter_map(|p| match Downlink::decode(&p).unwrap() {
+            Downlink::LogData(d) => Some(d),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(data.len(), 1);
+    assert_eq!(data[0].value_bytes().len(), 10, "ten 1-byte values");
+}

@@ -505,6 +505,71 @@ fn rows40_41_log_control() {
     check(&f[3], &LogControl::Reset);
 }
 
+/// Issue 11 item 7: cflib 0.1.34's 10-variable, 1-byte-each block. The CREATE is 30 data
+/// bytes: 9 whole records and the tenth variable's type byte, which the firmware never reads
+/// (`(size - 2) / 3` records, log.c @2026.04 ~l.339-342); the APPEND carries the tenth.
+#[test]
+fn r11_cflib_ten_variable_log_create_with_a_trailing_partial_record() {
+    let f = fixture("r11_log_create_cflib_ten_u8.hex");
+    assert_eq!(f.len(), 2);
+    assert_eq!(
+        &f[0][..9],
+        &[0x5D, 0x06, 0x03, 0x44, 0x05, 0x00, 0x11, 0x0B, 0x00]
+    );
+    assert_eq!((f[0].len() - 1, f[0].last()), (30, Some(&0x11)));
+    let mut nine = vec![LogVar::toc(5, LogType::I8)];
+    nine.extend((11..=18).map(|id| LogVar::toc(id, LogType::U8)));
+    let vars = LogVarList::new(&nine).unwrap().with_stray(&[0x11]).unwrap();
+    let create = LogControl::CreateV2 { block_id: 3, vars };
+    check(&f[0], &create);
+    match CrtpPacket::parse(&f[0])
+        .unwrap()
+        .to_message::<LogControl>()
+        .unwrap()
+    {
+        LogControl::CreateV2 { block_id: 3, vars } => {
+            assert_eq!(vars.vars().len(), 9, "the firmware creates 9 variables");
+            assert_eq!(
+                vars.stray(),
+                &[0x11],
+                "the stray type byte is kept, not a variable"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    let tenth = LogVarList::new(&[LogVar::toc(19, LogType::U8)]).unwrap();
+    check(
+        &f[1],
+        &LogControl::AppendV2 {
+            block_id: 3,
+            vars: tenth,
+        },
+    );
+    // The same through the uplink dispatcher, as the emulated Crazyflie decodes it.
+    let u = Uplink::decode(&CrtpPacket::parse(&f[0]).unwrap()).unwrap();
+    assert_eq!(u, Uplink::LogControl(create));
+    // Two stray bytes are a partial record too; three would be a record.
+    let two = LogVarList::new(&nine[..8])
+        .unwrap()
+        .with_stray(&[0x11, 0x13]);
+    assert!(two.is_ok());
+    assert!(LogVarList::new(&nine).unwrap().with_stray(&[1, 2]).is_err());
+    assert!(LogVarList::new(&[])
+        .unwrap()
+        .with_stray(&[1, 2, 3])
+        .is_err());
+    let mut truncated = f[0].clone();
+    truncated.pop();
+    truncated.pop();
+    let p = CrtpPacket::parse(&truncated).unwrap();
+    match p.to_message::<LogControl>().unwrap() {
+        LogControl::CreateV2 { vars, .. } => {
+            assert_eq!((vars.vars().len(), vars.stray()), (8, &[0x11, 0x12][..]));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
 fn pose_items() -> [PackedPoseItem; 2] {
     let yaw_m45 = Quat {
         x: 0.0,
@@ -674,7 +739,7 @@ fn every_fixture_decodes_by_endpoint() {
             .map(|(n, _)| n.clone())
             .collect::<std::collections::BTreeSet<_>>()
             .len(),
-        47
+        48
     );
     for (name, b) in all {
         let frames: Vec<&[u8]> = match name.as_str() {

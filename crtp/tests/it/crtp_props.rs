@@ -295,21 +295,27 @@ fn log_var() -> impl Strategy<Value = LogVar> {
     })
 }
 fn log_vars() -> impl Strategy<Value = LogVarList> {
-    prop::collection::vec(log_var(), 0..=9).prop_map(|v| {
-        let mut total = 0;
-        let fit: Vec<_> = v
-            .into_iter()
-            .take_while(|x| {
-                total += if matches!(x.source, LogVarSource::Toc { .. }) {
-                    3
-                } else {
-                    7
-                };
-                total <= LogVarList::MAX_BYTES
-            })
-            .collect();
-        LogVarList::new(&fit).unwrap()
-    })
+    (
+        prop::collection::vec(log_var(), 0..=9),
+        prop::collection::vec(any::<u8>(), 0..=LogVarList::MAX_STRAY),
+    )
+        .prop_map(|(v, stray)| {
+            let mut total = 0;
+            let fit: Vec<_> = v
+                .into_iter()
+                .take_while(|x| {
+                    total += if matches!(x.source, LogVarSource::Toc { .. }) {
+                        3
+                    } else {
+                        7
+                    };
+                    total <= LogVarList::MAX_BYTES
+                })
+                .collect();
+            let l = LogVarList::new(&fit).unwrap();
+            // A trailing partial record (cflib's stray type byte) where it still fits.
+            l.with_stray(&stray).unwrap_or(l)
+        })
 }
 fn log_control() -> impl Strategy<Value = LogControl> {
     prop_oneof![
