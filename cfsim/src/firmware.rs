@@ -15,10 +15,12 @@
 //! the firmware meaning (see `plant.rs`): +roll accelerates toward −y, +pitch toward −x, yaw
 //! rate counter-clockwise.
 
+pub use crate::controller::Setpoint;
+use crate::controller::{with_idle, Controller};
 pub use crate::planner::PlannerState;
 use crate::planner::{HlMove, Planner, HL_PERIOD_STEPS};
 pub use crate::planner::{EBUSY, PLAN_REFUSED};
-use crate::plant::{wrap_pi, AirframeState, MotorCommand, GRAVITY_MPS2};
+use crate::plant::{AirframeState, MotorCommand};
 pub use crate::profile::FirmwareProfile;
 use crate::supervisor::{Override, Supervisor, SUPERVISOR_PERIOD_STEPS};
 pub use crate::supervisor::{SupervisorState, ESTOP_WDT_TIMEOUT, WDT_LEVEL_OUT, WDT_SHUTDOWN};
@@ -46,41 +48,6 @@ pub enum Priority {
     HighLevel,
     /// Low-level CRTP setpoints (ports 3 and 7).
     Crtp,
-}
-
-/// A setpoint in the firmware's meaning (`setpoint_t`, reduced to the modes flockd uses).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Setpoint {
-    /// `nullSetpoint`: every mode disabled, thrust 0: motors off.
-    Null,
-    /// RPYT: roll/pitch absolute (deg), yaw rate (deg/s), z mode disabled with this thrust.
-    Attitude {
-        /// Roll, deg.
-        roll_deg: f64,
-        /// Pitch, deg.
-        pitch_deg: f64,
-        /// Yaw rate, deg/s.
-        yaw_rate_dps: f64,
-        /// Thrust after the lock and the 1000/60000 limits, PWM.
-        thrust_pwm: f64,
-    },
-    /// Absolute position with a velocity feed-forward and an absolute yaw (generic position
-    /// and full-state setpoints, HL plans).
-    Position {
-        /// Position, m (world).
-        pos_m: Vector3<f64>,
-        /// Velocity feed-forward, m/s.
-        vel_mps: Vector3<f64>,
-        /// Yaw, rad.
-        yaw_rad: f64,
-    },
-    /// World-frame velocity and yaw rate.
-    Velocity {
-        /// Velocity, m/s (world).
-        vel_mps: Vector3<f64>,
-        /// Yaw rate, deg/s.
-        yaw_rate_dps: f64,
-    },
 }
 
 /// A decoded uplink command, in physical units and firmware meaning.
@@ -254,6 +221,13 @@ impl Firmware {
         }
     }
 
+    fn controller(&self) -> Controller {
+        Controller {
+            hover_pwm: self.params.hover_pwm,
+            pos_omega: self.params.pos_omega,
+        }
+    }
+
     /// The release this firmware reproduces.
     pub fn profile(&self) -> FirmwareProfile {
         self.profile
@@ -289,7 +263,8 @@ impl Firmware {
     /// `stabilizer.stop = 0` clears again: @2023.02:stabilizer.c ~l.340-354).
     pub fn emergency_stopped(&self) -> bool {
         if self.profile.has_supervisor_state_machine() {
-            self.supervisor.state() == SupervisorState::Locked && self.lock_reason != WDT_REASON
+            self.supervisor.state() == SupervisorState::Locked
+                && self.lock_reason.is_some_and(|r| r.starts_with("emergency"))
         } else {
             self.legacy_estop
         }
@@ -617,7 +592,7 @@ impl Firmware {
             if let Some((_, SupervisorState::ExceptFreeFall)) = t {
                 let c = self.supervisor.conditions();
                 let reason = estop.unwrap_or(if c.wdt_timeout {
-                    WDT_REASON_STR
+                    WATCHDOG_LOCK_REASON
                 } else {
                     "disarmed in flight"
                 });
@@ -626,8 +601,8 @@ impl Firmware {
         }
         let sp = self.setpoint;
         let cmd = match self.supervisor.override_kind() {
-            Override::None => self.control(&sp, false, truth),
-            Override::LevelOut => self.control(&sp, true, truth),
+            Override::None => self.controller().control(&sp, false, truth),
+            Override::LevelOut => self.controller().control(&sp, true, truth),
             Override::Null => MotorCommand::default(),
         };
         if !allowed {
@@ -680,137 +655,16 @@ impl Firmware {
                 self.legacy_estop = true;
             }
         }
-        let cmd = self.control(&sp, level, truth);
+        let cmd = self.controller().control(&sp, level, truth);
         if self.legacy_estop {
             return MotorCommand::default();
         }
         cmd
     }
-
-    /// The controller on a setpoint; `level_out` applies the level-out override: x/y disabled,
-    /// roll/pitch 0 (absolute), yaw rate 0, the z mode kept (@2026.04:supervisor.c ~l.457-467,
-    /// @2023.02:commander.c ~l.109-121). So an RPYT setpoint keeps its thrust (no altitude
-    /// hold), a position setpoint holds its z, a velocity setpoint keeps its vz.
-    fn control(&self, sp: &Setpoint, level_out: bool, truth: &AirframeState) -> MotorCommand {
-        let mut c = match *sp {
-            Setpoint::Null => return MotorCommand::default(),
-            Setpoint::Attitude {
-                roll_deg,
-                pitch_deg,
-                yaw_rate_dps,
-                thrust_pwm,
-            } => MotorCommand {
-                roll_deg,
-                pitch_deg,
-                yaw_rate_dps,
-                thrust_pwm,
-            },
-            Setpoint::Position {
-                pos_m,
-                vel_mps,
-                yaw_rad,
-            } => {
-                if level_out {
-                    let w = self.params.pos_omega;
-                    let az = (pos_m.z - truth.pos_m.z) * w * w;
-                    self.vertical_control(truth, vel_mps.z, az)
-                } else {
-                    self.position_control(truth, pos_m, vel_mps, yaw_rad)
-                }
-            }
-            Setpoint::Velocity {
-                vel_mps,
-                yaw_rate_dps,
-            } => {
-                if level_out {
-                    self.vertical_control(truth, vel_mps.z, 0.0)
-                } else {
-                    let mut c = self.velocity_control(truth, vel_mps, Vector3::zeros());
-                    c.yaw_rate_dps = yaw_rate_dps;
-                    c
-                }
-            }
-        };
-        if level_out {
-            c.roll_deg = 0.0;
-            c.pitch_deg = 0.0;
-            c.yaw_rate_dps = 0.0;
-        }
-        c
-    }
-
-    /// Onboard cascaded position → acceleration → attitude/thrust controller.
-    fn position_control(
-        &self,
-        truth: &AirframeState,
-        pos_ref_m: Vector3<f64>,
-        vel_ref_mps: Vector3<f64>,
-        yaw_ref_rad: f64,
-    ) -> MotorCommand {
-        let w = self.params.pos_omega;
-        let acc_ff = (pos_ref_m - truth.pos_m) * (w * w);
-        let mut c = self.velocity_control(truth, vel_ref_mps, acc_ff);
-        c.yaw_rate_dps = (-2.0 * wrap_pi(truth.yaw_rad - yaw_ref_rad))
-            .to_degrees()
-            .clamp(-90.0, 90.0);
-        c
-    }
-
-    /// Thrust only, level attitude: z velocity tracking plus an extra vertical acceleration.
-    fn vertical_control(&self, truth: &AirframeState, vz_ref: f64, az_extra: f64) -> MotorCommand {
-        let a = Vector3::new(
-            0.0,
-            0.0,
-            az_extra + (vz_ref - truth.vel_mps.z) * 2.0 * self.params.pos_omega,
-        );
-        let mut c = self.thrust_for(a, 0.0, 0.0);
-        c.roll_deg = 0.0;
-        c.pitch_deg = 0.0;
-        c
-    }
-
-    fn velocity_control(
-        &self,
-        truth: &AirframeState,
-        vel_ref_mps: Vector3<f64>,
-        acc_extra_mps2: Vector3<f64>,
-    ) -> MotorCommand {
-        let kd = 2.0 * self.params.pos_omega;
-        let a = acc_extra_mps2 + (vel_ref_mps - truth.vel_mps) * kd;
-        let (sy, cy) = truth.yaw_rad.sin_cos();
-        let ax_h = cy * a.x + sy * a.y;
-        let ay_h = -sy * a.x + cy * a.y;
-        let lim = 20.0;
-        let pitch_deg = (-ax_h / GRAVITY_MPS2).to_degrees().clamp(-lim, lim);
-        let roll_deg = (-ay_h / GRAVITY_MPS2).to_degrees().clamp(-lim, lim);
-        self.thrust_for(a, roll_deg, pitch_deg)
-    }
-
-    fn thrust_for(&self, a: Vector3<f64>, roll_deg: f64, pitch_deg: f64) -> MotorCommand {
-        let az = a.z.clamp(-GRAVITY_MPS2 / 2.0, GRAVITY_MPS2 / 2.0);
-        let tilt = (roll_deg.to_radians().cos() * pitch_deg.to_radians().cos()).max(0.5);
-        let thrust = (self.params.hover_pwm * (GRAVITY_MPS2 + az) / (GRAVITY_MPS2 * tilt))
-            .clamp(10_000.0, 60_000.0);
-        MotorCommand {
-            roll_deg,
-            pitch_deg,
-            yaw_rate_dps: 0.0,
-            thrust_pwm: thrust,
-        }
-    }
 }
 
-const WDT_REASON_STR: &str = "commander watchdog: no setpoint for 2 s";
-const WDT_REASON: Option<&str> = Some(WDT_REASON_STR);
-
-/// `capMinThrust`: armed motors never run below the idle thrust
-/// (@2026.04:power_distribution_quadrotor.c ~l.76-82, 137).
-fn with_idle(mut c: MotorCommand, idle_pwm: f64) -> MotorCommand {
-    if c.thrust_pwm < idle_pwm {
-        c.thrust_pwm = idle_pwm;
-    }
-    c
-}
+/// [`Firmware::lock_reason`] after the 2 s setpoint timeout locked it.
+pub const WATCHDOG_LOCK_REASON: &str = "commander watchdog: no setpoint for 2 s";
 
 #[cfg(test)]
 #[path = "firmware_tests.rs"]

@@ -95,7 +95,7 @@ fn setpoint_silence_levels_then_locks() {
     fly(&mut fw, &mut af, t, 1.5, tilted, |_| false);
     assert_eq!(fw.supervisor_state(), SupervisorState::Locked);
     assert_eq!(fw.last_output().thrust_pwm, 0.0);
-    assert_eq!(fw.lock_reason(), WDT_REASON);
+    assert_eq!(fw.lock_reason(), Some(WATCHDOG_LOCK_REASON));
 }
 
 #[test]

@@ -12,6 +12,7 @@
 
 #![deny(missing_docs)]
 
+mod controller;
 pub mod firmware;
 pub mod logging;
 pub mod nrf;

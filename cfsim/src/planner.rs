@@ -9,7 +9,7 @@
 //! Sources: `bitcraze/crazyflie-firmware` tags 2023.02 (0f2f0f0), 2023.06 (7d40b54),
 //! 2025.12 (2c63913), 2026.04 (992fe7c).
 
-use crate::firmware::Setpoint;
+use crate::controller::Setpoint;
 use crate::plant::{wrap_pi, AirframeState};
 use nalgebra::Vector3;
 
