@@ -6,9 +6,15 @@
 //! reads, no threads. The nRF51 radio link layer in front of it is [`nrf`]; the only sockets
 //! are in [`udp_server`] (cflib's SITL format).
 //!
-//! Submodules: [`toc`] (tables and CRC), [`params`] (param store), [`logging`] (log blocks),
-//! `services` (per-port request handling), [`nrf`] (the nRF51 safelink `AirPeer` and a bounded
-//! `RecordingDevice`).
+//! The firmware is that of one real release, chosen by [`CfConfig::profile`]
+//! ([`FirmwareProfile`]: 2023.02, 2023.06, 2025.12, 2026.04 and the 2026.04 brushless build),
+//! and every release-dependent behaviour cites the crazyflie-firmware source it follows.
+//!
+//! Submodules: [`profile`] (release facts), [`firmware`] (commander, watchdog, e-stops, the
+//! stabilizer loop), [`supervisor`] (state machine), [`planner`] (HL commander), `controller`
+//! (setpoints and the control law), [`toc`] (tables and CRC), [`params`] (param store),
+//! [`logging`] (log blocks), `services` (per-port request handling), [`nrf`] (the nRF51
+//! safelink `AirPeer` and a bounded `RecordingDevice`).
 
 #![deny(missing_docs)]
 

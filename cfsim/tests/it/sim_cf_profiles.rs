@@ -565,3 +565,61 @@ fn r11_brushless_arming_applies_the_setpoint_the_commander_still_holds() {
     s.run(2500, None);
     assert_eq!(s.state(), SupervisorState::Locked);
 }
+
+#[test]
+fn r11_thirty_seconds_armed_on_the_ground_disarms_from_2025() {
+    // Pre-flight timeout (2025.02+): ready to fly for 30 s without flying → pre-flight checks
+    // not passed, disarmed. Auto-armed builds re-arm at once; the brushless one must be armed
+    // again. 2023.06 has no such timeout.
+    for (p, want) in [
+        (P::V2023_06, SupervisorState::ReadyToFly),
+        (P::V2025, SupervisorState::ReadyToFly),
+        (P::V2026_04, SupervisorState::ReadyToFly),
+        (P::Brushless2026, SupervisorState::PreFlChecksPassed),
+    ] {
+        let mut s = Sim::boot(p);
+        s.ready_for_hl();
+        assert_eq!(s.state(), SupervisorState::ReadyToFly, "{p:?}");
+        s.run(31_000, None);
+        assert_eq!(s.state(), want, "{p:?}");
+        assert_eq!(s.cf.firmware().is_armed(), !p.requires_arming(), "{p:?}");
+    }
+}
+
+#[test]
+fn r11_estop_takes_effect_at_the_next_25_hz_supervisor_tick() {
+    // The e-stop only sets a latch; the supervisor acts on it at its 25 Hz tick (free fall:
+    // motors cut) and enters Locked one tick later. 2023.02's stabilizer flag cuts the
+    // motors on the next 1 kHz step.
+    for p in FirmwareProfile::ALL {
+        let mut s = Sim::boot(p);
+        s.ready();
+        s.run(505, Some(&rpyt(45_000)));
+        s.send(&LocGeneric::EmergencyStop.to_packet().unwrap());
+        let t0 = s.t_ms;
+        let (mut off, mut locked) = (None, None);
+        for _ in 0..100 {
+            s.run(1, None);
+            if off.is_none() && s.thrust() == 0.0 {
+                off = Some(s.t_ms - t0);
+            }
+            if locked.is_none() && s.state() == SupervisorState::Locked {
+                locked = Some(s.t_ms - t0);
+            }
+        }
+        if p.has_supervisor_state_machine() {
+            let (off, locked) = (off.unwrap(), locked.unwrap());
+            // Brushless: on the free-fall step the motors were still allowed when the step
+            // began, so they get the idle thrust once more (stabilizer.c reads
+            // `supervisorAreMotorsAllowedToRun` before the supervisor update).
+            let idle_step = u64::from(p.idle_thrust_pwm() > 0.0);
+            assert!(
+                (1..=40 + idle_step).contains(&off),
+                "{p:?} motors off after {off} ms"
+            );
+            assert_eq!(locked, off + 40 - idle_step, "{p:?}");
+        } else {
+            assert_eq!((off, locked), (Some(1), None), "{p:?}");
+        }
+    }
+}
