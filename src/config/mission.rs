@@ -176,6 +176,22 @@ pub(crate) fn check_volume(
     Ok(())
 }
 
+/// The values `scenario.firmware` accepts.
+pub const SIM_FIRMWARE_VALUES: &str =
+    "\"2023.02\", \"2023.06\", \"2025.12\", \"2026.04\" or \"2026.04-brushless\"";
+
+fn firmware_profile(t: &str) -> Option<cfsim::profile::FirmwareProfile> {
+    use cfsim::profile::FirmwareProfile as F;
+    Some(match t {
+        "2023.02" => F::V2023_02,
+        "2023.06" => F::V2023_06,
+        "2025.12" => F::V2025,
+        "2026.04" => F::V2026_04,
+        "2026.04-brushless" => F::Brushless2026,
+        _ => return None,
+    })
+}
+
 pub(crate) fn scenario_section(
     s: raw::RawScenario,
     names: &[&str],
@@ -183,6 +199,19 @@ pub(crate) fn scenario_section(
     let duration = match s.duration_s {
         Some(d) => Some(seconds("scenario.duration_s", Some(d), 0.0, 86_400.0)?),
         None => None,
+    };
+    let firmware = match s.firmware.as_deref() {
+        None => cfsim::profile::FirmwareProfile::default(),
+        Some(t) => firmware_profile(t.trim()).ok_or_else(|| {
+            ConfigError::invalid(
+                "scenario.firmware",
+                Problem::UnknownFirmware {
+                    value: t.to_owned(),
+                    kind: "emulated Crazyflie",
+                    accepted: SIM_FIRMWARE_VALUES,
+                },
+            )
+        })?,
     };
     if s.noise.as_ref().is_some_and(|n| n.sigma_vel_mps.is_some()) {
         return Err(ConfigError::invalid(
@@ -381,6 +410,7 @@ pub(crate) fn scenario_section(
     };
     Ok(ScenarioConfig {
         seed: s.seed,
+        firmware,
         mocap_rate_hz,
         faults,
         duration,

@@ -399,6 +399,7 @@ pub struct RawRecording {
 #[serde(deny_unknown_fields)]
 pub struct RawScenario {
     pub seed: Option<u64>,
+    pub firmware: Option<String>,
     pub duration_s: Option<Finite>,
     pub mocap_rate_hz: Option<u32>,
     pub noise: Option<RawScenarioNoise>,

@@ -396,6 +396,9 @@ pub struct Disturbance {
 pub struct ScenarioConfig {
     /// RNG seed.
     pub seed: Option<u64>,
+    /// The emulated Crazyflies' firmware (`scenario.firmware`, default the newest brushed
+    /// release): what each one answers and how its supervisor, watchdog and e-stops behave.
+    pub firmware: cfsim::profile::FirmwareProfile,
     /// Rate of the simulated Vicon, Hz (default 100, the Tracker UDP stream's usual rate).
     pub mocap_rate_hz: u32,
     /// Scripted faults.

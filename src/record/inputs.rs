@@ -205,8 +205,9 @@ impl RunSetup {
         }
         let u = &s.uplink;
         o.u8(u8::try_from(u.links_per_lane.len()).unwrap_or(u8::MAX));
-        for &l in &u.links_per_lane {
+        for (k, &l) in u.links_per_lane.iter().enumerate() {
             o.u8(u8::try_from(l).unwrap_or(u8::MAX));
+            o.u8(u8::from(u.lane_broadcast.get(k).copied().unwrap_or(true)));
         }
         for r in &u.routes {
             o.u8(u8::try_from(r.lane).unwrap_or(u8::MAX));
@@ -271,8 +272,10 @@ impl RunSetup {
         }
         let lanes = usize::from(i.u8()?);
         let mut links_per_lane = Vec::with_capacity(lanes);
+        let mut lane_broadcast = Vec::with_capacity(lanes);
         for _ in 0..lanes {
             links_per_lane.push(usize::from(i.u8()?));
+            lane_broadcast.push(i.u8()? != 0);
         }
         let mut routes = Vec::with_capacity(n);
         for _ in 0..n {
@@ -313,6 +316,7 @@ impl RunSetup {
                     setpoint_every,
                     pose_every,
                     pose,
+                    lane_broadcast,
                 },
                 link_lost_action,
                 takeoff_refusal: has_refusal.then_some(refusal),

@@ -23,7 +23,7 @@ use radio::link::budget::PoseMode;
 use radio::link::scheduler::{Scheduler, SchedulerConfig};
 use radio::link::udp::UdpLink;
 use radio::link::udp_lane::UdpLane;
-use radio::link::{DongleLane, LinkConfig, StatsConfig};
+use radio::link::{CrtpLink, DongleLane, LinkConfig, StatsConfig};
 use radio::uri::{DongleSelector, Uri};
 
 use super::control::{ControlShell, Trigger};
@@ -305,17 +305,12 @@ impl<B: UsbBackend> Daemon<B> {
                     .map_err(|e| RuntimeError::Radio(e.to_string()))?;
             }
             let lane = DongleLane::new(radio, sched, Arc::clone(&lane_clock));
-            let core = RadioCore::new(
-                d,
-                lane,
-                names_of(&mut links.iter().map(|l| l.0)),
-                opts.proto,
-            )
-            .map_err(|e| RuntimeError::Radio(e.to_string()))?
-            .with_services(
-                Arc::clone(&toc_cache),
-                params_of(&mut links.iter().map(|l| l.0)),
-            );
+            let core = RadioCore::new(d, lane, names_of(&mut links.iter().map(|l| l.0)))
+                .map_err(|e| RuntimeError::Radio(e.to_string()))?
+                .with_services(
+                    Arc::clone(&toc_cache),
+                    params_of(&mut links.iter().map(|l| l.0)),
+                );
             let ports = wiring
                 .radio(d)
                 .ok_or(RuntimeError::Internal("radio ports"))?;
@@ -329,14 +324,9 @@ impl<B: UsbBackend> Daemon<B> {
                 udp_peers.into_iter().map(|p| p.1).collect(),
                 c.radio.link_lost_timeout,
             );
-            let core = RadioCore::new(
-                udp_lane,
-                lane,
-                names_of(&mut uavs.iter().copied()),
-                opts.proto,
-            )
-            .map_err(|e| RuntimeError::Radio(e.to_string()))?
-            .with_services(Arc::clone(&toc_cache), params_of(&mut uavs.iter().copied()));
+            let core = RadioCore::new(udp_lane, lane, names_of(&mut uavs.iter().copied()))
+                .map_err(|e| RuntimeError::Radio(e.to_string()))?
+                .with_services(Arc::clone(&toc_cache), params_of(&mut uavs.iter().copied()));
             let ports = wiring
                 .radio(udp_lane)
                 .ok_or(RuntimeError::Internal("udp ports"))?;
@@ -344,6 +334,14 @@ impl<B: UsbBackend> Daemon<B> {
         };
         let rate = u64::from(c.controller.rate_hz.get());
         let div = |hz: u32| rate.checked_div(u64::from(hz)).unwrap_or(1).max(1);
+        // What each lane can broadcast, as its dongle's firmware says (udp:// cannot).
+        let mut lane_broadcast: Vec<bool> = radios
+            .iter()
+            .map(|r: &RadioShell<DongleLane<B>>| r.core().lane().can_broadcast())
+            .collect();
+        if udp.is_some() {
+            lane_broadcast.push(false);
+        }
         let setup = RunSetup {
             t_zero: now,
             pipeline_start: now,
@@ -366,6 +364,7 @@ impl<B: UsbBackend> Daemon<B> {
                         PoseStreaming::PackedBroadcast => PoseStream::PackedBroadcast,
                         PoseStreaming::Unicast => PoseStream::Unicast,
                     },
+                    lane_broadcast,
                 },
                 link_lost_action: match c.failsafe.link_lost_action {
                     LinkLostAction::Swarm => CoreLinkLost::Swarm,

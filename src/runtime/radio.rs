@@ -58,6 +58,9 @@ pub enum RuntimeRadioError {
 }
 
 /// One lane's radio loop state.
+///
+/// A kill sends every link its own e-stop form (by its CRTP protocol version) and the legacy
+/// form as a broadcast (unicast too on a dongle that cannot broadcast).
 pub struct RadioCore<L: CrtpLink> {
     index: usize,
     lane: L,
@@ -65,7 +68,9 @@ pub struct RadioCore<L: CrtpLink> {
     batch_seen: u64,
     batch: RadioBatch,
     kill_seen: u64,
-    estop: Frame,
+    /// Per link: the unicast e-stop in the form its firmware obeys (the legacy localization
+    /// form, which every firmware since 2020 accepts, until its protocol version is known).
+    estops: Vec<Frame>,
     estop_legacy: Frame,
     local: Vec<LinkStatus>,
     console: Vec<String>,
@@ -88,14 +93,10 @@ impl<L: CrtpLink> std::fmt::Debug for RadioCore<L> {
 
 impl<L: CrtpLink> RadioCore<L> {
     /// Radio lane `index` over `lane`, whose link k flies robot `names[k]`.
-    pub fn new(
-        index: usize,
-        lane: L,
-        names: Vec<String>,
-        proto: ProtocolVersion,
-    ) -> Result<Self, RuntimeRadioError> {
+    pub fn new(index: usize, lane: L, names: Vec<String>) -> Result<Self, RuntimeRadioError> {
         let n = lane.links();
-        let (estop, estop_legacy) = estop_frames(proto).map_err(RuntimeRadioError::Encode)?;
+        let (_, estop_legacy) =
+            estop_frames(ProtocolVersion::LATEST).map_err(RuntimeRadioError::Encode)?;
         Ok(RadioCore {
             index,
             lane,
@@ -103,7 +104,7 @@ impl<L: CrtpLink> RadioCore<L> {
             batch_seen: 0,
             batch: RadioBatch::with_links(n),
             kill_seen: 0,
-            estop,
+            estops: vec![estop_legacy; n],
             estop_legacy,
             local: vec![LinkStatus::default(); n],
             console: vec![String::new(); n],
@@ -164,7 +165,7 @@ impl<L: CrtpLink> RadioCore<L> {
         }
         self.kill_seen = epoch;
         self.counters.kills += 1;
-        if let Err(e) = self.lane.emergency_stop(&self.estop, &self.estop_legacy) {
+        if let Err(e) = self.lane.emergency_stop(&self.estops, &self.estop_legacy) {
             tracing::error!(radio = self.index, error = %e, "emergency stop not queued");
         }
         tracing::warn!(
@@ -325,7 +326,18 @@ impl<L: CrtpLink> RadioCore<L> {
             *was_ok = l.link_ok;
             l.quality = if alive { h.quality } else { 0.0 };
             l.rssi_dbm = h.rssi_dbm;
-            l.proto = self.services.get(k).and_then(|s| s.proto()).map(|p| p.0);
+            let proto = self.services.get(k).and_then(|s| s.proto());
+            if proto.map(|p| p.0) != l.proto {
+                // Its e-stop in the form its firmware obeys (crtp-crazyradio.md §0.4: the
+                // supervisor port only from protocol 12), chosen as cflib chooses it.
+                let form = proto
+                    .and_then(|p| estop_frames(p).ok())
+                    .map_or(self.estop_legacy, |f| f.0);
+                if let Some(e) = self.estops.get_mut(k) {
+                    *e = form;
+                }
+            }
+            l.proto = proto.map(|p| p.0);
         }
         ports.links.publish(&self.local);
     }

@@ -32,7 +32,7 @@ use vicon::{Bodies, Body, BodyName, MocapFrame, Quat};
 use super::cf::nrf::Nrf51;
 use super::cf::{CfConfig, CrtpDevice, EmulatedCrazyflie};
 use super::plant::{AirframeParams, GRAVITY_MPS2};
-use crate::config::{Config, DisturbanceEffect, DongleKind, FaultEffect, ScenarioConfig};
+use crate::config::{Config, DisturbanceEffect, FaultEffect, ScenarioConfig};
 use crate::runtime::lockstep::Participant;
 use crate::runtime::wires::MocapPorts;
 
@@ -147,16 +147,13 @@ pub struct World {
     truth: Arc<Mutex<Vec<Vector3<f64>>>>,
 }
 
+/// The emulated dongle for dongle `sel`: the profile its declared kind and firmware give (the
+/// unkind case when the firmware is not declared: `config::DongleInfo::emulated_model`). The
+/// virtual dongle of robots without a `radio://` URI, and dongles the config does not declare,
+/// are Crazyradio 2.0s on the newest firmware in inline mode.
 fn model_of(c: &Config, sel: Option<&DongleSelector>) -> DongleModel {
-    match sel.and_then(|s| c.radio.dongle(s)) {
-        Some(d) => match (d.kind, d.inline_mode) {
-            (DongleKind::Crazyradio2, true) => DongleModel::CR2_LATEST,
-            (DongleKind::Crazyradio2, false) => DongleModel::Crazyradio2 { minor: 0 },
-            (DongleKind::CrazyradioPa, _) => DongleModel::PaRelease053,
-        },
-        // Undeclared dongles and udp:// robots: a Crazyradio 2.0 in inline mode.
-        None => DongleModel::CR2_LATEST,
-    }
+    sel.and_then(|s| c.radio.dongle(s))
+        .map_or(DongleModel::CR2_LATEST, |d| d.emulated_model())
 }
 
 impl World {
@@ -182,6 +179,7 @@ impl World {
     ) -> Result<Self, WorldError> {
         let scenario = c.scenario.clone().unwrap_or(ScenarioConfig {
             seed: None,
+            firmware: cfsim::profile::FirmwareProfile::default(),
             mocap_rate_hz: 100,
             faults: Vec::new(),
             duration: None,
@@ -226,6 +224,7 @@ impl World {
                         ..Default::default()
                     },
                     start_pos_m: r.initial_position_m,
+                    profile: scenario.firmware,
                     ..CfConfig::default()
                 },
                 now,

@@ -42,7 +42,7 @@ fn r7_udp_link_stays_up_under_a_200_hz_setpoint_stream() {
     let wiring = Wiring::new(&[1]);
     let ports = wiring.radio(0).unwrap();
     let lane = UdpLane::new(vec![link], Duration::from_millis(250));
-    let mut core = RadioCore::new(0, lane, vec!["cf1".into()], ProtocolVersion::LATEST).unwrap();
+    let mut core = RadioCore::new(0, lane, vec!["cf1".into()]).unwrap();
     let clock = SimClock::new();
     let mut batch = RadioBatch::with_links(1);
     let frame = setpoint_frame(&Command::OFF, ProtocolVersion::LATEST).unwrap();

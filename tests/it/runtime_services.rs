@@ -244,7 +244,6 @@ fn udp_links_get_the_same_services() {
     use flockd::runtime::toc_cache::TocCache;
     use flockd::runtime::wires::Wiring;
     use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
-    use radio::crtp::intent::ProtocolVersion;
     use radio::link::udp::UdpLink;
     use radio::link::udp_lane::UdpLane;
     use std::net::{IpAddr, Ipv4Addr};
@@ -265,7 +264,7 @@ fn udp_links_get_the_same_services() {
     .unwrap();
     let link = UdpLink::connect(&server.local_addrs()[0].to_string()).unwrap();
     let lane = UdpLane::new(vec![link], flocktime::Duration::from_millis(250));
-    let mut core = RadioCore::new(0, lane, vec!["cf1".into()], ProtocolVersion::LATEST)
+    let mut core = RadioCore::new(0, lane, vec!["cf1".into()])
         .unwrap()
         .with_services(
             Arc::new(TocCache::new(None)),

@@ -54,6 +54,9 @@ pub struct UplinkConfig {
     pub pose_every: u64,
     /// Pose streaming.
     pub pose: PoseStream,
+    /// Per lane: it can send no-ack broadcasts (a Crazyradio PA before 99.55 and `udp://` peers
+    /// cannot); packed poses go unicast (one external pose per Crazyflie) on a lane that cannot.
+    pub lane_broadcast: Vec<bool>,
 }
 
 /// What one radio lane gets from one control tick. Indices are link indices of that lane.
@@ -310,7 +313,12 @@ impl Uplink {
                 continue;
             }
             let q = attitudes.get(i).map_or(Quat::IDENTITY, crtp_quat);
-            match self.cfg.pose {
+            let broadcast_ok = self.cfg.lane_broadcast.get(r.lane).copied().unwrap_or(true);
+            let mode = match self.cfg.pose {
+                PoseStream::PackedBroadcast if !broadcast_ok => PoseStream::Unicast,
+                m => m,
+            };
+            match mode {
                 PoseStream::Off => {}
                 PoseStream::Unicast => {
                     let p = LocGeneric::ExtPose(ExtPose {
@@ -389,6 +397,7 @@ mod tests {
             setpoint_every: 2,
             pose_every: 1,
             pose,
+            lane_broadcast: vec![true],
         }
     }
 
@@ -465,6 +474,26 @@ mod tests {
         assert_eq!(p.len(), 2 + 28);
         assert_eq!(f32::from_le_bytes(p.bytes()[2..6].try_into().unwrap()), 0.1);
         assert!(b.poses[1].is_none() && b.poses[2].is_none());
+    }
+
+    #[test]
+    fn a_lane_that_cannot_broadcast_gets_unicast_poses() {
+        let mut c = cfg(PoseStream::PackedBroadcast);
+        c.lane_broadcast = vec![false];
+        let mut u = Uplink::new(c).unwrap();
+        let uavs = [rec(0.1, UavStatus::Fresh); 3];
+        u.build(
+            0,
+            Instant::ZERO,
+            0,
+            SetpointMode::Commands,
+            &[Command::default(); 3],
+            &uavs,
+            &[vicon::Quat::IDENTITY; 3],
+        );
+        let b = &u.batches()[0];
+        assert!(b.broadcasts.is_empty());
+        assert!(b.poses.iter().all(|p| p.is_some_and(|f| f.bytes()[1] == 8)));
     }
 
     #[test]

@@ -84,10 +84,11 @@ pub trait CrtpLink {
     fn can_broadcast(&self) -> bool;
     /// Pose broadcasts to every Crazyflie of the lane (replace any unsent ones).
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError>;
-    /// Emergency stop, ahead of everything else: `unicast` to every link, `broadcast` to all (on
-    /// a lane that cannot broadcast, `broadcast` goes unicast to every link too).
-    /// Queued setpoints, poses and params are dropped.
-    fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError>;
+    /// Emergency stop, ahead of everything else: `unicast[k]` to link `k` (each Crazyflie in the
+    /// form its firmware obeys; the first one for links beyond the slice), `broadcast` to all (on
+    /// a lane that cannot broadcast, `broadcast` goes unicast to every link too). Queued
+    /// setpoints, poses and params are dropped.
+    fn emergency_stop(&mut self, unicast: &[Frame], broadcast: &Frame) -> Result<(), LinkError>;
     /// Carry out at most one transfer at `now` and report it.
     fn poll(&mut self, now: Instant) -> Polled;
     /// Link `link`'s state at `now`.
@@ -168,14 +169,14 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
         Ok(())
     }
 
-    fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError> {
-        if !self.can_broadcast() {
-            return self
-                .sched
-                .emergency_stop_unicast(unicast.bytes(), broadcast.bytes());
+    fn emergency_stop(&mut self, unicast: &[Frame], broadcast: &Frame) -> Result<(), LinkError> {
+        if unicast.is_empty() {
+            return Err(LinkError::NoSuchLink(0));
         }
+        let no_broadcast = !self.can_broadcast();
         self.sched
-            .emergency_stop(unicast.bytes(), Some(broadcast.bytes()))
+            .emergency_stop_per_link(unicast, broadcast, no_broadcast);
+        Ok(())
     }
 
     fn poll(&mut self, now: Instant) -> Polled {

@@ -336,6 +336,35 @@ impl Scheduler {
         Ok(())
     }
 
+    /// Emergency stop with a unicast form per link (`unicast[k]` for link `k`, the first one for
+    /// links beyond the slice: each Crazyflie in the form its firmware obeys) and, when given,
+    /// `broadcast` repeated `broadcast_repeats` times. With `broadcast_as_unicast` (a dongle that
+    /// cannot broadcast) the broadcast form goes to every link acked after its own form, unless
+    /// the two are the same. Pending setpoints, poses and params are dropped.
+    pub fn emergency_stop_per_link(
+        &mut self,
+        unicast: &[Frame],
+        broadcast: &Frame,
+        broadcast_as_unicast: bool,
+    ) {
+        let Some(&first) = unicast.first() else {
+            return;
+        };
+        for (k, s) in self.slots.iter_mut().enumerate() {
+            let own = unicast.get(k).copied().unwrap_or(first);
+            s.estop = Some(own);
+            s.estop_next = (broadcast_as_unicast && own != *broadcast).then_some(*broadcast);
+            s.setpoint = None;
+            s.pose = None;
+            s.params.clear();
+        }
+        self.pose_bcast.clear();
+        self.estop_bcast = (!broadcast_as_unicast).then(|| Broadcast {
+            frame: *broadcast,
+            repeats_left: self.cfg.broadcast_repeats.max(1),
+        });
+    }
+
     fn stop_every_link(&mut self, first: Frame, second: Option<Frame>) {
         for s in &mut self.slots {
             s.estop = Some(first);

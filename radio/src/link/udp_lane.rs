@@ -84,12 +84,18 @@ impl CrtpLink for UdpLane {
         Ok(())
     }
 
-    fn emergency_stop(&mut self, unicast: &Frame, broadcast: &Frame) -> Result<(), LinkError> {
+    fn emergency_stop(&mut self, unicast: &[Frame], broadcast: &Frame) -> Result<(), LinkError> {
+        let Some(&first) = unicast.first() else {
+            return Err(LinkError::NoSuchLink(0));
+        };
         for _ in 0..UDP_ESTOP_REPEATS {
             for k in 0..self.peers.len() {
-                // Both forms: the peer's protocol version may not be known.
-                self.send_to(k, unicast.bytes())?;
-                self.send_to(k, broadcast.bytes())?;
+                // Its own form, then the broadcast form (UDP has no broadcast address).
+                let own = unicast.get(k).copied().unwrap_or(first);
+                self.send_to(k, own.bytes())?;
+                if own != *broadcast {
+                    self.send_to(k, broadcast.bytes())?;
+                }
             }
         }
         Ok(())

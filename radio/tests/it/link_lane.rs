@@ -74,7 +74,7 @@ fn r11_pa_053_lane_sends_the_broadcast_estop_unicast() {
     assert_eq!(l.broadcast(&[pose]), Err(LinkError::BroadcastUnsupported));
     let unicast = Frame::new(&[0x9C, 0x03]).unwrap(); // supervisor port 9
     let legacy = Frame::new(&[0x6D, 0x03]).unwrap(); // localization e-stop
-    l.emergency_stop(&unicast, &legacy).unwrap();
+    l.emergency_stop(&[unicast], &legacy).unwrap();
     let estops = pump(&mut l, &clock);
     assert_eq!(
         estops.len(),
@@ -100,7 +100,7 @@ fn r11_a_broadcasting_lane_keeps_broadcasting() {
     l.broadcast(&[pose]).unwrap();
     let unicast = Frame::new(&[0x9C, 0x03]).unwrap();
     let legacy = Frame::new(&[0x6D, 0x03]).unwrap();
-    l.emergency_stop(&unicast, &legacy).unwrap();
+    l.emergency_stop(&[unicast], &legacy).unwrap();
     pump(&mut l, &clock);
     for p in &peers {
         let p = p.lock().unwrap();
