@@ -274,9 +274,12 @@ impl SupervisorState {
     pub fn deck_fault(self) -> bool {
         self.has(Self::DECK_FAULT)
     }
-    /// True when this state forbids a take-off: locked, crashed, or not able to fly.
+    /// True when this state forbids a take-off: locked, crashed, or not able to fly — unless it
+    /// only waits for an arm request (a build that requires arming, can be armed, is not yet:
+    /// the daemon arms it at take-off).
     pub fn blocks_flight(self) -> bool {
-        self.is_locked() || self.is_crashed() || !self.can_fly()
+        let waits_for_arming = self.can_be_armed() && !self.is_armed() && !self.is_auto_armed();
+        self.is_locked() || self.is_crashed() || (!self.can_fly() && !waits_for_arming)
     }
 }
 

@@ -16,8 +16,10 @@
 //! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
 //! version }, `u8` command count, commands ×
 //! `u8` code, `u64` kill epoch, `u8` overrun. "opt" is a `u8` flag then the value (0 if absent).
-//! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 1, then
-//! per tick `u32` byte count and the lanes' encoded batches.
+//! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 2, then
+//! per tick `u32` byte count and the lanes' encoded batches (per lane: `u64` kill epoch, `u8`
+//! links, per link the setpoint, unicast pose and command frames each as `u8` length + bytes,
+//! then `u8` broadcast count and each broadcast as `u8` length + bytes).
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -40,7 +42,7 @@ pub const VERSION: u32 = 2;
 /// Magic of `uplink.bin`.
 pub const UPLINK_MAGIC: &[u8; 14] = b"FLOCKD-UPLINK\0";
 /// Format version of `uplink.bin`.
-pub const UPLINK_VERSION: u32 = 1;
+pub const UPLINK_VERSION: u32 = 2;
 
 fn command_code(c: OperatorCommand) -> u8 {
     match c {

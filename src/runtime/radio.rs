@@ -188,11 +188,12 @@ impl<L: CrtpLink> RadioCore<L> {
         }
         self.counters.batches += 1;
         let mut refused = 0;
-        for (k, (sp, pose)) in self
+        for (k, ((sp, pose), cmd)) in self
             .batch
             .setpoints
             .iter()
             .zip(&self.batch.poses)
+            .zip(&self.batch.commands)
             .enumerate()
         {
             if let Some(f) = sp {
@@ -200,6 +201,9 @@ impl<L: CrtpLink> RadioCore<L> {
             }
             if let Some(f) = pose {
                 refused += u64::from(self.lane.send(k, Class::Pose, f).is_err());
+            }
+            if let Some(f) = cmd {
+                refused += u64::from(self.lane.send(k, Class::Param, f).is_err());
             }
         }
         if !self.batch.broadcasts.is_empty() {

@@ -66,6 +66,7 @@ scenario:
 struct Batch {
     setpoints: Vec<Option<Vec<u8>>>,
     poses: Vec<Option<Vec<u8>>>,
+    commands: Vec<Option<Vec<u8>>>,
     broadcasts: Vec<Vec<u8>>,
 }
 
@@ -101,6 +102,7 @@ fn uplink_ticks(dir: &Path) -> Vec<Vec<Batch>> {
             for _ in 0..links {
                 batch.setpoints.push(frame(&mut t));
                 batch.poses.push(frame(&mut t));
+                batch.commands.push(frame(&mut t));
             }
             let nb = usize::from(take(&mut t, 1)[0]);
             for _ in 0..nb {

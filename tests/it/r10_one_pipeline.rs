@@ -111,7 +111,7 @@ fn pose_items(dir: &Path) -> Vec<Vec<(u8, [i16; 3])>> {
             p += 8; // kill epoch
             let links = bytes[p] as usize;
             p += 1;
-            for _ in 0..2 * links {
+            for _ in 0..3 * links {
                 p += 1 + bytes[p] as usize;
             }
             let nb = bytes[p] as usize;

@@ -15,7 +15,9 @@ pub mod inputs;
 pub mod uplink;
 
 pub use inputs::{FrameHeader, StationInputs};
-pub use uplink::{PoseStream, RadioBatch, Route, SetpointMode, Uplink, UplinkConfig, UplinkError};
+pub use uplink::{
+    OneOff, PoseStream, RadioBatch, Route, SetpointMode, Uplink, UplinkConfig, UplinkError,
+};
 
 use flocktime::Instant;
 
@@ -206,6 +208,10 @@ impl ControlCore {
         let out = self.ground.last_output();
         let state = out.record.state;
         let actions = out.record.actions;
+        let one_off = OneOff {
+            hl_stop: actions.contains(Action::MotorsOff),
+            arm: actions.contains(Action::StartTakeoff),
+        };
         if actions.contains(Action::MotorsOff) {
             self.handover_until = Some(now + HANDOVER);
         }
@@ -222,9 +228,11 @@ impl ControlCore {
             now,
             self.kill_seen,
             mode,
+            one_off,
             out.commands,
             &out.record.uavs,
             self.ground.attitudes(),
+            &self.links,
         );
         let mut kill = false;
         let mut exit = false;

@@ -8,9 +8,10 @@
 
 use crtp::commander::RpytSetpoint;
 use crtp::generic::{MilliVec3, NotifySetpointStop};
-use crtp::intent::{ProtocolVersion, SafetyIntent, SetpointIntent};
+use crtp::intent::{HlIntent, ProtocolVersion, SafetyIntent, SetpointIntent};
 use crtp::localization::{ExtPose, ExtPosePacked, LocGeneric, PackedPoseItem};
 use crtp::quat::{CompressedQuat, Quat};
+use crtp::supervisor::SupervisorState;
 use crtp::{CrtpError, CrtpPacket, Frame};
 use flocktime::Instant;
 
@@ -72,6 +73,9 @@ pub struct RadioBatch {
     pub setpoints: Vec<Option<Frame>>,
     /// A unicast pose packet per link, if due (unicast streaming).
     pub poses: Vec<Option<Frame>>,
+    /// An acked one-off command per link (queued behind setpoints: an HL stop after a
+    /// notify-setpoint-stop, an arm request at take-off).
+    pub commands: Vec<Option<Frame>>,
     /// Pose broadcasts (packed streaming); empty when none are due.
     pub broadcasts: Vec<Frame>,
 }
@@ -85,6 +89,7 @@ impl RadioBatch {
             kill_epoch: 0,
             setpoints: vec![None; links],
             poses: vec![None; links],
+            commands: vec![None; links],
             broadcasts: Vec::with_capacity(links.div_ceil(ExtPosePacked::MAX_ITEMS)),
         }
     }
@@ -93,12 +98,13 @@ impl RadioBatch {
     pub fn is_empty(&self) -> bool {
         self.setpoints.iter().all(Option::is_none)
             && self.poses.iter().all(Option::is_none)
+            && self.commands.iter().all(Option::is_none)
             && self.broadcasts.is_empty()
     }
 
     /// The batch's frames in a canonical byte form (for the run record and replay): per link a
-    /// length byte and the setpoint, a length byte and the unicast pose, then the broadcast
-    /// count and each broadcast with its length. Appends to `out`.
+    /// length byte and the setpoint, a length byte and the unicast pose, a length byte and the
+    /// command, then the broadcast count and each broadcast with its length. Appends to `out`.
     pub fn encode_into(&self, out: &mut Vec<u8>) {
         let put = |out: &mut Vec<u8>, f: Option<&Frame>| match f {
             Some(f) => {
@@ -109,9 +115,10 @@ impl RadioBatch {
         };
         out.extend_from_slice(&self.kill_epoch.to_le_bytes());
         out.push(u8::try_from(self.setpoints.len()).unwrap_or(u8::MAX));
-        for (sp, pose) in self.setpoints.iter().zip(&self.poses) {
+        for ((sp, pose), cmd) in self.setpoints.iter().zip(&self.poses).zip(&self.commands) {
             put(out, sp.as_ref());
             put(out, pose.as_ref());
+            put(out, cmd.as_ref());
         }
         out.push(u8::try_from(self.broadcasts.len()).unwrap_or(u8::MAX));
         for b in &self.broadcasts {
@@ -202,6 +209,22 @@ pub enum SetpointMode {
     Silent,
 }
 
+/// One-off commands this tick, per UAV as its link status says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct OneOff {
+    /// A high-level-commander STOP to every group, right after the handover's first
+    /// notify-setpoint-stop: firmware up to 2023.06 *disables* the HL planner on a low-level
+    /// setpoint, so after the relax it has no setpoint source and the watchdog still locks it;
+    /// a STOP restarts the planner's motors-off output (`crazyflie-firmware@2023.06:
+    /// src/modules/src/commander.c` ~l.89; harmless on later releases, where the planner is
+    /// merely stopped).
+    pub hl_stop: bool,
+    /// An arm request to every UAV whose supervisor says it can be armed and is not (brushless
+    /// Crazyflie 2.1 / Bolt builds; crtp-crazyradio.md §0.9), in the form its protocol version
+    /// takes (supervisor port from 12, platform port before).
+    pub arm: bool,
+}
+
 /// The notify-setpoint-stop frame (port 7 ch 1, the same in every protocol version).
 pub fn notify_stop_frame() -> Result<Frame, CrtpError> {
     CrtpPacket::from_message(&NotifySetpointStop { remain_valid_ms: 0 })?.to_frame()
@@ -266,8 +289,9 @@ impl Uplink {
     }
 
     /// Build tick `tick`'s batches at `now` from the controller's commands (as `mode` says),
-    /// the tick record (the positions it used and each UAV's data health) and each UAV's
-    /// measured attitude.
+    /// the tick record (the positions it used and each UAV's data health), each UAV's measured
+    /// attitude, and the one-off commands due (each UAV's protocol version and supervisor bits
+    /// from its link choose their forms and who needs them).
     #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
@@ -275,9 +299,11 @@ impl Uplink {
         now: Instant,
         kill_epoch: u64,
         mode: SetpointMode,
+        one_off: OneOff,
         commands: &[Command],
         uavs: &[UavRecord],
         attitudes: &[vicon::Quat],
+        links: &[super::LinkStatus],
     ) {
         let due_sp = tick % self.cfg.setpoint_every.max(1) == 0;
         let due_pose = self.cfg.pose != PoseStream::Off && tick % self.cfg.pose_every.max(1) == 0;
@@ -287,6 +313,7 @@ impl Uplink {
             b.kill_epoch = kill_epoch;
             b.setpoints.fill(None);
             b.poses.fill(None);
+            b.commands.fill(None);
             b.broadcasts.clear();
         }
         self.pending.fill(None);
@@ -304,6 +331,26 @@ impl Uplink {
                         SetpointMode::Handover => *slot = Some(self.notify_stop),
                         SetpointMode::Silent => {}
                     }
+                }
+            }
+            let link = links.get(i).copied().unwrap_or_default();
+            let proto = link.proto.map_or(self.cfg.proto, ProtocolVersion);
+            let cmd = if one_off.hl_stop {
+                HlIntent::Stop { group_mask: 0 }.encode(proto).ok()
+            } else if one_off.arm
+                && link.supervisor.is_some_and(|b| {
+                    let s = SupervisorState::new(b);
+                    s.can_be_armed() && !s.is_armed() && !s.is_auto_armed()
+                })
+            {
+                SafetyIntent::Arm(true).encode(proto).ok()
+            } else {
+                None
+            };
+            if let (Some(slot), Some(p)) = (b.commands.get_mut(r.link), cmd) {
+                match p.to_frame() {
+                    Ok(f) => *slot = Some(f),
+                    Err(_) => self.encode_errors += 1,
                 }
             }
             let Some(rec) = uavs.get(i).filter(|u| u.status == UavStatus::Fresh) else {
@@ -424,9 +471,11 @@ mod tests {
             Instant::ZERO,
             0,
             SetpointMode::Commands,
+            OneOff::default(),
             &cmds,
             &uavs,
             &q,
+            &[],
         );
         let b = &u.batches()[0];
         assert!(b.setpoints.iter().all(Option::is_some));
@@ -442,9 +491,11 @@ mod tests {
             Instant::ZERO,
             0,
             SetpointMode::Commands,
+            OneOff::default(),
             &cmds,
             &uavs,
             &q,
+            &[],
         );
         assert!(u.batches()[0].setpoints.iter().all(Option::is_none));
         assert_eq!(u.batches()[0].broadcasts.len(), 2);
@@ -463,9 +514,11 @@ mod tests {
             Instant::ZERO,
             0,
             SetpointMode::Commands,
+            OneOff::default(),
             &[Command::default(); 3],
             &uavs,
             &[vicon::Quat::IDENTITY; 3],
+            &[],
         );
         let b = &u.batches()[0];
         assert!(b.broadcasts.is_empty());
@@ -487,9 +540,11 @@ mod tests {
             Instant::ZERO,
             0,
             SetpointMode::Commands,
+            OneOff::default(),
             &[Command::default(); 3],
             &uavs,
             &[vicon::Quat::IDENTITY; 3],
+            &[],
         );
         let b = &u.batches()[0];
         assert!(b.broadcasts.is_empty());
@@ -517,16 +572,95 @@ mod tests {
             Instant::ZERO,
             0,
             SetpointMode::Handover,
+            OneOff::default(),
             &cmds,
             &uavs,
             &q,
+            &[],
         );
         for sp in &u.batches()[0].setpoints {
             // cflib's send_notify_setpoint_stop(0): 7D 00 00 00 00 00 (crtp-crazyradio.md §8 row 12).
             assert_eq!(sp.unwrap().bytes(), &[0x7D, 0, 0, 0, 0, 0]);
         }
-        u.build(2, Instant::ZERO, 0, SetpointMode::Silent, &cmds, &uavs, &q);
+        u.build(
+            2,
+            Instant::ZERO,
+            0,
+            SetpointMode::Silent,
+            OneOff::default(),
+            &cmds,
+            &uavs,
+            &q,
+            &[],
+        );
         assert!(u.batches()[0].is_empty());
+    }
+
+    #[test]
+    fn one_offs_take_each_crazyflies_form_and_only_who_needs_them() {
+        use super::super::LinkStatus;
+        let mut u = Uplink::new(cfg(PoseStream::Off)).unwrap();
+        let cmds = [Command::default(); 3];
+        let uavs = [rec(0.1, UavStatus::Fresh); 3];
+        let q = [vicon::Quat::IDENTITY; 3];
+        let disarmed = SupervisorState::CAN_BE_ARMED;
+        let auto = SupervisorState::CAN_BE_ARMED | SupervisorState::AUTO_ARMED;
+        let links = [
+            LinkStatus {
+                proto: Some(12),
+                supervisor: Some(disarmed),
+                ..LinkStatus::default()
+            },
+            LinkStatus {
+                proto: Some(10),
+                supervisor: Some(disarmed),
+                ..LinkStatus::default()
+            },
+            LinkStatus {
+                proto: Some(12),
+                supervisor: Some(auto),
+                ..LinkStatus::default()
+            },
+        ];
+        let arm = OneOff {
+            arm: true,
+            ..OneOff::default()
+        };
+        u.build(
+            0,
+            Instant::ZERO,
+            0,
+            SetpointMode::Commands,
+            arm,
+            &cmds,
+            &uavs,
+            &q,
+            &links,
+        );
+        let c = &u.batches()[0].commands;
+        // Supervisor port 9 ch 1 [01][01] from protocol 12, platform port 13 ch 0 below.
+        assert_eq!(c[0].unwrap().bytes(), &[0x9D, 1, 1]);
+        assert_eq!(c[1].unwrap().bytes(), &[0xDC, 1, 1]);
+        assert!(c[2].is_none(), "an auto-armed Crazyflie needs no arming");
+        let stop = OneOff {
+            hl_stop: true,
+            ..OneOff::default()
+        };
+        u.build(
+            1,
+            Instant::ZERO,
+            0,
+            SetpointMode::Handover,
+            stop,
+            &cmds,
+            &uavs,
+            &q,
+            &links,
+        );
+        for c in &u.batches()[0].commands {
+            // HL STOP to every group: port 8 [03][00].
+            assert_eq!(c.unwrap().bytes(), &[0x8C, 3, 0]);
+        }
     }
 
     #[test]
