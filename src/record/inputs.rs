@@ -14,7 +14,7 @@
 //! `u8` name length, name, 3 × `f64` position, 4 × `f64` quaternion w x y z, `u8` occluded } },
 //! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor, has protocol),
 //! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
-//! version }, `u8` command count, commands ×
+//! version, `u32` ms since it last answered }, `u8` command count, commands ×
 //! `u8` code, `u64` kill epoch, `u8` overrun. "opt" is a `u8` flag then the value (0 if absent).
 //! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 2, then
 //! per tick `u32` byte count and the lanes' encoded batches (per lane: `u64` kill epoch, `u8`
@@ -462,6 +462,7 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
         o.u16(l.supervisor.unwrap_or(0));
         o.u32(l.estops_acked);
         o.u8(l.proto.unwrap_or(0));
+        o.u32(l.silent_ms);
     }
     o.u8(u8::try_from(t.commands.len()).unwrap_or(u8::MAX));
     for c in &t.commands {
@@ -621,9 +622,11 @@ impl InputsReader {
                 supervisor: (flags & 16 != 0).then_some(sup),
                 estops_acked: self.r.u32()?,
                 proto: None,
+                silent_ms: 0,
             };
             let proto = self.r.u8()?;
             l.proto = (flags & 32 != 0).then_some(proto);
+            l.silent_ms = self.r.u32()?;
         }
         let nc = self.r.u8()?;
         out.commands.clear();

@@ -62,6 +62,14 @@ pub struct RunRecorder {
     ds: Vec<Series>,
     rows: u64,
     protos: Vec<Option<u8>>,
+    link_state: Vec<LinkState>,
+}
+
+/// What the recorder remembers of one UAV's link between ticks.
+#[derive(Debug, Clone, Copy, Default)]
+struct LinkState {
+    ok: bool,
+    lost_at: Option<f64>,
 }
 
 impl RunRecorder {
@@ -111,6 +119,7 @@ impl RunRecorder {
             last_plot_s: f64::NEG_INFINITY,
             rows: 0,
             protos: vec![None; meta.names.len()],
+            link_state: vec![LinkState::default(); meta.names.len()],
             dir: dir.to_path_buf(),
             meta,
         })
@@ -153,10 +162,12 @@ impl RunRecorder {
         let t_s = rel_s(rec.now, self.meta.t0);
         self.inputs.write_encoded(inputs, uplink)?;
         for (i, l) in links.iter().enumerate() {
+            self.link_events(t_s, i, l)?;
             let Some(known) = self.protos.get_mut(i) else {
                 continue;
             };
-            if l.proto != *known {
+            // Remember the last known version (a reconnect asks it again: None for a while).
+            if l.proto.is_some() && l.proto != *known {
                 *known = l.proto;
                 if let Some(v) = l.proto {
                     let uav = self.meta.names.get(i).map_or("?", String::as_str);
@@ -226,6 +237,47 @@ impl RunRecorder {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// `link_lost` / `link_restored` events for UAV `i` (only after it was connected once), the
+    /// silence timed from its last answer. A Crazyflie on firmware up to 2023.02 (CRTP protocol
+    /// ≤ 5) whose link was gone for 500 ms or more has re-engaged its thrust lock: it ignores
+    /// thrust until it gets a zero-thrust setpoint again, so it falls even though the link is back
+    /// (`crazyflie-firmware@2023.02:src/modules/src/commander.c` ~l.101-126; protocol notes §0.2).
+    fn link_events(&mut self, t_s: f64, i: usize, l: &LinkStatus) -> Result<(), RecordError> {
+        let Some(state) = self.link_state.get_mut(i) else {
+            return Ok(());
+        };
+        let uav = self.meta.names.get(i).map_or("?", String::as_str);
+        match (state.ok, l.link_ok) {
+            (true, false) => {
+                // The Crazyflie went silent `silent_ms` before the loss was declared.
+                let silent_s = f64::from(l.silent_ms) / 1000.0;
+                state.lost_at = Some(t_s - silent_s);
+                self.events.write(
+                    t_s,
+                    "link_lost",
+                    json!({"uav": uav, "quality": l.quality, "silent_s": silent_s}),
+                )?;
+            }
+            (false, true) if l.connected => {
+                if let Some(lost) = state.lost_at.take() {
+                    let gone_s = t_s - lost;
+                    let proto = self.protos.get(i).copied().flatten().or(l.proto);
+                    let relocked = proto.is_some_and(|p| p <= 5) && gone_s >= 0.5;
+                    let mut v = json!({"uav": uav, "silent_for_s": gone_s});
+                    if relocked {
+                        if let Some(m) = v.as_object_mut() {
+                            m.insert("thrust_relocked".into(), json!("firmware <= 2023.02 re-engages its thrust lock after 500 ms without setpoints: it ignores thrust until a zero-thrust setpoint, so it falls"));
+                        }
+                    }
+                    self.events.write(t_s, "link_restored", v)?;
+                }
+            }
+            _ => {}
+        }
+        state.ok = l.link_ok;
         Ok(())
     }
 

@@ -144,6 +144,11 @@ impl<L: CrtpLink> RadioCore<L> {
         &mut self.lane
     }
 
+    /// The lane back.
+    pub fn into_lane(self) -> L {
+        self.lane
+    }
+
     /// Counters.
     pub fn counters(&self) -> RadioCounters {
         self.counters
@@ -330,6 +335,7 @@ impl<L: CrtpLink> RadioCore<L> {
             *was_ok = l.link_ok;
             l.quality = if alive { h.quality } else { 0.0 };
             l.rssi_dbm = h.rssi_dbm;
+            l.silent_ms = u32::try_from(h.silent.as_millis()).unwrap_or(u32::MAX);
             let proto = self.services.get(k).and_then(|s| s.proto());
             if proto.map(|p| p.0) != l.proto {
                 // Its e-stop in the form its firmware obeys (crtp-crazyradio.md §0.4: the
@@ -403,6 +409,11 @@ impl<L: CrtpLink> RadioShell<L> {
     /// Its clock.
     pub fn clock(&self) -> &Arc<dyn Clock> {
         &self.clock
+    }
+
+    /// The core back.
+    pub fn into_core(self) -> RadioCore<L> {
+        self.core
     }
 
     /// After a stop: keep servicing for up to 50 ms so the last setpoints go out.

@@ -5,6 +5,7 @@
 pub mod realtime;
 pub mod run;
 pub mod serve;
+pub mod session;
 pub mod world;
 
 pub use cfsim as cf;

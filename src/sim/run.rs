@@ -8,12 +8,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-use flocktime::{Clock, Duration, Instant, SimClock};
+use flocktime::{Duration, Instant};
 use nalgebra::Vector3;
-use radio::uri::{DongleSelector, Uri};
+
 use serde_json::json;
 
-use super::world::{World, WorldError};
 use crate::config::{Config, DisturbanceEffect};
 use crate::mission::Action;
 use crate::record::run::{RunMeta, RunRecorder};
@@ -22,7 +21,9 @@ use crate::record::RecordError;
 use crate::runtime::lockstep::LockStep;
 use crate::runtime::recorder::{RecordSink, TickView};
 use crate::runtime::vtime::VirtualTime;
-use crate::runtime::{Daemon, DaemonOptions, RuntimeError};
+use crate::runtime::{DaemonOptions, RuntimeError};
+
+pub use super::session::{sim_config, SimError};
 
 /// Default scenario length when the config gives none, s.
 pub const DEFAULT_DURATION_S: f64 = 35.0;
@@ -54,20 +55,6 @@ pub enum SimDriver {
     /// The live daemon's own thread bodies on OS threads, one step at a time in virtual time
     /// (`runtime::vtime`): slower, and step for step the same as [`SimDriver::LockStep`].
     Threads,
-}
-
-/// Why a run failed.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    /// The world could not be built.
-    #[error("world: {0}")]
-    World(#[from] WorldError),
-    /// The daemon could not be built.
-    #[error("daemon: {0}")]
-    Daemon(#[from] RuntimeError),
-    /// The run folder could not be written.
-    #[error("recording: {0}")]
-    Record(#[from] RecordError),
 }
 
 /// What a run produced.
@@ -113,34 +100,6 @@ pub fn push_window(c: &Config) -> Option<PushWindow> {
                 end_s: (d.at + d.duration).as_secs_f64(),
             })
     })
-}
-
-/// The config the simulator flies: `c` with every robot that has no `radio://` URI moved onto
-/// one virtual Crazyradio 2.0 (the first dongle index no robot uses), channel 80 at 2M, address
-/// `E7E7E7E7` + its number — the simulated world has dongles, not sockets.
-pub fn sim_config(c: &Config) -> Config {
-    let mut s = c.clone();
-    let used: Vec<DongleSelector> = s
-        .robots
-        .iter()
-        .filter_map(|r| match &r.uri {
-            Uri::Radio(u) => Some(u.dongle),
-            _ => None,
-        })
-        .collect();
-    let virt = (0..=u8::MAX)
-        .find(|i| !used.contains(&DongleSelector::Index(*i)))
-        .unwrap_or(u8::MAX);
-    for (i, r) in s.robots.iter_mut().enumerate() {
-        if matches!(r.uri, Uri::Radio(_)) {
-            continue;
-        }
-        let id = u8::try_from(i + 1).unwrap_or(u8::MAX);
-        if let Ok(u) = Uri::parse(&format!("radio://{virt}/80/2M/E7E7E7E7{id:02X}")) {
-            r.uri = u;
-        }
-    }
-    s
 }
 
 /// The run folder writer as the control shell's record sink: every tick into `ticks.csv`,
@@ -217,23 +176,13 @@ pub fn run(
         .clone()
         .unwrap_or_else(|| c.recording.out_dir.join(format!("{name}-seed{seed}")));
 
-    let sc = sim_config(c);
-    let mut world = World::new(&sc, seed, t0)?;
-    let clock = SimClock::new();
-    let mut lane_clocks = Vec::new();
-    let mut dongles = Vec::new();
-    for (sel, radio, lane_clock) in world.take_dongles() {
-        let Some(sel) = sel else { continue };
-        lane_clocks.push(lane_clock.clone());
-        dongles.push((sel, radio, Arc::new(lane_clock) as Arc<dyn Clock>));
-    }
     let dopts = DaemonOptions {
         quality: Some(quality_config(c)),
         script_start: Some(t0),
         ..DaemonOptions::default()
     };
-    let mut daemon =
-        Daemon::build_with_lane_clocks(&sc, Arc::new(clock.clone()), dongles, None, &dopts)?;
+    let (mut world, mut daemon, clock, lane_clocks, _) =
+        super::session::build(c, seed, t0, &dopts)?;
     let meta = RunMeta {
         push: push_window(c),
         title: name.to_owned(),

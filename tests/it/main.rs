@@ -14,6 +14,7 @@ mod layout;
 mod operator_socket;
 mod operator_tmux;
 mod r10_one_pipeline;
+mod r11_matrix;
 mod r7_udp_poll;
 mod runtime_faults;
 mod runtime_services;

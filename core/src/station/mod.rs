@@ -28,6 +28,11 @@ use crate::pipeline::{preflight_reasons, GroundStation, TickInputsRecord, UavHea
 /// Most operator commands one tick takes (more wait for the next tick).
 pub const MAX_COMMANDS_PER_TICK: usize = 16;
 
+/// During the first part of a take-off, arm requests go out this long…
+pub const ARMING_WINDOW: flocktime::Duration = flocktime::Duration::from_millis(500);
+/// …this often (to every Crazyflie whose build requires arming; see `uplink::OneOff::arm`).
+pub const ARMING_REPEAT: flocktime::Duration = flocktime::Duration::from_millis(100);
+
 /// How long after a flight ends (motors off) notify-setpoint-stop is sent, and an exit the
 /// mission asks for is held back: long enough for a lossy link to deliver it many times.
 pub const HANDOVER: flocktime::Duration = flocktime::Duration::from_millis(500);
@@ -51,6 +56,8 @@ pub struct LinkStatus {
     pub estops_acked: u32,
     /// Its CRTP protocol version, once it answered the version request at connect.
     pub proto: Option<u8>,
+    /// Time since it last answered, ms (saturating).
+    pub silent_ms: u32,
 }
 
 /// Who lands when one UAV's link is lost in flight.
@@ -124,6 +131,10 @@ pub struct ControlCore {
     handover_until: Option<Instant>,
     /// The mission asked to exit during a handover.
     exit_deferred: bool,
+    /// Arm requests go out until then (the first part of a take-off)…
+    arm_until: Option<Instant>,
+    /// …every [`ARMING_REPEAT`], next at this time.
+    next_arm: Instant,
 }
 
 impl std::fmt::Debug for ControlCore {
@@ -153,6 +164,8 @@ impl ControlCore {
             frames_seen: 0,
             handover_until: None,
             exit_deferred: false,
+            arm_until: None,
+            next_arm: Instant::ZERO,
             cfg,
         })
     }
@@ -208,9 +221,19 @@ impl ControlCore {
         let out = self.ground.last_output();
         let state = out.record.state;
         let actions = out.record.actions;
+        if actions.contains(Action::StartTakeoff) {
+            self.arm_until = Some(now + ARMING_WINDOW);
+            self.next_arm = now;
+        }
+        let arm = state == MissionState::TakingOff
+            && self.arm_until.is_some_and(|t| now < t)
+            && now >= self.next_arm;
+        if arm {
+            self.next_arm = now + ARMING_REPEAT;
+        }
         let one_off = OneOff {
             hl_stop: actions.contains(Action::MotorsOff),
-            arm: actions.contains(Action::StartTakeoff),
+            arm,
         };
         if actions.contains(Action::MotorsOff) {
             self.handover_until = Some(now + HANDOVER);

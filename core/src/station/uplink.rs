@@ -219,9 +219,12 @@ pub struct OneOff {
     /// src/modules/src/commander.c` ~l.89; harmless on later releases, where the planner is
     /// merely stopped).
     pub hl_stop: bool,
-    /// An arm request to every UAV whose supervisor says it can be armed and is not (brushless
-    /// Crazyflie 2.1 / Bolt builds; crtp-crazyradio.md §0.9), in the form its protocol version
-    /// takes (supervisor port from 12, platform port before).
+    /// An arm request to every UAV whose build requires arming (supervisor bit 2, auto-armed,
+    /// clear: brushless Crazyflie 2.1 / Bolt; crtp-crazyradio.md §0.9) or whose supervisor state
+    /// is not known yet (its telemetry block may still be starting; an auto-armed build ignores
+    /// the request), whatever its armed bit says (telemetry is up to 100 ms old, and a landed
+    /// Crazyflie disarms itself 3 s after touchdown), in the form its protocol version takes
+    /// (supervisor port from 12, platform port before).
     pub arm: bool,
 }
 
@@ -338,10 +341,9 @@ impl Uplink {
             let cmd = if one_off.hl_stop {
                 HlIntent::Stop { group_mask: 0 }.encode(proto).ok()
             } else if one_off.arm
-                && link.supervisor.is_some_and(|b| {
-                    let s = SupervisorState::new(b);
-                    s.can_be_armed() && !s.is_armed() && !s.is_auto_armed()
-                })
+                && link
+                    .supervisor
+                    .map_or(true, |b| !SupervisorState::new(b).is_auto_armed())
             {
                 SafetyIntent::Arm(true).encode(proto).ok()
             } else {
@@ -642,6 +644,25 @@ mod tests {
         assert_eq!(c[0].unwrap().bytes(), &[0x9D, 1, 1]);
         assert_eq!(c[1].unwrap().bytes(), &[0xDC, 1, 1]);
         assert!(c[2].is_none(), "an auto-armed Crazyflie needs no arming");
+        // Already armed, but not auto-armed: asked again (its bit may be stale).
+        let armed = SupervisorState::CAN_FLY | SupervisorState::IS_ARMED;
+        let links2 = [LinkStatus {
+            proto: Some(12),
+            supervisor: Some(armed),
+            ..LinkStatus::default()
+        }; 3];
+        u.build(
+            0,
+            Instant::ZERO,
+            0,
+            SetpointMode::Commands,
+            arm,
+            &cmds,
+            &uavs,
+            &q,
+            &links2,
+        );
+        assert!(u.batches()[0].commands.iter().all(Option::is_some));
         let stop = OneOff {
             hl_stop: true,
             ..OneOff::default()

@@ -66,6 +66,8 @@ pub struct LinkReport {
     pub quality: f32,
     /// Mean RSSI of recent acks, dBm.
     pub rssi_dbm: Option<f32>,
+    /// Time since the Crazyflie last answered (an ack, or a datagram over UDP).
+    pub silent: flocktime::Duration,
     /// USB resynchronisations of the lane's dongle since open (stale replies discarded after
     /// bulk timeouts, `Crazyradio::resyncs`); the same for every link of the lane, 0 over UDP.
     pub usb_resyncs: u64,
@@ -140,6 +142,12 @@ impl<B: UsbBackend> DongleLane<B> {
     /// The scheduler.
     pub fn scheduler(&self) -> &Scheduler {
         &self.sched
+    }
+
+    /// The driver back (the lane's links and queues are dropped), e.g. to start a new daemon on
+    /// the same dongle.
+    pub fn into_radio(self) -> Crazyradio<B> {
+        self.radio
     }
 }
 
@@ -223,6 +231,7 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
             lost: !self.alive || h.lost,
             quality: if self.alive { h.quality } else { 0.0 },
             rssi_dbm: h.rssi_dbm,
+            silent: h.since_last_ack,
             usb_resyncs: self.radio.resyncs(),
         }
     }

@@ -150,6 +150,7 @@ impl CrtpLink for UdpLane {
             lost: !alive,
             quality: if alive { 1.0 } else { 0.0 },
             rssi_dbm: None,
+            silent: rx.map_or(Duration::ZERO, |t| now - t),
             usb_resyncs: 0,
         }
     }
