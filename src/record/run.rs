@@ -42,8 +42,14 @@ pub fn rel_s(t: flocktime::Instant, t0: flocktime::Instant) -> f64 {
     d as f64 * 1e-6
 }
 
-/// Plot samples are kept at most this often, s (plots need no more than 50 Hz).
+/// Plot samples are kept at most this often at first, s (plots need no more than 50 Hz).
 const PLOT_EVERY_S: f64 = 0.02;
+
+/// Plot points kept per series: when a series fills, every other point is dropped and the
+/// sampling interval doubles, so a daemon left running for hours holds a bounded plot (≤ 16 Ki
+/// points per series, ~256 KiB) that still spans the whole run. A paper flight (36 s at 50 Hz,
+/// 1800 points) is never decimated.
+pub const MAX_PLOT_POINTS: usize = 16 * 1024;
 
 /// Writes one run folder.
 pub struct RunRecorder {
@@ -56,6 +62,7 @@ pub struct RunRecorder {
     summary: SummaryAcc,
     last_state: Option<MissionState>,
     last_plot_s: f64,
+    plot_every_s: f64,
     xs: Vec<Series>,
     ys: Vec<Series>,
     zs: Vec<Series>,
@@ -117,6 +124,7 @@ impl RunRecorder {
             ds,
             last_state: None,
             last_plot_s: f64::NEG_INFINITY,
+            plot_every_s: PLOT_EVERY_S,
             rows: 0,
             protos: vec![None; meta.names.len()],
             link_state: vec![LinkState::default(); meta.names.len()],
@@ -186,9 +194,10 @@ impl RunRecorder {
             self.events
                 .write(t_s, "action", json!({"action": format!("{a:?}")}))?;
         }
-        let plot = t_s - self.last_plot_s >= PLOT_EVERY_S - 1e-9;
+        let plot = t_s - self.last_plot_s >= self.plot_every_s - 1e-9;
         if plot {
             self.last_plot_s = t_s;
+            self.thin_plots_if_full();
         }
         let consensus = rec.state == MissionState::Consensus;
         for (i, u) in rec.uavs.iter().enumerate() {
@@ -238,6 +247,53 @@ impl RunRecorder {
             }
         }
         Ok(())
+    }
+
+    /// Halve every plot series and double the sampling interval once a series is full.
+    fn thin_plots_if_full(&mut self) {
+        let full = self
+            .xs
+            .iter()
+            .chain(&self.ds)
+            .any(|s| s.points.len() >= MAX_PLOT_POINTS);
+        if !full {
+            return;
+        }
+        for s in self
+            .xs
+            .iter_mut()
+            .chain(&mut self.ys)
+            .chain(&mut self.zs)
+            .chain(&mut self.ds)
+        {
+            let mut k = 0usize;
+            s.points.retain(|_| {
+                k += 1;
+                k % 2 == 1
+            });
+        }
+        self.plot_every_s *= 2.0;
+    }
+
+    /// The first and last plot sample times, s (NaN when there are none).
+    pub fn plot_span_s(&self) -> (f64, f64) {
+        self.xs.first().map_or((f64::NAN, f64::NAN), |s| {
+            (
+                s.points.first().map_or(f64::NAN, |p| p.0),
+                s.points.last().map_or(f64::NAN, |p| p.0),
+            )
+        })
+    }
+
+    /// Plot points held now (all series), for the memory test.
+    pub fn plot_points(&self) -> usize {
+        self.xs
+            .iter()
+            .chain(&self.ys)
+            .chain(&self.zs)
+            .chain(&self.ds)
+            .map(|s| s.points.len())
+            .sum()
     }
 
     /// `link_lost` / `link_restored` events for UAV `i` (only after it was connected once), the

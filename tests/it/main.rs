@@ -16,6 +16,7 @@ mod operator_tmux;
 mod r10_one_pipeline;
 mod r11_matrix;
 mod r7_udp_poll;
+mod recorder_bounds;
 mod runtime_faults;
 mod runtime_services;
 mod runtime_support;

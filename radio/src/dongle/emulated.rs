@@ -34,6 +34,10 @@ struct InPacket {
     late: bool,
 }
 
+/// The most control transfers [`EmulatedCrazyradio::control_history`] keeps (the older half is
+/// dropped when it fills).
+pub const CONTROL_HISTORY_CAP: usize = 4096;
+
 /// The emulated dongle. Build it, add peers, then hand it to `Crazyradio::open`.
 pub struct EmulatedCrazyradio {
     model: DongleModel,
@@ -68,7 +72,8 @@ pub struct EmulatedCrazyradio {
     log: TransferLog,
     last_us: u64,
     last_out: Vec<u8>,
-    /// Every accepted control transfer (request, value, index, data), for tests.
+    /// Accepted control transfers (request, value, index, data), oldest first, for tests: the
+    /// newest [`CONTROL_HISTORY_CAP`] at most (a long `flockd run --emulated` must not grow).
     pub control_history: Vec<(u8, u16, u16, Vec<u8>)>,
 }
 
@@ -705,6 +710,9 @@ impl EmulatedCrazyradio {
             }
             request::CR2_PACKET_LOSS_SIM if self.model == DongleModel::PaMaster9955 => {}
             _ => return Err(Self::stall(op)),
+        }
+        if self.control_history.len() >= CONTROL_HISTORY_CAP {
+            self.control_history.drain(..CONTROL_HISTORY_CAP / 2);
         }
         self.control_history
             .push((req, value, index, data.to_vec()));
