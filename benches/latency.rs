@@ -9,8 +9,13 @@
 //! * CPU (% of one core) and RSS of a `flockd run --emulated --headless` process at N = 3 over
 //!   `SOAK_S` seconds (default 60; the issue asks for 600).
 //!
-//! The emulated dongle answers instantly, so the latency is the daemon's software path only;
-//! a real Crazyradio 2.0 adds ≈0.35 ms per bulk OUT (protocol notes §7.4). Run with
+//! The emulated dongle answers instantly, but the Crazyflie emulation behind it (`cfsim`: nRF51,
+//! CRTP services, firmware) runs inside each USB call on the radio thread; the bench reports the
+//! latency as measured and net of the time spent inside the emulated USB calls since the frame
+//! arrived (the daemon's own software path). A real Crazyradio 2.0 adds ≈0.35 ms per bulk OUT
+//! (protocol notes §7.4). The daemon sends no setpoints on the ground, so each case connects,
+//! takes off (the fake Vicon raises the bodies to 0.7 m) and measures in flight; loop statistics
+//! restart 0.5 s after take-off. Run with
 //! `cargo bench -p flockd --bench latency` (env `RUN_S` seconds per case, default 8).
 #![allow(
     clippy::unwrap_used,
@@ -24,17 +29,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use cfsim::nrf::Nrf51;
 use flockd::config::Config;
+use flockd::mission::OperatorCommand;
 use flockd::runtime::stats::Histogram;
 use flockd::runtime::{Daemon, DaemonOptions, Trigger};
 use flocktime::SystemClock;
 use radio::dongle::usb::{DeviceDescriptor, UsbBackend, UsbError};
 use radio::dongle::wire::INLINE_OUT_HEADER_LEN;
-use radio::dongle::{
-    Crazyradio, DongleModel, DriverConfig, EmulatedCrazyradio, LinkModel, RateCode,
-};
-use radio::uri::DongleSelector;
+use radio::dongle::{Crazyradio, DriverConfig, EmulatedCrazyradio};
 
 /// Crazyflies per emulated dongle.
 const PER_DONGLE: usize = 5;
@@ -46,6 +48,10 @@ struct Probe {
     n: usize,
     first: Option<Histogram>,
     last: Option<Histogram>,
+    /// Time spent inside the emulated dongle (and the Crazyflie emulation behind it) since `rx`.
+    emu_us: u64,
+    first_net: Option<Histogram>,
+    last_net: Option<Histogram>,
 }
 
 type SharedProbe = Arc<Mutex<Probe>>;
@@ -53,6 +59,20 @@ type SharedProbe = Arc<Mutex<Probe>>;
 struct Timed {
     inner: EmulatedCrazyradio,
     probe: SharedProbe,
+}
+
+impl Timed {
+    /// Run `f` on the emulated dongle, charging its duration to the probe's emulator time.
+    fn emu<R>(&mut self, f: impl FnOnce(&mut EmulatedCrazyradio) -> R) -> R {
+        let t = Instant::now();
+        let r = f(&mut self.inner);
+        let us = t.elapsed().as_micros() as u64;
+        let mut p = self.probe.lock().unwrap();
+        if p.rx.is_some() {
+            p.emu_us += us;
+        }
+        r
+    }
 }
 
 impl UsbBackend for Timed {
@@ -67,7 +87,7 @@ impl UsbBackend for Timed {
         d: &[u8],
         t: Duration,
     ) -> Result<(), UsbError> {
-        self.inner.control_out(r, v, i, d, t)
+        self.emu(|e| e.control_out(r, v, i, d, t))
     }
     fn control_in(
         &mut self,
@@ -77,7 +97,7 @@ impl UsbBackend for Timed {
         b: &mut [u8],
         t: Duration,
     ) -> Result<usize, UsbError> {
-        self.inner.control_in(r, v, i, b, t)
+        self.emu(|e| e.control_in(r, v, i, b, t))
     }
     fn bulk_out(&mut self, data: &[u8], t: Duration) -> Result<usize, UsbError> {
         let now = Instant::now();
@@ -90,19 +110,22 @@ impl UsbBackend for Timed {
             if let Some(rx) = p.rx {
                 p.seen += 1;
                 let us = (now - rx).as_micros() as u64;
+                let net = us.saturating_sub(p.emu_us);
                 if p.seen == 1 {
                     p.first.as_mut().unwrap().record(us);
+                    p.first_net.as_mut().unwrap().record(net);
                 }
                 if p.seen == p.n {
                     p.last.as_mut().unwrap().record(us);
+                    p.last_net.as_mut().unwrap().record(net);
                     p.rx = None;
                 }
             }
         }
-        self.inner.bulk_out(data, t)
+        self.emu(|e| e.bulk_out(data, t))
     }
     fn bulk_in(&mut self, b: &mut [u8], t: Duration) -> Result<usize, UsbError> {
-        self.inner.bulk_in(b, t)
+        self.emu(|e| e.bulk_in(b, t))
     }
 }
 
@@ -126,6 +149,7 @@ impl vicon::MocapSource for TimedSource {
                 let mut p = self.probe.lock().unwrap();
                 p.rx = Some(Instant::now());
                 p.seen = 0;
+                p.emu_us = 0;
             }
         }
         Ok(r)
@@ -175,10 +199,13 @@ fn config(n: usize) -> Config {
 struct CaseResult {
     first: Histogram,
     last: Histogram,
+    first_net: Histogram,
+    last_net: Histogram,
     jitter_p99_us: u64,
     jitter_max_us: u64,
     misses: u64,
     frames: u64,
+    state: &'static str,
 }
 
 fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
@@ -187,35 +214,25 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
         n,
         first: Some(Histogram::new(20_000)),
         last: Some(Histogram::new(20_000)),
+        first_net: Some(Histogram::new(20_000)),
+        last_net: Some(Histogram::new(20_000)),
         ..Probe::default()
     }));
-    let mut dongles = Vec::new();
-    for d in 0..n.div_ceil(PER_DONGLE) {
-        let mut emu = EmulatedCrazyradio::new(
-            DongleModel::CR2_LATEST,
-            flocktime::SimClock::new(),
-            d as u64 + 1,
-        );
-        for i in (d * PER_DONGLE)..((d + 1) * PER_DONGLE).min(n) {
-            emu.add_peer(
-                Box::new(Nrf51::recording(
-                    80,
-                    RateCode::R2M,
-                    [0xE7, 0xE7, 0xE7, 0xE7, 0x10 + i as u8],
-                )),
-                LinkModel::PERFECT,
-            );
-        }
-        let radio = Crazyradio::open(
-            Timed {
+    // The `flockd run --emulated` dongles (cfsim Crazyflies: the connect handshake, TOCs and
+    // battery log answer, so preflight passes), each behind the timestamping wrapper.
+    let dongles: Vec<_> = flockd::runtime::emulated::emulated_radios(&c, 1)
+        .into_iter()
+        .map(|(sel, emu)| {
+            let timed = Timed {
                 inner: emu,
                 probe: Arc::clone(&probe),
-            },
-            DriverConfig::default(),
-        )
-        .unwrap();
-        dongles.push((DongleSelector::Index(d as u8), radio));
-    }
+            };
+            (
+                sel,
+                Crazyradio::open(timed, DriverConfig::default()).unwrap(),
+            )
+        })
+        .collect();
     let clock = SystemClock::new();
     let src = vicon::udp::source::UdpObjectSource::bind(
         vicon::udp::source::UdpSourceConfig {
@@ -242,6 +259,8 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
     // Fake Vicon: 200 Hz on absolute deadlines.
     let stop = Arc::new(AtomicBool::new(false));
     let st = Arc::clone(&stop);
+    let climbing = Arc::new(AtomicBool::new(false));
+    let cl = Arc::clone(&climbing);
     let names: Vec<String> = c.robots.iter().map(|r| r.mocap_name.clone()).collect();
     let pos: Vec<[f64; 3]> = c
         .robots
@@ -259,15 +278,21 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
         let t0 = Instant::now();
         let mut buf = [0u8; vicon::udp::wire::MAX_DATAGRAM_LEN];
         let mut k = 0u32;
+        let mut z_mm = 0.0f64;
         while !st.load(Ordering::SeqCst) {
             k += 1;
             let d = f64::from(k % 7) * 0.1;
+            // After take-off the bodies rise at 0.4 m/s to 0.7 m and hover there, so the
+            // mission reaches Hover and the daemon keeps streaming setpoints.
+            if cl.load(Ordering::SeqCst) {
+                z_mm = (z_mm + 2.0).min(700.0);
+            }
             let items: Vec<vicon::udp::wire::ObjectItem<'_>> = names
                 .iter()
                 .zip(pos.iter())
                 .map(|(nm, p)| vicon::udp::wire::ObjectItem {
                     name: nm,
-                    trans_mm: [p[0] + d, p[1], p[2] + d],
+                    trans_mm: [p[0] + d, p[1], p[2] + z_mm + d],
                     rot_xyz_rad: [0.0, 0.0, 0.0],
                 })
                 .collect();
@@ -281,7 +306,35 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
             }
         }
     });
+    // Connect (handshake, TOCs, battery log), then take off: on the ground the daemon sends no
+    // setpoints. Up to 20 s for every link to answer with a protocol version and a battery.
+    let ready = |v: &flockd::runtime::status::StatusView| {
+        v.uavs.len() == n
+            && v.uavs
+                .iter()
+                .all(|u| u.link.connected && u.link.proto.is_some() && u.link.battery_v.is_some())
+    };
+    let t_connect = Instant::now();
+    while !ready(&handle.operator().status()) && t_connect.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    handle.operator().command(OperatorCommand::TakeOff);
+    std::thread::sleep(Duration::from_millis(300));
+    climbing.store(true, Ordering::SeqCst);
+    // Steady state only: the loop statistics restart once the take-off is under way (the
+    // connect phase, with TOC downloads and thread start-up, is not what the goal is about).
+    std::thread::sleep(Duration::from_millis(500));
+    handle.operator().life().request_stats_reset();
     std::thread::sleep(Duration::from_secs(secs));
+    let view = handle.operator().status();
+    let state = view.state;
+    if !view.last_refusal.is_empty() {
+        println!(
+            "N = {n}: take-off refused: {}",
+            view.last_refusal.join("; ")
+        );
+    }
     let frames = handle.counters().mocap_frames.load(Ordering::Relaxed);
     stop.store(true, Ordering::SeqCst);
     sender.join().unwrap();
@@ -291,10 +344,13 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
     CaseResult {
         first: p.first.take().unwrap(),
         last: p.last.take().unwrap(),
+        first_net: p.first_net.take().unwrap(),
+        last_net: p.last_net.take().unwrap(),
         jitter_p99_us: l.jitter.p99_us,
         jitter_max_us: l.jitter.max_us,
         misses: l.deadline_misses,
         frames,
+        state,
     }
 }
 
@@ -403,8 +459,9 @@ fn main() {
             let a = run_case(n, Trigger::MocapOrDeadline, secs);
             let b = run_case(n, Trigger::Deadline, secs);
             let (f, l) = (a.first.percentiles(), a.last.percentiles());
+            let (fnet, lnet) = (a.first_net.percentiles(), a.last_net.percentiles());
             println!(
-                "{:<5} {:>3} | {:>6}/{:>6}/{:>6} (n={:>4}) | {:>6}/{:>6}/{:>6} | {:>8}/{:>8} | {:>6}   (frames {})",
+                "{:<5} {:>3} | {:>6}/{:>6}/{:>6} (n={:>4}) | {:>6}/{:>6}/{:>6} | {:>8}/{:>8} | {:>6}   (frames {}, end state {}/{})",
                 if load { "busy" } else { "idle" },
                 n,
                 f.p50_us,
@@ -417,7 +474,20 @@ fn main() {
                 b.jitter_p99_us,
                 b.jitter_max_us,
                 b.misses,
-                a.frames
+                a.frames,
+                a.state,
+                b.state
+            );
+            println!(
+                "{:<5} {:>3} | net of emulator time: first {:>6}/{:>6}/{:>6}, last {:>6}/{:>6}/{:>6}",
+                "",
+                "",
+                fnet.p50_us,
+                fnet.p99_us,
+                fnet.p999_us,
+                lnet.p50_us,
+                lnet.p99_us,
+                lnet.p999_us
             );
         }
         for k in &mut kids {

@@ -247,6 +247,9 @@ impl ControlShell {
     }
 
     fn timed_tick(&mut self, deadline: Instant, start: Instant) {
+        if self.ports.life.take_stats_reset() {
+            self.stats.clear();
+        }
         let miss = self.stats.on_tick_start(deadline, start);
         self.tick(start, miss);
         self.stats.on_tick_end(self.clock.now() - start);

@@ -18,11 +18,23 @@ use radio::uri::{DongleSelector, Uri};
 use super::RuntimeError;
 use crate::config::Config;
 
-/// One emulated CR2 per dongle the robots use, each with a safelink Crazyflie per robot.
+/// One emulated CR2 per dongle the robots use, each with a safelink Crazyflie per robot, opened.
 pub fn emulated_dongles(
     c: &Config,
     seed: u64,
 ) -> Result<Vec<(DongleSelector, Crazyradio<EmulatedCrazyradio>)>, RuntimeError> {
+    emulated_radios(c, seed)
+        .into_iter()
+        .map(|(sel, emu)| {
+            Crazyradio::open(emu, DriverConfig::default())
+                .map(|r| (sel, r))
+                .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))
+        })
+        .collect()
+}
+
+/// The same dongles, not yet opened (a bench wraps them to timestamp USB transfers).
+pub fn emulated_radios(c: &Config, seed: u64) -> Vec<(DongleSelector, EmulatedCrazyradio)> {
     let mut out: Vec<(DongleSelector, EmulatedCrazyradio)> = Vec::new();
     for r in &c.robots {
         let Uri::Radio(u) = &r.uri else { continue };
@@ -57,13 +69,7 @@ pub fn emulated_dongles(
             );
         }
     }
-    out.into_iter()
-        .map(|(sel, emu)| {
-            Crazyradio::open(emu, DriverConfig::default())
-                .map(|r| (sel, r))
-                .map_err(|e| RuntimeError::Dongle(sel.to_string(), e))
-        })
-        .collect()
+    out
 }
 
 /// Every robot standing at its initial position, `rate_hz` frames per second.

@@ -152,6 +152,17 @@ impl LoopStats {
         }
     }
 
+    /// Forget everything recorded (no allocation).
+    pub fn clear(&mut self) {
+        self.last_start = None;
+        self.periods.clear();
+        self.jitter.clear();
+        self.work.clear();
+        self.ticks = 0;
+        self.misses = 0;
+        self.skipped = 0;
+    }
+
     /// A tick due at `deadline` started at `start`. Returns true for a deadline miss (a whole
     /// period or more late).
     pub fn on_tick_start(&mut self, deadline: Instant, start: Instant) -> bool {

@@ -147,6 +147,7 @@ pub struct Lifecycle {
     stop: AtomicBool,
     exit: AtomicBool,
     control_stalled: AtomicBool,
+    stats_reset: AtomicBool,
     panicked: Mutex<Option<String>>,
     bells: Vec<Doorbell>,
 }
@@ -187,6 +188,17 @@ impl Lifecycle {
     /// True while the control thread is told to stall.
     pub fn control_stalled(&self) -> bool {
         self.control_stalled.load(Ordering::SeqCst)
+    }
+
+    /// Ask the control thread to restart its loop statistics (period, jitter, work, misses) at
+    /// its next tick, e.g. after start-up so a bench measures the steady state only.
+    pub fn request_stats_reset(&self) {
+        self.stats_reset.store(true, Ordering::SeqCst);
+    }
+
+    /// Consume a pending statistics reset request.
+    pub fn take_stats_reset(&self) -> bool {
+        self.stats_reset.swap(false, Ordering::SeqCst)
     }
 
     /// Record that `thread` panicked (the first one is kept).
