@@ -9,7 +9,8 @@
 
 use std::sync::Arc;
 
-use flockd_core::station::{uplink::estop_frames, LinkStatus, RadioBatch};
+use flockd_core::station::uplink::{estop_frames, motors_off_frame};
+use flockd_core::station::{LinkStatus, RadioBatch};
 use flocktime::{Clock, Duration, Instant};
 use radio::crtp::intent::ProtocolVersion;
 use radio::crtp::{dispatch::Downlink, CrtpPacket};
@@ -72,6 +73,7 @@ pub struct RadioCore<L: CrtpLink> {
     /// form, which every firmware since 2020 accepts, until its protocol version is known).
     estops: Vec<Frame>,
     estop_legacy: Frame,
+    motors_off: Frame,
     local: Vec<LinkStatus>,
     console: Vec<String>,
     last_publish: Option<Instant>,
@@ -106,6 +108,7 @@ impl<L: CrtpLink> RadioCore<L> {
             kill_seen: 0,
             estops: vec![estop_legacy; n],
             estop_legacy,
+            motors_off: motors_off_frame().map_err(RuntimeRadioError::Encode)?,
             local: vec![LinkStatus::default(); n],
             console: vec![String::new(); n],
             last_publish: None,
@@ -170,7 +173,10 @@ impl<L: CrtpLink> RadioCore<L> {
         }
         self.kill_seen = epoch;
         self.counters.kills += 1;
-        if let Err(e) = self.lane.emergency_stop(&self.estops, &self.estop_legacy) {
+        if let Err(e) =
+            self.lane
+                .emergency_stop(&self.estops, &self.estop_legacy, Some(&self.motors_off))
+        {
             tracing::error!(radio = self.index, error = %e, "emergency stop not queued");
         }
         tracing::warn!(

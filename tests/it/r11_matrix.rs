@@ -230,7 +230,17 @@ fn r11_every_dongle_and_firmware_flies_quits_unlocked_flies_again_and_is_killed(
                 && o.locked_after_quit.iter().all(|l| !l)
                 && o.second_takeoff
                 && o.delivered_ms.is_some_and(|d| d <= 20.0)
-                && o.motors_off_ms.is_some()
+                // Motors off within 20 ms: the zero-thrust setpoint after each e-stop reaches
+                // the 1 kHz stabilizer. A brushless build idles its motors at zero thrust
+                // (`powerDist.idleThrust` > 0), so only the supervisor's stop (25 Hz: one
+                // 40 ms period after the e-stop arrives) cuts them.
+                && o.motors_off_ms.is_some_and(|m| {
+                    m <= if fw.ends_with("brushless") {
+                        20.0 + 40.0
+                    } else {
+                        20.0
+                    }
+                })
                 && (fw == "2023.02" || o.locked_ms.is_some());
             println!(
                 "| {dl} | {fw} | {} | {:.2} s | {} | {} | {} / {} / {} | {} | {} |",

@@ -52,7 +52,8 @@ pub struct LinkStatus {
     pub battery_v: Option<f64>,
     /// Supervisor state bits from the telemetry log block.
     pub supervisor: Option<u16>,
-    /// Emergency stops sent to this UAV.
+    /// E-stop-priority packets delivered to this UAV (its e-stop forms and the motors-off
+    /// setpoint that follows them).
     pub estops_acked: u32,
     /// Its CRTP protocol version, once it answered the version request at connect.
     pub proto: Option<u8>,

@@ -156,6 +156,18 @@ pub fn estop_frames(proto: ProtocolVersion) -> Result<(Frame, Frame), CrtpError>
     Ok((uni, legacy))
 }
 
+/// The frame that follows every e-stop to every link: a zero-thrust legacy RPYT setpoint (port 3,
+/// obeyed by every protocol version). From 2023.06 the e-stop itself only takes effect at the
+/// supervisor's next update, which runs at 25 Hz (bitcraze/crazyflie-firmware
+/// src/modules/src/supervisor.c, `RATE_SUPERVISOR`), so the motors could run for up to 40 ms
+/// more; a zero thrust reaches the motors at the next 1 kHz stabilizer step instead
+/// (src/modules/src/controller/controller_pid.c: thrust 0 → all outputs 0; motors then at
+/// `powerDist.idleThrust`, 0 on brushed builds). On a thrust-locked or e-stopped Crazyflie it
+/// changes nothing.
+pub fn motors_off_frame() -> Result<Frame, CrtpError> {
+    setpoint_frame(&Command::default(), ProtocolVersion::LATEST)
+}
+
 /// True when `payload` (as a Crazyflie receives it, link bits as sent) is an emergency stop in
 /// the form of `proto`.
 pub fn is_estop(payload: &[u8], proto: ProtocolVersion) -> bool {

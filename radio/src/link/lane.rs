@@ -88,9 +88,14 @@ pub trait CrtpLink {
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError>;
     /// Emergency stop, ahead of everything else: `unicast[k]` to link `k` (each Crazyflie in the
     /// form its firmware obeys; the first one for links beyond the slice), `broadcast` to all (on
-    /// a lane that cannot broadcast, `broadcast` goes unicast to every link too). Queued
-    /// setpoints, poses and params are dropped.
-    fn emergency_stop(&mut self, unicast: &[Frame], broadcast: &Frame) -> Result<(), LinkError>;
+    /// a lane that cannot broadcast, `broadcast` goes unicast to every link too), then
+    /// `motors_off` (when given) to every link. Queued setpoints, poses and params are dropped.
+    fn emergency_stop(
+        &mut self,
+        unicast: &[Frame],
+        broadcast: &Frame,
+        motors_off: Option<&Frame>,
+    ) -> Result<(), LinkError>;
     /// Carry out at most one transfer at `now` and report it.
     fn poll(&mut self, now: Instant) -> Polled;
     /// Link `link`'s state at `now`.
@@ -177,13 +182,18 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
         Ok(())
     }
 
-    fn emergency_stop(&mut self, unicast: &[Frame], broadcast: &Frame) -> Result<(), LinkError> {
+    fn emergency_stop(
+        &mut self,
+        unicast: &[Frame],
+        broadcast: &Frame,
+        motors_off: Option<&Frame>,
+    ) -> Result<(), LinkError> {
         if unicast.is_empty() {
             return Err(LinkError::NoSuchLink(0));
         }
         let no_broadcast = !self.can_broadcast();
         self.sched
-            .emergency_stop_per_link(unicast, broadcast, no_broadcast);
+            .emergency_stop_per_link(unicast, broadcast, no_broadcast, motors_off);
         Ok(())
     }
 

@@ -178,9 +178,9 @@ struct Slot {
     target: RadioTarget,
     link: Link,
     estop: Option<Frame>,
-    /// A second e-stop form sent right after `estop` (the broadcast form, on a dongle that
-    /// cannot broadcast).
-    estop_next: Option<Frame>,
+    /// What follows `estop` at e-stop priority, in order: the broadcast form (on a dongle that
+    /// cannot broadcast) and the motors-off setpoint.
+    estop_then: [Option<Frame>; 2],
     setpoint: Option<Frame>,
     pose: Option<Frame>,
     params: Ring,
@@ -258,7 +258,7 @@ impl Scheduler {
             target,
             link: Link::new(cfg, now),
             estop: None,
-            estop_next: None,
+            estop_then: [None; 2],
             setpoint: None,
             pose: None,
             params: Ring::new(self.cfg.param_queue_len),
@@ -340,12 +340,15 @@ impl Scheduler {
     /// links beyond the slice: each Crazyflie in the form its firmware obeys) and, when given,
     /// `broadcast` repeated `broadcast_repeats` times. With `broadcast_as_unicast` (a dongle that
     /// cannot broadcast) the broadcast form goes to every link acked after its own form, unless
-    /// the two are the same. Pending setpoints, poses and params are dropped.
+    /// the two are the same. `motors_off`, when given, goes to every link last (all at e-stop
+    /// priority; every link gets its e-stop before any link gets a follow-up). Pending
+    /// setpoints, poses and params are dropped.
     pub fn emergency_stop_per_link(
         &mut self,
         unicast: &[Frame],
         broadcast: &Frame,
         broadcast_as_unicast: bool,
+        motors_off: Option<&Frame>,
     ) {
         let Some(&first) = unicast.first() else {
             return;
@@ -353,7 +356,11 @@ impl Scheduler {
         for (k, s) in self.slots.iter_mut().enumerate() {
             let own = unicast.get(k).copied().unwrap_or(first);
             s.estop = Some(own);
-            s.estop_next = (broadcast_as_unicast && own != *broadcast).then_some(*broadcast);
+            let also = (broadcast_as_unicast && own != *broadcast).then_some(*broadcast);
+            s.estop_then = match also {
+                Some(b) => [Some(b), motors_off.copied()],
+                None => [motors_off.copied(), None],
+            };
             s.setpoint = None;
             s.pose = None;
             s.params.clear();
@@ -368,7 +375,7 @@ impl Scheduler {
     fn stop_every_link(&mut self, first: Frame, second: Option<Frame>) {
         for s in &mut self.slots {
             s.estop = Some(first);
-            s.estop_next = second;
+            s.estop_then = [second, None];
             s.setpoint = None;
             s.pose = None;
             s.params.clear();
@@ -506,7 +513,10 @@ impl Scheduler {
         let (frame, consumed) = s.link.transmit(now, data.as_ref().map(Frame::bytes)).ok()?;
         if consumed {
             match class {
-                Class::EmergencyStop => s.estop = s.estop_next.take(),
+                Class::EmergencyStop => {
+                    s.estop = s.estop_then[0].take();
+                    s.estop_then.swap(0, 1);
+                }
                 Class::Setpoint => s.setpoint = None,
                 Class::Pose => s.pose = None,
                 Class::Param => s.params.pop(),

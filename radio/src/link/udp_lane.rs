@@ -84,7 +84,12 @@ impl CrtpLink for UdpLane {
         Ok(())
     }
 
-    fn emergency_stop(&mut self, unicast: &[Frame], broadcast: &Frame) -> Result<(), LinkError> {
+    fn emergency_stop(
+        &mut self,
+        unicast: &[Frame],
+        broadcast: &Frame,
+        motors_off: Option<&Frame>,
+    ) -> Result<(), LinkError> {
         let Some(&first) = unicast.first() else {
             return Err(LinkError::NoSuchLink(0));
         };
@@ -95,6 +100,9 @@ impl CrtpLink for UdpLane {
                 self.send_to(k, own.bytes())?;
                 if own != *broadcast {
                     self.send_to(k, broadcast.bytes())?;
+                }
+                if let Some(m) = motors_off {
+                    self.send_to(k, m.bytes())?;
                 }
             }
         }

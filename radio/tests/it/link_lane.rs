@@ -74,18 +74,19 @@ fn r11_pa_053_lane_sends_the_broadcast_estop_unicast() {
     assert_eq!(l.broadcast(&[pose]), Err(LinkError::BroadcastUnsupported));
     let unicast = Frame::new(&[0x9C, 0x03]).unwrap(); // supervisor port 9
     let legacy = Frame::new(&[0x6D, 0x03]).unwrap(); // localization e-stop
-    l.emergency_stop(&[unicast], &legacy).unwrap();
+    let off = Frame::new(&[0x3C, 0x00]).unwrap(); // stands for the zero-thrust setpoint
+    l.emergency_stop(&[unicast], &legacy, Some(&off)).unwrap();
     let estops = pump(&mut l, &clock);
     assert_eq!(
-        estops.len(),
-        4,
-        "two forms to each of two links: {estops:?}"
+        estops,
+        vec![1, 0, 1, 0, 1, 0],
+        "each link's e-stop before any follow-up, then the two follow-ups round-robin"
     );
     for p in &peers {
         let p = p.lock().unwrap();
         assert_eq!(
             p.heard,
-            vec![vec![0x9C, 0x03], vec![0x6D, 0x03]],
+            vec![vec![0x9C, 0x03], vec![0x6D, 0x03], vec![0x3C, 0x00]],
             "acked, in order"
         );
         assert!(p.heard_broadcast.is_empty());
@@ -100,7 +101,7 @@ fn r11_a_broadcasting_lane_keeps_broadcasting() {
     l.broadcast(&[pose]).unwrap();
     let unicast = Frame::new(&[0x9C, 0x03]).unwrap();
     let legacy = Frame::new(&[0x6D, 0x03]).unwrap();
-    l.emergency_stop(&[unicast], &legacy).unwrap();
+    l.emergency_stop(&[unicast], &legacy, None).unwrap();
     pump(&mut l, &clock);
     for p in &peers {
         let p = p.lock().unwrap();
