@@ -102,7 +102,7 @@ fn push_f(line: &mut String, v: f64) {
     let _ = write!(line, ",{v}");
 }
 
-/// Writer for `ticks.csv`.
+/// Writer for `ticks.csv` (buffered: a crash loses at most the last 64 KiB of rows).
 pub struct TicksWriter {
     f: LineFile,
 }
@@ -172,7 +172,8 @@ impl TrustWriter {
     }
 }
 
-/// Writer for `events.jsonl`: one JSON object per line, `{"t_s":…,"kind":…,…}`.
+/// Writer for `events.jsonl`: one JSON object per line, `{"t_s":…,"kind":…,…}`, each line
+/// flushed to the file as it is written.
 pub struct EventsWriter {
     f: LineFile,
 }
@@ -200,7 +201,14 @@ impl EventsWriter {
         }
         let text = serde_json::Value::Object(obj).to_string();
         self.f.line.push_str(&text);
-        self.f.flush_line()
+        self.f.flush_line()?;
+        // Written through: a crash (SIGKILL, power loss of the ground station) keeps every event
+        // up to the last one. Events are rare (state changes, failsafes), so this costs nothing
+        // on the tick path.
+        self.f
+            .out
+            .flush()
+            .map_err(|e| RecordError::io(&self.f.path, e))
     }
 
     /// Flush and close.
@@ -212,6 +220,24 @@ impl EventsWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn events_are_on_disk_before_the_writer_is_finished() {
+        let dir = std::env::temp_dir().join(format!("flockd-events-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("events.jsonl");
+        let mut w = EventsWriter::create(&p).unwrap();
+        w.write(1.5, "state", serde_json::json!({"to": "taking_off"}))
+            .unwrap();
+        // No finish, no drop: what a SIGKILL leaves.
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(
+            text,
+            "{\"kind\":\"state\",\"t_s\":1.5,\"to\":\"taking_off\"}\n"
+        );
+        std::mem::forget(w);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn headers_are_pinned() {
