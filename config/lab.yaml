@@ -112,13 +112,19 @@ failsafe:
   loop_overrun_count: 10      # consecutive missed control deadlines -> land (default 10)
 
 mission:
+  # What starts the script: `operator` (default) = the operator's take-off (key t, `flockd ctl
+  # takeoff`); nothing leaves the ground before it. `auto` starts the script as soon as every
+  # Crazyflie is connected and tracked, with no operator action (a warning says so at start).
+  start: operator
   takeoff_height_m: 0.7       # default: graph.leader_m z
   takeoff_duration_s: 3.0
   # hover_hold_s: 2.0         # only without a script: consensus at take-off + hold (default 2.0)
   land_duration_s: 3.0
   script:                     # takeoff | hold | consensus | land, strictly increasing at_s
-    - { at_s: 0, do: takeoff }
-    - { at_s: 5, do: consensus }
+    # Times count from the operator's take-off; the view counts down to the scripted take-off
+    # (land, emergency land, kill or quit cancel the script).
+    - { at_s: 3, do: takeoff }  # a 3 s countdown: step back from the flight area
+    - { at_s: 8, do: consensus }
 
 recording:
   enabled: true               # flockd run records only when true (flockd sim always writes its run folder)

@@ -39,7 +39,9 @@ recording:
 mission:
   takeoff_height_m: 0.7
   takeoff_duration_s: 3.0
-  # The daemon's clock starts before the links connect: take off at 3 s.
+  # Times count from the operator's take-off (`flockd ctl takeoff`, key t): a 3 s countdown,
+  # then take-off. Nothing flies before that command.
+  start: operator
   script:
     - { at_s: 3, do: takeoff }
     - { at_s: 8, do: consensus }

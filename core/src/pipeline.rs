@@ -70,6 +70,85 @@ pub struct UavSpec {
     pub battery_low_v: f64,
 }
 
+/// What starts the mission script's clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ScriptTrigger {
+    /// The operator's take-off (key, `flockd ctl takeoff`, the API): the script's clock starts
+    /// at that command if every UAV is connected and tracked (otherwise the take-off goes to
+    /// preflight, which refuses it with the reasons, and the script stays unstarted). Nothing
+    /// takes off by itself. The live daemon's default.
+    #[default]
+    OnTakeOff,
+    /// As soon as every UAV is connected and tracked (the simulator, or a live config that opts
+    /// in with `mission.start: auto`).
+    WhenReady,
+}
+
+/// Where the mission script stands, for the operator's view.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ScriptStatus {
+    /// No script: the operator flies by hand.
+    #[default]
+    None,
+    /// Waiting for the operator's take-off (disarmed).
+    WaitingForTakeOff,
+    /// Waiting for every UAV to be connected and tracked (automatic start).
+    WaitingForSwarm,
+    /// Started: the scripted take-off comes in `takeoff_in_s` (armed, counting down).
+    Countdown {
+        /// Seconds to the scripted take-off.
+        takeoff_in_s: f64,
+    },
+    /// Started `t_s` seconds ago.
+    Running {
+        /// Script time, s.
+        t_s: f64,
+    },
+    /// Every entry was issued.
+    Finished,
+    /// Stopped by the operator (land, emergency land, kill or quit); a new take-off starts it
+    /// again from 0 when the script starts on take-off.
+    Cancelled,
+}
+
+impl std::fmt::Display for ScriptStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ScriptStatus::None => write!(f, "no script (manual)"),
+            ScriptStatus::WaitingForTakeOff => {
+                write!(f, "DISARMED: script waits for the operator's take-off")
+            }
+            ScriptStatus::WaitingForSwarm => {
+                write!(f, "AUTO START: script starts when every UAV is up")
+            }
+            ScriptStatus::Countdown { takeoff_in_s } => {
+                write!(f, "ARMED: scripted take-off in {takeoff_in_s:.1} s")
+            }
+            ScriptStatus::Running { t_s } => write!(f, "script running, t = {t_s:.1} s"),
+            ScriptStatus::Finished => write!(f, "script finished"),
+            ScriptStatus::Cancelled => {
+                write!(
+                    f,
+                    "script cancelled by the operator (take-off starts it again)"
+                )
+            }
+        }
+    }
+}
+
+/// The commands a full queue must never drop.
+fn is_critical(e: &Event) -> bool {
+    matches!(
+        e,
+        Event::Operator(
+            OperatorCommand::Kill
+                | OperatorCommand::EmergencyLand
+                | OperatorCommand::Land
+                | OperatorCommand::Quit
+        )
+    )
+}
+
 /// Yaw (rad, counter-clockwise positive about z up) of a unit quaternion.
 pub fn yaw_of(q: &vicon::Quat) -> f64 {
     (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
@@ -145,6 +224,8 @@ pub struct GroundStation {
     /// is not up yet.
     runner: Option<ScriptRunner>,
     script_origin: Instant,
+    script_trigger: ScriptTrigger,
+    script_cancelled: bool,
     leader: Leader,
     inputs: TickInputsRecord,
     pending: Vec<Event>,
@@ -180,6 +261,8 @@ impl GroundStation {
             script: s.script,
             runner: None,
             script_origin: now,
+            script_trigger: ScriptTrigger::default(),
+            script_cancelled: false,
             leader: s.leader,
             inputs: TickInputsRecord {
                 now,
@@ -199,6 +282,50 @@ impl GroundStation {
         self.runner = None;
     }
 
+    /// What starts the script's clock (default: the operator's take-off).
+    pub fn set_script_trigger(&mut self, t: ScriptTrigger) {
+        self.script_trigger = t;
+    }
+
+    /// What starts the script's clock.
+    pub fn script_trigger(&self) -> ScriptTrigger {
+        self.script_trigger
+    }
+
+    /// Where the script stands at `now`.
+    pub fn script_status(&self, now: Instant) -> ScriptStatus {
+        if self.script.entries().is_empty() {
+            return ScriptStatus::None;
+        }
+        if self.script_cancelled {
+            return ScriptStatus::Cancelled;
+        }
+        let Some(runner) = &self.runner else {
+            return match self.script_trigger {
+                ScriptTrigger::OnTakeOff => ScriptStatus::WaitingForTakeOff,
+                ScriptTrigger::WhenReady => ScriptStatus::WaitingForSwarm,
+            };
+        };
+        if runner.finished(&self.script) {
+            return ScriptStatus::Finished;
+        }
+        let t_s = now
+            .saturating_duration_since(self.script_origin)
+            .as_secs_f64();
+        let takeoff_at = self
+            .script
+            .entries()
+            .iter()
+            .find(|e| e.command == OperatorCommand::TakeOff)
+            .map(|e| e.at_s);
+        match takeoff_at {
+            Some(at) if at > t_s => ScriptStatus::Countdown {
+                takeoff_in_s: at - t_s,
+            },
+            _ => ScriptStatus::Running { t_s },
+        }
+    }
+
     /// The script clock's origin once it has started (`None` while waiting for the swarm).
     pub fn script_started_at(&self) -> Option<Instant> {
         self.runner.as_ref().map(|_| self.script_origin)
@@ -210,22 +337,16 @@ impl GroundStation {
     }
 
     /// Queue an operator event for the next tick. When the queue is full, an ordinary event is
-    /// dropped, but a kill, emergency land or land replaces the newest queued event instead:
-    /// the safety commands are never lost.
+    /// dropped, but a kill, emergency land, land or quit replaces the newest queued event that is
+    /// not one of those instead: the safety commands are never lost.
     pub fn push_event(&mut self, e: Event) {
         if self.pending.len() < MAX_EVENTS_PER_TICK {
             self.pending.push(e);
             return;
         }
-        let critical = matches!(
-            e,
-            Event::Operator(
-                OperatorCommand::Kill | OperatorCommand::EmergencyLand | OperatorCommand::Land
-            )
-        );
-        if critical {
-            if let Some(last) = self.pending.last_mut() {
-                *last = e;
+        if is_critical(&e) {
+            if let Some(slot) = self.pending.iter_mut().rev().find(|q| !is_critical(q)) {
+                *slot = e;
             }
         }
     }
@@ -258,6 +379,66 @@ impl GroundStation {
     /// Per UAV the attitude of its last valid measurement (identity before the first).
     pub fn attitudes(&self) -> &[vicon::Quat] {
         &self.quats
+    }
+
+    /// Start, hold or cancel the script's clock from this tick's operator events (in
+    /// `self.inputs.events`, before the script releases its own).
+    fn gate_script(&mut self, now: Instant, health: &[UavHealth]) {
+        if self.script.entries().is_empty() {
+            return;
+        }
+        let stop = self.inputs.events.iter().any(|e| {
+            matches!(
+                e,
+                Event::Operator(
+                    OperatorCommand::Land
+                        | OperatorCommand::EmergencyLand
+                        | OperatorCommand::Kill
+                        | OperatorCommand::Quit
+                )
+            )
+        });
+        if stop && (self.runner.is_some() || self.script_trigger == ScriptTrigger::WhenReady) {
+            // The operator took over: no later entry may fire (e.g. a countdown's take-off).
+            self.runner = None;
+            self.script_cancelled = true;
+            return;
+        }
+        if self.runner.is_some() {
+            return;
+        }
+        let ready = self.inputs.links.iter().all(|l| l.link_ok)
+            && self.inputs.mocap.iter().all(|m| m.valid)
+            && (0..self.inputs.links.len())
+                .all(|i| health.get(i).is_some_and(|h| h.proto.is_some()));
+        match self.script_trigger {
+            ScriptTrigger::WhenReady => {
+                if ready && !self.script_cancelled {
+                    self.script_origin = self.script_origin.max(now);
+                    self.runner = Some(ScriptRunner::new(self.script_origin));
+                }
+            }
+            ScriptTrigger::OnTakeOff => {
+                let takeoff = self
+                    .inputs
+                    .events
+                    .iter()
+                    .position(|e| *e == Event::Operator(OperatorCommand::TakeOff));
+                let scripted_takeoff = self
+                    .script
+                    .entries()
+                    .iter()
+                    .any(|e| e.command == OperatorCommand::TakeOff);
+                if let (Some(k), true, true) = (takeoff, ready, scripted_takeoff) {
+                    // The operator's take-off starts the script; its own take-off entry is
+                    // the one that flies (released below, at its time).
+                    self.inputs.events.remove(k);
+                    self.script_origin = now;
+                    self.script_cancelled = false;
+                    self.runner = Some(ScriptRunner::new(now));
+                }
+            }
+        }
     }
 
     /// Steps 1–4 at `now`: measurements from the latest mocap, link health, script and operator
@@ -300,16 +481,7 @@ impl GroundStation {
         self.inputs.leader = self.leader;
         self.inputs.events.clear();
         self.inputs.events.append(&mut self.pending);
-        if self.runner.is_none() {
-            let ready = self.inputs.links.iter().all(|l| l.link_ok)
-                && self.inputs.mocap.iter().all(|m| m.valid)
-                && (0..self.inputs.links.len())
-                    .all(|i| health.get(i).is_some_and(|h| h.proto.is_some()));
-            if ready {
-                self.script_origin = self.script_origin.max(now);
-                self.runner = Some(ScriptRunner::new(self.script_origin));
-            }
-        }
+        self.gate_script(now, health);
         if let Some(runner) = self.runner.as_mut() {
             // Release at most what fits this tick; the rest waits for the next one.
             while self.inputs.events.len() < MAX_EVENTS_PER_TICK {

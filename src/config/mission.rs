@@ -18,6 +18,7 @@ pub(crate) fn mission_section(
     graph: &Graph,
 ) -> Result<MissionConfig, ConfigError> {
     let m = m.unwrap_or(raw::RawMission {
+        start: None,
         takeoff_height_m: None,
         takeoff_duration_s: None,
         hover_hold_s: None,
@@ -130,6 +131,7 @@ pub(crate) fn mission_section(
         }
     };
     Ok(MissionConfig {
+        start: m.start.unwrap_or_default(),
         takeoff_height_m: height,
         takeoff_duration: takeoff,
         hover_hold,

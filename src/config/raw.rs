@@ -366,10 +366,23 @@ pub enum MissionAction {
     Land,
 }
 
+/// What starts the mission script on `flockd run`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissionStart {
+    /// The operator's take-off (key `t`, `flockd ctl takeoff`): nothing flies by itself.
+    #[default]
+    Operator,
+    /// As soon as every Crazyflie is connected and tracked, with no operator action (printed
+    /// as a warning at start; the simulator always starts this way).
+    Auto,
+}
+
 /// Mission section.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawMission {
+    pub start: Option<MissionStart>,
     pub takeoff_height_m: Option<Finite>,
     pub takeoff_duration_s: Option<Finite>,
     pub hover_hold_s: Option<Finite>,

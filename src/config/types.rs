@@ -13,7 +13,8 @@ use radio::uri::{DongleSelector, Uri};
 pub use super::dongle::{DongleFirmware, DongleInfo};
 pub use super::graph::Graph;
 pub use super::raw::{
-    DisturbanceKind, DongleKind, LinkLostAction, MissionAction, MocapKind, PoseStreaming,
+    DisturbanceKind, DongleKind, LinkLostAction, MissionAction, MissionStart, MocapKind,
+    PoseStreaming,
 };
 
 /// A rate in Hz, 1..=1000, that divides 1 kHz (so its period is a whole number of µs·1000/rate).
@@ -282,6 +283,8 @@ pub struct MissionStep {
 /// Mission timings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissionConfig {
+    /// What starts the script on `flockd run` (default: the operator's take-off).
+    pub start: MissionStart,
     /// Take-off target height, m.
     pub takeoff_height_m: f64,
     /// Take-off ramp duration.

@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use flockd_core::pipeline::ScriptTrigger;
 use flocktime::SystemClock;
 
 // Re-exported at its old path; it lives in `interrupt` because `term` needs it too.
@@ -14,6 +15,7 @@ pub use super::interrupt::Interrupts;
 use super::socket::ControlSocket;
 use super::view::render;
 use super::OperatorError;
+use crate::config::types::MissionStart;
 use crate::config::Config;
 use crate::mission::OperatorCommand;
 use crate::runtime::daemon::{mocap_source, open_dongles};
@@ -147,7 +149,19 @@ pub fn run_live_config(
     if opts.no_script {
         c.mission.script.clear();
     }
+    let script_trigger = match c.mission.start {
+        MissionStart::Operator => ScriptTrigger::OnTakeOff,
+        MissionStart::Auto => {
+            tracing::warn!(
+                "mission.start: auto -- THE SWARM TAKES OFF BY ITSELF as soon as every Crazyflie \
+                 is connected and tracked, with no operator action (remove the key to require \
+                 a take-off command)"
+            );
+            ScriptTrigger::WhenReady
+        }
+    };
     let dopts = DaemonOptions {
+        script_trigger,
         trigger: if opts.mocap_trigger {
             Trigger::MocapOrDeadline
         } else {

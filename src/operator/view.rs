@@ -23,6 +23,7 @@ pub fn render(s: &StatusView) -> Vec<String> {
         s.mocap_rate_hz,
         s.records_dropped
     ));
+    out.push(format!("mission: {}", s.script));
     out.push(format!(
         "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6} {:>4}  trust d_ij",
         "uav", "mocap", "x_m", "y_m", "z_m", "link", "qual", "rssi", "vbat", "crtp"

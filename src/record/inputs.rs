@@ -6,8 +6,9 @@
 //! the kill epoch, the overrun flag). `uplink.bin` holds, per tick, the radio batches the core
 //! produced (`RadioBatch::encode_into`), so replay compares the bytes sent to every lane.
 //!
-//! Format of `inputs.bin`, version 2, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
-//! version, `u32` UAV count N; the setup (time zero, pipeline and script start, the pose-quality
+//! Format of `inputs.bin`, version 3, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
+//! version, `u32` UAV count N; the setup (time zero, pipeline and script start, what starts the
+//! script (`u8`: 0 the operator's take-off, 1 when the swarm is ready), the pose-quality
 //! settings, the mission script, the control core's settings: see `RunSetup::write`); then per tick: `u64` time
 //! (µs), `u8` frame count F, `u32` frames ingested but not recorded, F × { `u32` frame number,
 //! `u64` rx time, opt `u64` server latency, opt `u64` frame period, `u8` body count, bodies × {
@@ -34,11 +35,12 @@ use radio::crtp::intent::ProtocolVersion;
 
 use super::RecordError;
 use crate::mission::{OperatorCommand, ScriptEntry, Task};
+use flockd_core::pipeline::ScriptTrigger;
 
 /// Magic of `inputs.bin`.
 pub const MAGIC: &[u8; 14] = b"FLOCKD-INPUTS\0";
 /// Format version of `inputs.bin`; bump it when the layout changes (a test pins the layout).
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// Magic of `uplink.bin`.
 pub const UPLINK_MAGIC: &[u8; 14] = b"FLOCKD-UPLINK\0";
 /// Format version of `uplink.bin`.
@@ -165,6 +167,8 @@ pub struct RunSetup {
     pub pipeline_start: Instant,
     /// The mission script's earliest start.
     pub script_start: Instant,
+    /// What starts the script's clock.
+    pub script_trigger: ScriptTrigger,
     /// Pose-quality settings.
     pub quality: vicon::QualityConfig,
     /// The mission script the run flew (`config.yaml`'s, unless the operator dropped it).
@@ -178,6 +182,10 @@ impl RunSetup {
         o.u64(self.t_zero.as_micros());
         o.u64(self.pipeline_start.as_micros());
         o.u64(self.script_start.as_micros());
+        o.u8(match self.script_trigger {
+            ScriptTrigger::OnTakeOff => 0,
+            ScriptTrigger::WhenReady => 1,
+        });
         let q = &self.quality;
         o.u32(q.stale_after_frames);
         o.u64(us(q.frame_period));
@@ -236,6 +244,11 @@ impl RunSetup {
         let t_zero = Instant::from_micros(i.u64()?);
         let pipeline_start = Instant::from_micros(i.u64()?);
         let script_start = Instant::from_micros(i.u64()?);
+        let script_trigger = match i.u8()? {
+            0 => ScriptTrigger::OnTakeOff,
+            1 => ScriptTrigger::WhenReady,
+            _ => return Err(InputsError::BadHeader),
+        };
         let stale_after_frames = i.u32()?;
         let frame_period = Duration::from_micros(i.u64()?);
         let max_speed_mps = i.f64()?;
@@ -307,6 +320,7 @@ impl RunSetup {
             t_zero,
             pipeline_start,
             script_start,
+            script_trigger,
             quality,
             script,
             station: StationConfig {

@@ -192,10 +192,24 @@ impl ControlShell {
         }
         self.read_links();
         self.commands.clear();
-        while self.commands.len() < MAX_COMMANDS_PER_TICK {
+        // Room for the three latched safety commands, which go last so they win.
+        while self.commands.len() < MAX_COMMANDS_PER_TICK - 3 {
             match self.ports.commands.try_recv() {
                 Ok(c) => self.commands.push(c),
                 Err(_) => break,
+            }
+        }
+        let before = self.commands.len();
+        self.commands.extend(self.ports.critical.take());
+        if self.commands.len() > before {
+            // A land / quit supersedes whatever ordinary command is still queued (a take-off
+            // behind a land must not lift the swarm again on the next tick).
+            let mut dropped = 0u32;
+            while self.ports.commands.try_recv().is_ok() {
+                dropped += 1;
+            }
+            if dropped > 0 {
+                tracing::warn!(dropped, "queued commands dropped behind a land / quit");
             }
         }
         let kill_epoch = self.ports.kill.epoch();

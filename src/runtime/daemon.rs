@@ -13,6 +13,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
+use flockd_core::pipeline::ScriptTrigger;
 use flockd_core::station::{
     ControlCore, LinkLostAction as CoreLinkLost, PoseStream, Route, StationConfig, UplinkConfig,
 };
@@ -60,6 +61,9 @@ pub struct DaemonOptions {
     pub quality: Option<vicon::QualityConfig>,
     /// The mission script's earliest start (default: when the daemon is built).
     pub script_start: Option<Instant>,
+    /// What starts the mission script (default: the operator's take-off; the simulator and a
+    /// `mission.start: auto` config start it when the swarm is ready).
+    pub script_trigger: ScriptTrigger,
 }
 
 impl Default for DaemonOptions {
@@ -73,6 +77,7 @@ impl Default for DaemonOptions {
             toc_cache_dir: None,
             quality: None,
             script_start: None,
+            script_trigger: ScriptTrigger::OnTakeOff,
         }
     }
 }
@@ -168,6 +173,7 @@ pub fn build_core(c: &Config, setup: &RunSetup) -> Result<ControlCore, RuntimeEr
     let mut ground = crate::ground::GroundStation::new(stages, setup.quality, setup.pipeline_start)
         .map_err(|e| RuntimeError::Ground(e.to_string()))?;
     ground.set_script_start(setup.script_start);
+    ground.set_script_trigger(setup.script_trigger);
     ControlCore::new(ground, setup.station.clone()).map_err(|e| RuntimeError::Ground(e.to_string()))
 }
 
@@ -346,6 +352,7 @@ impl<B: UsbBackend> Daemon<B> {
             t_zero: now,
             pipeline_start: now,
             script_start: opts.script_start.unwrap_or(now),
+            script_trigger: opts.script_trigger,
             quality: opts.quality.unwrap_or_else(|| quality_config(c)),
             script: crate::ground::stages(c)
                 .map_err(|e| RuntimeError::Ground(e.to_string()))?

@@ -3,6 +3,7 @@
 //! control thread from its core every few ticks ([`StatusBuilder`]) and read by the keyboard
 //! view and the control socket. Reuses its storage between updates.
 
+use flockd_core::pipeline::ScriptStatus;
 use flockd_core::station::{ControlCore, LinkStatus};
 use flocktime::Instant;
 
@@ -30,6 +31,9 @@ pub struct StatusView {
     pub t_s: f64,
     /// Mission state name.
     pub state: &'static str,
+    /// Where the mission script stands (disarmed: waiting for the operator's take-off; armed:
+    /// counting down to the scripted take-off, or running).
+    pub script: ScriptStatus,
     /// Per UAV.
     pub uavs: Vec<UavStatusRow>,
     /// Control loop timing.
@@ -106,6 +110,7 @@ impl StatusBuilder {
         let inputs = core.last_tick_inputs();
         self.view.t_s = (now - self.t0).as_secs_f64();
         self.view.state = core.state().name();
+        self.view.script = core.ground().script_status(now);
         for (i, row) in self.view.uavs.iter_mut().enumerate() {
             if let Some(m) = inputs.mocap.get(i) {
                 row.data = if m.valid { "fresh" } else { "stale" };

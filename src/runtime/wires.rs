@@ -7,7 +7,7 @@
 //! [`RadioPorts`], [`MocapPorts`], [`OperatorPort`]). Nothing here blocks for long: locks guard
 //! small copies only.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use crossbeam::channel::{self, Receiver, Sender, TrySendError};
@@ -141,6 +141,47 @@ pub enum ExitReason {
     Stopped,
 }
 
+/// The safety commands (land, emergency land, quit) latched outside the bounded queue, so a full
+/// queue (a flood of other commands) can never drop them: the operator side sets a bit, the
+/// control thread takes them all at its next tick and hands them to the core after the queued
+/// commands, discarding whatever ordinary commands are still queued behind them.
+#[derive(Debug, Default)]
+pub struct CriticalLatch {
+    bits: AtomicU8,
+}
+
+impl CriticalLatch {
+    const ORDER: [(u8, OperatorCommand); 3] = [
+        (1, OperatorCommand::EmergencyLand),
+        (2, OperatorCommand::Land),
+        (4, OperatorCommand::Quit),
+    ];
+
+    fn bit(cmd: OperatorCommand) -> Option<u8> {
+        Self::ORDER.iter().find(|(_, c)| *c == cmd).map(|(b, _)| *b)
+    }
+
+    /// Latch `cmd` if it is one of the safety commands; false for any other command.
+    pub fn set(&self, cmd: OperatorCommand) -> bool {
+        match Self::bit(cmd) {
+            Some(b) => {
+                self.bits.fetch_or(b, Ordering::SeqCst);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Take every latched command, in the order emergency land, land, quit.
+    pub fn take(&self) -> impl Iterator<Item = OperatorCommand> {
+        let bits = self.bits.swap(0, Ordering::SeqCst);
+        Self::ORDER
+            .into_iter()
+            .filter(move |(b, _)| bits & b != 0)
+            .map(|(_, c)| c)
+    }
+}
+
 /// Stop and exit flags, the fault-injection stall, and which thread panicked.
 #[derive(Debug, Default)]
 pub struct Lifecycle {
@@ -235,6 +276,8 @@ pub struct ControlPorts {
     pub batches: Vec<(Arc<LatestSlot<RadioBatch>>, Doorbell)>,
     /// Operator commands.
     pub commands: Receiver<OperatorCommand>,
+    /// Land, emergency land and quit, outside the queue.
+    pub critical: Arc<CriticalLatch>,
     /// The kill switch.
     pub kill: Arc<KillSwitch>,
     /// The status view it publishes.
@@ -279,6 +322,7 @@ pub struct MocapPorts {
 #[derive(Debug, Clone)]
 pub struct OperatorPort {
     commands: Sender<OperatorCommand>,
+    critical: Arc<CriticalLatch>,
     kill: Arc<KillSwitch>,
     control_bell: Doorbell,
     status: Arc<LatestSlot<StatusView>>,
@@ -286,11 +330,16 @@ pub struct OperatorPort {
 }
 
 impl OperatorPort {
-    /// An operator command. `Kill` acts at once through the kill switch. Returns false if the
-    /// queue was full (the command is dropped; a kill still acts).
+    /// An operator command. `Kill` acts at once through the kill switch; land, emergency land
+    /// and quit are latched and never lost. Returns false if an ordinary command found the
+    /// queue full (it is dropped).
     pub fn command(&self, cmd: OperatorCommand) -> bool {
         if cmd == OperatorCommand::Kill {
             self.kill.kill();
+        }
+        if self.critical.set(cmd) {
+            self.control_bell.ring();
+            return true;
         }
         let ok = match self.commands.try_send(cmd) {
             Ok(()) => true,
@@ -341,6 +390,7 @@ pub struct Wiring {
     control_bell: Doorbell,
     cmd_tx: Sender<OperatorCommand>,
     cmd_rx: Receiver<OperatorCommand>,
+    critical: Arc<CriticalLatch>,
     kill: Arc<KillSwitch>,
     status: Arc<LatestSlot<StatusView>>,
     life: Arc<Lifecycle>,
@@ -369,6 +419,7 @@ impl Wiring {
             control_bell,
             cmd_tx,
             cmd_rx,
+            critical: Arc::new(CriticalLatch::default()),
             kill: Arc::new(KillSwitch {
                 epoch: AtomicU64::new(0),
                 bells: all_bells.clone(),
@@ -394,6 +445,7 @@ impl Wiring {
                 .zip(self.radio_bells.iter().cloned())
                 .collect(),
             commands: self.cmd_rx.clone(),
+            critical: Arc::clone(&self.critical),
             kill: Arc::clone(&self.kill),
             status: Arc::clone(&self.status),
             life: Arc::clone(&self.life),
@@ -427,6 +479,7 @@ impl Wiring {
     pub fn operator(&self) -> OperatorPort {
         OperatorPort {
             commands: self.cmd_tx.clone(),
+            critical: Arc::clone(&self.critical),
             kill: Arc::clone(&self.kill),
             control_bell: self.control_bell.clone(),
             status: Arc::clone(&self.status),
@@ -448,6 +501,7 @@ impl Wiring {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mission::Task;
 
     #[test]
     fn slot_reports_only_newer_values() {
@@ -460,6 +514,23 @@ mod tests {
         assert!(s.read_if_newer(&mut seen, &mut out));
         assert_eq!(out, vec![5, 6, 7, 8]);
         assert!(!s.read_if_newer(&mut seen, &mut out));
+    }
+
+    #[test]
+    fn land_and_quit_survive_a_full_queue() {
+        let w = Wiring::new(&[1]);
+        let op = w.operator();
+        let mut refused = 0;
+        for _ in 0..(COMMAND_QUEUE_LEN + 10) {
+            refused += usize::from(!op.command(OperatorCommand::SwitchTask(Task::Consensus)));
+        }
+        assert_eq!(refused, 10, "the queue is full");
+        assert!(op.command(OperatorCommand::Quit));
+        assert!(op.command(OperatorCommand::Land));
+        let c = w.control();
+        let taken: Vec<_> = c.critical.take().collect();
+        assert_eq!(taken, vec![OperatorCommand::Land, OperatorCommand::Quit]);
+        assert_eq!(c.critical.take().count(), 0, "taken once");
     }
 
     #[test]

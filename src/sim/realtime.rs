@@ -52,6 +52,8 @@ pub fn live_config(c: &Config, cf_addrs: &[SocketAddr], vicon: SocketAddr) -> Co
         bind: vicon,
         allowed_sender: Some(IpAddr::V4(Ipv4Addr::LOCALHOST)),
     };
+    // The simulator starts its script by itself (no operator at `flockd sim --realtime`).
+    live.mission.start = crate::config::types::MissionStart::Auto;
     live
 }
 

@@ -179,6 +179,8 @@ pub fn run(
     let dopts = DaemonOptions {
         quality: Some(quality_config(c)),
         script_start: Some(t0),
+        // The simulator has no operator: its script starts when the swarm is up.
+        script_trigger: flockd_core::pipeline::ScriptTrigger::WhenReady,
         ..DaemonOptions::default()
     };
     let (mut world, mut daemon, clock, lane_clocks, _) =

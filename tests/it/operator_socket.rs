@@ -25,8 +25,14 @@ struct Served {
 }
 
 impl Served {
+    /// The next command the control thread would take: a latched safety command (land,
+    /// emergency land, quit) first, else the queue's head.
     fn next_command(&self) -> Option<OperatorCommand> {
-        self.control.commands.try_recv().ok()
+        self.control
+            .critical
+            .take()
+            .next()
+            .or_else(|| self.control.commands.try_recv().ok())
     }
     fn kill_epoch(&self) -> u64 {
         self.op.kill_epoch()

@@ -105,6 +105,7 @@ fn fly(dongle: &str, firmware: &str) -> Outcome {
     let opts = DaemonOptions {
         quality: Some(flockd::sim::run::quality_config(&c)),
         script_start: Some(Instant::from_secs_f64(1.0)),
+        script_trigger: flockd_core::pipeline::ScriptTrigger::WhenReady,
         ..DaemonOptions::default()
     };
     let mut s = Session::new(&c, 1, opts).unwrap();
@@ -279,6 +280,7 @@ fn r11_a_daemon_gone_at_motors_off_leaves_the_crazyflies_locked() {
     let opts = DaemonOptions {
         quality: Some(flockd::sim::run::quality_config(&c)),
         script_start: Some(Instant::from_secs_f64(1.0)),
+        script_trigger: flockd_core::pipeline::ScriptTrigger::WhenReady,
         ..DaemonOptions::default()
     };
     let step = Duration::from_millis(1);
