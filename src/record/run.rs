@@ -46,10 +46,10 @@ pub fn rel_s(t: flocktime::Instant, t0: flocktime::Instant) -> f64 {
 const PLOT_EVERY_S: f64 = 0.02;
 
 /// Plot points kept per series: when a series fills, every other point is dropped and the
-/// sampling interval doubles, so a daemon left running for hours holds a bounded plot (≤ 16 Ki
-/// points per series, ~256 KiB) that still spans the whole run. A paper flight (36 s at 50 Hz,
-/// 1800 points) is never decimated.
-pub const MAX_PLOT_POINTS: usize = 16 * 1024;
+/// sampling interval doubles, so a daemon left running for hours holds a bounded plot (≤ 4 Ki
+/// points per series, 64 KiB: more than a plot's width in pixels) that still spans the whole
+/// run. A paper flight (36 s at 50 Hz, 1800 points) is never decimated.
+pub const MAX_PLOT_POINTS: usize = 4 * 1024;
 
 /// Writes one run folder.
 pub struct RunRecorder {
