@@ -3,7 +3,7 @@
 //! ([`RunSetup`]: time zero, pipeline and script start, pose-quality settings, the control core's
 //! settings) and then, per control tick, the core's inputs exactly as it received them
 //! ([`StationInputs`]: the mocap frames ingested, each UAV's link status, the operator commands,
-//! the kill epoch, the overrun flag). `uplink.bin` holds, per tick, the radio batches the core
+//! the kill epoch, the missed deadlines). `uplink.bin` holds, per tick, the radio batches the core
 //! produced (`RadioBatch::encode_into`), so replay compares the bytes sent to every lane.
 //!
 //! Format of `inputs.bin`, version 3, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
@@ -16,7 +16,7 @@
 //! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor, has protocol),
 //! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
 //! version, `u32` ms since it last answered }, `u8` command count, commands ×
-//! `u8` code, `u64` kill epoch, `u8` overrun. "opt" is a `u8` flag then the value (0 if absent).
+//! `u8` code, `u64` kill epoch, `u32` control deadlines missed since the previous tick. "opt" is a `u8` flag then the value (0 if absent).
 //! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 2, then
 //! per tick `u32` byte count and the lanes' encoded batches (per lane: `u64` kill epoch, `u8`
 //! links, per link the setpoint, unicast pose and command frames each as `u8` length + bytes,
@@ -238,6 +238,7 @@ impl RunSetup {
         });
         o.u8(u8::from(s.takeoff_refusal.is_some()));
         o.bytes(s.takeoff_refusal.as_deref().unwrap_or("").as_bytes());
+        o.u32(s.overrun_limit);
     }
 
     fn read<R: Read>(i: &mut In<R>) -> Result<Self, InputsError> {
@@ -316,6 +317,7 @@ impl RunSetup {
         };
         let has_refusal = i.u8()? != 0;
         let refusal = String::from_utf8_lossy(&i.bytes()?).into_owned();
+        let overrun_limit = i.u32()?;
         Ok(RunSetup {
             t_zero,
             pipeline_start,
@@ -336,6 +338,7 @@ impl RunSetup {
                 },
                 link_lost_action,
                 takeoff_refusal: has_refusal.then_some(refusal),
+                overrun_limit,
             },
         })
     }
@@ -483,7 +486,7 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
         o.u8(command_code(*c));
     }
     o.u64(t.kill_epoch);
-    o.u8(u8::from(t.overrun));
+    o.u32(t.missed_deadlines);
 }
 
 /// Why an inputs file could not be read.
@@ -650,7 +653,7 @@ impl InputsReader {
                 .push(command_of(c).ok_or(InputsError::Corrupt(self.r.tick))?);
         }
         out.kill_epoch = self.r.u64()?;
-        out.overrun = self.r.u8()? != 0;
+        out.missed_deadlines = self.r.u32()?;
         uplink.clear();
         if let Some(u) = self.uplink.as_mut() {
             u.tick = self.r.tick;

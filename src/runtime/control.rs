@@ -5,8 +5,9 @@
 //! sink, acts on the core's kill/exit requests and keeps the status view. Its loop runs on
 //! absolute deadlines `t0 + k·period` (never `sleep(period)`), optionally also woken by a new
 //! mocap frame or command ([`Trigger::MocapOrDeadline`]); a tick that starts a whole period late
-//! is a deadline miss (→ `LoopOverrun`) and whole missed periods are skipped instead of
-//! bursting. No allocation per tick.
+//! is a deadline miss, and whole missed periods are skipped instead of bursting; each tick hands
+//! the core the deadlines missed since the previous one (the core lands after
+//! `failsafe.loop_overrun_count` of them with no on-time tick between). No allocation per tick.
 
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -49,6 +50,8 @@ pub struct ControlShell {
     k: u64,
     ran_in_slot: bool,
     pending: bool,
+    /// Deadlines skipped to catch up, reported with the next tick.
+    skipped_pending: u32,
     stats: LoopStats,
     status: StatusBuilder,
     status_every: u64,
@@ -111,6 +114,7 @@ impl ControlShell {
             k: 0,
             ran_in_slot: false,
             pending: false,
+            skipped_pending: 0,
             core,
             ports,
             clock,
@@ -181,8 +185,9 @@ impl ControlShell {
         }
     }
 
-    /// One control tick at `now` (`overrun`: it started a whole period late).
-    pub fn tick(&mut self, now: Instant, overrun: bool) {
+    /// One control tick at `now`; `missed_deadlines`: the control deadlines missed since the
+    /// previous tick (1 if this one started a whole period late, plus those skipped before it).
+    pub fn tick(&mut self, now: Instant, missed_deadlines: u32) {
         if self
             .ports
             .mocap
@@ -220,7 +225,7 @@ impl ControlShell {
                     links: &self.links,
                     commands: &self.commands,
                     kill_epoch,
-                    overrun,
+                    missed_deadlines,
                 },
             );
             (out.kill, out.exit)
@@ -265,7 +270,8 @@ impl ControlShell {
             self.stats.clear();
         }
         let miss = self.stats.on_tick_start(deadline, start);
-        self.tick(start, miss);
+        let missed = u32::from(miss).saturating_add(std::mem::take(&mut self.skipped_pending));
+        self.tick(start, missed);
         self.stats.on_tick_end(self.clock.now() - start);
     }
 }
@@ -314,7 +320,11 @@ impl Shell for ControlShell {
             let behind = (end - t0).as_micros() / self.period.as_micros().max(1);
             let behind = u64::try_from(behind).unwrap_or(u64::MAX);
             if behind >= self.k {
-                self.stats.on_skipped(behind + 1 - self.k);
+                let n = behind + 1 - self.k;
+                self.stats.on_skipped(n);
+                self.skipped_pending = self
+                    .skipped_pending
+                    .saturating_add(u32::try_from(n).unwrap_or(u32::MAX));
                 self.k = behind + 1;
             }
         }

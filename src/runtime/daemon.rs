@@ -378,6 +378,7 @@ impl<B: UsbBackend> Daemon<B> {
                     LinkLostAction::Uav => CoreLinkLost::Uav,
                 },
                 takeoff_refusal,
+                overrun_limit: c.failsafe.loop_overrun_count,
             },
         };
         let core = build_core(c, &setup)?;

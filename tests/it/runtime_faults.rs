@@ -242,3 +242,28 @@ fn r11_a_crazyflie_whose_protocol_version_is_unknown_is_refused_at_preflight() {
     );
     assert_eq!(rig.ls.radios[0].core().link(0).unwrap().proto, Some(12));
 }
+
+/// `failsafe.loop_overrun_count` (10): the control thread stalls for `stall_ms` in consensus.
+/// Returns the mission state 0.5 s after it resumes.
+fn after_stall(stall_ms: u64) -> MissionState {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    rig.ls.life().set_control_stalled(true);
+    rig.run_to(at(20.0) + flocktime::Duration::from_millis(stall_ms));
+    rig.ls.life().set_control_stalled(false);
+    rig.run_to(at(20.5) + flocktime::Duration::from_millis(stall_ms));
+    rig.ls.control.state()
+}
+
+#[test]
+fn r12_loop_overrun_lands_after_ten_missed_deadlines_in_a_row_not_fewer() {
+    // 40 ms = 8 periods missed (then on time again): the rule is 10 in a row.
+    let short = after_stall(40);
+    // 60 ms = 12 periods: lands.
+    let long = after_stall(60);
+    println!("stall 40 ms -> {short:?}; stall 60 ms -> {long:?}");
+    assert_eq!(short, MissionState::Consensus);
+    assert_eq!(long, MissionState::Landing);
+}

@@ -11,7 +11,9 @@
 //! * `Landing` and `EmergencyLand` end in `Idle` after their timeouts; the only other exit is
 //!   `Kill` (and Landing → EmergencyLand on the operator's request).
 //! * Airborne (TakingOff, Hover, WaypointTracking, Consensus): link lost, mocap stale, battery
-//!   low or `overrun_limit` loop overruns within `overrun_window` → `Landing`. Landing is chosen
+//!   low or `overrun_limit` loop overruns within `overrun_window` → `Landing` (the station core
+//!   counts missed deadlines in a row itself and raises one overrun at its limit, so it runs this
+//!   machine with `overrun_limit` 1). Landing is chosen
 //!   over EmergencyLand because the tick degrades per UAV: a UAV whose own mocap has gone stale
 //!   gets an open-loop level descent inside `Landing`, the others keep closed-loop landing; a UAV
 //!   whose link is lost is landed by its firmware watchdog. EmergencyLand (open-loop level descent

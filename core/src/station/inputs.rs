@@ -1,6 +1,6 @@
 //! [`StationInputs`]: everything one control tick consumed, as the control core received it —
 //! the mocap frames ingested since the previous tick (headers and bodies, flattened), each UAV's
-//! link status, the operator commands, the kill epoch and the overrun flag. Feeding these through
+//! link status, the operator commands, the kill epoch and the missed deadlines. Feeding these through
 //! a new [`super::ControlCore`] built from the same config reproduces the run exactly, radio
 //! batches included (`flockd replay`). Storage is reused from tick to tick (`clone_from`).
 
@@ -45,8 +45,8 @@ pub struct StationInputs {
     pub commands: Vec<OperatorCommand>,
     /// Kill epoch.
     pub kill_epoch: u64,
-    /// Loop overrun.
-    pub overrun: bool,
+    /// Control deadlines missed since the previous tick.
+    pub missed_deadlines: u32,
     sealed: bool,
 }
 
@@ -65,7 +65,7 @@ impl Clone for StationInputs {
         self.links.clone_from(&o.links);
         self.commands.clone_from(&o.commands);
         self.kill_epoch = o.kill_epoch;
-        self.overrun = o.overrun;
+        self.missed_deadlines = o.missed_deadlines;
         self.sealed = o.sealed;
     }
 }
@@ -81,7 +81,7 @@ impl StationInputs {
             links: vec![LinkStatus::default(); n],
             commands: Vec::with_capacity(MAX_COMMANDS_PER_TICK),
             kill_epoch: 0,
-            overrun: false,
+            missed_deadlines: 0,
             sealed: false,
         }
     }
@@ -124,7 +124,7 @@ impl StationInputs {
         self.commands
             .extend(inp.commands.iter().take(MAX_COMMANDS_PER_TICK).copied());
         self.kill_epoch = inp.kill_epoch;
-        self.overrun = inp.overrun;
+        self.missed_deadlines = inp.missed_deadlines;
         self.sealed = true;
     }
 
@@ -155,7 +155,7 @@ impl StationInputs {
             links: &self.links,
             commands: &self.commands,
             kill_epoch: self.kill_epoch,
-            overrun: self.overrun,
+            missed_deadlines: self.missed_deadlines,
         }
     }
 }

@@ -83,6 +83,9 @@ pub struct StationConfig {
     /// When set, every take-off is refused with this reason (e.g. the radio budget does not fit
     /// the dongles actually found).
     pub takeoff_refusal: Option<String>,
+    /// Land after this many missed control deadlines with no on-time tick between them
+    /// (`failsafe.loop_overrun_count`).
+    pub overrun_limit: u32,
 }
 
 /// One tick's inputs besides the mocap frames ingested since the last tick.
@@ -95,8 +98,9 @@ pub struct TickIn<'a> {
     pub commands: &'a [OperatorCommand],
     /// The kill epoch (bumped by every kill; 0 = never killed).
     pub kill_epoch: u64,
-    /// This tick started a whole period late.
-    pub overrun: bool,
+    /// Control deadlines missed since the previous tick: 1 if this tick started a whole period
+    /// late, plus the deadlines the loop skipped to catch up before it (0 on time).
+    pub missed_deadlines: u32,
 }
 
 /// What one tick produced.
@@ -136,6 +140,8 @@ pub struct ControlCore {
     arm_until: Option<Instant>,
     /// …every [`ARMING_REPEAT`], next at this time.
     next_arm: Instant,
+    /// Missed deadlines since the last on-time tick.
+    missed_in_a_row: u32,
 }
 
 impl std::fmt::Debug for ControlCore {
@@ -167,6 +173,7 @@ impl ControlCore {
             exit_deferred: false,
             arm_until: None,
             next_arm: Instant::ZERO,
+            missed_in_a_row: 0,
             cfg,
         })
     }
@@ -215,8 +222,19 @@ impl ControlCore {
                 c => self.ground.push_event(Event::Operator(c)),
             }
         }
-        if inp.overrun {
-            self.ground.push_event(Event::LoopOverrun);
+        if inp.missed_deadlines == 0 {
+            self.missed_in_a_row = 0;
+        } else {
+            self.missed_in_a_row = self.missed_in_a_row.saturating_add(inp.missed_deadlines);
+            if self.missed_in_a_row >= self.cfg.overrun_limit.max(1) {
+                tracing::warn!(
+                    missed = self.missed_in_a_row,
+                    limit = self.cfg.overrun_limit,
+                    "control loop missed its deadlines: loop overrun"
+                );
+                self.missed_in_a_row = 0;
+                self.ground.push_event(Event::LoopOverrun);
+            }
         }
         self.ground.step(now, &self.health);
         let out = self.ground.last_output();
