@@ -6,7 +6,7 @@
 //! the kill epoch, the missed deadlines). `uplink.bin` holds, per tick, the radio batches the core
 //! produced (`RadioBatch::encode_into`), so replay compares the bytes sent to every lane.
 //!
-//! Format of `inputs.bin`, version 3, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
+//! Format of `inputs.bin`, version 4, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
 //! version, `u32` UAV count N; the setup (time zero, pipeline and script start, what starts the
 //! script (`u8`: 0 the operator's take-off, 1 when the swarm is ready), the pose-quality
 //! settings, the mission script, the control core's settings: see `RunSetup::write`); then per tick: `u64` time
@@ -40,7 +40,7 @@ use flockd_core::pipeline::ScriptTrigger;
 /// Magic of `inputs.bin`.
 pub const MAGIC: &[u8; 14] = b"FLOCKD-INPUTS\0";
 /// Format version of `inputs.bin`; bump it when the layout changes (a test pins the layout).
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 /// Magic of `uplink.bin`.
 pub const UPLINK_MAGIC: &[u8; 14] = b"FLOCKD-UPLINK\0";
 /// Format version of `uplink.bin`.
