@@ -39,6 +39,7 @@ pub fn action_for(k: Key) -> Option<KeyAction> {
         Key::Char('c' | 'C') => Op::SwitchTask(Task::Consensus),
         Key::Char('q' | 'Q') => Op::Quit,
         Key::Char('r' | 'R') => Op::Reset,
+        Key::Char('a' | 'A') => Op::Acknowledge,
         Key::Ctrl('c') => return Some(KeyAction::Interrupt),
         _ => return None,
     };
@@ -57,6 +58,7 @@ pub fn word_of(cmd: OperatorCommand) -> &'static str {
         Op::SwitchTask(Task::Consensus) => "consensus",
         Op::Quit => "quit",
         Op::Reset => "reset",
+        Op::Acknowledge => "ack",
     }
 }
 
@@ -72,13 +74,14 @@ pub fn parse_word(w: &str) -> Option<OperatorCommand> {
         "consensus" | "c" => Op::SwitchTask(Task::Consensus),
         "quit" | "q" => Op::Quit,
         "reset" | "r" => Op::Reset,
+        "ack" | "acknowledge" | "a" => Op::Acknowledge,
         _ => return None,
     })
 }
 
 /// Help line for the status view.
 pub const KEY_HELP: &str =
-    "keys: t take off  l land  e/space emergency land  k/Esc KILL  w waypoint  c consensus  q quit  r reset";
+    "keys: t take off  l land  e/space emergency land  k/Esc KILL  w waypoint  c consensus  q quit  r reset  a ack failsafes";
 
 #[cfg(test)]
 mod tests {

@@ -1,6 +1,6 @@
 //! The status text (pure): per UAV state, data health, position, link quality and RSSI,
 //! battery, trust in each neighbour; loop period and jitter, deadline misses, mocap rate, dropped
-//! records, the last take-off refusal. The terminal, the control socket's `status` and the
+//! records, the last take-off refusal, the failsafes not yet acknowledged. The terminal, the control socket's `status` and the
 //! headless log all show this text.
 
 use std::fmt::Write as _;
@@ -63,6 +63,18 @@ pub fn render(s: &StatusView) -> Vec<String> {
     }
     if !s.last_refusal.is_empty() {
         out.push(format!("take-off refused: {}", s.last_refusal.join("; ")));
+    }
+    for (t_s, m) in &s.failsafes {
+        out.push(format!("FAILSAFE t={t_s:.1}s {m}"));
+    }
+    if s.failsafes_dropped > 0 {
+        out.push(format!(
+            "FAILSAFE … and {} older ones (see events.jsonl)",
+            s.failsafes_dropped
+        ));
+    }
+    if !s.failsafes.is_empty() {
+        out.push("press a (or `flockd ctl ack`) to acknowledge the failsafes".to_owned());
     }
     if let Some(p) = &s.panicked {
         out.push(format!("THREAD PANICKED: {p} (the others land or kill)"));

@@ -56,6 +56,7 @@ fn command_code(c: OperatorCommand) -> u8 {
         OperatorCommand::SwitchTask(Task::Consensus) => 5,
         OperatorCommand::Quit => 6,
         OperatorCommand::Reset => 7,
+        OperatorCommand::Acknowledge => 8,
     }
 }
 
@@ -69,6 +70,7 @@ fn command_of(code: u8) -> Option<OperatorCommand> {
         5 => OperatorCommand::SwitchTask(Task::Consensus),
         6 => OperatorCommand::Quit,
         7 => OperatorCommand::Reset,
+        8 => OperatorCommand::Acknowledge,
         _ => return None,
     })
 }
@@ -682,6 +684,7 @@ mod tests {
             OperatorCommand::SwitchTask(Task::Consensus),
             OperatorCommand::Quit,
             OperatorCommand::Reset,
+            OperatorCommand::Acknowledge,
         ] {
             assert_eq!(command_of(command_code(c)), Some(c));
         }

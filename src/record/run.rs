@@ -14,7 +14,7 @@ use super::summary::{PushWindow, SummaryAcc, UavSummary};
 use super::{write_json, RecordError};
 use crate::control::tick::TickRecord;
 use crate::mission::MissionState;
-use flockd_core::station::{LinkStatus, StationInputs};
+use flockd_core::station::{Failsafe, LinkStatus, StationInputs};
 
 /// What the recorder needs to know about the swarm.
 #[derive(Debug, Clone)]
@@ -143,6 +143,29 @@ impl RunRecorder {
     /// The run folder.
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    /// Record failsafes (one `failsafe` event each: cause, UAV, measured value and unit, link
+    /// quality, what the mission did, and the message the log and status view show).
+    pub fn failsafes(&mut self, fs: &[Failsafe]) -> Result<(), RecordError> {
+        for f in fs {
+            let t_s = rel_s(f.at, self.meta.t0);
+            let uav = f.uav.and_then(|i| self.meta.names.get(i)).cloned();
+            self.events.write(
+                t_s,
+                "failsafe",
+                json!({
+                    "cause": f.cause.name(),
+                    "uav": uav,
+                    "value": if f.value.is_finite() { json!(f.value) } else { json!(null) },
+                    "unit": f.unit(),
+                    "quality": f.quality,
+                    "response": f.response.name(),
+                    "message": f.message(&self.meta.names),
+                }),
+            )?;
+        }
+        Ok(())
     }
 
     /// Record an event.

@@ -243,6 +243,7 @@ impl ControlShell {
                 inputs: self.core.last_tick_inputs(),
                 station: self.core.inputs_record(),
                 batches: self.core.uplink().batches(),
+                failsafes: self.core.failsafes_fired(),
             });
         }
         if kill {

@@ -127,6 +127,23 @@ impl<B: UsbBackend> LockStep<B> {
         self.wiring.life()
     }
 
+    /// The whole process is stopped (SIGSTOP) until `until`: no thread runs meanwhile, then
+    /// every thread wakes at `until` with whatever deadline it had in the past (the external
+    /// participant, e.g. the world, must be advanced to `until` by the caller).
+    pub fn suspend_until(&mut self, until: Instant) {
+        if until <= self.clock.now() {
+            return;
+        }
+        for p in &mut self.pending {
+            p.at = p.at.max(until);
+        }
+        self.ext_at = self.ext_at.max(until);
+        self.clock.set(until);
+        for c in &self.lane_clocks {
+            c.set(until);
+        }
+    }
+
     fn bell_of(&self, i: usize) -> Option<&super::wires::Doorbell> {
         if i == 0 {
             Some(self.control.bell())

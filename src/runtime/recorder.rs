@@ -11,7 +11,7 @@ use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use crossbeam::channel::{self, Receiver, RecvTimeoutError, Sender};
-use flockd_core::station::{LinkStatus, RadioBatch, StationInputs};
+use flockd_core::station::{Failsafe, LinkStatus, RadioBatch, StationInputs};
 use flocktime::Duration;
 
 use super::wires::Counters;
@@ -36,6 +36,8 @@ pub struct TickView<'a> {
     pub station: &'a StationInputs,
     /// The radio batches of every lane.
     pub batches: &'a [RadioBatch],
+    /// The failsafes that fired in this tick.
+    pub failsafes: &'a [Failsafe],
 }
 
 /// Where the control shell records its ticks. Must never block the control loop.
@@ -55,6 +57,8 @@ pub struct TickFrame {
     pub station: StationInputs,
     /// The radio batches, encoded (`RadioBatch::encode_into`).
     pub uplink: Vec<u8>,
+    /// The failsafes that fired in this tick, and in ticks dropped before it.
+    pub failsafes: Vec<Failsafe>,
 }
 
 /// The control side of the feed.
@@ -63,7 +67,13 @@ pub struct RecordSender {
     free: Receiver<Box<TickFrame>>,
     full: Sender<Box<TickFrame>>,
     counters: Arc<Counters>,
+    /// Failsafes of dropped ticks, carried to the next frame that gets through (a failsafe
+    /// is never lost with a dropped tick; bounded at [`CARRY_CAP`]).
+    carry: Vec<Failsafe>,
 }
+
+/// Most failsafes carried over dropped ticks (more are counted as dropped records only).
+pub const CARRY_CAP: usize = 64;
 
 /// The recorder side of the feed.
 #[derive(Debug)]
@@ -90,6 +100,7 @@ pub fn record_channel(
             free: free_rx,
             full: full_tx,
             counters,
+            carry: Vec::with_capacity(CARRY_CAP),
         },
         RecordReceiver {
             free: free_tx,
@@ -100,6 +111,11 @@ pub fn record_channel(
 
 impl RecordSink for RecordSender {
     fn record(&mut self, v: &TickView<'_>) {
+        for fs in v.failsafes {
+            if self.carry.len() < CARRY_CAP {
+                self.carry.push(*fs);
+            }
+        }
         let Ok(mut f) = self.free.try_recv() else {
             self.counters
                 .records_dropped
@@ -120,7 +136,13 @@ impl RecordSink for RecordSender {
         for b in v.batches {
             b.encode_into(&mut f.uplink);
         }
-        if self.full.try_send(f).is_err() {
+        f.failsafes.clear();
+        f.failsafes.append(&mut self.carry);
+        if let Err(e) = self.full.try_send(f) {
+            // Only when the recorder is gone: keep its failsafes for the log (the frame goes).
+            let mut f = e.into_inner();
+            self.carry.append(&mut f.failsafes);
+            self.carry.truncate(CARRY_CAP);
             self.counters
                 .records_dropped
                 .fetch_add(1, Ordering::Relaxed);
@@ -138,6 +160,7 @@ pub fn template_frame(rec: &TickRecord, n: usize, max_bodies: usize) -> TickFram
         links: vec![LinkStatus::default(); n],
         station,
         uplink: Vec::with_capacity(1024),
+        failsafes: Vec::with_capacity(CARRY_CAP),
     }
 }
 
@@ -170,6 +193,7 @@ pub fn run_recorder_thread(
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
                 rec.write_tick(&f.record, &f.station, &f.uplink, None, &f.links)?;
+                rec.failsafes(&f.failsafes)?;
                 summary.ticks += 1;
                 let _ = rx.free.try_send(f);
             }

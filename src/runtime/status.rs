@@ -44,6 +44,11 @@ pub struct StatusView {
     pub records_dropped: u64,
     /// The last take-off refusal, with every reason.
     pub last_refusal: Vec<String>,
+    /// Failsafes since the operator last acknowledged (`a`, `flockd ctl ack`): time since the
+    /// daemon started, s, and the message. Newest last.
+    pub failsafes: Vec<(f64, String)>,
+    /// Unacknowledged failsafes pushed out of `failsafes` by newer ones.
+    pub failsafes_dropped: u64,
     /// A thread panicked (its name).
     pub panicked: Option<String>,
 }
@@ -136,6 +141,24 @@ impl StatusBuilder {
         if self.view.last_refusal != core.refusal() {
             self.view.last_refusal = core.refusal().to_vec();
         }
+        let active = core.failsafes_active();
+        let changed = active.len() != self.view.failsafes.len()
+            || active
+                .last()
+                .map(|f| (f.at - self.t0).as_secs_f64())
+                .zip(self.view.failsafes.last().map(|x| x.0))
+                .is_some_and(|(a, b)| a != b);
+        if changed {
+            // Rare (a failsafe fired or was acknowledged): formatting here is fine.
+            let names = &core.config().names;
+            self.view.failsafes.clear();
+            self.view.failsafes.extend(
+                active
+                    .iter()
+                    .map(|f| ((f.at - self.t0).as_secs_f64(), f.message(names))),
+            );
+        }
+        self.view.failsafes_dropped = core.failsafes_unacked_dropped();
         if self.view.panicked.is_none() {
             self.view.panicked = panicked;
         }

@@ -140,6 +140,9 @@ impl RecordSink for SimSink {
             Some(&st.truth_buf),
             v.links,
         );
+        if r.is_ok() {
+            r = rec.failsafes(v.failsafes);
+        }
         if r.is_ok() && !st.killed && v.record.actions.contains(Action::EmergencyStop) {
             st.killed = true;
             r = rec.event(v.t_s, "emergency_stop", json!({}));

@@ -155,6 +155,16 @@ impl Session {
         self.world.advance_to(until);
     }
 
+    /// The daemon's process is stopped (SIGSTOP) until `until`: the world runs on (the
+    /// Crazyflies hear nothing, Vicon keeps sending), then the daemon resumes where it stopped,
+    /// its deadlines all in the past.
+    pub fn freeze_daemon_until(&mut self, until: Instant) {
+        self.world.advance_to(until);
+        if let Some(ls) = self.daemon.as_mut() {
+            ls.suspend_until(until);
+        }
+    }
+
     /// Run in steps of `step` until `pred` holds or `until`; returns when it held.
     pub fn run_while_not(
         &mut self,

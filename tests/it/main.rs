@@ -16,6 +16,7 @@ mod operator_tmux;
 mod r10_one_pipeline;
 mod r11_matrix;
 mod r12_arming;
+mod r12_failsafes;
 mod r7_udp_poll;
 mod recorder_bounds;
 mod runtime_faults;

@@ -223,7 +223,7 @@ fn r10_replay_matches_the_radio_batches_and_catches_a_one_bit_pose_change() {
 
 /// Experiment 3 with cf2's link cut for good at 20 s, under `action`; returns the state changes
 /// after 19 s and each UAV's true height at the end (25 s).
-fn link_cut(action: &str) -> (Vec<(f64, String)>, Vec<f64>) {
+fn link_cut(action: &str) -> (Vec<(f64, String)>, Vec<f64>, Vec<serde_json::Value>) {
     let (_, text) = exp3(Some(25.0));
     let text = format!(
         "{text}  faults:\n    - {{ at_s: 20, uav: cf2, kind: link-outage }}\nfailsafe:\n  link_lost_action: {action}\n"
@@ -236,11 +236,15 @@ fn link_cut(action: &str) -> (Vec<(f64, String)>, Vec<f64>) {
     let dir = tmp(&format!("link-{action}"));
     sim(&cfg, &text, &dir, SimDriver::LockStep);
     let mut states = Vec::new();
+    let mut failsafes = Vec::new();
     for line in std::fs::read_to_string(dir.join("events.jsonl"))
         .unwrap()
         .lines()
     {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        if v["kind"] == "failsafe" {
+            failsafes.push(v.clone());
+        }
         if v["kind"] == "state" && v["t_s"].as_f64().unwrap() > 19.0 {
             states.push((
                 v["t_s"].as_f64().unwrap(),
@@ -256,13 +260,32 @@ fn link_cut(action: &str) -> (Vec<(f64, String)>, Vec<f64>) {
         .map(|l| l.split(',').nth(11).unwrap().parse().unwrap())
         .collect();
     let _ = std::fs::remove_dir_all(&dir);
-    (states, last.into_iter().rev().collect())
+    (states, last.into_iter().rev().collect(), failsafes)
+}
+
+/// The one `link_lost` failsafe of cf2 in `fs`, checked for its fields; returns its response.
+fn link_lost_response(fs: &[serde_json::Value]) -> String {
+    for f in fs {
+        println!("{f}");
+    }
+    let lost: Vec<_> = fs.iter().filter(|f| f["cause"] == "link_lost").collect();
+    assert_eq!(lost.len(), 1, "one link_lost failsafe: {fs:?}");
+    let f = lost[0];
+    assert_eq!(f["uav"], "cf2");
+    assert_eq!(f["unit"], "ms");
+    assert!(f["value"].as_f64().unwrap() >= 100.0);
+    assert!(f["message"]
+        .as_str()
+        .unwrap()
+        .starts_with("link_lost cf2: no ack for "));
+    f["response"].as_str().unwrap().to_owned()
 }
 
 #[test]
 fn r10_link_lost_action_swarm_lands_everyone_in_the_simulator() {
-    let (states, z) = link_cut("swarm");
+    let (states, z, fs) = link_cut("swarm");
     println!("swarm: {states:?}, final true z {z:?}");
+    assert_eq!(link_lost_response(&fs), "swarm_lands");
     let landing = states.iter().find(|s| s.1 == "landing").expect("lands");
     assert!(landing.0 - 20.0 <= 0.3, "landing at {}", landing.0);
     assert!(z[0] < 0.1 && z[2] < 0.1, "cf1 and cf3 landed: {z:?}");
@@ -270,8 +293,9 @@ fn r10_link_lost_action_swarm_lands_everyone_in_the_simulator() {
 
 #[test]
 fn r10_link_lost_action_uav_keeps_the_others_flying_in_the_simulator() {
-    let (states, z) = link_cut("uav");
+    let (states, z, fs) = link_cut("uav");
     println!("uav: {states:?}, final true z {z:?}");
+    assert_eq!(link_lost_response(&fs), "others_keep_flying");
     assert!(states.is_empty(), "no state change: {states:?}");
     assert!(
         z[0] > 0.6 && z[2] > 0.6,

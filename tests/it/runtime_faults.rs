@@ -267,3 +267,35 @@ fn r12_loop_overrun_lands_after_ten_missed_deadlines_in_a_row_not_fewer() {
     assert_eq!(short, MissionState::Consensus);
     assert_eq!(long, MissionState::Landing);
 }
+
+#[test]
+fn r12_a_lost_link_is_a_failsafe_with_its_cause_uav_and_value_until_acknowledged() {
+    use flockd_core::station::{Cause, Response};
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.fly_consensus();
+    rig.run_to(at(20.0));
+    assert!(rig.ls.control.core().failsafes_active().is_empty());
+    rig.cfs[2].lock().unwrap().cf.silent = true;
+    rig.run_until(at(21.0), |r| r.ls.control.state() == MissionState::Landing)
+        .expect("landing starts");
+    let fs = rig.ls.control.core().failsafes_active().to_vec();
+    let names = rig.ls.control.core().config().names.clone();
+    for f in &fs {
+        println!("{}", f.message(&names));
+    }
+    let f = fs
+        .iter()
+        .find(|f| f.cause == Cause::LinkLost)
+        .expect("a link_lost failsafe");
+    assert_eq!(f.uav, Some(2));
+    assert_eq!(f.response, Response::SwarmLands);
+    assert!(f.value >= 100.0, "no ack for {} ms", f.value);
+    assert!(f.message(&names).starts_with("link_lost cf3: no ack for "));
+    // Kept until acknowledged.
+    rig.run_to(at(22.0));
+    assert!(!rig.ls.control.core().failsafes_active().is_empty());
+    rig.ls.operator().command(OperatorCommand::Acknowledge);
+    rig.run_to(at(22.1));
+    assert!(rig.ls.control.core().failsafes_active().is_empty());
+}

@@ -16,7 +16,9 @@
 //!   machine with `overrun_limit` 1). Landing is chosen
 //!   over EmergencyLand because the tick degrades per UAV: a UAV whose own mocap has gone stale
 //!   gets an open-loop level descent inside `Landing`, the others keep closed-loop landing; a UAV
-//!   whose link is lost is landed by its firmware watchdog. EmergencyLand (open-loop level descent
+//!   whose link is lost is out of reach: its firmware levels out after 0.5 s and cuts the motors at
+//!   2 s, so it falls (issue 12: an onboard high-level landing at the first sign of a failing link
+//!   is not built yet). EmergencyLand (open-loop level descent
 //!   for all) is the operator's choice.
 //! * `Quit` lands first: airborne → Landing with the quit latched; `Exit` is emitted on reaching
 //!   Idle (or at once when on the ground or killed).
@@ -126,6 +128,9 @@ pub enum OperatorCommand {
     Quit,
     /// Leave Killed for Idle.
     Reset,
+    /// The operator has read the failsafe notes in the status view (clears them; no
+    /// mission effect).
+    Acknowledge,
 }
 
 /// Why preflight failed.
@@ -480,7 +485,7 @@ impl Mission {
         use MissionState as S;
         use OperatorCommand as Op;
         match event {
-            Event::Tick => {}
+            Event::Tick | Event::Operator(Op::Acknowledge) => {}
             Event::Operator(Op::Kill) => {
                 if self.state == S::Killed {
                     // Repeat the stop: cheap, and a lost packet is possible.

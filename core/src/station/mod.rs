@@ -11,8 +11,11 @@
 //! the same core again and compared byte for byte. No clock reads, no I/O, no allocation per
 //! tick.
 
+pub mod failsafe;
 pub mod inputs;
 pub mod uplink;
+
+pub use failsafe::{Cause, Failsafe, FailsafeWatch, Response};
 
 pub use inputs::{FrameHeader, StationInputs};
 pub use uplink::{
@@ -117,6 +120,8 @@ pub struct TickOut<'a> {
     pub exit: bool,
     /// Mission state after the tick.
     pub state: MissionState,
+    /// The failsafes that fired in this tick (cause, UAV, value, response).
+    pub failsafes: &'a [Failsafe],
 }
 
 /// The control core.
@@ -142,6 +147,8 @@ pub struct ControlCore {
     next_arm: Instant,
     /// Missed deadlines since the last on-time tick.
     missed_in_a_row: u32,
+    /// Failsafe onsets, and those not yet acknowledged.
+    watch: FailsafeWatch,
 }
 
 impl std::fmt::Debug for ControlCore {
@@ -174,6 +181,7 @@ impl ControlCore {
             arm_until: None,
             next_arm: Instant::ZERO,
             missed_in_a_row: 0,
+            watch: FailsafeWatch::new(n),
             cfg,
         })
     }
@@ -188,14 +196,19 @@ impl ControlCore {
     /// One control tick at `now`.
     pub fn tick(&mut self, now: Instant, inp: &TickIn<'_>) -> TickOut<'_> {
         self.record.set_tick(now, inp);
-        // Step 1: link health. With `link_lost_action: uav` a UAV whose link is lost in flight
-        // does not count as lost for the swarm (its firmware watchdog takes over).
-        let flying = self.last_state.is_flying();
+        // Step 1: link health. A Crazyflie whose supervisor reports it locked, crashed or
+        // tumbled in flight counts as lost too (it no longer obeys). With `link_lost_action:
+        // uav` a UAV lost in flight does not count as lost for the swarm (the others keep
+        // flying; its firmware takes over).
+        let before = self.last_state;
+        let flying = before.is_flying();
         for (i, h) in self.health.iter_mut().enumerate() {
             let l = inp.links.get(i).copied().unwrap_or_default();
-            let masked = !l.link_ok && flying && self.cfg.link_lost_action == LinkLostAction::Uav;
+            let failed =
+                !l.link_ok || (flying && failsafe::supervisor_fault(l.supervisor).is_some());
+            let masked = failed && flying && self.cfg.link_lost_action == LinkLostAction::Uav;
             *h = UavHealth {
-                link_ok: l.link_ok || masked,
+                link_ok: !failed || masked,
                 battery_v: l.battery_v,
                 supervisor: l.supervisor,
                 proto: l.proto,
@@ -212,6 +225,7 @@ impl ControlCore {
         for &cmd in inp.commands.iter().take(MAX_COMMANDS_PER_TICK) {
             match cmd {
                 OperatorCommand::Kill => {} // carried by the kill epoch
+                OperatorCommand::Acknowledge => self.watch.acknowledge(),
                 OperatorCommand::TakeOff if self.cfg.takeoff_refusal.is_some() => {
                     if let Some(why) = &self.cfg.takeoff_refusal {
                         tracing::warn!(reason = %why, "take-off refused");
@@ -222,16 +236,13 @@ impl ControlCore {
                 c => self.ground.push_event(Event::Operator(c)),
             }
         }
+        let mut overrun = None;
         if inp.missed_deadlines == 0 {
             self.missed_in_a_row = 0;
         } else {
             self.missed_in_a_row = self.missed_in_a_row.saturating_add(inp.missed_deadlines);
             if self.missed_in_a_row >= self.cfg.overrun_limit.max(1) {
-                tracing::warn!(
-                    missed = self.missed_in_a_row,
-                    limit = self.cfg.overrun_limit,
-                    "control loop missed its deadlines: loop overrun"
-                );
+                overrun = Some(self.missed_in_a_row);
                 self.missed_in_a_row = 0;
                 self.ground.push_event(Event::LoopOverrun);
             }
@@ -240,6 +251,30 @@ impl ControlCore {
         let out = self.ground.last_output();
         let state = out.record.state;
         let actions = out.record.actions;
+        self.watch.observe(&failsafe::Observation {
+            now,
+            before,
+            after: state,
+            links: &self.links,
+            uavs: &out.record.uavs,
+            inputs: self.ground.last_inputs(),
+            overrun,
+            policy: self.cfg.link_lost_action,
+        });
+        for f in self.watch.fired() {
+            tracing::warn!(
+                cause = f.cause.name(),
+                uav = f
+                    .uav
+                    .and_then(|i| self.cfg.names.get(i))
+                    .map(String::as_str),
+                value = f.value,
+                unit = f.unit(),
+                response = f.response.name(),
+                "failsafe: {}",
+                f.message(&self.cfg.names)
+            );
+        }
         if actions.contains(Action::StartTakeoff) {
             self.arm_until = Some(now + ARMING_WINDOW);
             self.next_arm = now;
@@ -318,7 +353,23 @@ impl ControlCore {
             kill,
             exit,
             state,
+            failsafes: self.watch.fired(),
         }
+    }
+
+    /// The failsafes that fired in the last tick.
+    pub fn failsafes_fired(&self) -> &[Failsafe] {
+        self.watch.fired()
+    }
+
+    /// The failsafes since the operator last acknowledged (newest last).
+    pub fn failsafes_active(&self) -> &[Failsafe] {
+        self.watch.active()
+    }
+
+    /// Unacknowledged failsafes pushed out of [`ControlCore::failsafes_active`] by newer ones.
+    pub fn failsafes_unacked_dropped(&self) -> u64 {
+        self.watch.unacked_dropped()
     }
 
     /// The shell bumped the kill epoch for a kill this core asked for (`TickOut::kill`): the

@@ -1,0 +1,407 @@
+//! Failsafe notes: every time a safety rule of the control core fires — a link lost, a UAV's
+//! poses gone stale, a battery low, the control loop overrunning, a Crazyflie's supervisor
+//! reporting it locked, crashed or tumbled in flight — one [`Failsafe`] with the cause, the UAV,
+//! the measured value and what the mission did about it. [`FailsafeWatch`] finds them by edge
+//! (once per onset) from each tick's inputs and record; the shell logs them at WARN, the
+//! recorder writes them to `events.jsonl` and the status view keeps them until the operator
+//! acknowledges them. No allocation per tick (messages are formatted only when one fires).
+
+use crtp::supervisor::SupervisorState;
+use flocktime::Instant;
+
+use super::{LinkLostAction, LinkStatus};
+use crate::control::tick::{UavRecord, UavStatus};
+use crate::mission::MissionState;
+use crate::pipeline::TickInputsRecord;
+
+/// Most failsafe notes kept for the status view until acknowledged (the oldest go first).
+pub const MAX_ACTIVE: usize = 16;
+
+/// What fired.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Cause {
+    /// A UAV's link stopped answering (value: ms since its last ack).
+    LinkLost,
+    /// A UAV has had no valid pose for longer than the hold timeout (value: ms since the last).
+    MocapStale,
+    /// A UAV's battery is below its threshold (value: volts).
+    BatteryLow,
+    /// The control loop missed its deadlines in a row (value: how many).
+    LoopOverrun,
+    /// A UAV's supervisor reports it locked in flight (value: the state bits).
+    Locked,
+    /// A UAV's supervisor reports it crashed in flight (value: the state bits).
+    Crashed,
+    /// A UAV's supervisor reports it tumbled in flight (value: the state bits).
+    Tumbled,
+}
+
+impl Cause {
+    /// Short name for records and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::LinkLost => "link_lost",
+            Cause::MocapStale => "mocap_stale",
+            Cause::BatteryLow => "battery_low",
+            Cause::LoopOverrun => "loop_overrun",
+            Cause::Locked => "supervisor_locked",
+            Cause::Crashed => "supervisor_crashed",
+            Cause::Tumbled => "supervisor_tumbled",
+        }
+    }
+}
+
+/// What the mission did about it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Response {
+    /// The swarm started landing.
+    SwarmLands,
+    /// The swarm was already landing (or descending).
+    AlreadyLanding,
+    /// Only that UAV is given up (`link_lost_action: uav`); the others keep flying.
+    OthersKeepFlying,
+    /// Preflight refused the take-off.
+    TakeOffRefused,
+    /// Nothing changed (e.g. the mission was not airborne).
+    None,
+}
+
+impl Response {
+    /// Short name for records and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Response::SwarmLands => "swarm_lands",
+            Response::AlreadyLanding => "already_landing",
+            Response::OthersKeepFlying => "others_keep_flying",
+            Response::TakeOffRefused => "take_off_refused",
+            Response::None => "none",
+        }
+    }
+}
+
+/// One failsafe firing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Failsafe {
+    /// Tick time.
+    pub at: Instant,
+    /// What fired.
+    pub cause: Cause,
+    /// The UAV (config order), if it concerns one.
+    pub uav: Option<usize>,
+    /// The measured value (unit by cause, see [`Cause`] and [`Failsafe::unit`]).
+    pub value: f64,
+    /// Link quality in [0, 1] at the time (link loss only).
+    pub quality: Option<f32>,
+    /// What the mission did.
+    pub response: Response,
+}
+
+impl Failsafe {
+    /// The unit of [`Failsafe::value`].
+    pub fn unit(&self) -> &'static str {
+        match self.cause {
+            Cause::LinkLost | Cause::MocapStale => "ms",
+            Cause::BatteryLow => "V",
+            Cause::LoopOverrun => "deadlines",
+            Cause::Locked | Cause::Crashed | Cause::Tumbled => "state_bits",
+        }
+    }
+
+    /// One line for people, e.g. `link_lost cf3: no ack for 180 ms, quality 0.12 → swarm lands`.
+    pub fn message(&self, names: &[String]) -> String {
+        let who = self.uav.map(|i| {
+            names
+                .get(i)
+                .map_or_else(|| format!("uav {i}"), String::clone)
+        });
+        let what = match self.cause {
+            Cause::LinkLost => format!(
+                "no ack for {:.0} ms, quality {:.2}",
+                self.value,
+                self.quality.unwrap_or(0.0)
+            ),
+            Cause::MocapStale => format!("no valid pose for {:.0} ms", self.value),
+            Cause::BatteryLow => format!("battery {:.2} V, below its threshold", self.value),
+            Cause::LoopOverrun => {
+                format!("{:.0} control deadlines missed in a row", self.value)
+            }
+            Cause::Locked | Cause::Crashed | Cause::Tumbled => format!(
+                "supervisor reports {} in flight (state 0x{:04x})",
+                match self.cause {
+                    Cause::Locked => "locked",
+                    Cause::Crashed => "crashed",
+                    _ => "tumbled",
+                },
+                self.value as u32
+            ),
+        };
+        let then = match self.response {
+            Response::SwarmLands => "the swarm lands",
+            Response::AlreadyLanding => "already landing",
+            Response::OthersKeepFlying => "out of the formation, the others keep flying",
+            Response::TakeOffRefused => "take-off refused",
+            Response::None => "no action",
+        };
+        match who {
+            Some(w) => format!("{} {w}: {what} -> {then}", self.cause.name()),
+            None => format!("{}: {what} -> {then}", self.cause.name()),
+        }
+    }
+}
+
+/// The supervisor condition that takes a Crazyflie out of the formation in flight, if any.
+pub fn supervisor_fault(bits: Option<u16>) -> Option<Cause> {
+    let s = SupervisorState::new(bits?);
+    if s.is_crashed() {
+        Some(Cause::Crashed)
+    } else if s.is_locked() {
+        Some(Cause::Locked)
+    } else if s.is_tumbled() {
+        Some(Cause::Tumbled)
+    } else {
+        None
+    }
+}
+
+/// Finds failsafe onsets tick by tick.
+#[derive(Debug, Clone)]
+pub struct FailsafeWatch {
+    link_ok: Vec<bool>,
+    stale: Vec<bool>,
+    battery_low: Vec<bool>,
+    sup: Vec<Option<Cause>>,
+    fresh_at: Vec<Option<Instant>>,
+    fired: Vec<Failsafe>,
+    active: Vec<Failsafe>,
+    unacked_dropped: u64,
+}
+
+/// What [`FailsafeWatch::observe`] looks at.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// Tick time.
+    pub now: Instant,
+    /// Mission state before this tick's events.
+    pub before: MissionState,
+    /// Mission state after them.
+    pub after: MissionState,
+    /// Per UAV link status.
+    pub links: &'a [LinkStatus],
+    /// Per UAV record of this tick (data health).
+    pub uavs: &'a [UavRecord],
+    /// The pipeline's inputs (battery-low flags).
+    pub inputs: &'a TickInputsRecord,
+    /// `Some(n)` when the loop-overrun rule fired this tick after `n` missed deadlines.
+    pub overrun: Option<u32>,
+    /// The link-lost policy.
+    pub policy: LinkLostAction,
+}
+
+impl FailsafeWatch {
+    /// For `n` UAVs.
+    pub fn new(n: usize) -> Self {
+        FailsafeWatch {
+            link_ok: vec![false; n],
+            stale: vec![true; n],
+            battery_low: vec![false; n],
+            sup: vec![None; n],
+            fresh_at: vec![None; n],
+            fired: Vec::with_capacity(4 * n + 1),
+            active: Vec::with_capacity(MAX_ACTIVE),
+            unacked_dropped: 0,
+        }
+    }
+
+    /// Look at one tick; afterwards [`FailsafeWatch::fired`] holds what fired in it.
+    pub fn observe(&mut self, o: &Observation<'_>) {
+        self.fired.clear();
+        let watching = o.before.is_flying() || o.before == MissionState::Preflight;
+        let swarm_response = if o.before == MissionState::Preflight {
+            Response::TakeOffRefused
+        } else if o.before.is_airborne_controlled() && !o.after.is_airborne_controlled() {
+            Response::SwarmLands
+        } else if o.before.is_flying() && !o.before.is_airborne_controlled() {
+            Response::AlreadyLanding
+        } else {
+            Response::None
+        };
+        if let Some(n) = o.overrun {
+            self.fire(
+                o.now,
+                Cause::LoopOverrun,
+                None,
+                f64::from(n),
+                None,
+                swarm_response,
+            );
+        }
+        for i in 0..self.link_ok.len() {
+            let l = o.links.get(i).copied().unwrap_or_default();
+            let uav_response = |cause_is_link: bool| {
+                if o.policy == LinkLostAction::Uav
+                    && cause_is_link
+                    && o.after.is_airborne_controlled()
+                {
+                    Response::OthersKeepFlying
+                } else {
+                    swarm_response
+                }
+            };
+            // Link: a lost link after it was up once.
+            let was_ok = self.link_ok.get(i).copied().unwrap_or(false);
+            if was_ok && !l.link_ok && watching {
+                let r = uav_response(true);
+                self.fire(
+                    o.now,
+                    Cause::LinkLost,
+                    Some(i),
+                    f64::from(l.silent_ms),
+                    Some(l.quality),
+                    r,
+                );
+            }
+            if let Some(s) = self.link_ok.get_mut(i) {
+                *s = l.link_ok;
+            }
+            // Mocap: Lost after it was fresh once.
+            let status = o.uavs.get(i).map_or(UavStatus::Lost, |u| u.status);
+            if status == UavStatus::Fresh {
+                if let Some(t) = self.fresh_at.get_mut(i) {
+                    *t = Some(o.now);
+                }
+            }
+            let stale = status == UavStatus::Lost;
+            let was_stale = self.stale.get(i).copied().unwrap_or(true);
+            if stale && !was_stale && watching {
+                let since_ms = self
+                    .fresh_at
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .map_or(0.0, |t| (o.now - t).as_secs_f64() * 1e3);
+                self.fire(
+                    o.now,
+                    Cause::MocapStale,
+                    Some(i),
+                    since_ms,
+                    None,
+                    swarm_response,
+                );
+            }
+            if let Some(s) = self.stale.get_mut(i) {
+                *s = stale;
+            }
+            // Battery.
+            let low = o.inputs.links.get(i).is_some_and(|h| h.battery_low);
+            let was_low = self.battery_low.get(i).copied().unwrap_or(false);
+            if low && !was_low && watching {
+                let v = l.battery_v.unwrap_or(f64::NAN);
+                self.fire(o.now, Cause::BatteryLow, Some(i), v, None, swarm_response);
+            }
+            if let Some(s) = self.battery_low.get_mut(i) {
+                *s = low;
+            }
+            // Supervisor, in flight only (on the ground, preflight refuses a locked one).
+            let sup = if o.before.is_flying() {
+                supervisor_fault(l.supervisor)
+            } else {
+                None
+            };
+            let was = self.sup.get(i).copied().flatten();
+            if let (Some(c), true) = (sup, sup != was) {
+                let bits = f64::from(l.supervisor.unwrap_or(0));
+                let r = uav_response(true);
+                self.fire(o.now, c, Some(i), bits, None, r);
+            }
+            if let Some(s) = self.sup.get_mut(i) {
+                *s = sup;
+            }
+        }
+    }
+
+    fn fire(
+        &mut self,
+        at: Instant,
+        cause: Cause,
+        uav: Option<usize>,
+        value: f64,
+        quality: Option<f32>,
+        response: Response,
+    ) {
+        let f = Failsafe {
+            at,
+            cause,
+            uav,
+            value,
+            quality,
+            response,
+        };
+        if self.fired.len() < self.fired.capacity() {
+            self.fired.push(f);
+        }
+        if self.active.len() >= MAX_ACTIVE {
+            self.active.remove(0);
+            self.unacked_dropped += 1;
+        }
+        self.active.push(f);
+    }
+
+    /// What fired in the last observed tick.
+    pub fn fired(&self) -> &[Failsafe] {
+        &self.fired
+    }
+
+    /// Every failsafe since the operator last acknowledged (at most [`MAX_ACTIVE`], newest last).
+    pub fn active(&self) -> &[Failsafe] {
+        &self.active
+    }
+
+    /// Unacknowledged failsafes pushed out of [`FailsafeWatch::active`] by newer ones.
+    pub fn unacked_dropped(&self) -> u64 {
+        self.unacked_dropped
+    }
+
+    /// The operator acknowledged: clear the active list.
+    pub fn acknowledge(&mut self) {
+        self.active.clear();
+        self.unacked_dropped = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_message_names_the_cause_the_uav_and_the_value() {
+        let f = Failsafe {
+            at: Instant::ZERO,
+            cause: Cause::LinkLost,
+            uav: Some(2),
+            value: 180.0,
+            quality: Some(0.12),
+            response: Response::SwarmLands,
+        };
+        let names = ["cf1".to_string(), "cf2".into(), "cf3".into()];
+        assert_eq!(
+            f.message(&names),
+            "link_lost cf3: no ack for 180 ms, quality 0.12 -> the swarm lands"
+        );
+    }
+
+    #[test]
+    fn supervisor_faults_by_priority() {
+        assert_eq!(supervisor_fault(None), None);
+        assert_eq!(supervisor_fault(Some(SupervisorState::CAN_FLY)), None);
+        assert_eq!(
+            supervisor_fault(Some(SupervisorState::IS_LOCKED)),
+            Some(Cause::Locked)
+        );
+        assert_eq!(
+            supervisor_fault(Some(
+                SupervisorState::IS_LOCKED | SupervisorState::IS_CRASHED
+            )),
+            Some(Cause::Crashed)
+        );
+    }
+}
