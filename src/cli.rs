@@ -146,15 +146,18 @@ pub enum Command {
         #[arg(long)]
         mocap_trigger: bool,
         /// Run folder (default: recording.out_dir/run-<unix time>).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "no_record")]
         record_dir: Option<PathBuf>,
+        /// Fly without recording (otherwise a run folder that cannot be written stops the start).
+        #[arg(long)]
+        no_record: bool,
         /// Log file while the terminal view is shown.
         #[arg(long, default_value = "flockd.log")]
         log: PathBuf,
     },
     /// Send one command to a running `flockd run` over its control socket.
     Ctl {
-        /// takeoff | land | emergency-land | kill | waypoint | consensus | quit | reset | status
+        /// takeoff | land | emergency-land | kill | waypoint | consensus | quit | reset | ack | status
         command: String,
         /// Control socket path.
         #[arg(long)]

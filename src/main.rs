@@ -138,6 +138,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             emulated,
             mocap_trigger,
             record_dir,
+            no_record,
             log: _,
         } => {
             let options = OperatorOptions {
@@ -147,6 +148,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 emulated,
                 mocap_trigger,
                 record_dir,
+                no_record,
             };
             cmd::run::run(
                 &cmd::run::RunArgs { config, options },

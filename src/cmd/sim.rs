@@ -105,6 +105,7 @@ fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
                 .out_dir
                 .join(format!("{name}-realtime-seed{seed}"))
         })),
+        no_record: false,
     };
     let text = std::fs::read_to_string(path).ok();
     let report = crate::sim::realtime::run(&config, text, seed, &opts).map_err(Error::Realtime)?;

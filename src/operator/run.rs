@@ -37,6 +37,8 @@ pub struct OperatorOptions {
     pub mocap_trigger: bool,
     /// Run folder override (default: the config's `recording.out_dir`/run-<unix time>).
     pub record_dir: Option<PathBuf>,
+    /// Fly unrecorded (`--no-record`): the operator's explicit choice, warned about.
+    pub no_record: bool,
 }
 
 /// Run the operator side around a running daemon until it should exit; then stop and join it.
@@ -118,10 +120,15 @@ pub fn supervise(
 }
 
 fn record_dir(c: &Config, opts: &OperatorOptions) -> Option<PathBuf> {
+    if opts.no_record {
+        tracing::warn!("--no-record: this flight is NOT recorded (no run folder, no replay)");
+        return None;
+    }
     if let Some(d) = &opts.record_dir {
         return Some(d.clone());
     }
     if !c.recording.enabled {
+        tracing::warn!("recording.enabled: false -- this flight is NOT recorded");
         return None;
     }
     let secs = std::time::SystemTime::now()

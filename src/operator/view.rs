@@ -64,6 +64,12 @@ pub fn render(s: &StatusView) -> Vec<String> {
     if !s.last_refusal.is_empty() {
         out.push(format!("take-off refused: {}", s.last_refusal.join("; ")));
     }
+    if let Some(why) = &s.recording_error {
+        out.push(format!(
+            "RECORDING FAILED {why}: {} ticks not written so far (the flight goes on; land when you can)",
+            s.records_unwritten
+        ));
+    }
     for (t_s, m) in &s.failsafes {
         out.push(format!("FAILSAFE t={t_s:.1}s {m}"));
     }

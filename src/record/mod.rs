@@ -18,12 +18,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// A file in the run folder could not be created or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file concerned.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, so not also a `source`).
+        error: std::io::Error,
     },
     /// A plot could not be drawn.
     #[error("plot {path}: {reason}")]
@@ -34,12 +34,12 @@ pub enum RecordError {
         reason: String,
     },
     /// JSON encoding failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Json {
         /// The file concerned.
         path: PathBuf,
-        /// The underlying error.
-        source: serde_json::Error,
+        /// The underlying error (in the message, so not also a `source`).
+        error: serde_json::Error,
     },
 }
 
@@ -47,7 +47,7 @@ impl RecordError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         RecordError::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         }
     }
 }
@@ -61,7 +61,7 @@ pub fn create_run_dir(dir: &Path) -> Result<(), RecordError> {
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), RecordError> {
     let text = serde_json::to_string_pretty(value).map_err(|e| RecordError::Json {
         path: path.to_path_buf(),
-        source: e,
+        error: e,
     })?;
     std::fs::write(path, text + "\n").map_err(|e| RecordError::io(path, e))
 }

@@ -145,6 +145,11 @@ impl RunRecorder {
         &self.dir
     }
 
+    /// The run's metadata.
+    pub fn meta(&self) -> &RunMeta {
+        &self.meta
+    }
+
     /// Record failsafes (one `failsafe` event each: cause, UAV, measured value and unit, link
     /// quality, what the mission did, and the message the log and status view show).
     pub fn failsafes(&mut self, fs: &[Failsafe]) -> Result<(), RecordError> {

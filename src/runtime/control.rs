@@ -255,6 +255,24 @@ impl ControlShell {
         }
         if self.core.ticks() % self.status_every == 0 {
             let dropped = self.ports.counters.records_dropped.load(Ordering::Relaxed);
+            let unwritten = self
+                .ports
+                .counters
+                .records_unwritten
+                .load(Ordering::Relaxed);
+            if unwritten > 0 && !self.status.has_recording_error() {
+                // Once: the recorder failed in flight.
+                let why = self
+                    .ports
+                    .counters
+                    .recording_error
+                    .lock()
+                    .ok()
+                    .and_then(|g| g.clone());
+                self.status
+                    .set_recording_error(why.unwrap_or_else(|| "unknown error".to_owned()));
+            }
+            self.status.set_records_unwritten(unwritten);
             let v = self.status.update(
                 &self.core,
                 now,

@@ -39,7 +39,7 @@ use crate::config::{
     Config, DongleInfo, DongleKind, LinkLostAction, MocapSource as MocapKind, PoseStreaming,
 };
 use crate::record::inputs::RunSetup;
-use crate::record::run::RunMeta;
+use crate::record::run::{RunMeta, RunRecorder};
 
 /// Options of a daemon.
 #[derive(Debug, Clone)]
@@ -88,8 +88,8 @@ pub fn quality_config(c: &Config) -> vicon::QualityConfig {
     crate::ground::quality_config(c, vicon::QualityConfig::default().frame_period, true)
 }
 
-/// The recorder's feed, run folder, metadata and config text.
-pub(crate) type RecorderParts = (RecordReceiver, PathBuf, RunMeta, String);
+/// The recorder's feed and its run folder, already created and writable.
+pub(crate) type RecorderParts = (RecordReceiver, RunRecorder);
 
 /// One opened dongle for [`Daemon::build_with_lane_clocks`]: its selector, the driver, and the
 /// clock its lane reads transfer completion times from.
@@ -400,7 +400,13 @@ impl<B: UsbBackend> Daemon<B> {
                 let text = opts.config_text.clone().unwrap_or_else(|| {
                     "# the config text was not available to the daemon\n".to_owned()
                 });
-                Some((rx, dir.clone(), meta.clone(), text))
+                // Created here, before any thread runs: a folder that cannot be written stops
+                // the start with a clear error (nothing flies unrecorded by accident).
+                let mut rec = RunRecorder::create(dir, &text, meta.clone(), &setup)
+                    .map_err(RuntimeError::Record)?;
+                rec.event(0.0, "run", serde_json::json!({ "mode": "live" }))
+                    .map_err(RuntimeError::Record)?;
+                Some((rx, rec))
             }
             None => None,
         };
@@ -519,25 +525,26 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
                 })
             })?);
         }
-        if let Some((rx, dir, meta, text)) = self.recorder {
+        if let Some((rx, rec)) = self.recorder {
             let (lf, o) = (Arc::clone(&life), op.clone());
-            let setup = self.setup.clone();
+            let counters = self.wiring.counters();
             threads.push(spawn_named("flockd-recorder", move || {
-                guarded(
-                    "flockd-recorder",
-                    &lf,
-                    &o,
-                    false,
-                    || match run_recorder_thread(rx, &dir, meta, &setup, &text) {
-                        Ok(s) => {
-                            tracing::info!(dir = %s.dir.display(), ticks = s.ticks, "run recorded")
-                        }
-                        Err(e) => {
-                            tracing::error!(error = %e, "recorder failed; landing");
-                            o.command(crate::mission::OperatorCommand::Land);
-                        }
-                    },
-                )
+                guarded("flockd-recorder", &lf, &o, false, || {
+                    // A recorder that fails in flight (disk full) never lands the swarm: it
+                    // counts what it could not write and says so (status view, log, report).
+                    let s = run_recorder_thread(rx, rec, &counters);
+                    if s.unwritten > 0 {
+                        tracing::error!(
+                            dir = %s.dir.display(),
+                            ticks = s.ticks,
+                            unwritten = s.unwritten,
+                            error = s.error.as_deref().unwrap_or(""),
+                            "run recorded only in part"
+                        );
+                    } else {
+                        tracing::info!(dir = %s.dir.display(), ticks = s.ticks, "run recorded");
+                    }
+                })
             })?);
         }
         let (tx, rx) = crossbeam::channel::bounded(1);

@@ -77,6 +77,9 @@ pub enum RuntimeError {
     /// The mocap source could not be opened.
     #[error("mocap: {0}")]
     Mocap(String),
+    /// The run folder cannot be written: nothing may fly unrecorded unless the operator says so.
+    #[error("cannot record the flight (fix the folder, recording.out_dir or --record-dir, or pass --no-record to fly unrecorded)")]
+    Record(#[source] crate::record::RecordError),
     /// A thread could not be started.
     #[error("cannot start thread {0}: {1:?}")]
     Spawn(String, std::io::ErrorKind),

@@ -6,7 +6,7 @@
 //! never blocks. The recorder thread writes the run folder with `crate::record::run::RunRecorder`,
 //! exactly as `flockd sim` does (README "Record format"), so a live run can be replayed.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
@@ -17,9 +17,7 @@ use flocktime::Duration;
 use super::wires::Counters;
 use crate::control::tick::TickRecord;
 use crate::ground::TickInputsRecord;
-use crate::record::inputs::RunSetup;
-use crate::record::run::{RunMeta, RunRecorder};
-use crate::record::RecordError;
+use crate::record::run::{rel_s, RunRecorder};
 
 /// One control tick as the control shell hands it to a sink.
 #[derive(Debug, Clone, Copy)]
@@ -171,36 +169,84 @@ pub struct RecorderSummary {
     pub dir: PathBuf,
     /// Ticks written.
     pub ticks: u64,
+    /// Ticks received after the run folder failed, not written.
+    pub unwritten: u64,
+    /// The first write error, if any.
+    pub error: Option<String>,
 }
 
-/// The recorder thread body: write frames into the run folder `dir` (the same format as
-/// `flockd sim`: ticks, trust, events, inputs and uplink for replay, summary, plots) until the
-/// control side hangs up.
+/// The recorder thread body: write frames into the run folder (the same format as `flockd sim`:
+/// ticks, trust, events, inputs and uplink for replay, summary, plots) until the control side
+/// hangs up. A write error (disk full, folder removed) never stops the flight: from then on the
+/// frames are taken and counted in `counters.records_unwritten`, the error is kept in
+/// `counters.recording_error` for the status view, and at the end a last `recording_failed`
+/// event and the summary are attempted.
 pub fn run_recorder_thread(
     rx: RecordReceiver,
-    dir: &Path,
-    meta: RunMeta,
-    setup: &RunSetup,
-    config_text: &str,
-) -> Result<RecorderSummary, RecordError> {
-    let mut rec = RunRecorder::create(dir, config_text, meta, setup)?;
-    rec.event(0.0, "run", serde_json::json!({ "mode": "live" }))?;
+    mut rec: RunRecorder,
+    counters: &Counters,
+) -> RecorderSummary {
     let mut summary = RecorderSummary {
-        dir: dir.to_path_buf(),
+        dir: rec.dir().to_path_buf(),
         ..RecorderSummary::default()
     };
+    let mut last_t_s = 0.0;
     loop {
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
-                rec.write_tick(&f.record, &f.station, &f.uplink, None, &f.links)?;
-                rec.failsafes(&f.failsafes)?;
-                summary.ticks += 1;
+                last_t_s = rel_s(f.record.now, rec.meta().t0);
+                if summary.error.is_none() {
+                    let r = rec
+                        .write_tick(&f.record, &f.station, &f.uplink, None, &f.links)
+                        .and_then(|()| rec.failsafes(&f.failsafes));
+                    match r {
+                        Ok(()) => summary.ticks += 1,
+                        Err(e) => {
+                            let why = e.to_string();
+                            tracing::error!(
+                                error = %why,
+                                t_s = last_t_s,
+                                "recording failed in flight; the flight goes on unrecorded from here"
+                            );
+                            if let Ok(mut g) = counters.recording_error.lock() {
+                                *g = Some(format!("at t={last_t_s:.1}s: {why}"));
+                            }
+                            summary.error = Some(why);
+                        }
+                    }
+                }
+                if summary.error.is_some() {
+                    summary.unwritten += 1;
+                    counters.records_unwritten.fetch_add(1, Ordering::Relaxed);
+                    for fs in &f.failsafes {
+                        // Not in events.jsonl any more: at least in the log.
+                        tracing::warn!(cause = fs.cause.name(), "failsafe not recorded");
+                    }
+                }
                 let _ = rx.free.try_send(f);
             }
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
-    rec.finish(serde_json::json!({ "mode": "live", "ticks": summary.ticks }))?;
-    Ok(summary)
+    if let Some(why) = &summary.error {
+        let _ = rec.event(
+            last_t_s,
+            "recording_failed",
+            serde_json::json!({ "error": why, "ticks_written": summary.ticks, "ticks_unwritten": summary.unwritten }),
+        );
+    }
+    let end = serde_json::json!({
+        "mode": "live",
+        "ticks": summary.ticks,
+        "ticks_unwritten": summary.unwritten,
+        "recording_error": summary.error,
+    });
+    if let Err(e) = rec.finish(end) {
+        tracing::error!(error = %e, "the run folder could not be finished (summary, plots)");
+        if summary.error.is_none() {
+            summary.error = Some(e.to_string());
+        }
+    }
+    summary
 }

@@ -42,6 +42,10 @@ pub struct StatusView {
     pub mocap_rate_hz: f64,
     /// Tick records dropped because the recorder was behind.
     pub records_dropped: u64,
+    /// Tick records not written because the run folder failed in flight (disk full).
+    pub records_unwritten: u64,
+    /// Why the recorder stopped writing (the flight goes on).
+    pub recording_error: Option<String>,
     /// The last take-off refusal, with every reason.
     pub last_refusal: Vec<String>,
     /// Failsafes since the operator last acknowledged (`a`, `flockd ctl ack`): time since the
@@ -93,6 +97,21 @@ impl StatusBuilder {
             last_t: t0,
             last_frames: 0,
         }
+    }
+
+    /// The recorder failed in flight: keep its reason in the view.
+    pub fn set_recording_error(&mut self, why: String) {
+        self.view.recording_error = Some(why);
+    }
+
+    /// A recording error is shown already.
+    pub fn has_recording_error(&self) -> bool {
+        self.view.recording_error.is_some()
+    }
+
+    /// Tick records not written so far.
+    pub fn set_records_unwritten(&mut self, n: u64) {
+        self.view.records_unwritten = n;
     }
 
     /// Update from `core` at `now` and return the view.

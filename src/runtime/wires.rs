@@ -263,6 +263,11 @@ pub struct Counters {
     pub mocap_frames: AtomicU64,
     /// Tick records dropped (recorder behind).
     pub records_dropped: AtomicU64,
+    /// Tick records the recorder received but could not write (the run folder failed in
+    /// flight, e.g. disk full).
+    pub records_unwritten: AtomicU64,
+    /// Why the recorder stopped writing, once it did.
+    pub recording_error: Mutex<Option<String>>,
 }
 
 /// The control thread's ports.

@@ -329,6 +329,7 @@ fn scenario_radio_faults_are_refused_in_realtime_mode() {
         emulated: false,
         mocap_trigger: false,
         record_dir: None,
+        no_record: false,
     };
     let e = flockd::sim::realtime::run(&c, None, 1, &opts).unwrap_err();
     assert_eq!(

@@ -104,3 +104,111 @@ fn r12_a_daemon_stalled_2_5_s_records_the_locked_crazyflies_and_leaves_consensus
     }
     assert!(fs.iter().any(|f| f.cause == Cause::LoopOverrun));
 }
+
+/// A run folder whose `ticks.csv` is `/dev/full`: every write past the first buffer fails with
+/// ENOSPC, as a full disk does, while the daemon's real threads fly on the wall clock.
+#[test]
+fn r12_disk_full_in_flight_keeps_flying_and_counts_what_was_not_written() {
+    use flockd::mission::OperatorCommand;
+    use flockd::runtime::emulated::{emulated_dongles, StandingMocap};
+    use flockd::runtime::Daemon;
+    use std::sync::atomic::Ordering;
+    use std::sync::Arc;
+
+    if !std::path::Path::new("/dev/full").exists() {
+        println!("no /dev/full here: skipped");
+        return;
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut c = Config::load(root.join("config/lab.yaml")).unwrap();
+    c.mission.script.clear();
+    let dir = std::env::temp_dir().join(format!("flockd-r12-full-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::os::unix::fs::symlink("/dev/full", dir.join("ticks.csv")).unwrap();
+    let clock = flocktime::SystemClock::new();
+    let opts = DaemonOptions {
+        record_dir: Some(dir.clone()),
+        config_text: Some("# test\n".to_owned()),
+        ..DaemonOptions::default()
+    };
+    let dongles = emulated_dongles(&c, 1).unwrap();
+    let mocap = Box::new(StandingMocap::new(&c, clock.clone(), 200));
+    let handle = Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &opts)
+        .unwrap()
+        .spawn()
+        .unwrap();
+    let op = handle.operator().clone();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    op.command(OperatorCommand::TakeOff);
+    // Wait (bounded) until the recorder has failed, then a little more.
+    let t = std::time::Instant::now();
+    while handle.counters().records_unwritten.load(Ordering::Relaxed) == 0
+        && t.elapsed() < std::time::Duration::from_secs(20)
+    {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let status = op.status();
+    let unwritten = handle.counters().records_unwritten.load(Ordering::Relaxed);
+    println!(
+        "state {} with {unwritten} ticks unwritten; view: {:?}",
+        status.state,
+        flockd::operator::view::render(&status)
+            .iter()
+            .find(|l| l.starts_with("RECORDING FAILED"))
+    );
+    assert!(unwritten > 0, "the recorder failed");
+    assert!(
+        matches!(status.state, "taking_off" | "hover"),
+        "still flying: {}",
+        status.state
+    );
+    assert!(status
+        .recording_error
+        .as_deref()
+        .is_some_and(|e| e.contains("No space left on device")));
+    op.command(OperatorCommand::Quit);
+    let t = std::time::Instant::now();
+    while !op.exit_requested() && t.elapsed() < std::time::Duration::from_secs(15) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let report = handle.shutdown();
+    println!("{report:?}");
+    assert!(op.exit_requested(), "landed and exited");
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    let failed = events
+        .lines()
+        .find(|l| l.contains("recording_failed"))
+        .expect("a recording_failed event");
+    println!("{failed}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn r12_a_run_folder_that_cannot_be_written_stops_the_start_with_a_clear_error() {
+    use flockd::runtime::emulated::{emulated_dongles, StandingMocap};
+    use flockd::runtime::Daemon;
+    use std::sync::Arc;
+
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let c = Config::load(root.join("config/lab.yaml")).unwrap();
+    let clock = flocktime::SystemClock::new();
+    let opts = DaemonOptions {
+        // A path below a file: no user, root included, can create it.
+        record_dir: Some("/dev/null/run".into()),
+        ..DaemonOptions::default()
+    };
+    let dongles = emulated_dongles(&c, 1).unwrap();
+    let mocap = Box::new(StandingMocap::new(&c, clock.clone(), 200));
+    let Err(e) = Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &opts) else {
+        panic!("refused");
+    };
+    let chain = format!("{}: {}", e, std::error::Error::source(&e).unwrap());
+    println!("{chain}");
+    assert_eq!(
+        chain,
+        "cannot record the flight (fix the folder, recording.out_dir or --record-dir, or pass \
+         --no-record to fly unrecorded): /dev/null/run: Not a directory (os error 20)"
+    );
+}
