@@ -430,6 +430,13 @@ impl World {
 
     /// Link faults combine: each link gets the worst loss of every fault active on it now
     /// (perfect when none is); a dongle is unplugged while any unplug fault on it is active.
+    /// The link model now applied to UAV `uav`'s link (of the active scenario faults on it, the
+    /// one that started last; a fault that ends leaves the others acting).
+    pub fn link_model(&self, uav: usize) -> Option<LinkModel> {
+        let &(d, m) = self.route.get(uav)?;
+        self.dongles.get(d)?.models.get(m).copied()
+    }
+
     fn apply_faults(&mut self) {
         let mut models: Vec<Vec<LinkModel>> = self
             .dongles
@@ -437,6 +444,14 @@ impl World {
             .map(|d| vec![LinkModel::PERFECT; d.members.len()])
             .collect();
         let mut unplugged = vec![false; self.dongles.len()];
+        // Faults on one link stack in time order: of those active now, the one that started
+        // last sets the link (so a drone can leave range in steps and come back), and when it
+        // ends the earlier ones act again — never a reset to perfect while one is active.
+        let mut started: Vec<Vec<Option<Duration>>> = self
+            .dongles
+            .iter()
+            .map(|d| vec![None; d.members.len()])
+            .collect();
         for f in &self.scenario.faults {
             if !self.active(f.at, f.duration) {
                 continue;
@@ -457,9 +472,17 @@ impl World {
                 | FaultEffect::Stubborn { .. }
                 | FaultEffect::MocapStop => continue,
             };
-            if let Some(l) = models.get_mut(d).and_then(|v| v.get_mut(m)) {
-                let worst = l.uplink_loss.max(loss);
-                *l = LinkModel::lossy(worst, worst);
+            let (Some(l), Some(since)) = (
+                models.get_mut(d).and_then(|v| v.get_mut(m)),
+                started.get_mut(d).and_then(|v| v.get_mut(m)),
+            ) else {
+                continue;
+            };
+            // Ties (same start): the worse one.
+            let later = since.is_none_or(|t| f.at > t || (f.at == t && loss > l.uplink_loss));
+            if later {
+                *since = Some(f.at);
+                *l = LinkModel::lossy(loss, loss);
             }
         }
         for ((d, want), unplug) in self.dongles.iter_mut().zip(models).zip(unplugged) {

@@ -102,3 +102,34 @@ fn a_lossy_link_alone_does_not_land() {
     assert_eq!(first(&states, "landing"), None, "{states:?}");
     assert_eq!(fin, "consensus");
 }
+
+#[test]
+fn r12_successive_faults_on_one_link_stack_in_time_order() {
+    use flockd::runtime::DaemonOptions;
+    use flockd::sim::session::Session;
+    use flocktime::Instant;
+    let base = std::fs::read_to_string(root().join("config/experiment-3.yaml")).unwrap();
+    // A drone leaving range: 50 %, 80 %, 95 %, then 100 %; plus a short 30 % fault from 11 s to
+    // 13 s: it acts from 11 s (started last) until the 80 % one starts, and its end does not
+    // reset the link to perfect.
+    let text = format!(
+        "{base}  faults:\n\
+         \x20   - {{ at_s: 10, uav: cf3, kind: link-loss, loss: 0.5 }}\n\
+         \x20   - {{ at_s: 12, uav: cf3, kind: link-loss, loss: 0.8 }}\n\
+         \x20   - {{ at_s: 11, uav: cf3, kind: link-loss, loss: 0.3, duration_s: 2 }}\n\
+         \x20   - {{ at_s: 14, uav: cf3, kind: link-loss, loss: 0.95 }}\n\
+         \x20   - {{ at_s: 16, uav: cf3, kind: link-outage }}\n"
+    );
+    let cfg = Config::from_yaml_str(&text, root().join("config")).unwrap();
+    let mut s = Session::new(&cfg, 1, DaemonOptions::default()).unwrap();
+    let mut seen = Vec::new();
+    for t in [9.5, 10.5, 11.5, 12.5, 13.5, 14.5, 16.5] {
+        s.run_until(Instant::from_secs_f64(t));
+        let m = s.world.link_model(2).unwrap();
+        seen.push((t, m.uplink_loss, m.ack_loss));
+    }
+    println!("{seen:?}");
+    let loss: Vec<f64> = seen.iter().map(|x| x.1).collect();
+    assert_eq!(loss, [0.0, 0.5, 0.3, 0.8, 0.8, 0.95, 1.0]);
+    assert!(seen.iter().all(|x| x.1 == x.2));
+}
