@@ -479,7 +479,7 @@ impl World {
                 continue;
             };
             // Ties (same start): the worse one.
-            let later = since.is_none_or(|t| f.at > t || (f.at == t && loss > l.uplink_loss));
+            let later = !since.is_some_and(|t| f.at < t || (f.at == t && loss <= l.uplink_loss));
             if later {
                 *since = Some(f.at);
                 *l = LinkModel::lossy(loss, loss);
