@@ -89,7 +89,9 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
     };
     let mission = MissionParams {
         takeoff_duration: c.mission.takeoff_duration + Duration::from_millis(500),
-        landing_duration: c.mission.land_duration + Duration::from_secs(1),
+        // The ramp, then settling onto the floor; a landing ends earlier once every UAV rests
+        // (Event::Landed). At the timeout the motors stop wherever the UAVs are.
+        landing_duration: c.mission.land_duration + Duration::from_secs(2),
         // The control core counts missed deadlines (`failsafe.loop_overrun_count` in a row) and
         // raises one LoopOverrun when they reach the limit: the mission lands on that one.
         overrun_limit: 1,

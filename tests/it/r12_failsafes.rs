@@ -16,6 +16,11 @@ use flockd_core::station::Cause;
 use flocktime::{Duration, Instant};
 
 fn config() -> Config {
+    config_with("")
+}
+
+/// The 3-UAV config with `extra` appended (after the script entries).
+fn config_with(extra: &str) -> Config {
     let text = "\
 robots:
   cf1: { uri: radio://0/80/2M/E7E7E7E7E1, initial_position_m: [-0.5, 0.0, 0.0], offset_m: [-0.5, 0.0, 0.0] }
@@ -35,10 +40,14 @@ mission:
   script:
     - { at_s: 0, do: takeoff }
     - { at_s: 3, do: consensus }
+"
+    .to_owned()
+        + extra
+        + "\
 scenario:
   noise: { sigma_pos_m: 0.002 }
 ";
-    Config::from_yaml_str(text, ".").unwrap()
+    Config::from_yaml_str(&text, ".").unwrap()
 }
 
 fn session(c: &Config) -> Session {
@@ -211,4 +220,50 @@ fn r12_a_run_folder_that_cannot_be_written_stops_the_start_with_a_clear_error() 
         "cannot record the flight (fix the folder, recording.out_dir or --record-dir, or pass \
          --no-record to fly unrecorded): /dev/null/run: Not a directory (os error 20)"
     );
+}
+
+/// Per Crazyflie: its true vertical speed when it touched the floor, and its true height when
+/// its motors stopped, sampled every 1 ms until `until`.
+fn touchdowns(s: &mut Session, until: Instant) -> Vec<(Option<f64>, Option<f64>)> {
+    let n = s.world.crazyflies().len();
+    let mut out = vec![(None, None); n];
+    let mut prev: Vec<(bool, f64, f64)> = vec![(true, 0.0, 0.0); n];
+    let mut first = true;
+    while s.now() < until {
+        let next = s.now() + Duration::from_millis(1);
+        s.run_until(next);
+        for (i, cf) in s.world.crazyflies().iter().enumerate() {
+            let g = cf.lock().unwrap();
+            let t = g.device().truth();
+            let (was_ground, vz_before, thrust_before) = prev[i];
+            if !first && t.on_ground && !was_ground && out[i].0.is_none() {
+                out[i].0 = Some(vz_before);
+            }
+            // The motors spin down with their time constant: "stopped" = below 0.02 N.
+            if !first && thrust_before >= 0.02 && t.thrust_n < 0.02 && out[i].1.is_none() {
+                out[i].1 = Some(t.pos_m.z);
+            }
+            prev[i] = (t.on_ground, t.vel_mps.z, t.thrust_n);
+        }
+        first = false;
+    }
+    out
+}
+
+#[test]
+fn r12_a_normal_landing_touches_down_at_walking_pace_and_stops_the_motors_on_the_floor() {
+    let c = config_with("    - { at_s: 6, do: land }\n");
+    let mut s = session(&c);
+    // The script starts at 1 s: land at 7 s; the 2 s ramp, then settling.
+    s.run_until(Instant::from_secs_f64(6.9));
+    let td = touchdowns(&mut s, Instant::from_secs_f64(12.0));
+    println!("(touchdown vz m/s, z at motors off m) per Crazyflie: {td:?}");
+    println!("state {:?}", state(&s));
+    for (i, (vz, z_off)) in td.iter().enumerate() {
+        let vz = vz.unwrap_or_else(|| panic!("cf{} touched down", i + 1));
+        assert!(vz.abs() <= 0.5, "cf{} touched down at {vz:.2} m/s", i + 1);
+        let z = z_off.unwrap_or_else(|| panic!("cf{} motors stopped", i + 1));
+        assert!(z <= 0.005, "cf{} motors stopped at {z:.3} m", i + 1);
+    }
+    assert_eq!(state(&s), MissionState::Idle);
 }

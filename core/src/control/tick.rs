@@ -10,7 +10,8 @@
 //! addition, the paper leaves x–y open. WaypointTracking: each UAV tracks leader + Δ_i on its own
 //! (g = 1, no edges, leader velocity/acceleration fed forward). Consensus: the trust-weighted graph
 //! law (46). Landing: point hold at the landing-start position and a cosine ramp to the ground,
-//! motors off once the ramp is over and z ≤ [`TOUCHDOWN_M`]. EmergencyLand: open-loop level descent
+//! then a reference sinking slowly below it ([`SETTLE_MPS`]); motors off only once the UAV rests
+//! on the floor (within [`TOUCHDOWN_M`] of its ground level for [`RESTING_TICKS`] ticks), so the touchdown is the settling speed, not a drop. EmergencyLand: open-loop level descent
 //! at each UAV's own `descent_pwm`. The altitude integrator runs only while holding altitude (not on
 //! the ramps).
 //!
@@ -38,8 +39,21 @@ use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
-/// Below this height a landing UAV whose ramp has ended is switched off \[m\].
-pub const TOUCHDOWN_M: f64 = 0.08;
+/// A landing UAV that stays within this height of its ground level… \[m\]
+pub const TOUCHDOWN_M: f64 = 0.02;
+
+/// …for this many consecutive ticks (at 200 Hz 0.15 s: twice what it takes to cross the band
+/// at the settling speed) rests on the floor: its motors are switched off then, not above the
+/// floor (a cut at 5 cm is already a 1 m/s drop). Position only: a mocap velocity is too noisy
+/// to tell rest from motion at these speeds.
+pub const RESTING_TICKS: u32 = 30;
+
+/// After the landing ramp the height reference keeps sinking below the ground level at this
+/// rate, so the UAV settles onto the floor at a walking pace whatever its lag \[m/s\].
+pub const SETTLE_MPS: f64 = 0.25;
+
+/// How far below the ground level the settling reference goes at most \[m\].
+pub const SETTLE_DEPTH_M: f64 = 0.3;
 
 /// How long a take-off sends zero thrust first (the thrust-lock unlock; at 200 Hz, 40 setpoints,
 /// so one reaches the Crazyflie even over a lossy link) \[s\].
@@ -203,6 +217,8 @@ pub struct TickState {
     hold_xy: Vec<Vector2<f64>>,
     ground_z: Vec<f64>,
     land_z: Vec<f64>,
+    /// Per UAV: consecutive landing ticks it has rested on the floor.
+    resting: Vec<u32>,
     last_tick: Option<Instant>,
     link_lost: bool,
     battery_low: bool,
@@ -223,6 +239,7 @@ impl TickState {
             hold_xy: vec![Vector2::zeros(); n],
             ground_z: vec![0.0; n],
             land_z: vec![0.0; n],
+            resting: vec![0; n],
             last_tick: None,
             link_lost: false,
             battery_low: false,
@@ -446,7 +463,11 @@ impl Tick {
         let link_lost = (0..n).any(|i| !inp.links.get(i).is_some_and(|l| l.link_ok));
         let battery_low = inp.links.iter().take(n).any(|l| l.battery_low);
         let stale = self.status.contains(&UavStatus::Lost);
-        let mut derived = [Event::Tick; 3];
+        // Every UAV rested on the floor (motors off) in the last tick: the landing is over.
+        let landed = st.mission.state() == MissionState::Landing
+            && !st.resting.is_empty()
+            && st.resting.iter().all(|&r| r >= RESTING_TICKS);
+        let mut derived = [Event::Tick; 4];
         let mut nd = 0;
         let mut push = |e: Event| {
             if let Some(slot) = derived.get_mut(nd) {
@@ -470,6 +491,9 @@ impl Tick {
             } else {
                 Event::MocapFresh
             });
+        }
+        if landed {
+            push(Event::Landed);
         }
         st.link_lost = link_lost;
         st.battery_low = battery_low;
@@ -513,6 +537,7 @@ impl Tick {
                     *h = m.pos_m.xy();
                     *z = m.pos_m.z;
                 }
+                st.resting.fill(0);
             }
             _ => {}
         }
@@ -684,7 +709,8 @@ impl Tick {
             let ground = st.ground_z.get(i).copied().unwrap_or(0.0);
             let z_ref = if landing {
                 let z0 = st.land_z.get(i).copied().unwrap_or(0.0);
-                cosine_ramp(t_in, 0.0, hp.landing_ramp_s, z0, ground)
+                let settle_m = (SETTLE_MPS * (t_in - hp.landing_ramp_s)).clamp(0.0, SETTLE_DEPTH_M);
+                cosine_ramp(t_in, 0.0, hp.landing_ramp_s, z0, ground) - settle_m
             } else if mode == Horizontal::Level {
                 let g = st.ground_z.get(i).copied().unwrap_or(0.0);
                 cosine_ramp(
@@ -703,16 +729,30 @@ impl Tick {
             // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
             let integrate = !landing && mode != Horizontal::Level;
             let a_z = alt.accel(hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
-            let thrust =
-                if landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M {
-                    0
-                } else if mode == Horizontal::Level && t_in < THRUST_UNLOCK_S {
-                    // The first ticks of a take-off send zero thrust: the Crazyflie's thrust lock
-                    // opens only on a zero-thrust setpoint, which must arrive before any thrust.
-                    0
-                } else {
-                    thrust_pwm(hp, a_z, roll_deg, pitch_deg)
-                };
+            let rests = landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M;
+            let resting = match st.resting.get_mut(i) {
+                Some(r) => {
+                    // Latched: once switched off it stays off (noise must not restart it).
+                    *r = if *r >= RESTING_TICKS {
+                        *r
+                    } else if rests {
+                        *r + 1
+                    } else {
+                        0
+                    };
+                    *r
+                }
+                None => 0,
+            };
+            let thrust = if landing && resting >= RESTING_TICKS {
+                0
+            } else if mode == Horizontal::Level && t_in < THRUST_UNLOCK_S {
+                // The first ticks of a take-off send zero thrust: the Crazyflie's thrust lock
+                // opens only on a zero-thrust setpoint, which must arrive before any thrust.
+                0
+            } else {
+                thrust_pwm(hp, a_z, roll_deg, pitch_deg)
+            };
             *cmd = Command {
                 roll_deg,
                 pitch_deg,

@@ -174,6 +174,8 @@ pub enum Event {
     BatteryLow,
     /// The control loop missed a deadline.
     LoopOverrun,
+    /// Landing: every UAV rests on the floor with its motors off.
+    Landed,
     /// Preflight checks passed.
     PreflightPassed,
     /// Preflight checks failed.
@@ -570,6 +572,12 @@ impl Mission {
                 self.fault(now, event, &mut acts)
             }
             Event::LinkRestored | Event::MocapFresh => {}
+            Event::Landed => {
+                if self.state == S::Landing {
+                    acts.push(Action::MotorsOff);
+                    self.go(now, S::Idle, &mut acts);
+                }
+            }
             Event::LoopOverrun => {
                 if now - self.overrun_window_start > self.params.overrun_window {
                     self.overrun_window_start = now;
