@@ -9,8 +9,8 @@
 //! Sources, `bitcraze/crazyflie-firmware` at the profile's tag: `src/modules/src/stabilizer.c`
 //! (loop order, @2026.04 ~l.323-357, @2023.02 ~l.284-313), `commander.c`,
 //! `crtp_commander_rpyt.c`, `crtp_commander.c`, `crtp_localization_service.c`,
-//! `crtp_supervisor.c`. Simplification, stated once: the onboard state estimate is the true
-//! state (the Kalman filter fed by external positions is modelled as perfect), and the PID
+//! `crtp_supervisor.c`. The onboard state estimate is the true state while external positions
+//! arrive and drifts once they stop ([`crate::estimator`]); the PID
 //! controllers are a cascaded position → attitude/thrust law of our own. Attitude inputs use
 //! the firmware meaning (see `plant.rs`): +roll accelerates toward −y, +pitch toward −x, yaw
 //! rate counter-clockwise.
@@ -149,6 +149,9 @@ pub struct FirmwareParams {
     pub group_mask: u8,
     /// Onboard position controller natural frequency, rad/s.
     pub pos_omega: f64,
+    /// The onboard estimate's acceleration error once external positions stop, m/s²
+    /// (`crate::estimator`).
+    pub drift_mps2: Vector3<f64>,
 }
 
 impl Default for FirmwareParams {
@@ -157,6 +160,7 @@ impl Default for FirmwareParams {
             hover_pwm: 40_000.0,
             group_mask: 0,
             pos_omega: 2.0,
+            drift_mps2: crate::estimator::default_drift_mps2(0),
         }
     }
 }
@@ -219,6 +223,17 @@ impl Firmware {
             last_ext_pos_m: None,
             lock_reason: None,
         }
+    }
+
+    /// The onboard estimate at `now` (`crate::estimator`): what the HL planner and the position
+    /// controller fly by.
+    pub fn estimate(&self, now: Instant, truth: &AirframeState) -> AirframeState {
+        crate::estimator::estimate(
+            now,
+            truth,
+            self.last_ext_pos_m.map(|(t, _)| t),
+            self.params.drift_mps2,
+        )
     }
 
     fn controller(&self) -> Controller {
@@ -455,7 +470,8 @@ impl Firmware {
                 // commanderRelaxPriority (@2025.12:commander.c ~l.93-98, @2023.02 ~l.94-99): the
                 // planner is told the state and the priority drops to LOWEST; the planner's own
                 // state (idle or disabled) is left as it is.
-                self.planner.tell_state(truth);
+                let est = self.estimate(now, truth);
+                self.planner.tell_state(&est);
                 self.priority = Priority::HighLevel;
                 None
             }
@@ -557,6 +573,10 @@ impl Firmware {
     /// command for the plant.
     pub fn step(&mut self, now: Instant, truth: &AirframeState) -> MotorCommand {
         self.step += 1;
+        // The controllers fly by the onboard estimate, not the truth (attitude-only RPYT
+        // setpoints do not depend on the position part).
+        let est = self.estimate(now, truth);
+        let truth = &est;
         // The boot setpoint is stamped when the commander starts (@2026.04:commander.c
         // `commanderInit`): here, at the first step.
         self.setpoint_at.get_or_insert(now);

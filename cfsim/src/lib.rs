@@ -19,6 +19,7 @@
 #![deny(missing_docs)]
 
 mod controller;
+pub mod estimator;
 pub mod firmware;
 pub mod logging;
 pub mod nrf;

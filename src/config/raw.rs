@@ -350,6 +350,7 @@ pub struct RawFailsafe {
     pub mocap_stale_land_ms: Option<u64>,
     pub battery_low_v: Option<Finite>,
     pub loop_overrun_count: Option<u32>,
+    pub onboard_landing: Option<bool>,
 }
 
 /// A mission step's action.

@@ -269,6 +269,9 @@ pub struct FailsafeConfig {
     pub battery_low_v: f64,
     /// Consecutive missed control deadlines that trigger landing.
     pub loop_overrun_count: u32,
+    /// Hand a Crazyflie whose link is failing, or whose poses are lost, in flight to its
+    /// onboard high-level commander for a landing (default true).
+    pub onboard_landing: bool,
 }
 
 /// One mission step.

@@ -640,6 +640,7 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
         mocap_stale_land_ms: None,
         battery_low_v: None,
         loop_overrun_count: None,
+        onboard_landing: None,
     });
     let hold = int_range(
         "failsafe.mocap_stale_hold_ms",
@@ -672,5 +673,6 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
             4.2,
         )?,
         loop_overrun_count: u32::try_from(overruns).unwrap_or(DEFAULT_LOOP_OVERRUN_COUNT),
+        onboard_landing: f.onboard_landing.unwrap_or(true),
     })
 }

@@ -241,6 +241,7 @@ impl RunSetup {
         o.u8(u8::from(s.takeoff_refusal.is_some()));
         o.bytes(s.takeoff_refusal.as_deref().unwrap_or("").as_bytes());
         o.u32(s.overrun_limit);
+        o.u8(u8::from(s.onboard_landing));
     }
 
     fn read<R: Read>(i: &mut In<R>) -> Result<Self, InputsError> {
@@ -320,6 +321,7 @@ impl RunSetup {
         let has_refusal = i.u8()? != 0;
         let refusal = String::from_utf8_lossy(&i.bytes()?).into_owned();
         let overrun_limit = i.u32()?;
+        let onboard_landing = i.u8()? != 0;
         Ok(RunSetup {
             t_zero,
             pipeline_start,
@@ -341,6 +343,7 @@ impl RunSetup {
                 link_lost_action,
                 takeoff_refusal: has_refusal.then_some(refusal),
                 overrun_limit,
+                onboard_landing,
             },
         })
     }

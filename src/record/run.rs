@@ -14,7 +14,7 @@ use super::summary::{PushWindow, SummaryAcc, UavSummary};
 use super::{write_json, RecordError};
 use crate::control::tick::TickRecord;
 use crate::mission::MissionState;
-use flockd_core::station::{Failsafe, LinkStatus, StationInputs};
+use flockd_core::station::{Failsafe, LinkStatus, Response, StationInputs};
 
 /// What the recorder needs to know about the swarm.
 #[derive(Debug, Clone)]
@@ -166,6 +166,7 @@ impl RunRecorder {
                     "unit": f.unit(),
                     "quality": f.quality,
                     "response": f.response.name(),
+                    "others": f.others.map(Response::name),
                     "message": f.message(&self.meta.names),
                 }),
             )?;

@@ -379,6 +379,7 @@ impl<B: UsbBackend> Daemon<B> {
                 },
                 takeoff_refusal,
                 overrun_limit: c.failsafe.loop_overrun_count,
+                onboard_landing: c.failsafe.onboard_landing,
             },
         };
         let core = build_core(c, &setup)?;

@@ -221,6 +221,9 @@ impl World {
                     airframe,
                     firmware: super::firmware::FirmwareParams {
                         hover_pwm: f64::from(r.robot_type.hover_thrust_pwm),
+                        drift_mps2: cfsim::estimator::default_drift_mps2(
+                            u8::try_from(i + 1).unwrap_or(u8::MAX),
+                        ),
                         ..Default::default()
                     },
                     start_pos_m: r.initial_position_m,

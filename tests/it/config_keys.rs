@@ -251,10 +251,15 @@ fn radio_pose_streaming_packed_broadcast_packs_two_poses_per_broadcast_and_no_un
 
 /// Take off, consensus from 4 s, cf2's radio link cut for good at 6 s; 10 s in all.
 fn link_cut(action: &str) -> String {
+    link_cut_with(action, true)
+}
+
+fn link_cut_with(action: &str, onboard: bool) -> String {
     config_text(&format!(
         "\
 failsafe:
   link_lost_action: {action}
+  onboard_landing: {onboard}
 mission:
   script:
     - {{ at_s: 0, do: takeoff }}
@@ -279,8 +284,26 @@ fn failsafe_link_lost_action_swarm_lands_everyone_when_one_link_is_cut() {
         .find(|(_, s)| s == "landing")
         .map(|(t, _)| *t)
         .unwrap_or_else(|| panic!("no landing: {st:?}"));
-    // The cut at 6 s is noticed after radio.link_lost_timeout_ms (250 ms by default).
+    // The cut at 6 s is noticed after 100 ms of silence (cf2 is handed to its onboard
+    // commander, which counts as lost for the swarm).
+    assert!((6.05..=6.2).contains(&land), "landing at {land} s: {st:?}");
+}
+
+#[test]
+fn failsafe_onboard_landing_false_leaves_the_lost_one_to_its_watchdog_and_lands_later() {
+    let (dir, _, _) = fly("lost-no-onboard", &link_cut_with("swarm", false));
+    let st = states(&dir);
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let land = st
+        .iter()
+        .find(|(_, s)| s == "landing")
+        .map(|(t, _)| *t)
+        .unwrap_or_else(|| panic!("no landing: {st:?}"));
+    // Noticed after radio.link_lost_timeout_ms (250 ms by default); no handover.
     assert!((6.2..=6.35).contains(&land), "landing at {land} s: {st:?}");
+    assert!(!events.contains("link_failing"), "{events}");
+    assert!(events.contains("\"cause\":\"link_lost\""), "{events}");
 }
 
 #[test]

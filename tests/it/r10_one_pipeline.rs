@@ -263,22 +263,24 @@ fn link_cut(action: &str) -> (Vec<(f64, String)>, Vec<f64>, Vec<serde_json::Valu
     (states, last.into_iter().rev().collect(), failsafes)
 }
 
-/// The one `link_lost` failsafe of cf2 in `fs`, checked for its fields; returns its response.
+/// The one `link_failing` failsafe of cf2 in `fs` (its handover to the onboard commander),
+/// checked for its fields; returns what the others did.
 fn link_lost_response(fs: &[serde_json::Value]) -> String {
     for f in fs {
         println!("{f}");
     }
-    let lost: Vec<_> = fs.iter().filter(|f| f["cause"] == "link_lost").collect();
-    assert_eq!(lost.len(), 1, "one link_lost failsafe: {fs:?}");
+    let lost: Vec<_> = fs.iter().filter(|f| f["cause"] == "link_failing").collect();
+    assert_eq!(lost.len(), 1, "one link_failing failsafe: {fs:?}");
     let f = lost[0];
     assert_eq!(f["uav"], "cf2");
     assert_eq!(f["unit"], "ms");
+    assert_eq!(f["response"], "lands_on_its_own");
     assert!(f["value"].as_f64().unwrap() >= 100.0);
     assert!(f["message"]
         .as_str()
         .unwrap()
-        .starts_with("link_lost cf2: no ack for "));
-    f["response"].as_str().unwrap().to_owned()
+        .starts_with("link_failing cf2: link failing, no ack for "));
+    f["others"].as_str().unwrap().to_owned()
 }
 
 #[test]

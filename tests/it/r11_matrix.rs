@@ -316,7 +316,8 @@ fn r11_a_daemon_gone_at_motors_off_leaves_the_crazyflies_locked() {
     }
 }
 
-/// cf2's link cut for 0.6 s in consensus (`link_lost_action: uav`, so the swarm flies on):
+/// cf2's link cut for 0.6 s in consensus (`link_lost_action: uav`, so the swarm flies on, and
+/// `onboard_landing: false`: this shows what the firmware itself does when setpoints stop):
 /// returns cf2's lowest true height in the 3 s after the cut and the run's link events.
 fn outage(firmware: &str) -> (f64, Vec<serde_json::Value>) {
     use flockd::sim::run::{run, SimOptions};
@@ -331,7 +332,7 @@ fn outage(firmware: &str) -> (f64, Vec<serde_json::Value>) {
     .unwrap();
     text = text.replace("duration_s: 35", "duration_s: 16");
     text.push_str(&format!(
-        "  firmware: \"{firmware}\"\n  faults:\n    - {{ at_s: 12, uav: cf2, kind: link-outage, duration_s: 0.6 }}\nfailsafe:\n  link_lost_action: uav\n"
+        "  firmware: \"{firmware}\"\n  faults:\n    - {{ at_s: 12, uav: cf2, kind: link-outage, duration_s: 0.6 }}\nfailsafe:\n  link_lost_action: uav\n  onboard_landing: false\n"
     ));
     let c = Config::from_yaml_str(
         &text,

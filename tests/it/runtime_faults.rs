@@ -286,15 +286,25 @@ fn r12_a_lost_link_is_a_failsafe_with_its_cause_uav_and_value_until_acknowledged
     }
     let f = fs
         .iter()
-        .find(|f| f.cause == Cause::LinkLost)
-        .expect("a link_lost failsafe");
+        .find(|f| f.cause == Cause::LinkFailing)
+        .expect("a link_failing failsafe (the handover)");
     assert_eq!(f.uav, Some(2));
-    assert_eq!(f.response, Response::SwarmLands);
+    assert_eq!(f.response, Response::LandsOnItsOwn);
+    assert_eq!(f.others, Some(Response::SwarmLands));
     assert!(f.value >= 100.0, "no ack for {} ms", f.value);
-    assert!(f.message(&names).starts_with("link_lost cf3: no ack for "));
-    // Kept until acknowledged.
+    assert!(f
+        .message(&names)
+        .starts_with("link_failing cf3: link failing, no ack for "));
+
+    // Kept until acknowledged; the link is declared lost later, while landing.
     rig.run_to(at(22.0));
-    assert!(!rig.ls.control.core().failsafes_active().is_empty());
+    let fs = rig.ls.control.core().failsafes_active().to_vec();
+    let lost = fs
+        .iter()
+        .find(|f| f.cause == Cause::LinkLost)
+        .expect("then a link_lost failsafe");
+    println!("{}", lost.message(&names));
+    assert_eq!(lost.response, Response::AlreadyLanding);
     rig.ls.operator().command(OperatorCommand::Acknowledge);
     rig.run_to(at(22.1));
     assert!(rig.ls.control.core().failsafes_active().is_empty());

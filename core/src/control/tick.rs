@@ -226,6 +226,11 @@ pub struct TickState {
 }
 
 impl TickState {
+    /// Per UAV the ground level captured at its last take-off \[m\].
+    pub fn ground_z(&self) -> &[f64] {
+        &self.ground_z
+    }
+
     /// Fresh state for `n` UAVs and `edges` edges, mission Idle at `now`.
     pub fn new(n: usize, edges: usize, mission: MissionParams, now: Instant) -> Self {
         TickState {

@@ -34,6 +34,12 @@ pub enum Cause {
     Crashed,
     /// A UAV's supervisor reports it tumbled in flight (value: the state bits).
     Tumbled,
+    /// A UAV was handed to its onboard high-level commander for a landing because its link is
+    /// failing (value: ms since its last ack; `from_z_m`: the height it lands from).
+    LinkFailing,
+    /// A UAV was handed to its onboard high-level commander for a landing because its poses
+    /// are lost (value: the height it lands from, m).
+    PosesLost,
 }
 
 impl Cause {
@@ -47,6 +53,8 @@ impl Cause {
             Cause::Locked => "supervisor_locked",
             Cause::Crashed => "supervisor_crashed",
             Cause::Tumbled => "supervisor_tumbled",
+            Cause::LinkFailing => "link_failing",
+            Cause::PosesLost => "poses_lost",
         }
     }
 }
@@ -64,6 +72,8 @@ pub enum Response {
     TakeOffRefused,
     /// Nothing changed (e.g. the mission was not airborne).
     None,
+    /// The UAV lands on its own (onboard high-level commander, its own estimate).
+    LandsOnItsOwn,
 }
 
 impl Response {
@@ -75,6 +85,7 @@ impl Response {
             Response::OthersKeepFlying => "others_keep_flying",
             Response::TakeOffRefused => "take_off_refused",
             Response::None => "none",
+            Response::LandsOnItsOwn => "lands_on_its_own",
         }
     }
 }
@@ -94,13 +105,16 @@ pub struct Failsafe {
     pub quality: Option<f32>,
     /// What the mission did.
     pub response: Response,
+    /// For a handover: what the rest of the swarm does.
+    pub others: Option<Response>,
 }
 
 impl Failsafe {
     /// The unit of [`Failsafe::value`].
     pub fn unit(&self) -> &'static str {
         match self.cause {
-            Cause::LinkLost | Cause::MocapStale => "ms",
+            Cause::LinkLost | Cause::MocapStale | Cause::LinkFailing => "ms",
+            Cause::PosesLost => "m",
             Cause::BatteryLow => "V",
             Cause::LoopOverrun => "deadlines",
             Cause::Locked | Cause::Crashed | Cause::Tumbled => "state_bits",
@@ -125,6 +139,16 @@ impl Failsafe {
             Cause::LoopOverrun => {
                 format!("{:.0} control deadlines missed in a row", self.value)
             }
+            Cause::LinkFailing => format!(
+                "link failing, no ack for {:.0} ms, quality {:.2}: handed to its onboard \
+                 high-level commander",
+                self.value,
+                self.quality.unwrap_or(0.0)
+            ),
+            Cause::PosesLost => format!(
+                "poses lost: handed to its onboard high-level commander at {:.2} m",
+                self.value
+            ),
             Cause::Locked | Cause::Crashed | Cause::Tumbled => format!(
                 "supervisor reports {} in flight (state 0x{:04x})",
                 match self.cause {
@@ -135,12 +159,17 @@ impl Failsafe {
                 self.value as u32
             ),
         };
-        let then = match self.response {
+        let says = |r: Response| match r {
             Response::SwarmLands => "the swarm lands",
             Response::AlreadyLanding => "already landing",
             Response::OthersKeepFlying => "out of the formation, the others keep flying",
             Response::TakeOffRefused => "take-off refused",
             Response::None => "no action",
+            Response::LandsOnItsOwn => "it lands on its own estimate",
+        };
+        let then = match self.others {
+            Some(o) => format!("{}; {}", says(self.response), says(o)),
+            None => says(self.response).to_owned(),
         };
         match who {
             Some(w) => format!("{} {w}: {what} -> {then}", self.cause.name()),
@@ -174,6 +203,9 @@ pub struct FailsafeWatch {
     fired: Vec<Failsafe>,
     active: Vec<Failsafe>,
     unacked_dropped: u64,
+    /// What the swarm did in the last observed tick, and the policy.
+    swarm_response: Response,
+    policy: LinkLostAction,
 }
 
 /// What [`FailsafeWatch::observe`] looks at.
@@ -206,9 +238,11 @@ impl FailsafeWatch {
             battery_low: vec![false; n],
             sup: vec![None; n],
             fresh_at: vec![None; n],
-            fired: Vec::with_capacity(4 * n + 1),
+            fired: Vec::with_capacity(5 * n + 1),
             active: Vec::with_capacity(MAX_ACTIVE),
             unacked_dropped: 0,
+            swarm_response: Response::None,
+            policy: LinkLostAction::Swarm,
         }
     }
 
@@ -225,6 +259,8 @@ impl FailsafeWatch {
         } else {
             Response::None
         };
+        self.swarm_response = swarm_response;
+        self.policy = o.policy;
         if let Some(n) = o.overrun {
             self.fire(
                 o.now,
@@ -319,6 +355,34 @@ impl FailsafeWatch {
         }
     }
 
+    /// A UAV was handed to its onboard HL commander this tick (called after [`Self::observe`]).
+    pub fn handed_over(&mut self, at: Instant, h: &super::onboard::Handover) {
+        let (cause, value, quality) = match h.why {
+            super::onboard::Why::LinkFailing { silent_ms, quality } => {
+                (Cause::LinkFailing, f64::from(silent_ms), Some(quality))
+            }
+            super::onboard::Why::MocapLost => (Cause::PosesLost, h.from_z_m, None),
+        };
+        self.fire(
+            at,
+            cause,
+            Some(h.uav),
+            value,
+            quality,
+            Response::LandsOnItsOwn,
+        );
+        let others = match self.policy {
+            LinkLostAction::Uav => Response::OthersKeepFlying,
+            LinkLostAction::Swarm => self.swarm_response,
+        };
+        if let Some(f) = self.active.last_mut() {
+            f.others = Some(others);
+        }
+        if let Some(f) = self.fired.last_mut() {
+            f.others = Some(others);
+        }
+    }
+
     fn fire(
         &mut self,
         at: Instant,
@@ -335,6 +399,7 @@ impl FailsafeWatch {
             value,
             quality,
             response,
+            others: None,
         };
         if self.fired.len() < self.fired.capacity() {
             self.fired.push(f);
@@ -381,6 +446,7 @@ mod tests {
             value: 180.0,
             quality: Some(0.12),
             response: Response::SwarmLands,
+            others: None,
         };
         let names = ["cf1".to_string(), "cf2".into(), "cf3".into()];
         assert_eq!(

@@ -13,6 +13,7 @@
 
 pub mod failsafe;
 pub mod inputs;
+pub mod onboard;
 pub mod uplink;
 
 pub use failsafe::{Cause, Failsafe, FailsafeWatch, Response};
@@ -30,6 +31,9 @@ use crate::pipeline::{preflight_reasons, GroundStation, TickInputsRecord, UavHea
 
 /// Most operator commands one tick takes (more wait for the next tick).
 pub const MAX_COMMANDS_PER_TICK: usize = 16;
+
+/// Most Crazyflies handed to their onboard commander in one tick (the rest follow next tick).
+pub const MAX_HANDOVERS_PER_TICK: usize = 16;
 
 /// During the first part of a take-off, arm requests go out this long…
 pub const ARMING_WINDOW: flocktime::Duration = flocktime::Duration::from_millis(500);
@@ -89,6 +93,9 @@ pub struct StationConfig {
     /// Land after this many missed control deadlines with no on-time tick between them
     /// (`failsafe.loop_overrun_count`).
     pub overrun_limit: u32,
+    /// Hand a Crazyflie whose link fails or whose poses are lost in flight to its onboard HL
+    /// commander for a landing (`failsafe.onboard_landing`).
+    pub onboard_landing: bool,
 }
 
 /// One tick's inputs besides the mocap frames ingested since the last tick.
@@ -202,10 +209,44 @@ impl ControlCore {
         // flying; its firmware takes over).
         let before = self.last_state;
         let flying = before.is_flying();
+        // A Crazyflie whose link is failing (or whose poses are lost) in flight is handed to
+        // its onboard high-level commander for a landing, latched for the flight.
+        let mut handovers = [None; MAX_HANDOVERS_PER_TICK];
+        let mut nh = 0;
+        for i in 0..self.health.len() {
+            let l = inp.links.get(i).copied().unwrap_or_default();
+            if !self.cfg.onboard_landing
+                || self.uplink.is_onboard(i)
+                || nh >= MAX_HANDOVERS_PER_TICK
+                || failsafe::supervisor_fault(l.supervisor).is_some()
+                || inp.kill_epoch != self.kill_seen
+            {
+                continue;
+            }
+            let proto = l
+                .proto
+                .map_or(self.uplink.config().proto, crtp::intent::ProtocolVersion);
+            let ground = self
+                .ground
+                .state()
+                .ground_z()
+                .get(i)
+                .copied()
+                .unwrap_or(0.0);
+            let rec = self.ground.last_output().record.uavs.get(i);
+            if let Some(h) = onboard::check(now, i, flying, &l, rec, ground, proto) {
+                self.uplink.set_onboard(i, Some(h.landing));
+                if let Some(slot) = handovers.get_mut(nh) {
+                    *slot = Some(h);
+                    nh += 1;
+                }
+            }
+        }
         for (i, h) in self.health.iter_mut().enumerate() {
             let l = inp.links.get(i).copied().unwrap_or_default();
-            let failed =
-                !l.link_ok || (flying && failsafe::supervisor_fault(l.supervisor).is_some());
+            let failed = !l.link_ok
+                || self.uplink.is_onboard(i)
+                || (flying && failsafe::supervisor_fault(l.supervisor).is_some());
             let masked = failed && flying && self.cfg.link_lost_action == LinkLostAction::Uav;
             *h = UavHealth {
                 link_ok: !failed || masked,
@@ -261,6 +302,21 @@ impl ControlCore {
             overrun,
             policy: self.cfg.link_lost_action,
         });
+        for h in handovers.iter().flatten() {
+            self.watch.handed_over(now, h);
+            tracing::warn!(
+                uav = self.cfg.names.get(h.uav).map(String::as_str),
+                from_z_m = h.from_z_m,
+                duration_s = h.duration_s,
+                "handed to its onboard high-level commander for a landing"
+            );
+        }
+        if actions.contains(Action::StartTakeoff) {
+            // A new flight: every Crazyflie is the ground station's again.
+            for i in 0..self.cfg.names.len() {
+                self.uplink.set_onboard(i, None);
+            }
+        }
         for f in self.watch.fired() {
             tracing::warn!(
                 cause = f.cause.name(),

@@ -245,10 +245,50 @@ pub fn notify_stop_frame() -> Result<Frame, CrtpError> {
     CrtpPacket::from_message(&NotifySetpointStop { remain_valid_ms: 0 })?.to_frame()
 }
 
+/// How often the landing handover's pair (HL land, then notify-setpoint-stop) is queued again,
+/// and how many times in all (a link that drops and relinks may lose its queue; duplicates are
+/// harmless: the planner refuses a land while landing, and a second relax changes nothing).
+pub const ONBOARD_REPEAT: flocktime::Duration = flocktime::Duration::from_millis(200);
+/// See [`ONBOARD_REPEAT`].
+pub const ONBOARD_REPEATS: u8 = 5;
+
+/// One Crazyflie handed to its onboard high-level commander for a landing: no more low-level
+/// setpoints (they outrank the HL commander), then, in the acked FIFO and so in this order, the
+/// HL land and a notify-setpoint-stop that relaxes the commander's priority to the HL
+/// commander (`commander.c` `commanderRelaxPriority`), which then lands the Crazyflie on its
+/// own estimate and stops its motors when the trajectory ends (`planner.c`
+/// `plan_current_goal`: a finished landing turns idle). Land first: a relax before the land
+/// would hand it to an idle planner, whose setpoint is motors off.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OnboardLanding {
+    /// The HL land frame, in its protocol version's form.
+    pub land: Frame,
+    /// The next queueing time.
+    next: Instant,
+    /// The next frame is the notify-setpoint-stop of the pair.
+    notify_next: bool,
+    /// Pairs queued so far.
+    sent: u8,
+}
+
+impl OnboardLanding {
+    /// A handover starting at `now` with this HL land frame.
+    pub fn new(land: Frame, now: Instant) -> Self {
+        OnboardLanding {
+            land,
+            next: now,
+            notify_next: false,
+            sent: 0,
+        }
+    }
+}
+
 /// Step 5.
 #[derive(Debug, Clone)]
 pub struct Uplink {
     cfg: UplinkConfig,
+    /// Per UAV: handed to its onboard HL commander for a landing.
+    onboard: Vec<Option<OnboardLanding>>,
     batches: Vec<RadioBatch>,
     /// Per lane: packed items waiting for a partner.
     pending: Vec<Option<PackedPoseItem>>,
@@ -276,6 +316,7 @@ impl Uplink {
         estop_frames(cfg.proto).map_err(UplinkError::Encode)?;
         let notify_stop = notify_stop_frame().map_err(UplinkError::Encode)?;
         Ok(Uplink {
+            onboard: vec![None; cfg.routes.len()],
             notify_stop,
             batches: cfg
                 .links_per_lane
@@ -291,6 +332,19 @@ impl Uplink {
     /// The settings.
     pub fn config(&self) -> &UplinkConfig {
         &self.cfg
+    }
+
+    /// Hand UAV `i` to its onboard HL commander for a landing (`Some`), or take it back
+    /// (`None`: the next flight).
+    pub fn set_onboard(&mut self, i: usize, o: Option<OnboardLanding>) {
+        if let Some(slot) = self.onboard.get_mut(i) {
+            *slot = o;
+        }
+    }
+
+    /// True while UAV `i` is handed to its onboard HL commander.
+    pub fn is_onboard(&self, i: usize) -> bool {
+        self.onboard.get(i).is_some_and(Option::is_some)
     }
 
     /// The batches of the last [`Self::build`], one per lane.
@@ -336,7 +390,22 @@ impl Uplink {
             let Some(b) = self.batches.get_mut(r.lane) else {
                 continue;
             };
-            if due_sp {
+            if let Some(o) = self.onboard.get_mut(i).and_then(Option::as_mut) {
+                // Only the handover pair (and its pose, below) from now on.
+                if now >= o.next && o.sent < ONBOARD_REPEATS {
+                    let f = if o.notify_next {
+                        o.sent += 1;
+                        o.next = now + ONBOARD_REPEAT;
+                        self.notify_stop
+                    } else {
+                        o.land
+                    };
+                    o.notify_next = !o.notify_next;
+                    if let Some(slot) = b.commands.get_mut(r.link) {
+                        *slot = Some(f);
+                    }
+                }
+            } else if due_sp {
                 if let (Some(slot), Some(c)) = (b.setpoints.get_mut(r.link), commands.get(i)) {
                     match mode {
                         SetpointMode::Commands => match setpoint_frame(c, self.cfg.proto) {
@@ -350,7 +419,11 @@ impl Uplink {
             }
             let link = links.get(i).copied().unwrap_or_default();
             let proto = link.proto.map_or(self.cfg.proto, ProtocolVersion);
-            let cmd = if one_off.hl_stop {
+            let onboard = self.onboard.get(i).is_some_and(Option::is_some);
+            let cmd = if onboard {
+                // Its HL commander is landing it: no stop (motors off in mid-air), no arming.
+                None
+            } else if one_off.hl_stop {
                 HlIntent::Stop { group_mask: 0 }.encode(proto).ok()
             } else if one_off.arm
                 && link
