@@ -222,11 +222,19 @@ fn r12_a_run_folder_that_cannot_be_written_stops_the_start_with_a_clear_error() 
     );
 }
 
-/// Per Crazyflie: its true vertical speed when it touched the floor, and its true height when
-/// its motors stopped, sampled every 1 ms until `until`.
+/// Per Crazyflie: its true vertical speed when it first touched the floor, and its true height
+/// when its motors stopped, sampled every 1 ms until `until`.
 fn touchdowns(s: &mut Session, until: Instant) -> Vec<(Option<f64>, Option<f64>)> {
+    touchdowns_and_descent(s, until)
+        .into_iter()
+        .map(|t| (t.0, t.1))
+        .collect()
+}
+
+/// [`touchdowns`] plus the fastest true descent (m/s, positive down) while airborne.
+fn touchdowns_and_descent(s: &mut Session, until: Instant) -> Vec<(Option<f64>, Option<f64>, f64)> {
     let n = s.world.crazyflies().len();
-    let mut out = vec![(None, None); n];
+    let mut out = vec![(None, None, 0.0_f64); n];
     let mut prev: Vec<(bool, f64, f64)> = vec![(true, 0.0, 0.0); n];
     let mut first = true;
     while s.now() < until {
@@ -238,6 +246,9 @@ fn touchdowns(s: &mut Session, until: Instant) -> Vec<(Option<f64>, Option<f64>)
             let (was_ground, vz_before, thrust_before) = prev[i];
             if !first && t.on_ground && !was_ground && out[i].0.is_none() {
                 out[i].0 = Some(vz_before);
+            }
+            if !t.on_ground && t.pos_m.z > 0.02 {
+                out[i].2 = out[i].2.max(-t.vel_mps.z);
             }
             // The motors spin down with their time constant: "stopped" = below 0.02 N.
             if !first && thrust_before >= 0.02 && t.thrust_n < 0.02 && out[i].1.is_none() {
@@ -266,4 +277,74 @@ fn r12_a_normal_landing_touches_down_at_walking_pace_and_stops_the_motors_on_the
         assert!(z <= 0.005, "cf{} motors stopped at {z:.3} m", i + 1);
     }
     assert_eq!(state(&s), MissionState::Idle);
+}
+
+fn exp3_session(faults: &str) -> Session {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut text = std::fs::read_to_string(root.join("config/experiment-3.yaml")).unwrap();
+    text.push_str(&format!("  faults:\n{faults}"));
+    let c = Config::from_yaml_str(&text, root.join("config")).unwrap();
+    session(&c)
+}
+
+fn failsafe_lines(s: &Session) -> Vec<String> {
+    let core = s.daemon.as_ref().unwrap().control.core();
+    let names = core.config().names.clone();
+    core.failsafes_active()
+        .iter()
+        .map(|f| format!("t={:.3}s {}", f.at.as_secs_f64(), f.message(&names)))
+        .collect()
+}
+
+/// Experiment 3 with UAV 3's link degrading as a drone leaving range does: 50 %, 80 %, 95 %
+/// lost, then nothing gets through. UAV 3 is handed to its onboard commander while packets
+/// still get through and lands on its own; it never falls (no contact above 0.5 m/s, no motor
+/// stop above the floor).
+#[test]
+fn r12_a_link_degrading_like_a_drone_leaving_range_lands_it_softly_on_its_own() {
+    let mut s = exp3_session(
+        "    - { at_s: 10, uav: cf3, kind: link-loss, loss: 0.5 }\n\
+         \x20   - { at_s: 12, uav: cf3, kind: link-loss, loss: 0.8 }\n\
+         \x20   - { at_s: 14, uav: cf3, kind: link-loss, loss: 0.95 }\n\
+         \x20   - { at_s: 16, uav: cf3, kind: link-outage }\n",
+    );
+    s.run_until(Instant::from_secs_f64(9.0));
+    assert_eq!(state(&s), MissionState::Consensus);
+    let td = touchdowns_and_descent(&mut s, Instant::from_secs_f64(30.0));
+    for l in failsafe_lines(&s) {
+        println!("{l}");
+    }
+    println!("(touchdown vz m/s, z at motors off m, fastest descent m/s) per UAV: {td:?}");
+    let (vz, z_off, descent) = td[2];
+    let vz = vz.expect("cf3 touched down");
+    assert!(vz.abs() <= 0.5, "cf3 touchdown {vz:.2} m/s");
+    assert!(descent <= 0.5, "cf3 descended at {descent:.2} m/s");
+    let z_off = z_off.expect("cf3's motors stopped");
+    assert!(z_off <= 0.02, "cf3's motors stopped at {z_off:.3} m");
+    let core = s.daemon.as_ref().unwrap().control.core();
+    assert!(core
+        .failsafes_active()
+        .iter()
+        .any(|f| f.uav == Some(2) && f.cause == Cause::LinkFailing));
+}
+
+/// Vicon stops in flight: every UAV is handed to its onboard commander and lands on its own
+/// drifting estimate, descending at most 0.5 m/s and touching down at most 0.6 m/s.
+#[test]
+fn r12_mocap_stopped_in_flight_every_uav_lands_softly_on_its_own() {
+    let mut s = exp3_session("    - { at_s: 12, kind: mocap-stop }\n");
+    s.run_until(Instant::from_secs_f64(11.0));
+    assert_eq!(state(&s), MissionState::Consensus);
+    let td = touchdowns_and_descent(&mut s, Instant::from_secs_f64(24.0));
+    for l in failsafe_lines(&s) {
+        println!("{l}");
+    }
+    println!("(touchdown vz m/s, z at motors off m, fastest descent m/s) per UAV: {td:?}");
+    for (i, (vz, z_off, descent)) in td.iter().enumerate() {
+        let vz = vz.unwrap_or_else(|| panic!("cf{} touched down", i + 1));
+        assert!(vz.abs() <= 0.6, "cf{} touchdown {vz:.2} m/s", i + 1);
+        assert!(*descent <= 0.5, "cf{} descended at {descent:.2} m/s", i + 1);
+        let z = z_off.unwrap_or_else(|| panic!("cf{} motors stopped", i + 1));
+        assert!(z <= 0.02, "cf{} motors stopped at {z:.3} m", i + 1);
+    }
 }
