@@ -321,6 +321,7 @@ impl<L: CrtpLink> RadioCore<L> {
             let h = self.lane.health(k, now);
             l.connected = l.connected || h.up;
             l.link_ok = alive && h.up && !h.lost;
+            l.radio_gone = !alive;
             let (Some(relink), Some(was_ok)) = (self.relink.get_mut(k), self.was_ok.get_mut(k))
             else {
                 continue;

@@ -348,3 +348,41 @@ fn r12_mocap_stopped_in_flight_every_uav_lands_softly_on_its_own() {
         assert!(z <= 0.02, "cf{} motors stopped at {z:.3} m", i + 1);
     }
 }
+
+/// Experiment 3 with cf3 on a second dongle that is unplugged in flight, no spare: nothing can
+/// reach cf3, so it falls; the record says so and why; cf1 and cf2 land softly.
+#[test]
+fn r12_a_dongle_unplugged_without_a_spare_records_who_fell_and_why_and_the_others_land_softly() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("config/experiment-3.yaml"))
+        .unwrap()
+        .replace("radio://0/80/2M/E7E7E7E7E3", "radio://1/80/2M/E7E7E7E7E3")
+        .replace(
+            "      inline_mode: true\n",
+            "      inline_mode: true\n    - { dongle: 1, kind: crazyradio2, inline_mode: true }\n",
+        )
+        + "  faults:\n    - { at_s: 12, uav: cf3, kind: dongle-unplug }\n";
+    let c = Config::from_yaml_str(&text, root.join("config")).unwrap();
+    let mut s = session(&c);
+    s.run_until(Instant::from_secs_f64(11.0));
+    assert_eq!(state(&s), MissionState::Consensus);
+    let td = touchdowns_and_descent(&mut s, Instant::from_secs_f64(24.0));
+    for l in failsafe_lines(&s) {
+        println!("{l}");
+    }
+    println!("(touchdown vz m/s, z at motors off m, fastest descent m/s) per UAV: {td:?}");
+    for (i, (vz, _, descent)) in td.iter().take(2).enumerate() {
+        let vz = vz.unwrap_or_else(|| panic!("cf{} touched down", i + 1));
+        assert!(vz.abs() <= 0.5, "cf{} touchdown {vz:.2} m/s", i + 1);
+        assert!(*descent <= 0.5, "cf{} descended at {descent:.2} m/s", i + 1);
+    }
+    let core = s.daemon.as_ref().unwrap().control.core();
+    let names = core.config().names.clone();
+    let f = core
+        .failsafes_active()
+        .iter()
+        .find(|f| f.cause == Cause::Unreachable)
+        .expect("an unreachable failsafe");
+    assert_eq!(f.uav, Some(2));
+    assert!(f.message(&names).contains("nothing can reach it"));
+}

@@ -40,6 +40,10 @@ pub enum Cause {
     /// A UAV was handed to its onboard high-level commander for a landing because its poses
     /// are lost (value: the height it lands from, m).
     PosesLost,
+    /// A UAV's radio (dongle) is gone in flight: nothing can reach it, so it cannot be landed;
+    /// its firmware levels out after 0.5 s without setpoints and stops its motors at 2 s
+    /// (value: its height, m).
+    Unreachable,
 }
 
 impl Cause {
@@ -55,6 +59,7 @@ impl Cause {
             Cause::Tumbled => "supervisor_tumbled",
             Cause::LinkFailing => "link_failing",
             Cause::PosesLost => "poses_lost",
+            Cause::Unreachable => "unreachable",
         }
     }
 }
@@ -114,7 +119,7 @@ impl Failsafe {
     pub fn unit(&self) -> &'static str {
         match self.cause {
             Cause::LinkLost | Cause::MocapStale | Cause::LinkFailing => "ms",
-            Cause::PosesLost => "m",
+            Cause::PosesLost | Cause::Unreachable => "m",
             Cause::BatteryLow => "V",
             Cause::LoopOverrun => "deadlines",
             Cause::Locked | Cause::Crashed | Cause::Tumbled => "state_bits",
@@ -147,6 +152,11 @@ impl Failsafe {
             ),
             Cause::PosesLost => format!(
                 "poses lost: handed to its onboard high-level commander at {:.2} m",
+                self.value
+            ),
+            Cause::Unreachable => format!(
+                "its radio is gone at {:.2} m: nothing can reach it to land it (its firmware \
+                 levels out at 0.5 s and stops the motors at 2 s: it falls)",
                 self.value
             ),
             Cause::Locked | Cause::Crashed | Cause::Tumbled => format!(
@@ -199,6 +209,7 @@ pub struct FailsafeWatch {
     stale: Vec<bool>,
     battery_low: Vec<bool>,
     sup: Vec<Option<Cause>>,
+    gone: Vec<bool>,
     fresh_at: Vec<Option<Instant>>,
     fired: Vec<Failsafe>,
     active: Vec<Failsafe>,
@@ -237,6 +248,7 @@ impl FailsafeWatch {
             stale: vec![true; n],
             battery_low: vec![false; n],
             sup: vec![None; n],
+            gone: vec![false; n],
             fresh_at: vec![None; n],
             fired: Vec::with_capacity(5 * n + 1),
             active: Vec::with_capacity(MAX_ACTIVE),
@@ -336,6 +348,16 @@ impl FailsafeWatch {
             }
             if let Some(s) = self.battery_low.get_mut(i) {
                 *s = low;
+            }
+            // Radio gone in flight: nothing can reach it.
+            let gone = l.radio_gone && l.connected;
+            let was_gone = self.gone.get(i).copied().unwrap_or(false);
+            if gone && !was_gone && o.before.is_flying() {
+                let z = o.uavs.get(i).map_or(f64::NAN, |u| u.pos_m.z);
+                self.fire(o.now, Cause::Unreachable, Some(i), z, None, swarm_response);
+            }
+            if let Some(s) = self.gone.get_mut(i) {
+                *s = gone;
             }
             // Supervisor, in flight only (on the ground, preflight refuses a locked one).
             let sup = if o.before.is_flying() {

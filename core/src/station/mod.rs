@@ -66,6 +66,8 @@ pub struct LinkStatus {
     pub proto: Option<u8>,
     /// Time since it last answered, ms (saturating).
     pub silent_ms: u32,
+    /// Its radio (dongle) is gone: nothing can reach this Crazyflie.
+    pub radio_gone: bool,
 }
 
 /// Who lands when one UAV's link is lost in flight.

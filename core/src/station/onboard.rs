@@ -89,7 +89,8 @@ pub fn check(
     ground_z_m: f64,
     proto: ProtocolVersion,
 ) -> Option<Handover> {
-    if !airborne || !link.connected {
+    if !airborne || !link.connected || link.radio_gone {
+        // A gone radio reaches nothing: the failsafe watch records it as unreachable.
         return None;
     }
     let why = if link.silent_ms >= SILENCE_MS || !link.link_ok {
