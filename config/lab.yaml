@@ -50,6 +50,10 @@ radio:
                               # "5.0".."5.9" (`flockd scan` prints it). A PA on 0.53 cannot broadcast:
                               # its poses go unicast, one acked packet per Crazyflie per pose tick.
                               # Not declared: the slowest is budgeted (PA 0.53; CR2 1.x, or 5.4 inline)
+    # A spare (optional): a second dongle of the same kind, plugged in and idle; if dongle 0 fails
+    # (unplugged, USB gone) its links move there at once (measured in the simulator: 4 ms).
+    # Robots' URIs keep naming dongle 0.
+    # - { dongle: 1, kind: crazyradio2, inline_mode: true, firmware: "5.4", spare_for: 0 }
       # A Crazyradio PA carries about 300 acked packets/s once it serves several Crazyflies:
       # `flockd check` refuses a swarm that does not fit and says what to change.
   setpoint_rate_hz: 100       # per UAV; must divide controller.rate_hz (default 100)

@@ -23,6 +23,9 @@ pub struct DongleInfo {
     /// Its firmware, when declared (`None`: the unkind case of the kind is assumed, see
     /// [`DongleInfo::firmware_or_assumed`]).
     pub firmware: Option<DongleFirmware>,
+    /// This dongle is the spare of that one (same channel, same kind): it carries nothing until
+    /// that one fails, then takes over its links.
+    pub spare_for: Option<DongleSelector>,
 }
 
 /// The firmware a dongle runs, as declared in `radio.dongles[].firmware` (or detected at run).
@@ -207,6 +210,7 @@ mod tests {
             kind,
             inline_mode,
             firmware,
+            spare_for: None,
         };
         let pa = info(DongleKind::CrazyradioPa, false, None);
         assert_eq!(pa.firmware_or_assumed(), DongleFirmware::PaRelease053);

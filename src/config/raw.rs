@@ -235,6 +235,7 @@ pub struct RawDongle {
     pub kind: DongleKind,
     pub inline_mode: Option<bool>,
     pub firmware: Option<FirmwareKey>,
+    pub spare_for: Option<DongleKey>,
 }
 
 /// Kind of motion-capture source.

@@ -42,6 +42,19 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         hover_pwm,
         failsafe.battery_low_v,
     )?;
+    for r in &robots {
+        if let radio::uri::Uri::Radio(u) = &r.uri {
+            if let Some(p) = radio.dongle(&u.dongle).and_then(|d| d.spare_for) {
+                return Err(ConfigError::invalid(
+                    format!("robots.{}.uri", r.name),
+                    Problem::Order(format!(
+                        "dongle {} is the spare of dongle {p}: the robot's URI must name dongle {p}",
+                        u.dongle
+                    )),
+                ));
+            }
+        }
+    }
     let top_params = firmware_params("firmware_params", raw.firmware_params)?;
     let mut robots = robots;
     for r in &mut robots {
@@ -157,13 +170,22 @@ fn radio_section(
                 },
             ));
         }
+        let spare_for = d
+            .spare_for
+            .map(|s| {
+                s.0.parse::<radio::uri::DongleSelector>()
+                    .map_err(|e| ConfigError::invalid(format!("{key}.spare_for"), Problem::Uri(e)))
+            })
+            .transpose()?;
         dongles.push(DongleInfo {
             selector,
             kind: d.kind,
             inline_mode: d.inline_mode.unwrap_or(false),
             firmware,
+            spare_for,
         });
     }
+    check_spares(&dongles)?;
     let setpoint_rate_hz = rate(
         "radio.setpoint_rate_hz",
         r.setpoint_rate_hz,
@@ -675,4 +697,39 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
         loop_overrun_count: u32::try_from(overruns).unwrap_or(DEFAULT_LOOP_OVERRUN_COUNT),
         onboard_landing: f.onboard_landing.unwrap_or(true),
     })
+}
+
+/// Spare dongles: each names a declared dongle that is not itself a spare, of the same kind,
+/// inline mode and (when both are declared) firmware, and at most one spare per dongle.
+fn check_spares(dongles: &[DongleInfo]) -> Result<(), ConfigError> {
+    for (k, d) in dongles.iter().enumerate() {
+        let Some(p) = d.spare_for else { continue };
+        let key = format!("radio.dongles[{k}].spare_for");
+        let bad = |why: String| Err(ConfigError::invalid(key.clone(), Problem::Order(why)));
+        if p == d.selector {
+            return bad(format!("dongle {p} cannot be its own spare"));
+        }
+        let Some(primary) = dongles.iter().find(|x| x.selector == p) else {
+            return bad(format!(
+                "names dongle {p}, which radio.dongles does not declare"
+            ));
+        };
+        if primary.spare_for.is_some() {
+            return bad(format!("dongle {p} is itself a spare"));
+        }
+        if primary.kind != d.kind || primary.inline_mode != d.inline_mode {
+            return bad(format!(
+                "a spare must be the same kind and inline mode as dongle {p} (its links move over as they are)"
+            ));
+        }
+        if let (Some(a), Some(b)) = (primary.firmware, d.firmware) {
+            if a != b {
+                return bad(format!("a spare must run the same firmware as dongle {p}"));
+            }
+        }
+        if dongles.iter().take(k).any(|x| x.spare_for == Some(p)) {
+            return bad(format!("dongle {p} already has a spare"));
+        }
+    }
+    Ok(())
 }

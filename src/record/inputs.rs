@@ -14,7 +14,7 @@
 //! `u64` rx time, opt `u64` server latency, opt `u64` frame period, `u8` body count, bodies × {
 //! `u8` name length, name, 3 × `f64` position, 4 × `f64` quaternion w x y z, `u8` occluded } },
 //! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor, has protocol,
-//! radio gone),
+//! radio gone, on the spare dongle),
 //! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
 //! version, `u32` ms since it last answered }, `u8` command count, commands ×
 //! `u8` code, `u64` kill epoch, `u32` control deadlines missed since the previous tick. "opt" is a `u8` flag then the value (0 if absent).
@@ -478,7 +478,8 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
             | u8::from(l.battery_v.is_some()) << 3
             | u8::from(l.supervisor.is_some()) << 4
             | u8::from(l.proto.is_some()) << 5
-            | u8::from(l.radio_gone) << 6;
+            | u8::from(l.radio_gone) << 6
+            | u8::from(l.on_spare) << 7;
         o.u8(flags);
         o.f32(l.quality);
         o.f32(l.rssi_dbm.unwrap_or(0.0));
@@ -648,6 +649,7 @@ impl InputsReader {
                 proto: None,
                 silent_ms: 0,
                 radio_gone: flags & 64 != 0,
+                on_spare: flags & 128 != 0,
             };
             let proto = self.r.u8()?;
             l.proto = (flags & 32 != 0).then_some(proto);

@@ -130,6 +130,7 @@ fn budget_refusal<B: UsbBackend>(c: &Config, dongles: &[DongleInput<B>]) -> Opti
             },
             inline_mode: r.inline_mode() != radio::dongle::InlineMode::Off,
             firmware: crate::config::DongleFirmware::from_version(r.version()),
+            spare_for: c.radio.dongle(sel).and_then(|d| d.spare_for),
         })
         .collect();
     let reports = crate::config::analysis::radio_budget(&radio_cfg, &c.robots);
@@ -207,6 +208,10 @@ impl<B: UsbBackend> Daemon<B> {
         let now = clock.now();
         let n = c.robots.len();
         let toc_cache = Arc::new(TocCache::new(opts.toc_cache_dir.clone()));
+        // Spare dongles are no lanes of their own: each waits inside its primary's lane.
+        let (mut spares, dongles): (Vec<DongleInput<B>>, Vec<DongleInput<B>>) = dongles
+            .into_iter()
+            .partition(|(sel, _, _)| c.radio.dongle(sel).is_some_and(|d| d.spare_for.is_some()));
         let takeoff_refusal = budget_refusal(c, &dongles);
         let udp_lane = dongles.len();
         let mut routes = Vec::with_capacity(n);
@@ -291,7 +296,7 @@ impl<B: UsbBackend> Daemon<B> {
             .collect()
         };
         let mut radios = Vec::with_capacity(dongles.len());
-        for (d, ((_, radio, lane_clock), links)) in
+        for (d, ((sel, radio, lane_clock), links)) in
             dongles.into_iter().zip(per_lane.iter()).enumerate()
         {
             let first = links.first().map(|l| l.1);
@@ -310,7 +315,15 @@ impl<B: UsbBackend> Daemon<B> {
                     .add_link(*target, *cfg, lane_clock.now())
                     .map_err(|e| RuntimeError::Radio(e.to_string()))?;
             }
-            let lane = DongleLane::new(radio, sched, Arc::clone(&lane_clock));
+            let mut lane = DongleLane::new(radio, sched, Arc::clone(&lane_clock));
+            if let Some(k) = spares
+                .iter()
+                .position(|(s, _, _)| c.radio.dongle(s).and_then(|i| i.spare_for) == Some(sel))
+            {
+                let (spare_sel, spare, _) = spares.swap_remove(k);
+                tracing::info!(dongle = %sel, spare = %spare_sel, "spare dongle standing by");
+                lane = lane.with_spare(spare);
+            }
             let core = RadioCore::new(d, lane, names_of(&mut links.iter().map(|l| l.0)))
                 .map_err(|e| RuntimeError::Radio(e.to_string()))?
                 .with_services(
@@ -734,6 +747,15 @@ pub fn open_dongles(
             }
         }
     }
+    // Each used dongle's spare, if the config names one.
+    let spares: Vec<DongleSelector> = c
+        .radio
+        .dongles
+        .iter()
+        .filter(|d| d.spare_for.is_some_and(|p| sels.contains(&p)))
+        .map(|d| d.selector)
+        .collect();
+    sels.extend(spares);
     let mut out = Vec::with_capacity(sels.len());
     for sel in sels {
         let backend = match &sel {

@@ -264,7 +264,13 @@ impl<L: CrtpLink> RadioCore<L> {
         }
         if let Some(e) = polled.error {
             self.counters.errors += 1;
-            if e.is_gone() {
+            if polled.failover {
+                tracing::warn!(
+                    radio = self.index,
+                    error = %e,
+                    "failsafe: dongle failed; its links moved to the spare dongle"
+                );
+            } else if e.is_gone() {
                 tracing::error!(radio = self.index, error = %e, "dongle lost: its links are lost");
             }
         }
@@ -322,6 +328,7 @@ impl<L: CrtpLink> RadioCore<L> {
             l.connected = l.connected || h.up;
             l.link_ok = alive && h.up && !h.lost;
             l.radio_gone = !alive;
+            l.on_spare = self.lane.failovers() > 0;
             let (Some(relink), Some(was_ok)) = (self.relink.get_mut(k), self.was_ok.get_mut(k))
             else {
                 continue;

@@ -85,8 +85,11 @@ pub fn build(
     let mut dongles = Vec::new();
     for (sel, radio, lane_clock) in world.take_dongles() {
         let Some(sel) = sel else { continue };
-        lane_clocks.push(lane_clock.clone());
-        selectors.push(sel);
+        // A spare is no lane of its own (it waits in its primary's lane, on that lane's clock).
+        if !sc.radio.dongle(&sel).is_some_and(|d| d.spare_for.is_some()) {
+            lane_clocks.push(lane_clock.clone());
+            selectors.push(sel);
+        }
         dongles.push((sel, radio, Arc::new(lane_clock) as Arc<dyn Clock>));
     }
     let d = Daemon::build_with_lane_clocks(&sc, Arc::new(clock.clone()), dongles, None, opts)?;

@@ -279,6 +279,35 @@ impl World {
             d.models.push(LinkModel::PERFECT);
             cfs.push(shared);
         }
+        // Spare dongles: on their primary's channel, hearing the same Crazyflies, transferring on
+        // the primary lane's clock (the lane switches to its spare when the primary fails).
+        for spare in c.radio.dongles.iter().filter(|d| d.spare_for.is_some()) {
+            let Some(k) = dongles
+                .iter()
+                .position(|d| d.selector.is_some() && d.selector == spare.spare_for)
+            else {
+                continue;
+            };
+            let (Some(primary), Some((_, _, clock))) = (dongles.get(k), radios.get(k)) else {
+                continue;
+            };
+            let mut emu = EmulatedCrazyradio::new(
+                spare.emulated_model(),
+                clock.clone(),
+                seed ^ (0x5EED_5000 + k as u64),
+            );
+            for &(uav, _) in &primary.members {
+                if let Some(cf) = cfs.get(uav) {
+                    emu.add_peer(Box::new(cf.clone()), LinkModel::PERFECT);
+                }
+            }
+            let clock = clock.clone();
+            radios.push((
+                Some(spare.selector),
+                Crazyradio::open(emu, DriverConfig::default())?,
+                clock,
+            ));
+        }
         let sigma = scenario
             .noise
             .as_ref()

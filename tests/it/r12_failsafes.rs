@@ -386,3 +386,63 @@ fn r12_a_dongle_unplugged_without_a_spare_records_who_fell_and_why_and_the_other
     assert_eq!(f.uav, Some(2));
     assert!(f.message(&names).contains("nothing can reach it"));
 }
+
+/// Experiment 3 with a spare dongle for dongle 0; dongle 0 is unplugged at 12 s. The lane moves
+/// its links to the spare at once: no UAV lands or falls, and every link answers again within
+/// 50 ms.
+#[test]
+fn r12_a_dongle_unplugged_with_a_spare_moves_its_links_there_within_50_ms_and_nobody_lands() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("config/experiment-3.yaml"))
+        .unwrap()
+        .replace(
+            "      inline_mode: true\n",
+            "      inline_mode: true\n    - { dongle: 1, kind: crazyradio2, inline_mode: true, spare_for: 0 }\n",
+        )
+        + "  faults:\n    - { at_s: 12, uav: cf1, kind: dongle-unplug }\n";
+    let c = Config::from_yaml_str(&text, root.join("config")).unwrap();
+    let mut s = session(&c);
+    s.run_until(Instant::from_secs_f64(11.9));
+    assert_eq!(state(&s), MissionState::Consensus);
+    let mut worst_silence_ms = 0;
+    let mut lowest_z = f64::MAX;
+    while s.now() < Instant::from_secs_f64(16.0) {
+        let next = s.now() + Duration::from_millis(1);
+        s.run_until(next);
+        let core = s.daemon.as_ref().unwrap().control.core();
+        for l in core.links() {
+            worst_silence_ms = worst_silence_ms.max(l.silent_ms);
+        }
+        for cf in s.world.crazyflies() {
+            lowest_z = lowest_z.min(cf.lock().unwrap().device().truth().pos_m.z);
+        }
+        assert_eq!(
+            state(&s),
+            MissionState::Consensus,
+            "at {}: {:?}",
+            s.now(),
+            failsafe_lines(&s)
+        );
+    }
+    let lane = &s.daemon.as_ref().unwrap().radios[0];
+    let failovers = radio::link::CrtpLink::failovers(lane.core().lane());
+    println!(
+        "failovers {failovers}, longest silence of any link {worst_silence_ms} ms, lowest z \
+         {lowest_z:.2} m, failsafes {:?}",
+        failsafe_lines(&s)
+    );
+    assert_eq!(failovers, 1);
+    assert!(worst_silence_ms <= 50, "silent for {worst_silence_ms} ms");
+    let spare_notes = s
+        .daemon
+        .as_ref()
+        .unwrap()
+        .control
+        .core()
+        .failsafes_active()
+        .iter()
+        .filter(|f| f.cause == Cause::SpareDongle)
+        .count();
+    assert_eq!(spare_notes, 3, "each UAV's move is recorded");
+    assert!(lowest_z > 0.4, "someone sank to {lowest_z:.2} m");
+}

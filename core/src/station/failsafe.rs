@@ -44,6 +44,8 @@ pub enum Cause {
     /// its firmware levels out after 0.5 s without setpoints and stops its motors at 2 s
     /// (value: its height, m).
     Unreachable,
+    /// A UAV's dongle failed and its link moved to the spare dongle (value: its height, m).
+    SpareDongle,
 }
 
 impl Cause {
@@ -60,6 +62,7 @@ impl Cause {
             Cause::LinkFailing => "link_failing",
             Cause::PosesLost => "poses_lost",
             Cause::Unreachable => "unreachable",
+            Cause::SpareDongle => "spare_dongle",
         }
     }
 }
@@ -79,6 +82,8 @@ pub enum Response {
     None,
     /// The UAV lands on its own (onboard high-level commander, its own estimate).
     LandsOnItsOwn,
+    /// The flight goes on (the fault was handled without landing).
+    FlightGoesOn,
 }
 
 impl Response {
@@ -91,6 +96,7 @@ impl Response {
             Response::TakeOffRefused => "take_off_refused",
             Response::None => "none",
             Response::LandsOnItsOwn => "lands_on_its_own",
+            Response::FlightGoesOn => "flight_goes_on",
         }
     }
 }
@@ -119,7 +125,7 @@ impl Failsafe {
     pub fn unit(&self) -> &'static str {
         match self.cause {
             Cause::LinkLost | Cause::MocapStale | Cause::LinkFailing => "ms",
-            Cause::PosesLost | Cause::Unreachable => "m",
+            Cause::PosesLost | Cause::Unreachable | Cause::SpareDongle => "m",
             Cause::BatteryLow => "V",
             Cause::LoopOverrun => "deadlines",
             Cause::Locked | Cause::Crashed | Cause::Tumbled => "state_bits",
@@ -154,6 +160,10 @@ impl Failsafe {
                 "poses lost: handed to its onboard high-level commander at {:.2} m",
                 self.value
             ),
+            Cause::SpareDongle => format!(
+                "its dongle failed at {:.2} m: its link moved to the spare dongle",
+                self.value
+            ),
             Cause::Unreachable => format!(
                 "its radio is gone at {:.2} m: nothing can reach it to land it (its firmware \
                  levels out at 0.5 s and stops the motors at 2 s: it falls)",
@@ -176,6 +186,7 @@ impl Failsafe {
             Response::TakeOffRefused => "take-off refused",
             Response::None => "no action",
             Response::LandsOnItsOwn => "it lands on its own estimate",
+            Response::FlightGoesOn => "the flight goes on",
         };
         let then = match self.others {
             Some(o) => format!("{}; {}", says(self.response), says(o)),
@@ -210,6 +221,7 @@ pub struct FailsafeWatch {
     battery_low: Vec<bool>,
     sup: Vec<Option<Cause>>,
     gone: Vec<bool>,
+    spare: Vec<bool>,
     fresh_at: Vec<Option<Instant>>,
     fired: Vec<Failsafe>,
     active: Vec<Failsafe>,
@@ -249,8 +261,9 @@ impl FailsafeWatch {
             battery_low: vec![false; n],
             sup: vec![None; n],
             gone: vec![false; n],
+            spare: vec![false; n],
             fresh_at: vec![None; n],
-            fired: Vec::with_capacity(5 * n + 1),
+            fired: Vec::with_capacity(7 * n + 1),
             active: Vec::with_capacity(MAX_ACTIVE),
             unacked_dropped: 0,
             swarm_response: Response::None,
@@ -348,6 +361,23 @@ impl FailsafeWatch {
             }
             if let Some(s) = self.battery_low.get_mut(i) {
                 *s = low;
+            }
+            // Moved to the spare dongle.
+            let spare = l.on_spare;
+            let was_spare = self.spare.get(i).copied().unwrap_or(false);
+            if spare && !was_spare {
+                let z = o.uavs.get(i).map_or(f64::NAN, |u| u.pos_m.z);
+                self.fire(
+                    o.now,
+                    Cause::SpareDongle,
+                    Some(i),
+                    z,
+                    None,
+                    Response::FlightGoesOn,
+                );
+            }
+            if let Some(s) = self.spare.get_mut(i) {
+                *s = spare;
             }
             // Radio gone in flight: nothing can reach it.
             let gone = l.radio_gone && l.connected;

@@ -68,6 +68,8 @@ pub struct LinkStatus {
     pub silent_ms: u32,
     /// Its radio (dongle) is gone: nothing can reach this Crazyflie.
     pub radio_gone: bool,
+    /// Its dongle failed and its link runs over the spare dongle now.
+    pub on_spare: bool,
 }
 
 /// Who lands when one UAV's link is lost in flight.

@@ -30,6 +30,8 @@ pub struct Polled {
     pub estop_sent: Option<usize>,
     /// The transfer failed (already counted against the link).
     pub error: Option<LaneError>,
+    /// The dongle failed and the lane moved its links to its spare in this poll.
+    pub failover: bool,
 }
 
 /// Why a lane's transfer failed.
@@ -102,6 +104,11 @@ pub trait CrtpLink {
     fn health(&self, link: usize, now: Instant) -> LinkReport;
     /// False once the transport is gone (an unplugged dongle).
     fn alive(&self) -> bool;
+
+    /// Times the lane moved its links to a spare radio (a dongle lane with a spare; else 0).
+    fn failovers(&self) -> u32 {
+        0
+    }
 }
 
 /// A Crazyradio and its scheduler as a lane. Each poll carries out one USB transfer; the time a
@@ -109,6 +116,9 @@ pub trait CrtpLink {
 /// simulated clock).
 pub struct DongleLane<B: UsbBackend> {
     radio: Crazyradio<B>,
+    /// A spare Crazyradio on the same channel, opened at start and idle until `radio` fails.
+    spare: Option<Crazyradio<B>>,
+    failovers: u32,
     sched: Scheduler,
     clock: Arc<dyn Clock>,
     alive: bool,
@@ -128,10 +138,26 @@ impl<B: UsbBackend> DongleLane<B> {
     pub fn new(radio: Crazyradio<B>, sched: Scheduler, clock: Arc<dyn Clock>) -> Self {
         DongleLane {
             radio,
+            spare: None,
+            failovers: 0,
             sched,
             clock,
             alive: true,
         }
+    }
+
+    /// With a spare dongle: when `radio` fails (unplugged, USB gone), the lane carries on over
+    /// `spare` at once. The links' safelink state lives here, on the host (as in cflib), so the
+    /// Crazyflies see the same sequence bits and nothing is lost or repeated; the spare's
+    /// driver sets its channel, rate and address on its first transfer (settings cache empty).
+    pub fn with_spare(mut self, spare: Crazyradio<B>) -> Self {
+        self.spare = Some(spare);
+        self
+    }
+
+    /// True while a spare waits.
+    pub fn has_spare(&self) -> bool {
+        self.spare.is_some()
     }
 
     /// The driver (tests reach the emulated backend through it).
@@ -215,14 +241,25 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
             _ => None,
         };
         let error = err.map(LaneError::Dongle);
+        let mut failover = false;
         if error.as_ref().is_some_and(LaneError::is_gone) {
-            self.alive = false;
+            match self.spare.take() {
+                Some(spare) => {
+                    // The failed transfer's frame is still the link's pending one: it goes again
+                    // over the spare (exactly once).
+                    self.radio = spare;
+                    self.failovers += 1;
+                    failover = true;
+                }
+                None => self.alive = false,
+            }
         }
         Polled {
             worked: true,
             downlink: c.downlink,
             estop_sent,
             error,
+            failover,
         }
     }
 
@@ -248,5 +285,9 @@ impl<B: UsbBackend> CrtpLink for DongleLane<B> {
 
     fn alive(&self) -> bool {
         self.alive
+    }
+
+    fn failovers(&self) -> u32 {
+        self.failovers
     }
 }
