@@ -33,7 +33,7 @@ robots:
 # Crazyflie parameters written at every connect (as Crazyswarm2's firmware_params), "group.name":
 # number; the type comes from the Crazyflie's param TOC. Optional (default: none).
 firmware_params:
-  stabilizer.estimator: 2     # 2 = Kalman (fuses the mocap positions)
+  stabilizer.estimator: 2     # 2 = Kalman (fuses the mocap positions; set by default when absent)
 
 robot_types:
   cf21:

@@ -9,8 +9,8 @@
 //! from [`EXT_POS_TIMEOUT`] after the last external position, so the position error grows as
 //! ½·b·t², and a new external position removes it (the filter's correction). The vertical part
 //! makes the estimate read *low*, so a landing flown on it ends above the floor unless it aims
-//! below it. With no external position ever received the estimate stays the true state (a
-//! simplification: the lock-step world always streams poses before a flight).
+//! below it. With no external position ever fused (the complementary filter, the firmware's
+//! default without a positioning deck, ignores them) it drifts from boot.
 
 use flocktime::{Duration, Instant};
 use nalgebra::Vector3;

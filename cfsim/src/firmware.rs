@@ -133,6 +133,8 @@ pub enum FirmwareInput {
     ParamStop(bool),
     /// External position measurement (m).
     ExtPos(Vector3<f64>),
+    /// Param `stabilizer.estimator` written (2 = Kalman).
+    SetEstimator(u8),
 }
 
 /// Result of an HL command: 0 ok, or an errno / planner code.
@@ -188,6 +190,10 @@ pub struct Firmware {
     legacy_level_out: bool,
     last_output: MotorCommand,
     last_ext_pos_m: Option<(Instant, Vector3<f64>)>,
+    /// `stabilizer.estimator` is 2 (Kalman): external positions are fused.
+    kalman: bool,
+    /// The first stabilizer step (the estimate's origin when no external position was fused).
+    boot_at: Option<Instant>,
     lock_reason: Option<&'static str>,
 }
 
@@ -221,6 +227,8 @@ impl Firmware {
             legacy_level_out: false,
             last_output: MotorCommand::default(),
             last_ext_pos_m: None,
+            kalman: false,
+            boot_at: None,
             lock_reason: None,
         }
     }
@@ -228,12 +236,10 @@ impl Firmware {
     /// The onboard estimate at `now` (`crate::estimator`): what the HL planner and the position
     /// controller fly by.
     pub fn estimate(&self, now: Instant, truth: &AirframeState) -> AirframeState {
-        crate::estimator::estimate(
-            now,
-            truth,
-            self.last_ext_pos_m.map(|(t, _)| t),
-            self.params.drift_mps2,
-        )
+        // No external position fused yet (complementary filter, or none sent): the estimate
+        // has had no position reference since boot.
+        let since = self.last_ext_pos_m.map(|(t, _)| t).or(self.boot_at);
+        crate::estimator::estimate(now, truth, since, self.params.drift_mps2)
     }
 
     fn controller(&self) -> Controller {
@@ -552,9 +558,14 @@ impl Firmware {
                 None
             }
             FirmwareInput::ExtPos(p) => {
-                if p.iter().all(|v| v.is_finite()) {
+                // Only the Kalman filter fuses external positions.
+                if self.kalman && p.iter().all(|v| v.is_finite()) {
                     self.last_ext_pos_m = Some((now, p));
                 }
+                None
+            }
+            FirmwareInput::SetEstimator(e) => {
+                self.kalman = e == 2;
                 None
             }
         }
@@ -573,6 +584,7 @@ impl Firmware {
     /// command for the plant.
     pub fn step(&mut self, now: Instant, truth: &AirframeState) -> MotorCommand {
         self.step += 1;
+        self.boot_at.get_or_insert(now);
         // The controllers fly by the onboard estimate, not the truth (attitude-only RPYT
         // setpoints do not depend on the position part).
         let est = self.estimate(now, truth);

@@ -473,6 +473,9 @@ impl EmulatedCrazyflie {
             ParamEffect::GroupMask => {
                 self.apply(now, &FirmwareInput::SetGroupMask(value as u8));
             }
+            ParamEffect::Estimator => {
+                self.apply(now, &FirmwareInput::SetEstimator(value as u8));
+            }
             ParamEffect::EchoDelay | ParamEffect::None => {}
         }
     }

@@ -124,6 +124,9 @@ pub enum ParamEffect {
     GroupMask,
     /// `crtpsrv.echoDelay`: echo reply delay, ms.
     EchoDelay,
+    /// `stabilizer.estimator`: 2 = Kalman (fuses external positions); anything else is the
+    /// complementary filter, which ignores them.
+    Estimator,
 }
 
 /// One parameter TOC variable.
@@ -195,7 +198,11 @@ pub const PARAM_TOC: &[ParamDef] = &[
     pv("locSrv", "extQuatStdDev", F32, 4.5e-3),
     pv("pm", "lowVoltage", F32, 3.2),
     pv("pm", "criticalLowVoltage", F32, 3.0),
-    pv("stabilizer", "estimator", U8, 2.0),
+    // 0 = "any": without a positioning deck the firmware runs the complementary filter, which
+    // ignores external positions (crazyflie-firmware src/modules/src/estimator.c
+    // `estimatorInit`: `deckGetRequiredEstimator()`, else complementary). The unkind default:
+    // the ground station must set 2 (Kalman) at connect.
+    pe("stabilizer", "estimator", U8, 0.0, ParamEffect::Estimator),
     pv("stabilizer", "controller", U8, 1.0),
     pe("stabilizer", "stop", U8, 0.0, ParamEffect::EmergencyStop),
 ];

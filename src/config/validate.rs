@@ -59,6 +59,18 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
     let mut robots = robots;
     for r in &mut robots {
         r.firmware_params = merge_params(&top_params, &r.firmware_params);
+        // The Kalman filter is what fuses the streamed mocap poses; the onboard landing
+        // (failsafe.onboard_landing) flies on it. Firmware defaults to the complementary
+        // filter without a positioning deck, so it is set at every connect unless the config
+        // sets it.
+        if !r
+            .firmware_params
+            .iter()
+            .any(|(n, _)| n == "stabilizer.estimator")
+        {
+            r.firmware_params
+                .push(("stabilizer.estimator".to_owned(), 2.0));
+        }
     }
     let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
     let graph = graph_section(raw.graph, &names)?;

@@ -360,3 +360,26 @@ fn scenario_radio_faults_are_refused_in_realtime_mode() {
         "scenario.faults[0]: link-outage cannot act in sim --realtime (the world serves its Crazyflies over udp://, with no emulated dongle); run it without --realtime"
     );
 }
+
+#[test]
+fn the_kalman_estimator_is_set_at_connect_unless_the_config_sets_one() {
+    let c = flockd::config::Config::from_yaml_str(&config_text(""), ".").unwrap();
+    for r in &c.robots {
+        assert!(
+            r.firmware_params
+                .iter()
+                .any(|(n, v)| n == "stabilizer.estimator" && *v == 2.0),
+            "{:?}",
+            r.firmware_params
+        );
+    }
+    let c = flockd::config::Config::from_yaml_str(
+        &config_text("firmware_params:\n  stabilizer.estimator: 1\n"),
+        ".",
+    )
+    .unwrap();
+    assert!(c.robots[0]
+        .firmware_params
+        .iter()
+        .any(|(n, v)| n == "stabilizer.estimator" && *v == 1.0));
+}

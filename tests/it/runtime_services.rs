@@ -202,9 +202,10 @@ fn firmware_params_are_written_by_name_with_the_toc_type() {
         None,
         LinkModel::PERFECT,
     );
+    // The firmware's default: 0, "any" (the complementary filter without a positioning deck).
     assert_eq!(
         r.cf.lock().unwrap().device().param("stabilizer.estimator"),
-        Some(2.0)
+        Some(0.0)
     );
     r.run_to(3.0);
     assert_eq!(r.step(), ServiceStep::Done);
