@@ -146,7 +146,12 @@ fn emergency_stop_latches() {
 
 #[test]
 fn hl_takeoff_reaches_height_and_land_stops_motors() {
-    let mut fw = Firmware::with_profile(FirmwareParams::default(), FirmwareProfile::V2026_04);
+    // A perfect estimate (no drift): this is about the planner, not the estimator.
+    let params = FirmwareParams {
+        drift_mps2: Vector3::zeros(),
+        ..FirmwareParams::default()
+    };
+    let mut fw = Firmware::with_profile(params, FirmwareProfile::V2026_04);
     let mut af = Airframe::new(AirframeParams::default(), Vector3::new(0.3, -0.2, 0.0));
     let t = fly(&mut fw, &mut af, 0, 0.2, rpyt(0), |_| false);
     let takeoff = FirmwareInput::Takeoff {
