@@ -152,7 +152,7 @@ pub struct FirmwareParams {
     /// Onboard position controller natural frequency, rad/s.
     pub pos_omega: f64,
     /// The onboard estimate's acceleration error once external positions stop, m/s²
-    /// (`crate::estimator`).
+    /// (`crate::estimator`; default none, the world sets `default_drift_mps2`).
     pub drift_mps2: Vector3<f64>,
 }
 
@@ -162,7 +162,9 @@ impl Default for FirmwareParams {
             hover_pwm: 40_000.0,
             group_mask: 0,
             pos_omega: 2.0,
-            drift_mps2: crate::estimator::default_drift_mps2(0),
+            // No drift unless asked (firmware-logic tests); the simulated world gives every
+            // Crazyflie its own (`estimator::default_drift_mps2`).
+            drift_mps2: Vector3::zeros(),
         }
     }
 }
@@ -238,7 +240,8 @@ impl Firmware {
     pub fn estimate(&self, now: Instant, truth: &AirframeState) -> AirframeState {
         // No external position fused yet (complementary filter, or none sent): the estimate
         // has had no position reference since boot.
-        let since = self.last_ext_pos_m.map(|(t, _)| t).or(self.boot_at);
+        let fused = self.last_ext_pos_m.filter(|_| self.kalman);
+        let since = fused.map(|(t, _)| t).or(self.boot_at);
         crate::estimator::estimate(now, truth, since, self.params.drift_mps2)
     }
 
@@ -558,8 +561,8 @@ impl Firmware {
                 None
             }
             FirmwareInput::ExtPos(p) => {
-                // Only the Kalman filter fuses external positions.
-                if self.kalman && p.iter().all(|v| v.is_finite()) {
+                // Received whatever the estimator; only the Kalman filter fuses it (below).
+                if p.iter().all(|v| v.is_finite()) {
                     self.last_ext_pos_m = Some((now, p));
                 }
                 None

@@ -189,3 +189,24 @@ fn hl_takeoff_reaches_height_and_land_stops_motors() {
     assert_eq!(fw.last_output().thrust_pwm, 0.0);
     assert_eq!(fw.planner_state(), PlannerState::Idle);
 }
+
+#[test]
+fn external_positions_count_only_with_the_kalman_estimator() {
+    let params = FirmwareParams {
+        drift_mps2: Vector3::new(0.0, 0.0, -0.02),
+        ..FirmwareParams::default()
+    };
+    let af = Airframe::new(AirframeParams::default(), Vector3::new(0.0, 0.0, 0.0));
+    let truth = *af.state();
+    let t = |ms: u64| Instant::from_millis(ms);
+    // Booted with the default (complementary): positions are received, not fused.
+    let mut fw = Firmware::with_profile(params, FirmwareProfile::V2026_04);
+    fw.step(t(0), &truth);
+    fw.handle(t(2000), &FirmwareInput::ExtPos(Vector3::zeros()), &truth);
+    let e = fw.estimate(t(2100), &truth);
+    assert!(e.pos_m.z < -0.03, "drifts from boot: {}", e.pos_m.z);
+    // Kalman: fused, no drift while they arrive.
+    fw.handle(t(2100), &FirmwareInput::SetEstimator(2), &truth);
+    fw.handle(t(2100), &FirmwareInput::ExtPos(Vector3::zeros()), &truth);
+    assert_eq!(fw.estimate(t(2150), &truth).pos_m, truth.pos_m);
+}
