@@ -16,7 +16,7 @@
 //! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor, has protocol,
 //! radio gone, on the spare dongle),
 //! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
-//! version, `u32` ms since it last answered }, `u8` command count, commands ×
+//! version, `u32` ms since it last answered, `u32` telemetry packets received, `u32` the last one's Crazyflie timestamp (ms) }, `u8` command count, commands ×
 //! `u8` code, `u64` kill epoch, `u32` control deadlines missed since the previous tick. "opt" is a `u8` flag then the value (0 if absent).
 //! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 2, then
 //! per tick `u32` byte count and the lanes' encoded batches (per lane: `u64` kill epoch, `u8`
@@ -488,6 +488,8 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
         o.u32(l.estops_acked);
         o.u8(l.proto.unwrap_or(0));
         o.u32(l.silent_ms);
+        o.u32(l.telemetry);
+        o.u32(l.telemetry_ts_ms);
     }
     o.u8(u8::try_from(t.commands.len()).unwrap_or(u8::MAX));
     for c in &t.commands {
@@ -650,10 +652,14 @@ impl InputsReader {
                 silent_ms: 0,
                 radio_gone: flags & 64 != 0,
                 on_spare: flags & 128 != 0,
+                telemetry: 0,
+                telemetry_ts_ms: 0,
             };
             let proto = self.r.u8()?;
             l.proto = (flags & 32 != 0).then_some(proto);
             l.silent_ms = self.r.u32()?;
+            l.telemetry = self.r.u32()?;
+            l.telemetry_ts_ms = self.r.u32()?;
         }
         let nc = self.r.u8()?;
         out.commands.clear();

@@ -332,6 +332,18 @@ impl Shell for ControlShell {
             }
             self.ran_in_slot = false;
             self.pending = false;
+            // Whole periods already missed before this (late) tick are skipped now, and reported
+            // with it: a stall must reach the core before the tick commands anything.
+            let behind_now = (now - t0).as_micros() / self.period.as_micros().max(1);
+            let behind_now = u64::try_from(behind_now).unwrap_or(u64::MAX);
+            if behind_now > self.k {
+                let n = behind_now - self.k;
+                self.stats.on_skipped(n);
+                self.skipped_pending = self
+                    .skipped_pending
+                    .saturating_add(u32::try_from(n).unwrap_or(u32::MAX));
+                self.k = behind_now;
+            }
             self.timed_tick(deadline, now);
             self.k += 1;
             // Skip whole periods we are behind, so a stall does not cause a burst of ticks.

@@ -388,6 +388,8 @@ pub fn apply_telemetry(ld: &radio::crtp::log::LogData, l: &mut LinkStatus) {
     if sup.is_some() {
         l.supervisor = sup;
     }
+    l.telemetry = l.telemetry.wrapping_add(1);
+    l.telemetry_ts_ms = ld.timestamp_ms;
 }
 
 /// A radio thread's loop body: service the core; after a transfer run again at once, otherwise

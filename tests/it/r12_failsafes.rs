@@ -85,6 +85,49 @@ fn r12_a_daemon_stalled_2_5_s_records_the_locked_crazyflies_and_leaves_consensus
         })
         .collect();
     println!("after 2.5 s without the daemon, the Crazyflies are {locked_in_world:?}");
+    // Nothing is commanded to a Crazyflie before its state has been read again.
+    let base: Vec<u32> = s
+        .daemon
+        .as_ref()
+        .unwrap()
+        .control
+        .core()
+        .links()
+        .iter()
+        .map(|l| l.telemetry)
+        .collect();
+    let mut fresh_at = [None; 3];
+    let mut first_setpoint = [None; 3];
+    while s.now() < resumed + Duration::from_millis(400) {
+        let next = s.now() + Duration::from_millis(1);
+        s.run_until(next);
+        let core = s.daemon.as_ref().unwrap().control.core();
+        for k in 0..3 {
+            if fresh_at[k].is_none() && core.links()[k].telemetry != base[k] {
+                fresh_at[k] = Some(s.now());
+            }
+            if first_setpoint[k].is_none() && core.uplink().batches()[0].setpoints[k].is_some() {
+                first_setpoint[k] = Some(s.now());
+            }
+        }
+    }
+    for k in 0..3 {
+        let (f, sp) = (
+            fresh_at[k].expect("telemetry"),
+            first_setpoint[k].expect("setpoint"),
+        );
+        println!(
+            "cf{}: state read again +{} ms, first setpoint +{} ms",
+            k + 1,
+            (f - resumed).as_millis(),
+            (sp - resumed).as_millis()
+        );
+        assert!(
+            sp >= f,
+            "cf{} commanded before its state was read again",
+            k + 1
+        );
+    }
     let left = s
         .run_while_not(
             resumed + Duration::from_millis(500),
@@ -110,6 +153,12 @@ fn r12_a_daemon_stalled_2_5_s_records_the_locked_crazyflies_and_leaves_consensus
             .find(|f| f.uav == Some(i) && matches!(f.cause, Cause::Locked | Cause::Crashed))
             .unwrap_or_else(|| panic!("{name} recorded locked"));
         assert!(f.at - resumed <= Duration::from_millis(500));
+        // Its first setpoint after the stall came only once its (locked) state was known:
+        // telemetry it queued during the stall does not count.
+        assert!(
+            first_setpoint[i].unwrap() >= f.at,
+            "{name} commanded before its lock was read"
+        );
     }
     assert!(fs.iter().any(|f| f.cause == Cause::LoopOverrun));
 }

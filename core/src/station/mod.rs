@@ -32,6 +32,11 @@ use crate::pipeline::{preflight_reasons, GroundStation, TickInputsRecord, UavHea
 /// Most operator commands one tick takes (more wait for the next tick).
 pub const MAX_COMMANDS_PER_TICK: usize = 16;
 
+/// After a stall (the loop-overrun rule fired), a Crazyflie gets no setpoint until its
+/// supervisor state has been read again — a telemetry packet the Crazyflie stamped after the
+/// stall, not one it queued during it — at most this long.
+pub const RECHECK_MAX: flocktime::Duration = flocktime::Duration::from_millis(300);
+
 /// Most Crazyflies handed to their onboard commander in one tick (the rest follow next tick).
 pub const MAX_HANDOVERS_PER_TICK: usize = 16;
 
@@ -70,6 +75,10 @@ pub struct LinkStatus {
     pub radio_gone: bool,
     /// Its dongle failed and its link runs over the spare dongle now.
     pub on_spare: bool,
+    /// Telemetry packets received so far (wrapping).
+    pub telemetry: u32,
+    /// The Crazyflie's own timestamp of the last telemetry packet, ms (its clock, 24 bits).
+    pub telemetry_ts_ms: u32,
 }
 
 /// Who lands when one UAV's link is lost in flight.
@@ -160,6 +169,12 @@ pub struct ControlCore {
     missed_in_a_row: u32,
     /// Failsafe onsets, and those not yet acknowledged.
     watch: FailsafeWatch,
+    /// After a stall: per UAV the Crazyflie timestamp a telemetry packet must reach (held until
+    /// one does), and until when at most.
+    recheck: Vec<Option<u32>>,
+    recheck_until: Instant,
+    /// The previous tick's time (a stall's length is the gap).
+    prev_tick_at: Option<Instant>,
 }
 
 impl std::fmt::Debug for ControlCore {
@@ -193,6 +208,9 @@ impl ControlCore {
             next_arm: Instant::ZERO,
             missed_in_a_row: 0,
             watch: FailsafeWatch::new(n),
+            recheck: vec![None; n],
+            recheck_until: Instant::ZERO,
+            prev_tick_at: None,
             cfg,
         })
     }
@@ -290,8 +308,33 @@ impl ControlCore {
                 overrun = Some(self.missed_in_a_row);
                 self.missed_in_a_row = 0;
                 self.ground.push_event(Event::LoopOverrun);
+                // The loop stalled: read every Crazyflie's state again before commanding it
+                // (one may have locked or levelled out meanwhile). Packets it queued during the
+                // stall are stale: wait for one stamped after it.
+                let stall_ms = self.prev_tick_at.map_or(0, |t| {
+                    u32::try_from(now.saturating_duration_since(t).as_millis()).unwrap_or(u32::MAX)
+                });
+                for (i, r) in self.recheck.iter_mut().enumerate() {
+                    let l = inp.links.get(i).copied().unwrap_or_default();
+                    *r = (l.connected && l.telemetry > 0)
+                        .then(|| l.telemetry_ts_ms.wrapping_add(stall_ms.saturating_sub(50)));
+                }
+                self.recheck_until = now + RECHECK_MAX;
+                tracing::warn!(
+                    "control loop stalled: re-reading every Crazyflie before commanding it"
+                );
             }
         }
+        for (i, r) in self.recheck.iter_mut().enumerate() {
+            let l = inp.links.get(i).copied().unwrap_or_default();
+            // Stamped at or after the target (24-bit Crazyflie clock: compare by difference).
+            let fresh = r.is_some_and(|t| l.telemetry_ts_ms.wrapping_sub(t) & 0x80_0000 == 0);
+            if fresh || now >= self.recheck_until {
+                *r = None;
+            }
+            self.uplink.set_hold(i, r.is_some());
+        }
+        self.prev_tick_at = Some(now);
         self.ground.step(now, &self.health);
         let out = self.ground.last_output();
         let state = out.record.state;

@@ -289,6 +289,8 @@ pub struct Uplink {
     cfg: UplinkConfig,
     /// Per UAV: handed to its onboard HL commander for a landing.
     onboard: Vec<Option<OnboardLanding>>,
+    /// Per UAV: no setpoints for now (re-checking it after a stall).
+    hold: Vec<bool>,
     batches: Vec<RadioBatch>,
     /// Per lane: packed items waiting for a partner.
     pending: Vec<Option<PackedPoseItem>>,
@@ -317,6 +319,7 @@ impl Uplink {
         let notify_stop = notify_stop_frame().map_err(UplinkError::Encode)?;
         Ok(Uplink {
             onboard: vec![None; cfg.routes.len()],
+            hold: vec![false; cfg.routes.len()],
             notify_stop,
             batches: cfg
                 .links_per_lane
@@ -340,6 +343,19 @@ impl Uplink {
         if let Some(slot) = self.onboard.get_mut(i) {
             *slot = o;
         }
+    }
+
+    /// Hold UAV `i`'s setpoints (`true`) until released: after a stall, nothing is commanded
+    /// before its supervisor state has been read again.
+    pub fn set_hold(&mut self, i: usize, hold: bool) {
+        if let Some(h) = self.hold.get_mut(i) {
+            *h = hold;
+        }
+    }
+
+    /// True while UAV `i`'s setpoints are held.
+    pub fn is_held(&self, i: usize) -> bool {
+        self.hold.get(i).copied().unwrap_or(false)
     }
 
     /// True while UAV `i` is handed to its onboard HL commander.
@@ -405,7 +421,7 @@ impl Uplink {
                         *slot = Some(f);
                     }
                 }
-            } else if due_sp {
+            } else if due_sp && !self.hold.get(i).copied().unwrap_or(false) {
                 if let (Some(slot), Some(c)) = (b.setpoints.get_mut(r.link), commands.get(i)) {
                     match mode {
                         SetpointMode::Commands => match setpoint_frame(c, self.cfg.proto) {
