@@ -495,3 +495,35 @@ fn r12_a_dongle_unplugged_with_a_spare_moves_its_links_there_within_50_ms_and_no
     assert_eq!(spare_notes, 3, "each UAV's move is recorded");
     assert!(lowest_z > 0.4, "someone sank to {lowest_z:.2} m");
 }
+
+/// Each Crazyflie gets its own HL group at take-off, and the onboard landing's group broadcast
+/// reaches the handed-over one only: the others' planners stay idle.
+#[test]
+fn r12_the_group_broadcast_of_an_onboard_landing_reaches_only_that_crazyflie() {
+    let mut s = exp3_session(
+        "    - { at_s: 10, uav: cf3, kind: link-loss, loss: 0.95 }\n\
+         \x20   - { at_s: 11, uav: cf3, kind: link-outage }\n",
+    );
+    s.run_until(Instant::from_secs_f64(9.0));
+    let masks: Vec<u8> = s
+        .world
+        .crazyflies()
+        .iter()
+        .map(|cf| cf.lock().unwrap().device().firmware().group_mask())
+        .collect();
+    assert_eq!(masks, [1, 2, 4], "one group per Crazyflie");
+    s.run_until(Instant::from_secs_f64(11.5));
+    let planners: Vec<String> = s
+        .world
+        .crazyflies()
+        .iter()
+        .map(|cf| {
+            format!(
+                "{:?}",
+                cf.lock().unwrap().device().firmware().planner_state()
+            )
+        })
+        .collect();
+    println!("{:?}; planners {planners:?}", failsafe_lines(&s));
+    assert_eq!(planners, ["Idle", "Idle", "Landing"]);
+}

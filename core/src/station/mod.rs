@@ -256,7 +256,14 @@ impl ControlCore {
                 .copied()
                 .unwrap_or(0.0);
             let rec = self.ground.last_output().record.uavs.get(i);
-            if let Some(h) = onboard::check(now, i, flying, &l, rec, ground, proto) {
+            let ucfg = self.uplink.config();
+            let group = ucfg.routes.get(i).map_or(0, |r| {
+                uplink::group_bit(
+                    r.link,
+                    ucfg.links_per_lane.get(r.lane).copied().unwrap_or(0),
+                )
+            });
+            if let Some(h) = onboard::check(now, i, flying, &l, rec, ground, proto, group) {
                 self.uplink.set_onboard(i, Some(h.landing));
                 if let Some(slot) = handovers.get_mut(nh) {
                     *slot = Some(h);
@@ -359,10 +366,12 @@ impl ControlCore {
             );
         }
         if actions.contains(Action::StartTakeoff) {
-            // A new flight: every Crazyflie is the ground station's again.
+            // A new flight: every Crazyflie is the ground station's again, each in its own HL
+            // group (so an onboard landing can be broadcast to it alone).
             for i in 0..self.cfg.names.len() {
                 self.uplink.set_onboard(i, None);
             }
+            self.uplink.assign_groups();
         }
         for f in self.watch.fired() {
             tracing::warn!(

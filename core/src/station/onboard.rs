@@ -63,11 +63,16 @@ pub fn duration_s(from_z_m: f64, to_z_m: f64) -> f64 {
     (POLY_PEAK_OVER_MEAN * range / PEAK_MPS).clamp(1.0, 10.0)
 }
 
-/// The HL land frame for a Crazyflie of protocol `proto`.
-pub fn land_frame(proto: ProtocolVersion, to_z_m: f64, duration_s: f64) -> Option<Frame> {
+/// The HL land frame for a Crazyflie of protocol `proto`, to `group_mask` (0: every group, for
+/// a unicast; a bit: that group, for a broadcast).
+pub fn land_frame(
+    proto: ProtocolVersion,
+    group_mask: u8,
+    to_z_m: f64,
+    duration_s: f64,
+) -> Option<Frame> {
     HlIntent::Land(TakeoffLand {
-        // Unicast: 0 addresses the Crazyflie whatever its group mask (0 at boot).
-        group_mask: 0,
+        group_mask,
         height_m: to_z_m as f32,
         yaw_rad: None,
         duration_s: duration_s as f32,
@@ -79,7 +84,9 @@ pub fn land_frame(proto: ProtocolVersion, to_z_m: f64, duration_s: f64) -> Optio
 }
 
 /// Should UAV `i` be handed over now? `airborne`: the swarm flies; `rec`: its record of the last
-/// tick; `ground_z_m`: its ground level; `proto`: the wire form to use.
+/// tick; `ground_z_m`: its ground level; `proto`: the wire form to use; `group`: its own HL
+/// group bit (0: none, no group broadcast).
+#[allow(clippy::too_many_arguments)]
 pub fn check(
     now: Instant,
     i: usize,
@@ -88,6 +95,7 @@ pub fn check(
     rec: Option<&UavRecord>,
     ground_z_m: f64,
     proto: ProtocolVersion,
+    group: u8,
 ) -> Option<Handover> {
     if !airborne || !link.connected || link.radio_gone {
         // A gone radio reaches nothing: the failsafe watch records it as unreachable.
@@ -106,13 +114,16 @@ pub fn check(
     let from_z_m = rec.map_or(ground_z_m + 1.0, |r| r.pos_m.z);
     let to_z_m = ground_z_m - BELOW_GROUND_M;
     let duration_s = duration_s(from_z_m, to_z_m);
-    let land = land_frame(proto, to_z_m, duration_s)?;
+    let land = land_frame(proto, 0, to_z_m, duration_s)?;
+    let group_land = (group != 0)
+        .then(|| land_frame(proto, group, to_z_m, duration_s))
+        .flatten();
     Some(Handover {
         uav: i,
         why,
         from_z_m,
         duration_s,
-        landing: OnboardLanding::new(land, now),
+        landing: OnboardLanding::new(land, group_land, now),
     })
 }
 
@@ -142,19 +153,19 @@ mod tests {
             ..UavRecord::default()
         };
         let p = ProtocolVersion::LATEST;
-        assert!(check(Instant::ZERO, 0, true, &ok, Some(&fresh), 0.0, p).is_none());
+        assert!(check(Instant::ZERO, 0, true, &ok, Some(&fresh), 0.0, p, 1).is_none());
         let silent = LinkStatus {
             silent_ms: 120,
             ..ok
         };
-        let h = check(Instant::ZERO, 0, true, &silent, Some(&fresh), 0.0, p).unwrap();
+        let h = check(Instant::ZERO, 0, true, &silent, Some(&fresh), 0.0, p, 1).unwrap();
         assert!(matches!(h.why, Why::LinkFailing { silent_ms: 120, .. }));
-        assert!(check(Instant::ZERO, 0, false, &silent, Some(&fresh), 0.0, p).is_none());
+        assert!(check(Instant::ZERO, 0, false, &silent, Some(&fresh), 0.0, p, 1).is_none());
         let lost = UavRecord {
             status: UavStatus::Lost,
             ..fresh
         };
-        let h = check(Instant::ZERO, 0, true, &ok, Some(&lost), 0.0, p).unwrap();
+        let h = check(Instant::ZERO, 0, true, &ok, Some(&lost), 0.0, p, 1).unwrap();
         assert_eq!(h.why, Why::MocapLost);
     }
 }

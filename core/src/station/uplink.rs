@@ -90,7 +90,8 @@ impl RadioBatch {
             setpoints: vec![None; links],
             poses: vec![None; links],
             commands: vec![None; links],
-            broadcasts: Vec::with_capacity(links.div_ceil(ExtPosePacked::MAX_ITEMS)),
+            // Pose packets, plus one group HL land per link (onboard landings).
+            broadcasts: Vec::with_capacity(links.div_ceil(ExtPosePacked::MAX_ITEMS) + links),
         }
     }
 
@@ -252,6 +253,21 @@ pub const ONBOARD_REPEAT: flocktime::Duration = flocktime::Duration::from_millis
 /// See [`ONBOARD_REPEAT`].
 pub const ONBOARD_REPEATS: u8 = 5;
 
+/// The HL land is also broadcast to the handed-over Crazyflie's own group (no ack needed, so it
+/// gets through a link too lossy for acked packets) this many times, one per control tick.
+pub const GROUP_LAND_BROADCASTS: u8 = 20;
+
+/// The HL group of the Crazyflie on link `link` of a lane with `links` links: its own bit when the
+/// lane has at most 8 (so a group broadcast reaches it alone), else none (0 = no group; unicast
+/// only, since a shared bit would start other Crazyflies' planners).
+pub fn group_bit(link: usize, links: usize) -> u8 {
+    if links <= 8 {
+        u8::try_from(link).map_or(0, |l| 1u8.checked_shl(u32::from(l)).unwrap_or(0))
+    } else {
+        0
+    }
+}
+
 /// One Crazyflie handed to its onboard high-level commander for a landing: no more low-level
 /// setpoints (they outrank the HL commander), then, in the acked FIFO and so in this order, the
 /// HL land and a notify-setpoint-stop that relaxes the commander's priority to the HL
@@ -261,8 +277,12 @@ pub const ONBOARD_REPEATS: u8 = 5;
 /// would hand it to an idle planner, whose setpoint is motors off.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OnboardLanding {
-    /// The HL land frame, in its protocol version's form.
+    /// The HL land frame, in its protocol version's form (group mask 0: unicast).
     pub land: Frame,
+    /// The same land to its group (broadcast), if it has one.
+    pub group_land: Option<Frame>,
+    /// Group broadcasts left.
+    group_left: u8,
     /// The next queueing time.
     next: Instant,
     /// The next frame is the notify-setpoint-stop of the pair.
@@ -272,10 +292,12 @@ pub struct OnboardLanding {
 }
 
 impl OnboardLanding {
-    /// A handover starting at `now` with this HL land frame.
-    pub fn new(land: Frame, now: Instant) -> Self {
+    /// A handover starting at `now` with this HL land frame (and its group form).
+    pub fn new(land: Frame, group_land: Option<Frame>, now: Instant) -> Self {
         OnboardLanding {
             land,
+            group_land,
+            group_left: GROUP_LAND_BROADCASTS,
             next: now,
             notify_next: false,
             sent: 0,
@@ -291,6 +313,8 @@ pub struct Uplink {
     onboard: Vec<Option<OnboardLanding>>,
     /// Per UAV: no setpoints for now (re-checking it after a stall).
     hold: Vec<bool>,
+    /// Per UAV: its HL group mask still to be set (sent at take-off, acked).
+    group_pending: Vec<u8>,
     batches: Vec<RadioBatch>,
     /// Per lane: packed items waiting for a partner.
     pending: Vec<Option<PackedPoseItem>>,
@@ -320,6 +344,7 @@ impl Uplink {
         Ok(Uplink {
             onboard: vec![None; cfg.routes.len()],
             hold: vec![false; cfg.routes.len()],
+            group_pending: vec![0; cfg.routes.len()],
             notify_stop,
             batches: cfg
                 .links_per_lane
@@ -351,6 +376,12 @@ impl Uplink {
         if let Some(h) = self.hold.get_mut(i) {
             *h = hold;
         }
+    }
+
+    /// Give every Crazyflie its HL group (its own bit on its lane, see [`group_bit`]) with the
+    /// next free command slots: at take-off, so an onboard landing can also be broadcast to it.
+    pub fn assign_groups(&mut self) {
+        self.group_pending.fill(2);
     }
 
     /// True while UAV `i`'s setpoints are held.
@@ -407,6 +438,14 @@ impl Uplink {
                 continue;
             };
             if let Some(o) = self.onboard.get_mut(i).and_then(Option::as_mut) {
+                if let Some(g) = o.group_land.filter(|_| o.group_left > 0) {
+                    let room = b.broadcasts.len() < b.broadcasts.capacity();
+                    let can = self.cfg.lane_broadcast.get(r.lane).copied().unwrap_or(true);
+                    if room && can {
+                        b.broadcasts.push(g);
+                        o.group_left -= 1;
+                    }
+                }
                 // Only the handover pair (and its pose, below) from now on.
                 if now >= o.next && o.sent < ONBOARD_REPEATS {
                     let f = if o.notify_next {
@@ -436,6 +475,8 @@ impl Uplink {
             let link = links.get(i).copied().unwrap_or_default();
             let proto = link.proto.map_or(self.cfg.proto, ProtocolVersion);
             let onboard = self.onboard.get(i).is_some_and(Option::is_some);
+            let group = self.group_pending.get(i).copied().unwrap_or(0);
+            let links_here = self.cfg.links_per_lane.get(r.lane).copied().unwrap_or(0);
             let cmd = if onboard {
                 // Its HL commander is landing it: no stop (motors off in mid-air), no arming.
                 None
@@ -447,6 +488,15 @@ impl Uplink {
                     .map_or(true, |b| !SupervisorState::new(b).is_auto_armed())
             {
                 SafetyIntent::Arm(true).encode(proto).ok()
+            } else if group > 0 && b.commands.get(r.link).is_some_and(Option::is_none) {
+                if let Some(g) = self.group_pending.get_mut(i) {
+                    *g -= 1;
+                }
+                HlIntent::SetGroupMask {
+                    group_mask: group_bit(r.link, links_here),
+                }
+                .encode(proto)
+                .ok()
             } else {
                 None
             };
@@ -521,7 +571,7 @@ impl Uplink {
             .and_then(|m| CrtpPacket::from_message(&m))
             .and_then(|p| p.to_frame());
         match frame {
-            // Capacity is ceil(links / 2): never grows.
+            // Capacity is ceil(links / 2) + links: never grows.
             Ok(f) if b.broadcasts.len() < b.broadcasts.capacity() => b.broadcasts.push(f),
             _ => *errors += 1,
         }
