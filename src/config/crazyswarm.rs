@@ -100,9 +100,12 @@ pub struct ImportedRobot {
 /// Why a `crazyflies.yaml` was refused (the caller adds the key path).
 #[derive(Debug, thiserror::Error)]
 pub enum CrazyswarmError {
-    /// YAML syntax or schema error, with serde_yaml's path and line/column.
+    /// YAML syntax or schema error, with serde_yaml's path and line/column (cut).
     #[error("{0}")]
-    Yaml(#[from] serde_yaml::Error),
+    Yaml(String),
+    /// Too large or too deeply nested (`super::limits`).
+    #[error("{0}")]
+    Limits(String),
     /// An unsupported `fileversion`.
     #[error("fileversion {got} is not supported (expected {SUPPORTED_FILEVERSION})")]
     FileVersion {
@@ -119,8 +122,16 @@ pub enum CrazyswarmError {
     },
 }
 
+impl From<serde_yaml::Error> for CrazyswarmError {
+    fn from(e: serde_yaml::Error) -> Self {
+        CrazyswarmError::Yaml(super::limits::cut(&e.to_string()))
+    }
+}
+
 /// Parse a `crazyflies.yaml` text into robots in file order (all of them, enabled or not).
 pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
+    super::limits::check(text, "the robots_from file")
+        .map_err(|e| CrazyswarmError::Limits(e.to_string()))?;
     let file: CfFile = serde_yaml::from_str(text)?;
     if let Some(got) = file.fileversion {
         if got != SUPPORTED_FILEVERSION {

@@ -18,9 +18,29 @@ pub enum ConfigError {
         source: std::io::Error,
     },
     /// YAML syntax error, unknown key, wrong type or non-finite number (message has the key path
-    /// and the line/column).
+    /// and the line/column; cut to [`super::limits::MAX_MESSAGE_CHARS`]).
     #[error("{0}")]
-    Yaml(#[from] serde_yaml::Error),
+    Yaml(String),
+    /// The config text is larger than flockd reads.
+    #[error("{what} is {bytes} bytes; a config may have at most {max} bytes")]
+    TooLarge {
+        /// The file (or "the config text").
+        what: String,
+        /// Its size.
+        bytes: u64,
+        /// The limit.
+        max: u64,
+    },
+    /// The config nests deeper than flockd parses.
+    #[error("line {line}: nesting depth {depth} exceeds {max} (lists and maps inside each other)")]
+    TooDeep {
+        /// 1-based line where the limit was passed.
+        line: usize,
+        /// The depth reached.
+        depth: usize,
+        /// The limit.
+        max: usize,
+    },
     /// A value that parsed but is not acceptable.
     #[error("{key}: {problem}")]
     Invalid {
@@ -29,6 +49,13 @@ pub enum ConfigError {
         /// What is wrong.
         problem: Problem,
     },
+}
+
+impl From<serde_yaml::Error> for ConfigError {
+    /// The parser's message, cut (not kept as a source: a chain would repeat it in full).
+    fn from(e: serde_yaml::Error) -> Self {
+        ConfigError::Yaml(super::limits::cut(&e.to_string()))
+    }
 }
 
 impl ConfigError {
@@ -44,7 +71,10 @@ impl ConfigError {
     pub fn problem(&self) -> Option<&Problem> {
         match self {
             ConfigError::Invalid { problem, .. } => Some(problem),
-            ConfigError::Io { .. } | ConfigError::Yaml(_) => None,
+            ConfigError::Io { .. }
+            | ConfigError::Yaml(_)
+            | ConfigError::TooLarge { .. }
+            | ConfigError::TooDeep { .. } => None,
         }
     }
 }

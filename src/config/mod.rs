@@ -10,6 +10,7 @@ pub mod dongle;
 pub mod error;
 mod fields;
 pub mod graph;
+pub mod limits;
 mod mission;
 pub mod raw;
 mod robots;
@@ -28,16 +29,33 @@ impl Config {
     /// Read and validate a config file; relative paths inside are relative to its directory.
     pub fn load(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let io = |source| ConfigError::Io {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        // Never read more than the limit (a huge file is refused by its size, not slurped).
+        let f = std::fs::File::open(path).map_err(io)?;
+        let len = f.metadata().map_err(io)?.len();
+        if len > limits::MAX_CONFIG_BYTES {
+            return Err(ConfigError::TooLarge {
+                what: path.display().to_string(),
+                bytes: len,
+                max: limits::MAX_CONFIG_BYTES,
+            });
+        }
+        let mut text = String::new();
+        std::io::Read::read_to_string(
+            &mut std::io::Read::take(f, limits::MAX_CONFIG_BYTES + 1),
+            &mut text,
+        )
+        .map_err(io)?;
         let base_dir = path.parent().unwrap_or_else(|| Path::new("."));
         Config::from_yaml_str(&text, base_dir)
     }
 
     /// Parse and validate YAML text; relative paths are resolved against `base_dir`.
     pub fn from_yaml_str(text: &str, base_dir: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        limits::check(text, "the config text")?;
         let raw: raw::RawConfig = serde_yaml::from_str(text)?;
         validate::validate(raw, base_dir.as_ref())
     }

@@ -120,3 +120,35 @@ fn check_reports_a_missing_file() {
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("cannot read"), "{err}");
 }
+
+/// Issue 13 ("config input limits"): a 400 KB file of nested brackets is refused at once, a 50 MB
+/// key by its size without being read, and a long key inside the limit yields a short error.
+#[test]
+fn r13_check_refuses_huge_or_deeply_nested_configs_quickly_with_a_short_message() {
+    let dir = std::env::temp_dir().join(format!("flockd-r13-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let nested = dir.join("nested.yaml");
+    std::fs::write(
+        &nested,
+        format!("robots: {}{}\n", "[".repeat(200_000), "]".repeat(200_000)),
+    )
+    .unwrap();
+    let t = std::time::Instant::now();
+    let e = flockd::config::Config::load(&nested)
+        .unwrap_err()
+        .to_string();
+    println!("{e} ({:?})", t.elapsed());
+    assert!(e.contains("nesting depth"), "{e}");
+    let big = dir.join("big.yaml");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(50 << 20).unwrap();
+    let e = flockd::config::Config::load(&big).unwrap_err().to_string();
+    println!("{e}");
+    assert!(e.contains("a config may have at most 1048576 bytes"), "{e}");
+    let key = dir.join("key.yaml");
+    std::fs::write(&key, format!("{}: 1\n", "k".repeat(900 << 10))).unwrap();
+    let e = flockd::config::Config::load(&key).unwrap_err().to_string();
+    println!("{} bytes: {}", e.len(), &e[..80]);
+    assert!(e.len() < 1000, "{} bytes", e.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}

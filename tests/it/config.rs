@@ -269,7 +269,7 @@ fn from_yaml_str_resolves_relative_paths_against_base_dir() {
 #[test]
 fn yaml_errors_carry_line_and_column() {
     let err = Config::load(root().join("fixtures/config/bad/yaml-syntax.yaml")).unwrap_err();
-    assert!(matches!(err, ConfigError::Yaml(_)));
+    assert!(matches!(err, ConfigError::Yaml(_)), "{err}");
     assert!(err.to_string().contains("line "), "{err}");
 }
 
