@@ -21,26 +21,9 @@ pub enum ConfigError {
     /// and the line/column; cut to [`super::limits::MAX_MESSAGE_CHARS`]).
     #[error("{0}")]
     Yaml(String),
-    /// The config text is larger than flockd reads.
-    #[error("{what} is {bytes} bytes; a config may have at most {max} bytes")]
-    TooLarge {
-        /// The file (or "the config text").
-        what: String,
-        /// Its size.
-        bytes: u64,
-        /// The limit.
-        max: u64,
-    },
-    /// The config nests deeper than flockd parses.
-    #[error("line {line}: nesting depth {depth} exceeds {max} (lists and maps inside each other)")]
-    TooDeep {
-        /// 1-based line where the limit was passed.
-        line: usize,
-        /// The depth reached.
-        depth: usize,
-        /// The limit.
-        max: usize,
-    },
+    /// Too large or too deeply nested to parse.
+    #[error(transparent)]
+    Limits(#[from] super::limits::LimitError),
     /// A value that parsed but is not acceptable.
     #[error("{key}: {problem}")]
     Invalid {
@@ -71,10 +54,7 @@ impl ConfigError {
     pub fn problem(&self) -> Option<&Problem> {
         match self {
             ConfigError::Invalid { problem, .. } => Some(problem),
-            ConfigError::Io { .. }
-            | ConfigError::Yaml(_)
-            | ConfigError::TooLarge { .. }
-            | ConfigError::TooDeep { .. } => None,
+            ConfigError::Io { .. } | ConfigError::Yaml(_) | ConfigError::Limits(_) => None,
         }
     }
 }

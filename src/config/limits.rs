@@ -3,7 +3,30 @@
 //! brackets took 189 s), and a cap on how much of a parser message is repeated back (a 50 MB key
 //! made a 100 MB error). The scan is one pass over the text.
 
-use super::error::ConfigError;
+/// Config text refused before parsing.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LimitError {
+    /// Larger than flockd reads.
+    #[error("{what} is {bytes} bytes; a config may have at most {max} bytes")]
+    TooLarge {
+        /// The file (or "the config text").
+        what: String,
+        /// Its size.
+        bytes: u64,
+        /// The limit.
+        max: u64,
+    },
+    /// Nested deeper than flockd parses.
+    #[error("line {line}: nesting depth {depth} exceeds {max} (lists and maps inside each other)")]
+    TooDeep {
+        /// 1-based line where the limit was passed.
+        line: usize,
+        /// The depth reached.
+        depth: usize,
+        /// The limit.
+        max: usize,
+    },
+}
 
 /// Largest config accepted, bytes.
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
@@ -27,10 +50,10 @@ pub fn cut(msg: &str) -> String {
 }
 
 /// Refuse text over [`MAX_CONFIG_BYTES`] or nested deeper than [`MAX_NESTING`].
-pub fn check(text: &str, what: &str) -> Result<(), ConfigError> {
+pub fn check(text: &str, what: &str) -> Result<(), LimitError> {
     let bytes = u64::try_from(text.len()).unwrap_or(u64::MAX);
     if bytes > MAX_CONFIG_BYTES {
-        return Err(ConfigError::TooLarge {
+        return Err(LimitError::TooLarge {
             what: what.to_owned(),
             bytes,
             max: MAX_CONFIG_BYTES,
@@ -59,14 +82,14 @@ pub fn check(text: &str, what: &str) -> Result<(), ConfigError> {
         flow = scan_flow(line, flow);
         let depth = indents.len() + dashes + flow;
         if depth > MAX_NESTING {
-            return Err(ConfigError::TooDeep {
+            return Err(LimitError::TooDeep {
                 line: k + 1,
                 depth,
                 max: MAX_NESTING,
             });
         }
         if flow > MAX_NESTING {
-            return Err(ConfigError::TooDeep {
+            return Err(LimitError::TooDeep {
                 line: k + 1,
                 depth: flow,
                 max: MAX_NESTING,
@@ -128,15 +151,12 @@ mod tests {
         }
         assert!(matches!(
             check(&block, "x"),
-            Err(ConfigError::TooDeep { .. })
+            Err(LimitError::TooDeep { .. })
         ));
         let ok = "robots:\n  cf1: { uri: \"radio://0/80/2M\", p: [0, [1, 2]] }  # [ not counted\n";
         assert!(check(ok, "x").is_ok());
         let big = "a".repeat(2 << 20);
-        assert!(matches!(
-            check(&big, "x"),
-            Err(ConfigError::TooLarge { .. })
-        ));
+        assert!(matches!(check(&big, "x"), Err(LimitError::TooLarge { .. })));
     }
 
     #[test]

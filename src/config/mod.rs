@@ -37,11 +37,12 @@ impl Config {
         let f = std::fs::File::open(path).map_err(io)?;
         let len = f.metadata().map_err(io)?.len();
         if len > limits::MAX_CONFIG_BYTES {
-            return Err(ConfigError::TooLarge {
+            return Err(limits::LimitError::TooLarge {
                 what: path.display().to_string(),
                 bytes: len,
                 max: limits::MAX_CONFIG_BYTES,
-            });
+            }
+            .into());
         }
         let mut text = String::new();
         std::io::Read::read_to_string(
