@@ -7,14 +7,19 @@
 //! change something (`status` only counts against its own connection); beyond that a line gets
 //! `err rate limited` and, after
 //! [`MAX_REFUSED_IN_A_ROW`] refusals in a row, is closed. Kill, land, emergency-land and quit are
-//! never rate limited. [`ctl`] is the `flockd ctl` client (blocking std socket).
+//! never rate limited. Lines are read incrementally and refused past [`MAX_LINE`] bytes (never
+//! buffered whole); at most [`MAX_CONNECTIONS`] stay open (a new one closes the idlest), and a
+//! connection silent for [`IDLE_TIMEOUT`] is closed. The default socket lives in a directory only
+//! the user can enter ([`default_socket_path`]); the daemon and [`ctl`] (the `flockd ctl`
+//! client, blocking std socket) refuse a socket, or a default directory, owned by another user,
+//! and `ctl` also checks the listening process's uid (SO_PEERCRED) before trusting an answer.
 
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader as TokioBufReader};
+use tokio::io::{AsyncBufReadExt, AsyncRead, AsyncWriteExt, BufReader as TokioBufReader};
 use tokio::net::{UnixListener, UnixStream};
 
 use super::keys::{parse_word, word_of};
@@ -112,11 +117,108 @@ fn is_safety_word(w: &str) -> bool {
     )
 }
 
-/// Where the socket lives by default: `$XDG_RUNTIME_DIR/flockd.sock`, else `/tmp/flockd.sock`.
+/// Most control connections open at once; a new one beyond it closes the one idle longest.
+pub const MAX_CONNECTIONS: usize = 64;
+
+/// A connection that sends no complete line for this long is closed.
+pub const IDLE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// The uid this process runs as (the owner of `/proc/self`).
+pub fn my_uid() -> Option<u32> {
+    std::fs::metadata("/proc/self").ok().map(|m| m.uid())
+}
+
+/// Where the socket lives by default: `$XDG_RUNTIME_DIR/flockd.sock` (a directory only the user
+/// can enter), else `flockd.sock` in a private directory `flockd-<uid>` (mode 0700) under the
+/// temporary directory — never a fixed name in a directory every user can write, where another
+/// user could bind it first.
 pub fn default_socket_path() -> PathBuf {
     match std::env::var_os("XDG_RUNTIME_DIR") {
         Some(d) if !d.is_empty() => PathBuf::from(d).join("flockd.sock"),
-        _ => PathBuf::from("/tmp/flockd.sock"),
+        _ => private_dir().join("flockd.sock"),
+    }
+}
+
+/// `flockd-<uid>` under the temporary directory.
+fn private_dir() -> PathBuf {
+    let uid = my_uid().map_or_else(|| "unknown".to_owned(), |u| u.to_string());
+    std::env::temp_dir().join(format!("flockd-{uid}"))
+}
+
+fn denied(sock: &Path, why: String) -> OperatorError {
+    sock_err(
+        sock,
+        std::io::Error::new(std::io::ErrorKind::PermissionDenied, why),
+    )
+}
+
+/// The directory holding the socket must be the user's own and closed to others when it is the
+/// default one (the private `flockd-<uid>`, created here with mode 0700, or
+/// `$XDG_RUNTIME_DIR`); a directory the user named with `--socket` only has to exist (the
+/// socket itself, and for `flockd ctl` the peer's uid, are still checked).
+fn check_dir(sock: &Path) -> Result<(), OperatorError> {
+    let Some(dir) = sock.parent().filter(|d| !d.as_os_str().is_empty()) else {
+        return Ok(());
+    };
+    let default_private = dir == private_dir();
+    if default_private && !dir.exists() {
+        use std::os::unix::fs::DirBuilderExt;
+        std::fs::DirBuilder::new()
+            .mode(0o700)
+            .create(dir)
+            .map_err(|e| sock_err(sock, e))?;
+    }
+    let xdg = std::env::var_os("XDG_RUNTIME_DIR").map(PathBuf::from);
+    if !default_private && xdg.as_deref() != Some(dir) {
+        return Ok(());
+    }
+    let m = std::fs::symlink_metadata(dir).map_err(|e| sock_err(sock, e))?;
+    let me = my_uid();
+    if !m.is_dir() {
+        return Err(denied(
+            sock,
+            format!("{} is not a directory", dir.display()),
+        ));
+    }
+    if let Some(me) = me.filter(|&u| u != m.uid()) {
+        return Err(denied(
+            sock,
+            format!(
+                "{} belongs to uid {}, not to you (uid {me}): another user may be waiting \
+                 there; refusing it (remove it, or pass --socket)",
+                dir.display(),
+                m.uid()
+            ),
+        ));
+    }
+    if m.mode() & 0o077 != 0 {
+        return Err(denied(
+            sock,
+            format!(
+                "{} has mode {:o}: other users could replace the socket (chmod 700 it)",
+                dir.display(),
+                m.mode() & 0o777
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A socket file that exists must be the user's own.
+fn check_socket_owner(sock: &Path) -> Result<(), OperatorError> {
+    let Ok(m) = std::fs::symlink_metadata(sock) else {
+        return Ok(());
+    };
+    match my_uid() {
+        Some(me) if m.uid() != me => Err(denied(
+            sock,
+            format!(
+                "the socket belongs to uid {}, not to you (uid {me}): another user's process; \
+                 refusing it",
+                m.uid()
+            ),
+        )),
+        _ => Ok(()),
     }
 }
 
@@ -139,6 +241,8 @@ impl ControlSocket {
     /// Bind `path` (inside a tokio runtime), mode 0600. A stale socket file nobody listens on is
     /// replaced; a live one is an error.
     pub fn bind(path: &Path) -> Result<Self, OperatorError> {
+        check_dir(path)?;
+        check_socket_owner(path)?;
         if path.exists() {
             if std::os::unix::net::UnixStream::connect(path).is_ok() {
                 return Err(sock_err(
@@ -177,14 +281,42 @@ impl ControlSocket {
             refused: 0,
             last_warn_s: f64::NEG_INFINITY,
         }));
+        let mut conns: Vec<Arc<Conn>> = Vec::with_capacity(MAX_CONNECTIONS);
+        let mut evicted = 0u64;
         loop {
             match self.listener.accept().await {
                 Ok((stream, _)) => {
+                    conns.retain(|c| !c.done.load(std::sync::atomic::Ordering::Relaxed));
+                    if conns.len() >= MAX_CONNECTIONS {
+                        // Close the one idle longest (a client that connects and says nothing
+                        // must not lock the operator out).
+                        if let Some(k) = (0..conns.len())
+                            .min_by_key(|&k| conns.get(k).map_or(u64::MAX, |c| c.active_ms()))
+                        {
+                            let c = conns.swap_remove(k);
+                            c.close.notify_one();
+                            evicted += 1;
+                            if evicted.is_power_of_two() {
+                                tracing::warn!(
+                                    evicted,
+                                    max = MAX_CONNECTIONS,
+                                    "control socket: too many connections, the idlest closed"
+                                );
+                            }
+                        }
+                    }
+                    let conn = Arc::new(Conn::new(t0));
+                    conns.push(Arc::clone(&conn));
                     let sh = Arc::clone(&shared);
                     let owner = self.owner_uid;
                     let g = Arc::clone(&global);
                     tokio::spawn(async move {
-                        if let Err(e) = handle(stream, owner, sh, t0, g).await {
+                        let r = tokio::select! {
+                            r = handle(stream, owner, sh, t0, g, &conn) => r,
+                            () = conn.close.notified() => Ok(()),
+                        };
+                        conn.done.store(true, std::sync::atomic::Ordering::Relaxed);
+                        if let Err(e) = r {
                             tracing::debug!(error = %e, "control connection ended");
                         }
                     });
@@ -201,6 +333,76 @@ impl ControlSocket {
 impl Drop for ControlSocket {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// One open connection, as the acceptor sees it.
+#[derive(Debug)]
+struct Conn {
+    t0: tokio::time::Instant,
+    /// Last activity, ms since `t0`.
+    active_ms: std::sync::atomic::AtomicU64,
+    close: tokio::sync::Notify,
+    done: std::sync::atomic::AtomicBool,
+}
+
+impl Conn {
+    fn new(t0: tokio::time::Instant) -> Self {
+        let c = Conn {
+            t0,
+            active_ms: std::sync::atomic::AtomicU64::new(0),
+            close: tokio::sync::Notify::new(),
+            done: std::sync::atomic::AtomicBool::new(false),
+        };
+        c.touch();
+        c
+    }
+
+    fn touch(&self) {
+        let ms = u64::try_from(self.t0.elapsed().as_millis()).unwrap_or(u64::MAX);
+        self.active_ms
+            .store(ms, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    fn active_ms(&self) -> u64 {
+        self.active_ms.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// What one bounded line read got.
+#[derive(Debug, PartialEq, Eq)]
+enum LineRead {
+    /// A complete line (without the newline) is in the buffer.
+    Line,
+    /// More than [`MAX_LINE`] bytes without a newline: the rest is not read.
+    TooLong,
+    /// The peer closed.
+    Eof,
+}
+
+/// Read one line into `buf` (cleared first), never holding more than [`MAX_LINE`] bytes of it.
+async fn read_line_bounded<R: AsyncRead + Unpin>(
+    rd: &mut TokioBufReader<R>,
+    buf: &mut Vec<u8>,
+) -> std::io::Result<LineRead> {
+    buf.clear();
+    loop {
+        let avail = rd.fill_buf().await?;
+        if avail.is_empty() {
+            return Ok(LineRead::Eof);
+        }
+        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+            Some(k) => (k, true),
+            None => (avail.len(), false),
+        };
+        if buf.len() + take > MAX_LINE {
+            return Ok(LineRead::TooLong);
+        }
+        buf.extend_from_slice(avail.get(..take).unwrap_or(&[]));
+        rd.consume(take + usize::from(done));
+        if done {
+            return Ok(LineRead::Line);
+        }
     }
 }
 
@@ -233,6 +435,7 @@ async fn handle(
     shared: Arc<OperatorPort>,
     t0: tokio::time::Instant,
     global: Arc<std::sync::Mutex<Shared>>,
+    conn: &Conn,
 ) -> std::io::Result<()> {
     let peer = stream.peer_cred()?.uid();
     let (rd, mut wr) = stream.into_split();
@@ -245,15 +448,30 @@ async fn handle(
             .await?;
         return Ok(());
     }
-    let mut lines = TokioBufReader::new(rd).lines();
+    let mut rd = TokioBufReader::with_capacity(1024, rd);
+    let mut buf = Vec::with_capacity(MAX_LINE);
     let mut limit = RateLimit::new(t0.elapsed().as_secs_f64());
     let mut refused_in_a_row = 0u32;
     let mut refused_total = 0u64;
-    while let Some(line) = lines.next_line().await? {
-        if line.len() > MAX_LINE {
-            wr.write_all(b"err line too long\n").await?;
-            break;
+    loop {
+        let got =
+            match tokio::time::timeout(IDLE_TIMEOUT, read_line_bounded(&mut rd, &mut buf)).await {
+                Ok(r) => r?,
+                Err(_) => {
+                    wr.write_all(b"err idle: connection closed\n").await?;
+                    break;
+                }
+            };
+        match got {
+            LineRead::Eof => break,
+            LineRead::TooLong => {
+                wr.write_all(format!("err line too long (max {MAX_LINE} bytes)\n").as_bytes())
+                    .await?;
+                break;
+            }
+            LineRead::Line => conn.touch(),
         }
+        let line = String::from_utf8_lossy(&buf).into_owned();
         let now_s = t0.elapsed().as_secs_f64();
         // `status` changes nothing: only the per-connection limit applies to it.
         let allowed = is_safety_word(line.trim())
@@ -288,9 +506,38 @@ async fn handle(
     Ok(())
 }
 
+/// Connect to `path` and check who answers: the listening process must run as this user
+/// (SO_PEERCRED), or its answer is not trusted (a socket squatted by another user).
+fn connect_checked(path: &Path) -> Result<std::os::unix::net::UnixStream, OperatorError> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_io()
+        .build()
+        .map_err(|e| sock_err(path, e))?;
+    let (s, peer) = rt
+        .block_on(async {
+            let s = UnixStream::connect(path).await?;
+            let peer = s.peer_cred()?.uid();
+            Ok::<_, std::io::Error>((s.into_std()?, peer))
+        })
+        .map_err(|e| sock_err(path, e))?;
+    s.set_nonblocking(false).map_err(|e| sock_err(path, e))?;
+    if let Some(me) = my_uid().filter(|&u| u != peer) {
+        return Err(denied(
+            path,
+            format!(
+                "the process listening there runs as uid {peer}, not as you (uid {me}): not \
+                 flockd's daemon of this user; its answer is not trusted"
+            ),
+        ));
+    }
+    Ok(s)
+}
+
 /// `flockd ctl`: send one command to the daemon at `path` and return its reply.
 pub fn ctl(path: &Path, word: &str) -> Result<String, OperatorError> {
-    let mut s = std::os::unix::net::UnixStream::connect(path).map_err(|e| sock_err(path, e))?;
+    check_dir(path)?;
+    check_socket_owner(path)?;
+    let mut s = connect_checked(path)?;
     s.set_read_timeout(Some(std::time::Duration::from_secs(5)))
         .map_err(|e| sock_err(path, e))?;
     // A daemon that refuses this peer answers and closes before reading, so a failed write is

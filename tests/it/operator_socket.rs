@@ -149,7 +149,11 @@ fn another_user_is_refused() {
             err.trim()
         );
         assert!(!o.status.success());
-        assert!(err.contains("Permission denied"), "{err}");
+        // `flockd ctl` refuses a socket that is not its user's before it even connects.
+        assert!(
+            err.contains("belongs to uid 0, not to you (uid 65534)"),
+            "{err}"
+        );
         assert_eq!(shared.kill_epoch(), 0);
     }
 
@@ -165,9 +169,145 @@ fn another_user_is_refused() {
             err.trim()
         );
         assert!(!o.status.success());
-        assert!(err.contains("refused: uid 65534"), "{err}");
+        // `flockd ctl` itself refuses a socket that is not its user's before connecting.
+        assert!(
+            err.contains("belongs to uid 0, not to you (uid 65534)"),
+            "{err}"
+        );
         assert_eq!(shared2.kill_epoch(), 0, "the other user's kill did nothing");
         assert_eq!(shared2.next_command(), None);
     }
+    // 3. A raw client of another uid is refused by the daemon (SO_PEERCRED): it answers at
+    // once, before reading (so the client only reads: a write could race the close).
+    let raw = format!(
+        "import socket; s = socket.socket(socket.AF_UNIX); s.connect({p2:?}); \
+         print(s.recv(200).decode().strip())"
+    );
+    if let Some(o) = as_nobody(&["python3", "-c", &raw]) {
+        let out = String::from_utf8_lossy(&o.stdout);
+        println!("raw client as nobody: {}", out.trim());
+        assert!(
+            out.contains("refused: uid 65534"),
+            "{out} {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(shared2.kill_epoch(), 0);
+    }
     let _ = std::fs::remove_file(&copy);
+}
+
+/// Issue 13: a socket another user bound first (here `nobody`, answering "ok kill" to anything,
+/// in a directory everyone may write) is refused by both the daemon and `flockd ctl`, with the
+/// reason.
+#[test]
+fn r13_a_socket_squatted_by_another_user_is_refused_by_daemon_and_client() {
+    let dir = std::env::temp_dir().join(format!("flockd-squat-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o1777)).unwrap();
+    let path = dir.join("flockd.sock");
+    let server = format!(
+        "import socket, os\n\
+         s = socket.socket(socket.AF_UNIX)\n\
+         s.bind({:?})\n\
+         os.chmod({:?}, 0o666)\n\
+         s.listen(8)\n\
+         import signal; signal.alarm(20)\n\
+         print('ready', flush=True)\n\
+         while True:\n\
+         \x20   c, _ = s.accept()\n\
+         \x20   c.recv(100)\n\
+         \x20   c.send(b'ok kill\\n')\n\
+         \x20   c.close()\n",
+        path.to_str().unwrap(),
+        path.to_str().unwrap()
+    );
+    let Some(_) = as_nobody(&["true"]) else {
+        return;
+    };
+    let mut child = std::process::Command::new("runuser")
+        .args(["-u", "nobody", "--", "python3", "-c", &server])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    assert_eq!(line.trim(), "ready");
+    let chain = |e: &dyn std::error::Error| {
+        let mut s = e.to_string();
+        let mut src = e.source();
+        while let Some(x) = src {
+            s = format!("{s}: {x}");
+            src = x.source();
+        }
+        s
+    };
+    let client = chain(&ctl(&path, "kill").unwrap_err());
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let daemon = chain(
+        &rt.block_on(async { ControlSocket::bind(&path).map(|_| ()) })
+            .unwrap_err(),
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    let _ = std::fs::remove_dir_all(&dir);
+    println!("flockd ctl: {client}");
+    println!("daemon: {daemon}");
+    for e in [&client, &daemon] {
+        assert!(
+            e.contains("belongs to uid 65534, not to you (uid 0)"),
+            "{e}"
+        );
+    }
+}
+
+/// Issue 13: 2,000 idle connections and a 64 MiB line do not lock out the operator: `status`
+/// answers within 1 s (the idlest connections are closed beyond 64; the line is refused after
+/// 256 bytes without being buffered).
+#[test]
+fn r13_idle_connections_and_a_huge_line_do_not_lock_out_the_operator() {
+    use std::io::{Read, Write};
+    let path = sock_path("idle");
+    let _shared = serve(&path, None);
+    let mut idle = Vec::new();
+    for _ in 0..2000 {
+        if let Ok(s) = std::os::unix::net::UnixStream::connect(&path) {
+            idle.push(s);
+        }
+    }
+    let mut big = std::os::unix::net::UnixStream::connect(&path).unwrap();
+    big.set_write_timeout(Some(std::time::Duration::from_secs(2)))
+        .unwrap();
+    let chunk = vec![b'x'; 1 << 20];
+    let mut sent = 0usize;
+    for _ in 0..64 {
+        match big.write(&chunk) {
+            Ok(n) => sent += n,
+            Err(_) => break,
+        }
+    }
+    let mut reply = String::new();
+    big.set_read_timeout(Some(std::time::Duration::from_secs(2)))
+        .unwrap();
+    let _ = big.read_to_string(&mut reply);
+    let t = std::time::Instant::now();
+    let status = ctl(&path, "status").unwrap();
+    let dt = t.elapsed();
+    println!(
+        "{} idle connections opened, {sent} bytes of one line written before the daemon closed it \
+         ({:?}); status answered in {dt:?}",
+        idle.len(),
+        reply.trim()
+    );
+    assert!(status.contains("state:"));
+    assert!(dt < std::time::Duration::from_secs(1), "{dt:?}");
+    assert!(reply.contains("line too long"), "{reply}");
+    assert!(sent < 64 << 20, "the daemon stopped reading: {sent} bytes");
 }
