@@ -133,7 +133,7 @@ pub enum Command {
         /// No terminal view; status goes to the log (stderr).
         #[arg(long)]
         headless: bool,
-        /// Control socket path (default $XDG_RUNTIME_DIR/flockd.sock or /tmp/flockd.sock).
+        /// Control socket path (default $XDG_RUNTIME_DIR/flockd.sock, else flockd.sock in a private $TMPDIR/flockd-<uid>/).
         #[arg(long)]
         socket: Option<PathBuf>,
         /// Ignore the config's mission script: only the operator's keys/commands fly.
