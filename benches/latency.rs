@@ -175,7 +175,7 @@ fn config(n: usize) -> Config {
     for d in 0..n.div_ceil(PER_DONGLE) {
         y += &format!("    - {{ dongle: {d}, kind: crazyradio2, inline_mode: true }}\n");
     }
-    y += "mocap:\n  kind: vicon-udp\n  bind: 127.0.0.1:0\ngraph:\n  adjacency:\n";
+    y += "mocap:\n  kind: vicon-udp\n  bind: 127.0.0.1:0\n  allowed_sender: 127.0.0.1\ngraph:\n  adjacency:\n";
     for i in 0..n {
         let row: Vec<&str> = (0..n)
             .map(|j| {

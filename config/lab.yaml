@@ -65,7 +65,9 @@ radio:
 mocap:
   kind: vicon-udp             # vicon-udp | vicon-datastream | sim | replay
   bind: 127.0.0.1:51001       # set to the mocap NIC's IP (default 127.0.0.1:51001)
-  allowed_sender: 127.0.0.1   # accept datagrams from the Tracker PC only (default: anyone)
+  allowed_sender: 127.0.0.1   # required: the Vicon (Tracker) PC's IP, or IP:port, whose datagrams are believed;
+                              # never derived from bind. Or `accept_any_sender: true` (warned: any process
+                              # that can reach the port then steers the UAVs)
   # vicon-datastream: server: 192.168.10.1:801   replay: replay_file: capture.bin
   stale_frames: 3             # a body missing this many frames is invalid (default 3)
   flight_volume:              # positions outside are rejected; slots must be inside

@@ -318,12 +318,20 @@ fn mocap(o: &mut String, c: &Config) -> std::fmt::Result {
         MocapSource::ViconUdp {
             bind,
             allowed_sender,
-        } => format!(
-            "vicon-udp on {bind}{}",
-            allowed_sender
-                .map(|a| format!(" from {a} only"))
-                .unwrap_or_default()
-        ),
+            allowed_port,
+        } => match (allowed_sender, allowed_port) {
+            (Some(a), Some(p)) => {
+                format!("vicon-udp on {bind}, accepting datagrams from {a}:{p} only")
+            }
+            (Some(a), None) => {
+                format!("vicon-udp on {bind}, accepting datagrams from {a} (any port) only")
+            }
+            _ => format!(
+                "vicon-udp on {bind}, accepting datagrams from ANY sender \
+                 (mocap.accept_any_sender: true) -- WARNING: any process that can reach this \
+                 port steers the UAVs"
+            ),
+        },
         MocapSource::ViconDataStream { server } => format!("vicon-datastream from {server}"),
         MocapSource::Sim => "sim".to_owned(),
         MocapSource::Replay { file } => format!("replay of {}", file.display()),

@@ -43,7 +43,7 @@ pub fn run(args: &CaptureArgs, out: &mut dyn Write) -> Result<(), Error> {
     let input = match args.protocol {
         Protocol::Udp => CaptureInput::Udp(vicon::udp::source::UdpSourceConfig {
             bind: args.bind,
-            sender_ip: args.sender,
+            sender_ip: Some(args.sender),
             sender_port: None,
         }),
         Protocol::DataStream => CaptureInput::DataStream(vicon::ds::client::DataStreamConfig {

@@ -259,6 +259,7 @@ pub struct RawMocap {
     pub kind: MocapKind,
     pub bind: Option<String>,
     pub allowed_sender: Option<String>,
+    pub accept_any_sender: Option<bool>,
     pub server: Option<String>,
     pub replay_file: Option<String>,
     pub stale_frames: Option<u32>,

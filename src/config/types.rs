@@ -126,8 +126,11 @@ pub enum MocapSource {
     ViconUdp {
         /// Local address to bind.
         bind: SocketAddr,
-        /// Accept datagrams only from this host.
+        /// Accept datagrams only from this host (`mocap.allowed_sender`); `None` only when the
+        /// config says `accept_any_sender: true`.
         allowed_sender: Option<IpAddr>,
+        /// …and only from this source port, when the config names one.
+        allowed_port: Option<u16>,
     },
     /// Vicon DataStream (TCP).
     ViconDataStream {

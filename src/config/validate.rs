@@ -263,85 +263,122 @@ fn mocap_section(m: raw::RawMocap, base_dir: &Path) -> Result<MocapConfig, Confi
             Ok(())
         }
     };
-    let source = match m.kind {
-        MocapKind::ViconUdp => {
-            not_for(
-                "mocap.server",
-                m.server.is_some(),
-                "for mocap kind vicon-udp (use bind)",
-            )?;
-            not_for(
-                "mocap.replay_file",
-                m.replay_file.is_some(),
-                "for mocap kind vicon-udp",
-            )?;
-            let bind = match &m.bind {
-                Some(b) => socket("mocap.bind", b, DEFAULT_VICON_UDP_PORT)?,
-                None => SocketAddr::from(([127, 0, 0, 1], DEFAULT_VICON_UDP_PORT)),
-            };
-            let allowed_sender = match &m.allowed_sender {
-                Some(s) => Some(s.parse::<IpAddr>().map_err(|_| {
+    let source =
+        match m.kind {
+            MocapKind::ViconUdp => {
+                not_for(
+                    "mocap.server",
+                    m.server.is_some(),
+                    "for mocap kind vicon-udp (use bind)",
+                )?;
+                not_for(
+                    "mocap.replay_file",
+                    m.replay_file.is_some(),
+                    "for mocap kind vicon-udp",
+                )?;
+                let bind = match &m.bind {
+                    Some(b) => socket("mocap.bind", b, DEFAULT_VICON_UDP_PORT)?,
+                    None => SocketAddr::from(([127, 0, 0, 1], DEFAULT_VICON_UDP_PORT)),
+                };
+                // Whom to believe is named, never derived from the bind address (a Vicon PC sends
+                // from its own address, not ours).
+                let bad = |s: &String| {
                     ConfigError::invalid(
                         "mocap.allowed_sender",
                         Problem::BadAddress {
                             value: s.clone(),
-                            expected: "an IP address",
+                            expected: "the Vicon PC's IP address, or IP:port",
                         },
                     )
-                })?),
-                None => None,
-            };
-            MocapSource::ViconUdp {
-                bind,
-                allowed_sender,
-            }
-        }
-        MocapKind::ViconDatastream => {
-            not_for(
-                "mocap.bind",
-                m.bind.is_some(),
-                "for mocap kind vicon-datastream (use server)",
-            )?;
-            not_for(
-                "mocap.allowed_sender",
-                m.allowed_sender.is_some(),
-                "for mocap kind vicon-datastream",
-            )?;
-            not_for(
-                "mocap.replay_file",
-                m.replay_file.is_some(),
-                "for mocap kind vicon-datastream",
-            )?;
-            let server = m
-                .server
-                .as_deref()
-                .ok_or_else(|| ConfigError::invalid("mocap.server", Problem::Missing))?;
-            MocapSource::ViconDataStream {
-                server: socket("mocap.server", server, DEFAULT_DATASTREAM_PORT)?,
-            }
-        }
-        MocapKind::Sim | MocapKind::Replay => {
-            let context = if m.kind == MocapKind::Sim {
-                "for mocap kind sim"
-            } else {
-                "for mocap kind replay"
-            };
-            not_for("mocap.bind", m.bind.is_some(), context)?;
-            not_for("mocap.allowed_sender", m.allowed_sender.is_some(), context)?;
-            not_for("mocap.server", m.server.is_some(), context)?;
-            if m.kind == MocapKind::Sim {
-                not_for("mocap.replay_file", m.replay_file.is_some(), context)?;
-                MocapSource::Sim
-            } else {
-                let file = m
-                    .replay_file
-                    .ok_or_else(|| ConfigError::invalid("mocap.replay_file", Problem::Missing))?;
-                MocapSource::Replay {
-                    file: base_dir.join(file),
+                };
+                let (allowed_sender, allowed_port) =
+                    match (&m.allowed_sender, m.accept_any_sender.unwrap_or(false)) {
+                        (Some(_), true) => {
+                            return Err(ConfigError::invalid(
+                                "mocap.accept_any_sender",
+                                Problem::NotAllowed {
+                                    context: "together with mocap.allowed_sender (choose one)",
+                                },
+                            ))
+                        }
+                        (Some(s), false) => match s.parse::<SocketAddr>() {
+                            Ok(a) => (Some(a.ip()), Some(a.port())),
+                            Err(_) => (Some(s.parse::<IpAddr>().map_err(|_| bad(s))?), None),
+                        },
+                        (None, true) => (None, None),
+                        (None, false) => return Err(ConfigError::invalid(
+                            "mocap.allowed_sender",
+                            Problem::Order(
+                                "is required for mocap kind vicon-udp: the Vicon PC's IP address \
+                                 (or IP:port) whose datagrams are believed; or set \
+                                 mocap.accept_any_sender: true to accept any sender (then any \
+                                 process that can reach mocap.bind steers the UAVs)"
+                                    .to_owned(),
+                            ),
+                        )),
+                    };
+                MocapSource::ViconUdp {
+                    bind,
+                    allowed_sender,
+                    allowed_port,
                 }
             }
-        }
-    };
+            MocapKind::ViconDatastream => {
+                not_for(
+                    "mocap.bind",
+                    m.bind.is_some(),
+                    "for mocap kind vicon-datastream (use server)",
+                )?;
+                not_for(
+                    "mocap.allowed_sender",
+                    m.allowed_sender.is_some(),
+                    "for mocap kind vicon-datastream",
+                )?;
+                not_for(
+                    "mocap.accept_any_sender",
+                    m.accept_any_sender.is_some(),
+                    "for mocap kind vicon-datastream",
+                )?;
+                not_for(
+                    "mocap.replay_file",
+                    m.replay_file.is_some(),
+                    "for mocap kind vicon-datastream",
+                )?;
+                let server = m
+                    .server
+                    .as_deref()
+                    .ok_or_else(|| ConfigError::invalid("mocap.server", Problem::Missing))?;
+                MocapSource::ViconDataStream {
+                    server: socket("mocap.server", server, DEFAULT_DATASTREAM_PORT)?,
+                }
+            }
+            MocapKind::Sim | MocapKind::Replay => {
+                let context = if m.kind == MocapKind::Sim {
+                    "for mocap kind sim"
+                } else {
+                    "for mocap kind replay"
+                };
+                not_for("mocap.bind", m.bind.is_some(), context)?;
+                not_for("mocap.allowed_sender", m.allowed_sender.is_some(), context)?;
+                not_for(
+                    "mocap.accept_any_sender",
+                    m.accept_any_sender.is_some(),
+                    context,
+                )?;
+                not_for("mocap.server", m.server.is_some(), context)?;
+                if m.kind == MocapKind::Sim {
+                    not_for("mocap.replay_file", m.replay_file.is_some(), context)?;
+                    MocapSource::Sim
+                } else {
+                    let file = m.replay_file.ok_or_else(|| {
+                        ConfigError::invalid("mocap.replay_file", Problem::Missing)
+                    })?;
+                    MocapSource::Replay {
+                        file: base_dir.join(file),
+                    }
+                }
+            }
+        };
     let stale_frames = int_range(
         "mocap.stale_frames",
         u64::from(m.stale_frames.unwrap_or(DEFAULT_STALE_FRAMES)),

@@ -64,6 +64,9 @@ pub fn render(s: &StatusView) -> Vec<String> {
     if !s.last_refusal.is_empty() {
         out.push(format!("take-off refused: {}", s.last_refusal.join("; ")));
     }
+    for n in &s.notices {
+        out.push(format!("WARNING {n}"));
+    }
     if let Some(why) = &s.recording_error {
         out.push(format!(
             "RECORDING FAILED {why}: {} ticks not written so far (the flight goes on; land when you can)",

@@ -124,6 +124,11 @@ impl ControlShell {
         }
     }
 
+    /// A standing warning for the status view.
+    pub fn add_notice(&mut self, notice: String) {
+        self.status.add_notice(notice);
+    }
+
     /// Record every tick into `sink`.
     pub fn with_sink(mut self, sink: Box<dyn RecordSink>) -> Self {
         self.sink = Some(sink);

@@ -405,6 +405,17 @@ impl<B: UsbBackend> Daemon<B> {
             c.controller.rate_hz.period(),
             now,
         );
+        if let crate::config::types::MocapSource::ViconUdp {
+            bind,
+            allowed_sender: None,
+            ..
+        } = &c.mocap.source
+        {
+            control.add_notice(format!(
+                "mocap accepts datagrams from ANY sender (mocap.accept_any_sender: true): any \
+                 process that can reach {bind} steers the UAVs"
+            ));
+        }
         let recorder = match &opts.record_dir {
             Some(dir) => {
                 let probe = build_core(c, &setup)?;
@@ -780,11 +791,21 @@ pub fn mocap_source(
         MocapKind::ViconUdp {
             bind,
             allowed_sender,
+            allowed_port,
         } => {
+            if allowed_sender.is_none() {
+                tracing::warn!(
+                    bind = %bind,
+                    "mocap.accept_any_sender: true -- datagrams from ANY sender are believed: any \
+                     process that can reach this port steers the UAVs"
+                );
+            }
             let cfg = vicon::udp::source::UdpSourceConfig {
                 bind: *bind,
-                sender_ip: allowed_sender.unwrap_or(bind.ip()),
-                sender_port: None,
+                // Named in the config (never derived from the bind address); None only with
+                // mocap.accept_any_sender: true.
+                sender_ip: *allowed_sender,
+                sender_port: *allowed_port,
             };
             Ok(Box::new(
                 vicon::udp::source::UdpObjectSource::bind(cfg, clock)

@@ -55,6 +55,8 @@ pub struct StatusView {
     pub failsafes_dropped: u64,
     /// A thread panicked (its name).
     pub panicked: Option<String>,
+    /// Standing warnings about how the daemon runs (e.g. mocap from any sender).
+    pub notices: Vec<String>,
 }
 
 /// Keeps a [`StatusView`] up to date from a control core.
@@ -97,6 +99,11 @@ impl StatusBuilder {
             last_t: t0,
             last_frames: 0,
         }
+    }
+
+    /// A standing warning shown in every view.
+    pub fn add_notice(&mut self, notice: String) {
+        self.view.notices.push(notice);
     }
 
     /// The recorder failed in flight: keep its reason in the view.

@@ -51,6 +51,7 @@ pub fn live_config(c: &Config, cf_addrs: &[SocketAddr], vicon: SocketAddr) -> Co
     live.mocap.source = MocapSource::ViconUdp {
         bind: vicon,
         allowed_sender: Some(IpAddr::V4(Ipv4Addr::LOCALHOST)),
+        allowed_port: None,
     };
     // The simulator starts its script by itself (no operator at `flockd sim --realtime`).
     live.mission.start = crate::config::types::MissionStart::Auto;

@@ -218,6 +218,7 @@ fn crazyflies_yaml_supplies_robots_with_precedence() {
         MocapSource::ViconUdp {
             bind,
             allowed_sender,
+            ..
         } => {
             assert_eq!(bind.port(), 51001);
             assert_eq!(allowed_sender.unwrap().to_string(), "192.168.10.1");

@@ -309,3 +309,21 @@ fn r12_a_lost_link_is_a_failsafe_with_its_cause_uav_and_value_until_acknowledged
     rig.run_to(at(22.1));
     assert!(rig.ls.control.core().failsafes_active().is_empty());
 }
+
+#[test]
+fn r13_accepting_any_mocap_sender_is_warned_in_the_status_view() {
+    let mut c = config(3, |_| 0);
+    c.mocap.source = flockd::config::MocapSource::ViconUdp {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        allowed_sender: None,
+        allowed_port: None,
+    };
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.run_to(at(0.5));
+    let view = flockd::operator::view::render(&rig.ls.operator().status());
+    let w = view
+        .iter()
+        .find(|l| l.starts_with("WARNING mocap accepts datagrams from ANY sender"))
+        .unwrap_or_else(|| panic!("{view:?}"));
+    println!("{w}");
+}

@@ -36,7 +36,7 @@ pub fn config(n: usize, dongle_of: impl Fn(usize) -> usize) -> Config {
     for d in 0..=max_d {
         y += &format!("    - {{ dongle: {d}, kind: crazyradio2, inline_mode: true }}\n");
     }
-    y += "mocap:\n  kind: vicon-udp\n  bind: 127.0.0.1:0\ngraph:\n  adjacency:\n";
+    y += "mocap:\n  kind: vicon-udp\n  bind: 127.0.0.1:0\n  allowed_sender: 127.0.0.1\ngraph:\n  adjacency:\n";
     for i in 0..n {
         let row: Vec<&str> = (0..n).map(|j| if i == j { "0" } else { "1" }).collect();
         y += &format!("    - [{}]\n", row.join(", "));

@@ -21,8 +21,9 @@ const MAX_REJECTS_PER_CALL: u32 = 64;
 pub struct UdpSourceConfig {
     /// Local address to bind (default `127.0.0.1:51001`; use the mocap NIC's address in the lab).
     pub bind: SocketAddr,
-    /// The only IP address datagrams are accepted from (the Tracker PC).
-    pub sender_ip: IpAddr,
+    /// The only IP address datagrams are accepted from (the Tracker PC); `None`: any sender
+    /// (only when the config says so explicitly).
+    pub sender_ip: Option<IpAddr>,
     /// If set, the only source port accepted as well.
     pub sender_port: Option<u16>,
 }
@@ -31,7 +32,7 @@ impl Default for UdpSourceConfig {
     fn default() -> Self {
         UdpSourceConfig {
             bind: SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), DEFAULT_PORT),
-            sender_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            sender_ip: Some(IpAddr::V4(Ipv4Addr::LOCALHOST)),
             sender_port: None,
         }
     }
@@ -40,7 +41,8 @@ impl Default for UdpSourceConfig {
 impl UdpSourceConfig {
     /// True when `from` is the configured sender.
     pub fn accepts(&self, from: SocketAddr) -> bool {
-        from.ip() == self.sender_ip && self.sender_port.map_or(true, |p| p == from.port())
+        self.sender_ip.map_or(true, |ip| ip == from.ip())
+            && self.sender_port.map_or(true, |p| p == from.port())
     }
 }
 

@@ -368,3 +368,56 @@ fn datastream_reconnects_after_loss_and_garbage() {
     let s = client.stats();
     assert_eq!((s.connects, s.bad_tag), (2, 1), "{s:?}");
 }
+
+/// Issue 13: a receiver bound to 0.0.0.0 with the Vicon host named takes that host's frames and
+/// refuses another host's (here 127.0.0.2, a second loopback address); with no host named it
+/// takes anyone's (the explicit `accept_any_sender`).
+#[test]
+fn r13_bound_to_any_address_it_believes_the_named_host_only() {
+    let any = SocketAddr::from(([0, 0, 0, 0], 0));
+    for (sender_ip, from, believed) in [
+        (Some([127, 0, 0, 1]), [127, 0, 0, 1], true),
+        (Some([127, 0, 0, 1]), [127, 0, 0, 2], false),
+        (None, [127, 0, 0, 2], true),
+    ] {
+        let cfg = UdpSourceConfig {
+            bind: any,
+            sender_ip: sender_ip.map(std::net::IpAddr::from),
+            sender_port: None,
+        };
+        let mut rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
+        let port = rx.local_addr().unwrap().port();
+        let mut tx = UdpSender::bind(
+            SocketAddr::from((from, 0)),
+            SocketAddr::from(([127, 0, 0, 1], port)),
+        )
+        .unwrap();
+        let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, 7);
+        let mut out = Vec::new();
+        let mut got = 0;
+        for _ in 0..20 {
+            gen.step(&mut out);
+            for f in &out {
+                tx.send(f.frame_no, &f.bodies).unwrap();
+                let wait = if believed {
+                    WAIT
+                } else {
+                    Duration::from_millis(20)
+                };
+                if rx.recv_timeout(wait).unwrap().is_some() {
+                    got += 1;
+                }
+            }
+        }
+        println!(
+            "bound {}, believing {sender_ip:?}, frames from {from:?}: {got}/20 taken, {} bad sender",
+            rx.local_addr().unwrap(),
+            rx.stats().bad_sender
+        );
+        assert_eq!(got == 20, believed);
+        if !believed {
+            assert_eq!(got, 0);
+            assert_eq!(rx.stats().bad_sender, 20);
+        }
+    }
+}
