@@ -104,8 +104,9 @@ pub enum Command {
         /// Accept UDP datagrams only from this IP.
         #[arg(long, default_value = "127.0.0.1")]
         sender: std::net::IpAddr,
-        /// DataStream server.
-        #[arg(long, default_value = "127.0.0.1:801")]
+        /// DataStream server (the default is `flockd fake-vicon`'s; a Vicon PC listens on 801:
+        /// `--server VICON_PC:801`).
+        #[arg(long, default_value = "127.0.0.1:8801")]
         server: std::net::SocketAddr,
         /// Output file.
         #[arg(long)]

@@ -36,6 +36,14 @@ pub enum Error {
     /// The summary could not be written.
     #[error("cannot write the summary")]
     Output(#[from] std::io::Error),
+    /// Nothing was recorded (a capture that silently holds nothing would mislead a test).
+    #[error("nothing was captured into {out}: {why}")]
+    Empty {
+        /// The output file.
+        out: String,
+        /// What the source saw.
+        why: String,
+    },
 }
 
 /// Capture as `args` says; write the statistics to `out` when it stops.
@@ -58,6 +66,33 @@ pub fn run(args: &CaptureArgs, out: &mut dyn Write) -> Result<(), Error> {
     };
     let stop = AtomicBool::new(false);
     let stats = vicon::capture::run_capture(&capture, &stop).map_err(Error::Capture)?;
-    writeln!(out, "capture: {stats:?} -> {}", args.out.display())?;
+    let r = &stats.rx;
+    writeln!(
+        out,
+        "capture: {} records -> {} (received {}, frames {}, bad sender {}, malformed {}, \
+         truncated {}, oversize {})",
+        stats.records,
+        args.out.display(),
+        r.received,
+        r.frames,
+        r.bad_sender,
+        r.malformed,
+        r.truncated,
+        r.oversize
+    )?;
+    if stats.records == 0 {
+        let why = match args.protocol {
+            Protocol::Udp if r.bad_sender > 0 => format!(
+                "{} datagrams came from other senders than {} (--sender)",
+                r.bad_sender, args.sender
+            ),
+            Protocol::Udp => format!("no datagram arrived on {} (--bind)", args.bind),
+            Protocol::DataStream => format!("no frame came from {} (--server)", args.server),
+        };
+        return Err(Error::Empty {
+            out: args.out.display().to_string(),
+            why,
+        });
+    }
     Ok(())
 }

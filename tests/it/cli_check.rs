@@ -152,3 +152,25 @@ fn r13_check_refuses_huge_or_deeply_nested_configs_quickly_with_a_short_message(
     assert!(e.len() < 1000, "{} bytes", e.len());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 13: `flockd capture` that records nothing fails and says why (it used to exit 0).
+#[test]
+fn r13_a_capture_that_records_nothing_is_an_error() {
+    let out = std::env::temp_dir().join(format!("flockd-r13-cap-{}.bin", std::process::id()));
+    let args = flockd::cmd::capture::CaptureArgs {
+        protocol: flockd::cmd::Protocol::Udp,
+        bind: "127.0.0.1:0".parse().unwrap(),
+        sender: "127.0.0.1".parse().unwrap(),
+        server: "127.0.0.1:8801".parse().unwrap(),
+        out: out.clone(),
+        seconds: Some(0.2),
+    };
+    let mut text = Vec::new();
+    let e = flockd::cmd::capture::run(&args, &mut text).unwrap_err();
+    println!("{}{e}", String::from_utf8_lossy(&text));
+    assert!(
+        e.to_string().starts_with("nothing was captured into"),
+        "{e}"
+    );
+    let _ = std::fs::remove_file(&out);
+}

@@ -404,8 +404,15 @@ pub fn run_fake_vicon(args: &FakeViconArgs, stop: &AtomicBool) -> Result<FakeSta
             let server = ds_server::DataStreamServer::bind(listen, ignore_push)?;
             server.set_stream_period(period);
             while keep_going(clock.now()) {
-                let Some(mut conn) = server.accept_timeout(Duration::from_millis(50))? else {
-                    continue;
+                // A client that misbehaves in the handshake (closes, stalls, sends garbage) is
+                // dropped; the server goes on serving the next one.
+                let mut conn = match server.accept_timeout(Duration::from_millis(50)) {
+                    Ok(Some(c)) => c,
+                    Ok(None) => continue,
+                    Err(e) => {
+                        tracing::info!(error = %e, "fake DataStream client dropped in the handshake");
+                        continue;
+                    }
                 };
                 deadline = clock.now();
                 while keep_going(clock.now()) {
