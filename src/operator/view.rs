@@ -24,6 +24,21 @@ pub fn render(s: &StatusView) -> Vec<String> {
         s.records_dropped
     ));
     out.push(format!("mission: {}", s.script));
+    let (q, r) = (&s.mocap, &s.mocap_rx);
+    out.push(format!(
+        "mocap: {} frames, {} gaps, {} duplicate, {} out of order, {} restarts, rejected {} speed / {} volume / {} frozen; receiver {} datagrams, {} bad sender, {} malformed",
+        q.frames,
+        q.gaps,
+        q.duplicates,
+        q.out_of_order,
+        q.restarts,
+        q.outlier_speed,
+        q.outlier_volume,
+        q.frozen,
+        r.received,
+        r.bad_sender,
+        r.malformed + r.truncated + r.oversize + r.item_count + r.item_id + r.item_size
+    ));
     out.push(format!(
         "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6} {:>4}  trust d_ij",
         "uav", "mocap", "x_m", "y_m", "z_m", "link", "qual", "rssi", "vbat", "crtp"

@@ -157,6 +157,47 @@ impl SummaryAcc {
     }
 }
 
+/// The mocap counters a run reports (`summary.json` "mocap", live and simulated alike): the pose
+/// quality stage's (frames, gaps, duplicates, out-of-order, restarts, rejections) and, when the
+/// source is a real receiver, its own (datagrams, bad sender, malformed, …).
+pub fn mocap_counters(
+    q: &vicon::quality::QualityStats,
+    rx: Option<&vicon::RxStats>,
+) -> serde_json::Value {
+    let mut v = serde_json::json!({
+        "frames_accepted": q.frames,
+        "gaps": q.gaps,
+        "duplicates": q.duplicates,
+        "out_of_order": q.out_of_order,
+        "restarts": q.restarts,
+        "rejected_speed": q.outlier_speed,
+        "rejected_volume": q.outlier_volume,
+        "frozen": q.frozen,
+        "occluded": q.occluded,
+        "untracked": q.untracked,
+    });
+    if let (Some(rx), Some(m)) = (rx, v.as_object_mut()) {
+        m.insert(
+            "receiver".into(),
+            serde_json::json!({
+                "received": rx.received,
+                "bytes": rx.bytes,
+                "frames": rx.frames,
+                "rejected": rx.rejected(),
+                "bad_sender": rx.bad_sender,
+                "malformed": rx.malformed,
+                "truncated": rx.truncated,
+                "oversize": rx.oversize,
+                "too_many_bodies": rx.too_many_bodies,
+                "bad_name": rx.bad_name,
+                "non_finite": rx.non_finite,
+                "io_errors": rx.io_errors,
+            }),
+        );
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -249,6 +249,7 @@ impl ControlShell {
                 station: self.core.inputs_record(),
                 batches: self.core.uplink().batches(),
                 failsafes: self.core.failsafes_fired(),
+                quality: self.core.ground().quality().stats(),
             });
         }
         if kill {
@@ -278,6 +279,9 @@ impl ControlShell {
                     .set_recording_error(why.unwrap_or_else(|| "unknown error".to_owned()));
             }
             self.status.set_records_unwritten(unwritten);
+            if let Ok(g) = self.ports.counters.mocap_rx.try_lock() {
+                self.status.set_mocap_rx(*g);
+            }
             let v = self.status.update(
                 &self.core,
                 now,

@@ -18,7 +18,14 @@ pub fn run_mocap_thread(
     ports: &MocapPorts,
 ) -> vicon::RxStats {
     let mut transient = 0u64;
+    let mut polls = 0u64;
     while !ports.life.stopping() {
+        polls += 1;
+        if polls % 200 == 0 {
+            if let Ok(mut g) = ports.counters.mocap_rx.lock() {
+                *g = src.stats();
+            }
+        }
         match src.recv_timeout(MOCAP_RECV_TIMEOUT) {
             Ok(Some(frame)) => {
                 ports.slot.publish(frame);
@@ -39,5 +46,9 @@ pub fn run_mocap_thread(
             }
         }
     }
-    src.stats()
+    let stats = src.stats();
+    if let Ok(mut g) = ports.counters.mocap_rx.lock() {
+        *g = stats;
+    }
+    stats
 }

@@ -36,6 +36,8 @@ pub struct TickView<'a> {
     pub batches: &'a [RadioBatch],
     /// The failsafes that fired in this tick.
     pub failsafes: &'a [Failsafe],
+    /// The pose-quality counters so far.
+    pub quality: vicon::quality::QualityStats,
 }
 
 /// Where the control shell records its ticks. Must never block the control loop.
@@ -57,6 +59,8 @@ pub struct TickFrame {
     pub uplink: Vec<u8>,
     /// The failsafes that fired in this tick, and in ticks dropped before it.
     pub failsafes: Vec<Failsafe>,
+    /// The pose-quality counters so far.
+    pub quality: vicon::quality::QualityStats,
 }
 
 /// The control side of the feed.
@@ -136,6 +140,7 @@ impl RecordSink for RecordSender {
         }
         f.failsafes.clear();
         f.failsafes.append(&mut self.carry);
+        f.quality = v.quality;
         if let Err(e) = self.full.try_send(f) {
             // Only when the recorder is gone: keep its failsafes for the log (the frame goes).
             let mut f = e.into_inner();
@@ -159,6 +164,7 @@ pub fn template_frame(rec: &TickRecord, n: usize, max_bodies: usize) -> TickFram
         station,
         uplink: Vec::with_capacity(1024),
         failsafes: Vec::with_capacity(CARRY_CAP),
+        quality: vicon::quality::QualityStats::default(),
     }
 }
 
@@ -191,10 +197,12 @@ pub fn run_recorder_thread(
         ..RecorderSummary::default()
     };
     let mut last_t_s = 0.0;
+    let mut quality = vicon::quality::QualityStats::default();
     loop {
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
                 last_t_s = rel_s(f.record.now, rec.meta().t0);
+                quality = f.quality;
                 if summary.error.is_none() {
                     let r = rec
                         .write_tick(&f.record, &f.station, &f.uplink, None, &f.links)
@@ -236,11 +244,13 @@ pub fn run_recorder_thread(
             serde_json::json!({ "error": why, "ticks_written": summary.ticks, "ticks_unwritten": summary.unwritten }),
         );
     }
+    let rx_stats = counters.mocap_rx.lock().map(|g| *g).unwrap_or_default();
     let end = serde_json::json!({
         "mode": "live",
         "ticks": summary.ticks,
         "ticks_unwritten": summary.unwritten,
         "recording_error": summary.error,
+        "mocap": crate::record::summary::mocap_counters(&quality, Some(&rx_stats)),
     });
     if let Err(e) = rec.finish(end) {
         tracing::error!(error = %e, "the run folder could not be finished (summary, plots)");

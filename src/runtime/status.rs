@@ -57,6 +57,10 @@ pub struct StatusView {
     pub panicked: Option<String>,
     /// Standing warnings about how the daemon runs (e.g. mocap from any sender).
     pub notices: Vec<String>,
+    /// The pose-quality counters.
+    pub mocap: vicon::quality::QualityStats,
+    /// The mocap receiver's counters (live only).
+    pub mocap_rx: vicon::RxStats,
 }
 
 /// Keeps a [`StatusView`] up to date from a control core.
@@ -116,6 +120,11 @@ impl StatusBuilder {
         self.view.recording_error.is_some()
     }
 
+    /// The mocap receiver's counters.
+    pub fn set_mocap_rx(&mut self, rx: vicon::RxStats) {
+        self.view.mocap_rx = rx;
+    }
+
     /// Tick records not written so far.
     pub fn set_records_unwritten(&mut self, n: u64) {
         self.view.records_unwritten = n;
@@ -163,6 +172,7 @@ impl StatusBuilder {
             }
         }
         self.view.loop_stats = loop_stats;
+        self.view.mocap = core.ground().quality().stats();
         self.view.records_dropped = records_dropped;
         if self.view.last_refusal != core.refusal() {
             self.view.last_refusal = core.refusal().to_vec();

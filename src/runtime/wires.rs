@@ -268,6 +268,8 @@ pub struct Counters {
     pub records_unwritten: AtomicU64,
     /// Why the recorder stopped writing, once it did.
     pub recording_error: Mutex<Option<String>>,
+    /// The mocap receiver's own counters (published by the mocap thread about once a second).
+    pub mocap_rx: Mutex<vicon::RxStats>,
 }
 
 /// The control thread's ports.

@@ -350,5 +350,11 @@ fn r10_a_live_run_through_the_real_threads_replays_exactly() {
     assert!(rep.ticks > 200 && rep.batches == rep.ticks);
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     assert!(events.contains("taking_off"), "it took off: {events}");
+    // Issue 13: the live summary carries the mocap counters.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    println!("live summary mocap: {}", summary["mocap"]);
+    assert!(summary["mocap"]["frames_accepted"].as_u64().unwrap() > 200);
+    assert!(summary["mocap"]["receiver"]["bad_sender"].is_u64());
     let _ = std::fs::remove_dir_all(&dir);
 }
