@@ -115,7 +115,8 @@ failsafe:
   link_lost_action: swarm     # swarm | uav: who lands when a link is lost (default swarm)
   mocap_stale_hold_ms: 100    # a UAV without a valid pose levels out for this long, then the swarm lands (default 100)
   battery_low_v: 3.3          # land below this (default 3.3)
-  onboard_landing: true       # a Crazyflie whose link fails (no ack for 100 ms) or whose poses are lost lands on its own onboard commander (default true)
+  onboard_landing: true       # a Crazyflie whose link fails or whose poses are lost lands on its own onboard commander (default true)
+  onboard_landing_after_ms: 100  # "fails" = no ack for this long, 20..400 (default 100; the firmware levels out at 500)
   loop_overrun_count: 10      # missed control deadlines in a row (no on-time tick between) -> land: a 50 ms stall at 200 Hz (default 10)
 
 mission:

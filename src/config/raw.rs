@@ -353,6 +353,7 @@ pub struct RawFailsafe {
     pub battery_low_v: Option<Finite>,
     pub loop_overrun_count: Option<u32>,
     pub onboard_landing: Option<bool>,
+    pub onboard_landing_after_ms: Option<u64>,
 }
 
 /// A mission step's action.

@@ -275,6 +275,8 @@ pub struct FailsafeConfig {
     /// Hand a Crazyflie whose link is failing, or whose poses are lost, in flight to its
     /// onboard high-level commander for a landing (default true).
     pub onboard_landing: bool,
+    /// …after this long without an ack (default 100 ms; below the firmware's 500 ms watchdog).
+    pub onboard_landing_after_ms: u32,
 }
 
 /// One mission step.

@@ -712,7 +712,14 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
         battery_low_v: None,
         loop_overrun_count: None,
         onboard_landing: None,
+        onboard_landing_after_ms: None,
     });
+    let after_ms = int_range(
+        "failsafe.onboard_landing_after_ms",
+        f.onboard_landing_after_ms.unwrap_or(100),
+        20,
+        400,
+    )?;
     let hold = int_range(
         "failsafe.mocap_stale_hold_ms",
         f.mocap_stale_hold_ms.unwrap_or(DEFAULT_MOCAP_STALE_HOLD_MS),
@@ -745,6 +752,7 @@ fn failsafe_section(f: Option<raw::RawFailsafe>) -> Result<FailsafeConfig, Confi
         )?,
         loop_overrun_count: u32::try_from(overruns).unwrap_or(DEFAULT_LOOP_OVERRUN_COUNT),
         onboard_landing: f.onboard_landing.unwrap_or(true),
+        onboard_landing_after_ms: u32::try_from(after_ms).unwrap_or(100),
     })
 }
 

@@ -243,6 +243,7 @@ impl RunSetup {
         o.bytes(s.takeoff_refusal.as_deref().unwrap_or("").as_bytes());
         o.u32(s.overrun_limit);
         o.u8(u8::from(s.onboard_landing));
+        o.u32(s.onboard_silence_ms);
     }
 
     fn read<R: Read>(i: &mut In<R>) -> Result<Self, InputsError> {
@@ -323,6 +324,7 @@ impl RunSetup {
         let refusal = String::from_utf8_lossy(&i.bytes()?).into_owned();
         let overrun_limit = i.u32()?;
         let onboard_landing = i.u8()? != 0;
+        let onboard_silence_ms = i.u32()?;
         Ok(RunSetup {
             t_zero,
             pipeline_start,
@@ -345,6 +347,7 @@ impl RunSetup {
                 takeoff_refusal: has_refusal.then_some(refusal),
                 overrun_limit,
                 onboard_landing,
+                onboard_silence_ms,
             },
         })
     }

@@ -393,6 +393,7 @@ impl<B: UsbBackend> Daemon<B> {
                 takeoff_refusal,
                 overrun_limit: c.failsafe.loop_overrun_count,
                 onboard_landing: c.failsafe.onboard_landing,
+                onboard_silence_ms: c.failsafe.onboard_landing_after_ms,
             },
         };
         let core = build_core(c, &setup)?;

@@ -255,11 +255,16 @@ fn link_cut(action: &str) -> String {
 }
 
 fn link_cut_with(action: &str, onboard: bool) -> String {
+    link_cut_after(action, onboard, 100)
+}
+
+fn link_cut_after(action: &str, onboard: bool, after_ms: u32) -> String {
     config_text(&format!(
         "\
 failsafe:
   link_lost_action: {action}
   onboard_landing: {onboard}
+  onboard_landing_after_ms: {after_ms}
 mission:
   script:
     - {{ at_s: 0, do: takeoff }}
@@ -382,4 +387,30 @@ fn the_kalman_estimator_is_set_at_connect_unless_the_config_sets_one() {
         .firmware_params
         .iter()
         .any(|(n, v)| n == "stabilizer.estimator" && *v == 1.0));
+}
+
+#[test]
+fn failsafe_onboard_landing_after_ms_sets_when_a_silent_link_is_handed_over() {
+    let (dir, _, _) = fly("lost-after-200", &link_cut_after("swarm", true, 200));
+    let st = states(&dir);
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let land = st
+        .iter()
+        .find(|(_, s)| s == "landing")
+        .map(|(t, _)| *t)
+        .unwrap_or_else(|| panic!("no landing: {st:?}"));
+    // The cut at 6 s, handed over (and so lost for the swarm) after 200 ms of silence.
+    assert!((6.15..=6.3).contains(&land), "landing at {land} s: {st:?}");
+    assert!(
+        events.contains("link_failing cf2: link failing, no ack for 20"),
+        "{events}"
+    );
+    let e = flockd::config::Config::from_yaml_str(&link_cut_after("swarm", true, 600), ".")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "failsafe.onboard_landing_after_ms: 600 is out of 20..=400"
+    );
 }

@@ -107,8 +107,10 @@ pub struct StationConfig {
     /// (`failsafe.loop_overrun_count`).
     pub overrun_limit: u32,
     /// Hand a Crazyflie whose link fails or whose poses are lost in flight to its onboard HL
-    /// commander for a landing (`failsafe.onboard_landing`).
+    /// commander for a landing (`failsafe.onboard_landing`)…
     pub onboard_landing: bool,
+    /// …after this long without an ack, ms (`failsafe.onboard_landing_after_ms`).
+    pub onboard_silence_ms: u32,
 }
 
 /// One tick's inputs besides the mocap frames ingested since the last tick.
@@ -263,7 +265,9 @@ impl ControlCore {
                     ucfg.links_per_lane.get(r.lane).copied().unwrap_or(0),
                 )
             });
-            if let Some(h) = onboard::check(now, i, flying, &l, rec, ground, proto, group) {
+            let silence = self.cfg.onboard_silence_ms;
+            if let Some(h) = onboard::check(now, i, flying, &l, rec, ground, proto, group, silence)
+            {
                 self.uplink.set_onboard(i, Some(h.landing));
                 if let Some(slot) = handovers.get_mut(nh) {
                     *slot = Some(h);

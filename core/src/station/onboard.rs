@@ -14,8 +14,9 @@ use super::uplink::OnboardLanding;
 use super::LinkStatus;
 use crate::control::tick::{UavRecord, UavStatus};
 
-/// A link silent this long (no ack) is failing: hand its Crazyflie over while packets may still
-/// get through (the firmware levels out at 500 ms and cuts the motors at 2 s).
+/// By default a link silent this long (no ack) is failing: hand its Crazyflie over while packets
+/// may still get through (the firmware levels out at 500 ms and cuts the motors at 2 s).
+/// `failsafe.onboard_landing_after_ms` sets it (20..=400).
 pub const SILENCE_MS: u32 = 100;
 
 /// The HL landing aims this far below the ground level: the onboard estimate drifts once the
@@ -85,7 +86,7 @@ pub fn land_frame(
 
 /// Should UAV `i` be handed over now? `airborne`: the swarm flies; `rec`: its record of the last
 /// tick; `ground_z_m`: its ground level; `proto`: the wire form to use; `group`: its own HL
-/// group bit (0: none, no group broadcast).
+/// group bit (0: none, no group broadcast); `silence_ms`: how long without an ack is failing.
 #[allow(clippy::too_many_arguments)]
 pub fn check(
     now: Instant,
@@ -96,12 +97,13 @@ pub fn check(
     ground_z_m: f64,
     proto: ProtocolVersion,
     group: u8,
+    silence_ms: u32,
 ) -> Option<Handover> {
     if !airborne || !link.connected || link.radio_gone {
         // A gone radio reaches nothing: the failsafe watch records it as unreachable.
         return None;
     }
-    let why = if link.silent_ms >= SILENCE_MS || !link.link_ok {
+    let why = if link.silent_ms >= silence_ms || !link.link_ok {
         Why::LinkFailing {
             silent_ms: link.silent_ms,
             quality: link.quality,
@@ -153,19 +155,63 @@ mod tests {
             ..UavRecord::default()
         };
         let p = ProtocolVersion::LATEST;
-        assert!(check(Instant::ZERO, 0, true, &ok, Some(&fresh), 0.0, p, 1).is_none());
+        assert!(check(
+            Instant::ZERO,
+            0,
+            true,
+            &ok,
+            Some(&fresh),
+            0.0,
+            p,
+            1,
+            SILENCE_MS
+        )
+        .is_none());
         let silent = LinkStatus {
             silent_ms: 120,
             ..ok
         };
-        let h = check(Instant::ZERO, 0, true, &silent, Some(&fresh), 0.0, p, 1).unwrap();
+        let h = check(
+            Instant::ZERO,
+            0,
+            true,
+            &silent,
+            Some(&fresh),
+            0.0,
+            p,
+            1,
+            SILENCE_MS,
+        )
+        .unwrap();
         assert!(matches!(h.why, Why::LinkFailing { silent_ms: 120, .. }));
-        assert!(check(Instant::ZERO, 0, false, &silent, Some(&fresh), 0.0, p, 1).is_none());
+        assert!(check(
+            Instant::ZERO,
+            0,
+            false,
+            &silent,
+            Some(&fresh),
+            0.0,
+            p,
+            1,
+            SILENCE_MS
+        )
+        .is_none());
         let lost = UavRecord {
             status: UavStatus::Lost,
             ..fresh
         };
-        let h = check(Instant::ZERO, 0, true, &ok, Some(&lost), 0.0, p, 1).unwrap();
+        let h = check(
+            Instant::ZERO,
+            0,
+            true,
+            &ok,
+            Some(&lost),
+            0.0,
+            p,
+            1,
+            SILENCE_MS,
+        )
+        .unwrap();
         assert_eq!(h.why, Why::MocapLost);
     }
 }
