@@ -142,13 +142,12 @@ pub fn stages(c: &Config) -> Result<Stages, GroundError> {
 }
 
 /// The pose-quality settings for a config's mocap section, for a stream at `frame_period`.
-/// `frozen_detection` flags bit-identical repeats as a frozen tracker; a noise-free simulated
-/// body at rest repeats bit for bit, so the simulator turns it off when it adds no noise.
-pub fn quality_config(
-    c: &Config,
-    frame_period: Duration,
-    frozen_detection: bool,
-) -> vicon::QualityConfig {
+/// Bit-identical repeated poses are *not* a fault (a body at rest, a filtered or test-sent stream
+/// repeats exactly): no frozen-tracker rule. What is a fault: no new frame for
+/// `mocap.stale_frames` periods (stale), frame numbers that repeat or go back (duplicates,
+/// out of order: dropped), a jump faster than `mocap.max_speed_mps` or a pose outside
+/// `mocap.flight_volume` (rejected), an occluded body.
+pub fn quality_config(c: &Config, frame_period: Duration) -> vicon::QualityConfig {
     let v = &c.mocap.flight_volume;
     let defaults = vicon::QualityConfig::default();
     vicon::QualityConfig {
@@ -159,11 +158,7 @@ pub fn quality_config(
             min_m: [v.min_m.x, v.min_m.y, v.min_m.z],
             max_m: [v.max_m.x, v.max_m.y, v.max_m.z],
         }),
-        frozen_after_repeats: if frozen_detection {
-            defaults.frozen_after_repeats
-        } else {
-            None
-        },
+        frozen_after_repeats: None,
         ..defaults
     }
 }

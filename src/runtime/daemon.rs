@@ -85,7 +85,7 @@ impl Default for DaemonOptions {
 /// The pose-quality settings for a config (live: the default 200 Hz frame period, which the
 /// stream's own rate overrides when the source reports one; frozen-tracker detection on).
 pub fn quality_config(c: &Config) -> vicon::QualityConfig {
-    crate::ground::quality_config(c, vicon::QualityConfig::default().frame_period, true)
+    crate::ground::quality_config(c, vicon::QualityConfig::default().frame_period)
 }
 
 /// The recorder's feed and its run folder, already created and writable.

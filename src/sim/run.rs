@@ -77,15 +77,10 @@ pub struct SimResult {
 }
 
 /// The pose-quality settings the simulator's ground station uses: those of the config, at the
-/// simulated Vicon's rate, frozen-tracker detection off when the scenario adds no position noise.
+/// simulated Vicon's rate.
 pub fn quality_config(c: &Config) -> vicon::QualityConfig {
     let rate = c.scenario.as_ref().map_or(100, |s| s.mocap_rate_hz).max(1);
-    let noisy = c
-        .scenario
-        .as_ref()
-        .and_then(|s| s.noise.as_ref())
-        .is_some_and(|n| n.sigma_pos_m.unwrap_or(0.0) > 0.0 || n.bounded_m > 0.0);
-    crate::ground::quality_config(c, Duration::from_secs_f64(1.0 / f64::from(rate)), noisy)
+    crate::ground::quality_config(c, Duration::from_secs_f64(1.0 / f64::from(rate)))
 }
 
 /// The first scripted push (what the summary reports on).

@@ -327,3 +327,16 @@ fn r13_accepting_any_mocap_sender_is_warned_in_the_status_view() {
         .unwrap_or_else(|| panic!("{view:?}"));
     println!("{w}");
 }
+
+#[test]
+fn r13_bit_identical_repeated_poses_are_not_a_fault() {
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.mocap.dither = false;
+    rig.run_to(at(1.0));
+    let m = &rig.ls.control.ground().last_inputs().mocap;
+    assert!(m.iter().all(|m| m.valid), "{m:?}");
+    assert_eq!(rig.ls.control.ground().quality().stats().frozen, 0);
+    // And it takes off on them.
+    rig.fly_consensus();
+}

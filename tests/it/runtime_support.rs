@@ -131,6 +131,8 @@ pub struct FakeMocap {
     frame_no: u32,
     /// While false no frames are published (Vicon stream stopped).
     pub running: bool,
+    /// Dither the poses (off: bit-identical repeats, as a resting body or a test sender gives).
+    pub dither: bool,
     /// Where frames go.
     pub ports: Option<MocapPorts>,
 }
@@ -153,6 +155,7 @@ impl FakeMocap {
                 .collect(),
             frame_no: 0,
             running: true,
+            dither: true,
             ports: None,
         }
     }
@@ -165,7 +168,11 @@ impl FakeMocap {
             rx_time: now,
             ..Default::default()
         };
-        let d = 1e-4 * f64::from(self.frame_no % 7);
+        let d = if self.dither {
+            1e-4 * f64::from(self.frame_no % 7)
+        } else {
+            0.0
+        };
         for (n, p) in self.names.iter().zip(self.pos.iter()) {
             let _ = f.bodies.push(vicon::Body {
                 name: vicon::BodyName::from_str(n).unwrap(),
