@@ -22,7 +22,9 @@ use crate::plant::AirframeState;
 pub const EXT_POS_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// The default acceleration error: 0.05 m/s² horizontally (about 0.3° of attitude error) and
-/// 0.02 m/s² down.
+/// 0.02 m/s² down. These magnitudes are an assumption of this emulation, not a measured
+/// Crazyflie figure (no source gives one): larger real drift would end an onboard landing above
+/// the floor sooner (`flockd_core::station::onboard::BELOW_GROUND_M`).
 pub fn default_drift_mps2(id: u8) -> Vector3<f64> {
     // Each Crazyflie drifts its own way (golden-angle directions by id): deterministic.
     let a = f64::from(id) * 2.399_963;

@@ -26,7 +26,7 @@ pub fn render(s: &StatusView) -> Vec<String> {
     out.push(format!("mission: {}", s.script));
     let (q, r) = (&s.mocap, &s.mocap_rx);
     out.push(format!(
-        "mocap: {} frames, {} gaps, {} duplicate, {} out of order, {} restarts, rejected {} speed / {} volume / {} frozen; receiver {} datagrams, {} bad sender, {} malformed",
+        "mocap: {} frames, {} gaps, {} duplicate, {} out of order, {} restarts, rejected {} speed / {} volume / {} frozen; receiver {} datagrams, {} bad sender, {} otherwise rejected",
         q.frames,
         q.gaps,
         q.duplicates,
@@ -37,7 +37,7 @@ pub fn render(s: &StatusView) -> Vec<String> {
         q.frozen,
         r.received,
         r.bad_sender,
-        r.malformed + r.truncated + r.oversize + r.item_count + r.item_id + r.item_size
+        r.rejected().saturating_sub(r.bad_sender)
     ));
     out.push(format!(
         "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6} {:>4}  trust d_ij",

@@ -340,6 +340,14 @@ impl ControlCore {
             let l = inp.links.get(i).copied().unwrap_or_default();
             // Stamped at or after the target (24-bit Crazyflie clock: compare by difference).
             let fresh = r.is_some_and(|t| l.telemetry_ts_ms.wrapping_sub(t) & 0x80_0000 == 0);
+            if r.is_some() && !fresh && now >= self.recheck_until {
+                // Say why it is commanded anyway.
+                tracing::warn!(
+                    uav = self.cfg.names.get(i).map(String::as_str),
+                    waited_ms = RECHECK_MAX.as_millis(),
+                    "after the stall no fresh telemetry came: commanding it without a re-read"
+                );
+            }
             if fresh || now >= self.recheck_until {
                 *r = None;
             }
