@@ -149,7 +149,7 @@ impl<B: UsbBackend> DongleLane<B> {
     /// With a spare dongle: when `radio` fails (unplugged, USB gone), the lane carries on over
     /// `spare` at once. The links' safelink up/down bits live here, on the host, as in
     /// `cflib:cflib/crtp/radiodriver.py` and `crazyflie-link-cpp:src/CrazyradioThread.cpp` (the
-    /// Crazyradio only transmits; crtp-crazyradio.md §6), so the
+    /// Crazyradio only transmits; crtp-crazyradio.md §3.5), so the
     /// Crazyflies see the same sequence bits and nothing is lost or repeated; the spare's
     /// driver sets its channel, rate and address on its first transfer (settings cache empty).
     pub fn with_spare(mut self, spare: Crazyradio<B>) -> Self {
