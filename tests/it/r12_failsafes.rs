@@ -329,11 +329,28 @@ fn r12_a_normal_landing_touches_down_at_walking_pace_and_stops_the_motors_on_the
 }
 
 fn exp3_session(faults: &str) -> Session {
+    exp3_session_with(|t| t, faults)
+}
+
+/// Experiment 3, its text changed by `edit`, with `faults` appended to its scenario.
+fn exp3_session_with(edit: impl FnOnce(String) -> String, faults: &str) -> Session {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut text = std::fs::read_to_string(root.join("config/experiment-3.yaml")).unwrap();
-    text.push_str(&format!("  faults:\n{faults}"));
+    let text = edit(std::fs::read_to_string(root.join("config/experiment-3.yaml")).unwrap())
+        + &format!("  faults:\n{faults}");
     let c = Config::from_yaml_str(&text, root.join("config")).unwrap();
     session(&c)
+}
+
+/// Experiment 3's text with a second dongle entry `entry` after dongle 0's.
+fn with_second_dongle(text: String, entry: &str) -> String {
+    assert!(
+        text.contains("      inline_mode: true\n"),
+        "experiment-3.yaml changed"
+    );
+    text.replace(
+        "      inline_mode: true\n",
+        &format!("      inline_mode: true\n    - {entry}\n"),
+    )
 }
 
 fn failsafe_lines(s: &Session) -> Vec<String> {
@@ -402,17 +419,15 @@ fn r12_mocap_stopped_in_flight_every_uav_lands_softly_on_its_own() {
 /// reach cf3, so it falls; the record says so and why; cf1 and cf2 land softly.
 #[test]
 fn r12_a_dongle_unplugged_without_a_spare_records_who_fell_and_why_and_the_others_land_softly() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("config/experiment-3.yaml"))
-        .unwrap()
-        .replace("radio://0/80/2M/E7E7E7E7E3", "radio://1/80/2M/E7E7E7E7E3")
-        .replace(
-            "      inline_mode: true\n",
-            "      inline_mode: true\n    - { dongle: 1, kind: crazyradio2, inline_mode: true }\n",
-        )
-        + "  faults:\n    - { at_s: 12, uav: cf3, kind: dongle-unplug }\n";
-    let c = Config::from_yaml_str(&text, root.join("config")).unwrap();
-    let mut s = session(&c);
+    let mut s = exp3_session_with(
+        |t| {
+            with_second_dongle(
+                t.replace("radio://0/80/2M/E7E7E7E7E3", "radio://1/80/2M/E7E7E7E7E3"),
+                "{ dongle: 1, kind: crazyradio2, inline_mode: true }",
+            )
+        },
+        "    - { at_s: 12, uav: cf3, kind: dongle-unplug }\n",
+    );
     s.run_until(Instant::from_secs_f64(11.0));
     assert_eq!(state(&s), MissionState::Consensus);
     let td = touchdowns_and_descent(&mut s, Instant::from_secs_f64(24.0));
@@ -441,16 +456,15 @@ fn r12_a_dongle_unplugged_without_a_spare_records_who_fell_and_why_and_the_other
 /// 50 ms.
 #[test]
 fn r12_a_dongle_unplugged_with_a_spare_moves_its_links_there_within_50_ms_and_nobody_lands() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("config/experiment-3.yaml"))
-        .unwrap()
-        .replace(
-            "      inline_mode: true\n",
-            "      inline_mode: true\n    - { dongle: 1, kind: crazyradio2, inline_mode: true, spare_for: 0 }\n",
-        )
-        + "  faults:\n    - { at_s: 12, uav: cf1, kind: dongle-unplug }\n";
-    let c = Config::from_yaml_str(&text, root.join("config")).unwrap();
-    let mut s = session(&c);
+    let mut s = exp3_session_with(
+        |t| {
+            with_second_dongle(
+                t,
+                "{ dongle: 1, kind: crazyradio2, inline_mode: true, spare_for: 0 }",
+            )
+        },
+        "    - { at_s: 12, uav: cf1, kind: dongle-unplug }\n",
+    );
     s.run_until(Instant::from_secs_f64(11.9));
     assert_eq!(state(&s), MissionState::Consensus);
     let mut worst_silence_ms = 0;
