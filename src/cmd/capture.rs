@@ -53,6 +53,7 @@ pub fn run(args: &CaptureArgs, out: &mut dyn Write) -> Result<(), Error> {
             bind: args.bind,
             sender_ip: Some(args.sender),
             sender_port: None,
+            ..Default::default()
         }),
         Protocol::DataStream => CaptureInput::DataStream(vicon::ds::client::DataStreamConfig {
             server: args.server,
@@ -70,7 +71,8 @@ pub fn run(args: &CaptureArgs, out: &mut dyn Write) -> Result<(), Error> {
     writeln!(
         out,
         "capture: {} records -> {} (received {}, frames {}, bad sender {}, malformed {}, \
-         truncated {}, oversize {})",
+         truncated {}, oversize {}, kept in part {} ({} items skipped), conflicts {} (second \
+         sender {}, frame numbers {}, body {}), late {}, frames incomplete {})",
         stats.records,
         args.out.display(),
         r.received,
@@ -78,7 +80,15 @@ pub fn run(args: &CaptureArgs, out: &mut dyn Write) -> Result<(), Error> {
         r.bad_sender,
         r.malformed,
         r.truncated,
-        r.oversize
+        r.oversize,
+        r.partial,
+        r.items_skipped,
+        r.integrity.conflicts(),
+        r.integrity.second_sender,
+        r.integrity.frame_jumps,
+        r.integrity.body_conflicts,
+        r.integrity.out_of_order,
+        r.assembly.incomplete
     )?;
     if stats.records == 0 {
         let why = match args.protocol {

@@ -26,7 +26,7 @@ pub fn render(s: &StatusView) -> Vec<String> {
     out.push(format!("mission: {}", s.script));
     let (q, r) = (&s.mocap, &s.mocap_rx);
     out.push(format!(
-        "mocap: {} frames, {} gaps, {} duplicate, {} out of order, {} restarts, rejected {} speed / {} volume / {} frozen; receiver {} datagrams, {} bad sender, {} otherwise rejected",
+        "mocap: {} frames, {} gaps, {} duplicate, {} out of order, {} restarts, rejected {} speed / {} volume / {} frozen; receiver {} datagrams, {} bad sender, {} otherwise rejected, {} conflicts ({} second sender, {} frame numbers, {} body)",
         q.frames,
         q.gaps,
         q.duplicates,
@@ -37,7 +37,11 @@ pub fn render(s: &StatusView) -> Vec<String> {
         q.frozen,
         r.received,
         r.bad_sender,
-        r.rejected().saturating_sub(r.bad_sender)
+        r.rejected().saturating_sub(r.bad_sender),
+        r.integrity.conflicts(),
+        r.integrity.second_sender,
+        r.integrity.frame_jumps,
+        r.integrity.body_conflicts
     ));
     out.push(format!(
         "{:<8} {:<6} {:>7} {:>7} {:>7}  {:<5} {:>5} {:>6} {:>6} {:>4}  trust d_ij",

@@ -6,12 +6,13 @@
 //! the kill epoch, the missed deadlines). `uplink.bin` holds, per tick, the radio batches the core
 //! produced (`RadioBatch::encode_into`), so replay compares the bytes sent to every lane.
 //!
-//! Format of `inputs.bin`, version 4, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
+//! Format of `inputs.bin`, version 5, little-endian throughout: magic `FLOCKD-INPUTS\0`, `u32`
 //! version, `u32` UAV count N; the setup (time zero, pipeline and script start, what starts the
 //! script (`u8`: 0 the operator's take-off, 1 when the swarm is ready), the pose-quality
 //! settings, the mission script, the control core's settings: see `RunSetup::write`); then per tick: `u64` time
 //! (µs), `u8` frame count F, `u32` frames ingested but not recorded, F × { `u32` frame number,
-//! `u64` rx time, opt `u64` server latency, opt `u64` frame period, `u8` body count, bodies × {
+//! `u64` rx time, opt `u64` server latency, opt `u64` frame period, `u64` conflicted bodies
+//! (bit i: body i withheld), `u8` body count, bodies × {
 //! `u8` name length, name, 3 × `f64` position, 4 × `f64` quaternion w x y z, `u8` occluded } },
 //! N × { `u8` flags (connected, link ok, has RSSI, has battery, has supervisor, has protocol,
 //! radio gone, on the spare dongle),
@@ -41,7 +42,7 @@ use flockd_core::pipeline::ScriptTrigger;
 /// Magic of `inputs.bin`.
 pub const MAGIC: &[u8; 14] = b"FLOCKD-INPUTS\0";
 /// Format version of `inputs.bin`; bump it when the layout changes (a test pins the layout).
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 /// Magic of `uplink.bin`.
 pub const UPLINK_MAGIC: &[u8; 14] = b"FLOCKD-UPLINK\0";
 /// Format version of `uplink.bin`.
@@ -460,6 +461,7 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
         o.u64(h.rx_time.as_micros());
         o.opt_u64(h.server_latency.map(us));
         o.opt_u64(h.frame_period.map(us));
+        o.u64(h.conflicted);
         o.u8(h.bodies);
         for b in bodies.by_ref().take(usize::from(h.bodies)) {
             let name = b.name.as_str().as_bytes();
@@ -602,6 +604,7 @@ impl InputsReader {
             let rx_time = Instant::from_micros(self.r.u64()?);
             let server_latency = self.r.opt_u64()?.map(Duration::from_micros);
             let frame_period = self.r.opt_u64()?.map(Duration::from_micros);
+            let conflicted = self.r.u64()?;
             let nb = self.r.u8()?;
             for _ in 0..nb {
                 let len = usize::from(self.r.u8()?);
@@ -635,6 +638,7 @@ impl InputsReader {
                 server_latency,
                 frame_period,
                 bodies: nb,
+                conflicted,
             });
         }
         for l in out.links.iter_mut() {

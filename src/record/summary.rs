@@ -158,12 +158,32 @@ impl SummaryAcc {
 }
 
 /// The mocap counters a run reports (`summary.json` "mocap", live and simulated alike): the pose
-/// quality stage's (frames, gaps, duplicates, out-of-order, restarts, rejections) and, when the
-/// source is a real receiver, its own (datagrams, bad sender, malformed, …).
+/// quality stage's (frames, gaps, duplicates, out-of-order, restarts, rejections, conflicts),
+/// per body (`bodies`), and, when the source is a real receiver, its own (datagrams, bad
+/// sender, malformed, the stream-integrity conflicts and the frame assembly).
 pub fn mocap_counters(
     q: &vicon::quality::QualityStats,
     rx: Option<&vicon::RxStats>,
+    bodies: &[vicon::quality::BodyEstimate],
 ) -> serde_json::Value {
+    let per_body: serde_json::Map<String, serde_json::Value> = bodies
+        .iter()
+        .map(|b| {
+            let c = &b.counters;
+            (
+                b.name.as_str().to_owned(),
+                serde_json::json!({
+                    "accepted": c.accepted,
+                    "missing": c.missing,
+                    "rejected_speed": c.outlier_speed,
+                    "rejected_volume": c.outlier_volume,
+                    "occluded": c.occluded,
+                    "conflicts": c.conflicts,
+                    "frozen": c.frozen,
+                }),
+            )
+        })
+        .collect();
     let mut v = serde_json::json!({
         "frames_accepted": q.frames,
         "gaps": q.gaps,
@@ -175,6 +195,8 @@ pub fn mocap_counters(
         "frozen": q.frozen,
         "occluded": q.occluded,
         "untracked": q.untracked,
+        "conflicts": q.conflicts,
+        "bodies": per_body,
     });
     if let (Some(rx), Some(m)) = (rx, v.as_object_mut()) {
         m.insert(
@@ -192,6 +214,25 @@ pub fn mocap_counters(
                 "bad_name": rx.bad_name,
                 "non_finite": rx.non_finite,
                 "io_errors": rx.io_errors,
+                "partial": rx.partial,
+                "items_skipped": rx.items_skipped,
+                "conflicts": rx.integrity.conflicts(),
+                "second_sender": rx.integrity.second_sender,
+                "frame_number_conflicts": rx.integrity.frame_jumps,
+                "body_conflicts": rx.integrity.body_conflicts,
+                "late": rx.integrity.out_of_order,
+                "probation": rx.integrity.probation,
+                "stream_restarts": rx.integrity.restarts,
+                "last_conflict": rx.integrity.last.map(|c| serde_json::json!({
+                    "kind": c.kind.name(),
+                    "from": c.from.to_string(),
+                    "stream": c.stream.map(|s| s.to_string()),
+                    "frame_no": c.frame_no,
+                    "stream_frame_no": c.stream_frame_no,
+                })),
+                "frames_complete": rx.assembly.complete,
+                "frames_incomplete": rx.assembly.incomplete,
+                "late_parts": rx.assembly.late_parts,
             }),
         );
     }

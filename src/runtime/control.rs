@@ -250,6 +250,7 @@ impl ControlShell {
                 batches: self.core.uplink().batches(),
                 failsafes: self.core.failsafes_fired(),
                 quality: self.core.ground().quality().stats(),
+                bodies: self.core.ground().quality().estimates(),
             });
         }
         if kill {

@@ -807,11 +807,21 @@ pub fn mocap_source(
                 // mocap.accept_any_sender: true.
                 sender_ip: *allowed_sender,
                 sender_port: *allowed_port,
+                guard: vicon::integrity::GuardConfig {
+                    frame_period: quality_config(c).frame_period,
+                    ..Default::default()
+                },
             };
-            Ok(Box::new(
-                vicon::udp::source::UdpObjectSource::bind(cfg, clock)
-                    .map_err(|e| RuntimeError::Mocap(e.to_string()))?,
-            ))
+            let mut src = vicon::udp::source::UdpObjectSource::bind(cfg, clock)
+                .map_err(|e| RuntimeError::Mocap(format!("binding {bind}: {e}")))?;
+            // A frame split over several datagrams is complete once every UAV's body is in.
+            let names: Vec<vicon::BodyName> = c
+                .robots
+                .iter()
+                .filter_map(|r| vicon::BodyName::from_str(&r.mocap_name).ok())
+                .collect();
+            src.set_expected_bodies(&names);
+            Ok(Box::new(src))
         }
         MocapKind::ViconDataStream { server } => {
             let cfg = vicon::ds::client::DataStreamConfig {

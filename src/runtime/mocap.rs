@@ -19,6 +19,8 @@ pub fn run_mocap_thread(
 ) -> vicon::RxStats {
     let mut transient = 0u64;
     let mut polls = 0u64;
+    let mut conflicts_logged = 0u64;
+    let mut logged_at: Option<flocktime::Instant> = None;
     while !ports.life.stopping() {
         polls += 1;
         if polls % 200 == 0 {
@@ -28,6 +30,28 @@ pub fn run_mocap_thread(
         }
         match src.recv_timeout(MOCAP_RECV_TIMEOUT) {
             Ok(Some(frame)) => {
+                let i = frame.integrity;
+                if i.conflicts() > conflicts_logged {
+                    // Say who, at most once a second (the control side notes the failsafe).
+                    let due = logged_at.map_or(true, |t| {
+                        frame.rx_time.saturating_duration_since(t) >= Duration::from_secs(1)
+                    });
+                    if let (true, Some(c)) = (due, i.last) {
+                        tracing::warn!(
+                            kind = c.kind.name(),
+                            from = %c.from,
+                            stream = ?c.stream,
+                            frame_no = c.frame_no,
+                            stream_frame_no = c.stream_frame_no,
+                            second_sender = i.second_sender,
+                            frame_jumps = i.frame_jumps,
+                            body_conflicts = i.body_conflicts,
+                            "mocap conflict: ignored, the established stream is kept"
+                        );
+                        logged_at = Some(frame.rx_time);
+                        conflicts_logged = i.conflicts();
+                    }
+                }
                 ports.slot.publish(frame);
                 ports.counters.mocap_frames.fetch_add(1, Ordering::Relaxed);
                 ports.control_bell.ring();

@@ -38,6 +38,8 @@ pub struct TickView<'a> {
     pub failsafes: &'a [Failsafe],
     /// The pose-quality counters so far.
     pub quality: vicon::quality::QualityStats,
+    /// Every body's estimate and counters so far.
+    pub bodies: &'a [vicon::quality::BodyEstimate],
 }
 
 /// Where the control shell records its ticks. Must never block the control loop.
@@ -61,6 +63,8 @@ pub struct TickFrame {
     pub failsafes: Vec<Failsafe>,
     /// The pose-quality counters so far.
     pub quality: vicon::quality::QualityStats,
+    /// Every body's estimate and counters so far.
+    pub bodies: Vec<vicon::quality::BodyEstimate>,
 }
 
 /// The control side of the feed.
@@ -141,6 +145,8 @@ impl RecordSink for RecordSender {
         f.failsafes.clear();
         f.failsafes.append(&mut self.carry);
         f.quality = v.quality;
+        f.bodies.clear();
+        f.bodies.extend_from_slice(v.bodies);
         if let Err(e) = self.full.try_send(f) {
             // Only when the recorder is gone: keep its failsafes for the log (the frame goes).
             let mut f = e.into_inner();
@@ -165,6 +171,7 @@ pub fn template_frame(rec: &TickRecord, n: usize, max_bodies: usize) -> TickFram
         uplink: Vec::with_capacity(1024),
         failsafes: Vec::with_capacity(CARRY_CAP),
         quality: vicon::quality::QualityStats::default(),
+        bodies: Vec::with_capacity(vicon::MAX_BODIES),
     }
 }
 
@@ -198,11 +205,13 @@ pub fn run_recorder_thread(
     };
     let mut last_t_s = 0.0;
     let mut quality = vicon::quality::QualityStats::default();
+    let mut bodies: Vec<vicon::quality::BodyEstimate> = Vec::with_capacity(vicon::MAX_BODIES);
     loop {
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
                 last_t_s = rel_s(f.record.now, rec.meta().t0);
                 quality = f.quality;
+                bodies.clone_from(&f.bodies);
                 if summary.error.is_none() {
                     let r = rec
                         .write_tick(&f.record, &f.station, &f.uplink, None, &f.links)
@@ -250,7 +259,7 @@ pub fn run_recorder_thread(
         "ticks": summary.ticks,
         "ticks_unwritten": summary.unwritten,
         "recording_error": summary.error,
-        "mocap": crate::record::summary::mocap_counters(&quality, Some(&rx_stats)),
+        "mocap": crate::record::summary::mocap_counters(&quality, Some(&rx_stats), &bodies),
     });
     if let Err(e) = rec.finish(end) {
         tracing::error!(error = %e, "the run folder could not be finished (summary, plots)");

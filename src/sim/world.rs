@@ -702,26 +702,46 @@ impl World {
                     }
                 })
                 .collect();
-            let bytes = vicon::udp::wire::emit(of.frame_no, &items, None, &mut self.datagram)
-                .ok()
-                .and_then(|n| self.datagram.get(..n));
-            if self.keep_datagrams {
-                if let Some(b) = bytes {
+            // As Tracker: one datagram per 13 objects under one frame number, each decoded
+            // as the live receiver does and merged into the frame.
+            let mut frame = MocapFrame {
+                frame_no: of.frame_no,
+                rx_time: rx,
+                ..MocapFrame::default()
+            };
+            let mut ok = true;
+            let mut part = MocapFrame::default();
+            let per = vicon::fake::udp::OBJECTS_PER_DATAGRAM;
+            for chunk in items.chunks(per).chain(items.is_empty().then_some(&[][..])) {
+                let bytes = vicon::udp::wire::emit(of.frame_no, chunk, None, &mut self.datagram)
+                    .ok()
+                    .and_then(|n| self.datagram.get(..n));
+                let Some(bytes) = bytes else {
+                    ok = false;
+                    continue;
+                };
+                if self.keep_datagrams {
                     if self.datagrams.len() < 64 {
-                        self.datagrams.push(b.to_vec());
+                        self.datagrams.push(bytes.to_vec());
                     }
+                    continue;
                 }
+                match vicon::udp::wire::decode_lenient(bytes, rx, &mut part) {
+                    Ok(d) if d.skipped == 0 => {
+                        for b in part.bodies.as_slice() {
+                            ok &= frame.bodies.push(*b).is_ok();
+                        }
+                    }
+                    _ => ok = false,
+                }
+            }
+            if self.keep_datagrams {
                 continue;
             }
-            let ok = bytes
-                .and_then(|bytes| vicon::udp::wire::ObjectStream::parse(bytes).ok())
-                .and_then(|stream| {
-                    let mut frame = MocapFrame::default();
-                    stream.to_frame(rx, &mut frame).ok().map(|()| frame)
-                });
-            match ok {
-                Some(frame) => self.in_flight.push_back(frame),
-                None => self.counters.mocap_codec_errors += 1,
+            if ok {
+                self.in_flight.push_back(frame);
+            } else {
+                self.counters.mocap_codec_errors += 1;
             }
         }
     }

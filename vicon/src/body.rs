@@ -8,7 +8,7 @@ use flocktime::{Duration, Instant};
 pub const MAX_NAME_LEN: usize = 31;
 
 /// Most bodies one [`MocapFrame`] holds; more are dropped and counted by the source.
-pub const MAX_BODIES: usize = 32;
+pub const MAX_BODIES: usize = 64;
 
 /// A body (rigid object / subject) name: printable ASCII, 1..=[`MAX_NAME_LEN`] bytes, stored inline.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -259,4 +259,9 @@ pub struct MocapFrame {
     pub frame_period: Option<Duration>,
     /// The bodies in this frame (an occluded body may be listed with `occluded = true`).
     pub bodies: Bodies,
+    /// Bit `i` set: `bodies[i]` conflicts with another sample of it under this frame number
+    /// (two different poses of one body): it must not be used.
+    pub conflicted: u64,
+    /// The stream's integrity counters up to this frame (datagram sources; zero otherwise).
+    pub integrity: crate::integrity::Integrity,
 }

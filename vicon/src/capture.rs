@@ -19,9 +19,10 @@ use crate::body::MocapFrame;
 use crate::ds::client::{DataStreamConfig, DataStreamSource};
 use crate::ds::state::{DsState, PacketKind};
 use crate::ds::wire::{split_packet, Split};
+use crate::integrity::GuardConfig;
 use crate::source::{MocapSource, RxStats};
+use crate::udp::ingest::UdpIngest;
 use crate::udp::source::{UdpObjectSource, UdpSourceConfig};
-use crate::udp::wire::{ObjectStream, MAX_DATAGRAM_LEN};
 use crate::Error;
 use flocktime::{Clock, Duration, Instant, SystemClock};
 use std::io::Write;
@@ -193,21 +194,37 @@ pub struct ReplaySource {
     at: usize,
     protocol: Protocol,
     ds: DsState,
+    udp: UdpIngest,
     frame: MocapFrame,
     stats: RxStats,
+    ended: bool,
 }
+
+/// The sender a replayed UDP capture is judged as coming from (a capture holds only datagrams
+/// from the sender the capturing receiver accepted).
+const REPLAY_SENDER: std::net::SocketAddr = std::net::SocketAddr::V4(std::net::SocketAddrV4::new(
+    std::net::Ipv4Addr::UNSPECIFIED,
+    0,
+));
 
 impl ReplaySource {
     /// Replay the capture bytes `data`.
     pub fn new(data: Vec<u8>) -> Result<Self, Error> {
+        Self::with_guard(data, GuardConfig::default())
+    }
+
+    /// Replay `data`, judging a UDP capture's stream with `guard` (use the live receiver's).
+    pub fn with_guard(data: Vec<u8>, guard: GuardConfig) -> Result<Self, Error> {
         let protocol = read_header(&data)?;
         Ok(ReplaySource {
             data,
             at: HEADER_LEN,
             protocol,
             ds: DsState::new(),
+            udp: UdpIngest::new(guard, &[]),
             frame: MocapFrame::default(),
             stats: RxStats::default(),
+            ended: false,
         })
     }
 
@@ -225,27 +242,43 @@ impl ReplaySource {
 impl MocapSource for ReplaySource {
     fn recv_timeout(&mut self, _timeout: Duration) -> Result<Option<&MocapFrame>, Error> {
         loop {
-            let Some((t, payload, next)) = read_record(&self.data, self.at)? else {
+            let record = if self.ended {
+                None
+            } else {
+                read_record(&self.data, self.at)?
+            };
+            let Some((t, payload, next)) = record else {
+                // The end: hand on a frame still being assembled, then close.
+                self.ended = true;
+                if let Some(f) = self
+                    .udp
+                    .pop(Instant::from_micros(u64::MAX / 2), &mut self.stats)
+                {
+                    self.frame = *f;
+                    return Ok(Some(&self.frame));
+                }
                 return Err(Error::Closed);
             };
+            if self.protocol == Protocol::UdpObjectStream {
+                // A frame whose assembly ends before this record arrived (as live: complete,
+                // pushed out, or timed out by the record's receive time).
+                if let Some(f) = self.udp.pop(t, &mut self.stats) {
+                    self.frame = *f;
+                    return Ok(Some(&self.frame));
+                }
+            }
             self.at = next;
             self.stats.received += 1;
             self.stats.bytes += payload.len() as u64;
             let ok = match self.protocol {
                 Protocol::UdpObjectStream => {
-                    if payload.len() > MAX_DATAGRAM_LEN {
-                        self.stats.oversize += 1;
-                        false
-                    } else {
-                        match ObjectStream::parse(payload)
-                            .and_then(|s| s.to_frame(t, &mut self.frame))
-                        {
-                            Ok(()) => true,
-                            Err(e) => {
-                                self.stats.count_udp(e);
-                                false
-                            }
+                    self.udp.push(REPLAY_SENDER, t, payload, &mut self.stats);
+                    match self.udp.pop(t, &mut self.stats) {
+                        Some(f) => {
+                            self.frame = *f;
+                            return Ok(Some(&self.frame));
                         }
+                        None => false,
                     }
                 }
                 Protocol::DataStream => match split_packet(payload) {
@@ -477,7 +510,9 @@ mod tests {
         };
         let mut w = CaptureWriter::new(Vec::new(), Protocol::UdpObjectStream).unwrap();
         let mut buf = [0u8; 1024];
-        for (k, t_us) in [(1u32, 7_000_000u64), (2, 7_010_000), (3, 7_030_000)] {
+        // Frames 1–4 are the stream's probation (integrity: believed after 5 that fit).
+        let records = (1u32..=5).map(|k| (k, 6_960_000 + 10_000 * u64::from(k)));
+        for (k, t_us) in records.chain([(6, 7_020_000), (7, 7_040_000)]) {
             let n = emit(k, &[item(f64::from(k) * 100.0)], None, &mut buf).unwrap();
             w.record(Instant::from_micros(t_us), &buf[..n]).unwrap();
         }
@@ -497,7 +532,7 @@ mod tests {
                 Err(e) => panic!("{e}"),
             }
         }
-        assert_eq!(got, [(1, 100_000), (2, 110_000), (3, 130_000)]);
+        assert_eq!(got, [(5, 100_000), (6, 110_000), (7, 130_000)]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -15,6 +15,7 @@ pub mod capture;
 pub mod ds;
 pub mod fake;
 pub mod fuzz;
+pub mod integrity;
 pub mod quality;
 pub mod rot;
 pub mod source;

@@ -109,6 +109,8 @@ pub enum BodyStatus {
     Occluded,
     /// Bit-identical repeats: the tracker looks frozen (invalid).
     Frozen,
+    /// Two different poses of it under one frame number: a second sender (invalid).
+    Conflict,
 }
 
 impl BodyStatus {
@@ -137,6 +139,8 @@ pub struct BodyEstimate {
     pub last_rx: Instant,
     /// True when this frame's sample was rejected by the outlier gate.
     pub rejected: bool,
+    /// This body's counters so far.
+    pub counters: BodyCounters,
 }
 
 /// Counters of the quality stage.
@@ -162,6 +166,27 @@ pub struct QualityStats {
     pub occluded: u64,
     /// Bodies that did not fit the track table.
     pub untracked: u64,
+    /// Samples withheld because the frame had two different poses of the body.
+    pub conflicts: u64,
+}
+
+/// Counters of one body (the same reasons as [`QualityStats`], per body).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BodyCounters {
+    /// Samples accepted.
+    pub accepted: u64,
+    /// Accepted frames it was missing from.
+    pub missing: u64,
+    /// Samples rejected for implied speed.
+    pub outlier_speed: u64,
+    /// Samples rejected for leaving the flight volume.
+    pub outlier_volume: u64,
+    /// Occluded samples.
+    pub occluded: u64,
+    /// Samples withheld for a conflict.
+    pub conflicts: u64,
+    /// Frozen samples (only with the frozen-tracker rule on).
+    pub frozen: u64,
 }
 
 /// Verdict on a whole frame.
@@ -258,6 +283,14 @@ impl PoseQuality {
         self.out.get(..self.n).unwrap_or(&[])
     }
 
+    /// Per body counters, in the order of [`PoseQuality::estimates`].
+    pub fn body_counters(&self) -> impl Iterator<Item = (&BodyName, &BodyCounters)> {
+        self.tracks
+            .iter()
+            .take(self.n)
+            .map(|t| (&t.est.name, &t.est.counters))
+    }
+
     /// The estimate for `name`.
     pub fn estimate(&self, name: &str) -> Option<&BodyEstimate> {
         self.estimates().iter().find(|e| e.name.as_str() == name)
@@ -265,7 +298,8 @@ impl PoseQuality {
 
     fn classify(&mut self, frame_no: u32) -> FrameVerdict {
         let Some(last) = self.last_frame_no else {
-            self.seq = u64::from(frame_no);
+            // + 1: a sequence number of 0 means "no sample since the last restart".
+            self.seq = u64::from(frame_no) + 1;
             return FrameVerdict::Accepted;
         };
         let d = frame_no.wrapping_sub(last) as i32;
@@ -298,9 +332,12 @@ impl PoseQuality {
                 return verdict;
             }
             FrameVerdict::Restart => {
+                // New numbering: frame ages restart, but the last accepted poses stay the
+                // reference of the speed gate (judged on host time, see `update_track`): a
+                // restart never lets a body jump.
                 self.stats.restarts += 1;
                 for t in self.tracks.iter_mut() {
-                    t.has_sample = false;
+                    t.last_seq = 0;
                     t.repeats = 0;
                     t.est.status = BodyStatus::Stale;
                 }
@@ -315,7 +352,7 @@ impl PoseQuality {
             .unwrap_or(self.cfg.frame_period);
         let seq = self.seq;
         let mut seen = [false; MAX_BODIES];
-        for b in frame.bodies.as_slice() {
+        for (k, b) in frame.bodies.as_slice().iter().enumerate() {
             let idx = match self
                 .tracks
                 .get(..self.n)
@@ -341,11 +378,23 @@ impl PoseQuality {
             let Some(t) = self.tracks.get_mut(idx) else {
                 continue;
             };
+            if k < 64 && frame.conflicted & (1 << k) != 0 {
+                self.stats.conflicts += 1;
+                t.est.counters.conflicts += 1;
+                t.est.status = BodyStatus::Conflict;
+                t.est.rejected = true;
+                continue;
+            }
             Self::update_track(&self.cfg, &mut self.stats, t, b, seq, self.period, now);
         }
         for (i, t) in self.tracks.iter_mut().enumerate().take(self.n) {
             if !seen.get(i).copied().unwrap_or(false) {
                 t.est.rejected = false;
+                t.est.counters.missing += 1;
+                if t.est.status == BodyStatus::Conflict {
+                    // Absent from a clean frame: it ages like any missing body.
+                    t.est.status = BodyStatus::Held;
+                }
             }
         }
         self.refresh(now);
@@ -364,6 +413,7 @@ impl PoseQuality {
         t.est.rejected = false;
         if b.occluded {
             stats.occluded += 1;
+            t.est.counters.occluded += 1;
             t.est.status = BodyStatus::Occluded;
             t.repeats = 0;
             return;
@@ -377,6 +427,7 @@ impl PoseQuality {
         t.raw_bits = raw;
         if cfg.frozen_after_repeats.is_some_and(|k| t.repeats >= k) {
             stats.frozen += 1;
+            t.est.counters.frozen += 1;
             t.est.status = BodyStatus::Frozen;
             return;
         }
@@ -385,26 +436,41 @@ impl PoseQuality {
             .is_some_and(|v| !v.grown(cfg.jump_tolerance_m).contains(b.pos_m))
         {
             stats.outlier_volume += 1;
+            t.est.counters.outlier_volume += 1;
             t.est.rejected = true;
             return;
         }
         let live = t.has_sample
+            && t.last_seq > 0
             && seq.saturating_sub(t.last_seq) < u64::from(cfg.stale_after_frames)
             && t.est.status != BodyStatus::Stale;
         let dframes = seq.saturating_sub(t.last_seq).max(1);
         let dt = period.as_secs_f64() * dframes as f64;
-        if live {
+        if t.has_sample {
+            // The gate applies to every sample after the first, re-acquisitions included: a
+            // body can have moved at most `max_speed` × the time since its last accepted
+            // sample (frame time while live, host time once stale or after a restart).
+            let gate_dt = if live {
+                dt
+            } else {
+                now.saturating_duration_since(t.est.last_rx)
+                    .as_secs_f64()
+                    .max(period.as_secs_f64())
+            };
             let d2: f64 = b
                 .pos_m
                 .iter()
                 .zip(&t.est.pos_m)
                 .map(|(a, c)| (a - c).powi(2))
                 .sum();
-            if d2.sqrt() > cfg.max_speed_mps * dt + cfg.jump_tolerance_m {
+            if d2.sqrt() > cfg.max_speed_mps * gate_dt + cfg.jump_tolerance_m {
                 stats.outlier_speed += 1;
+                t.est.counters.outlier_speed += 1;
                 t.est.rejected = true;
                 return;
             }
+        }
+        if live {
             for ((x, v), z) in t
                 .pos_f
                 .iter_mut()
@@ -421,6 +487,7 @@ impl PoseQuality {
             t.est.vel_mps = [0.0; 3];
         }
         t.has_sample = true;
+        t.est.counters.accepted += 1;
         t.last_seq = seq;
         t.est.pos_m = b.pos_m;
         t.est.quat = b.quat;

@@ -67,6 +67,15 @@ pub struct RxStats {
     pub pull_fallbacks: u64,
     /// Socket/file errors other than timeouts.
     pub io_errors: u64,
+    /// UDP: bad items skipped (by their size field) inside datagrams whose other bodies were
+    /// kept.
+    pub items_skipped: u64,
+    /// UDP: datagrams kept in part (some items skipped).
+    pub partial: u64,
+    /// UDP: stream integrity (second senders, frame numbers that do not fit, body conflicts).
+    pub integrity: crate::integrity::Integrity,
+    /// UDP: assembly of frames split over several datagrams.
+    pub assembly: crate::integrity::AssemblyStats,
 }
 
 impl RxStats {

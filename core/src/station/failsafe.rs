@@ -46,6 +46,15 @@ pub enum Cause {
     Unreachable,
     /// A UAV's dongle failed and its link moved to the spare dongle (value: its height, m).
     SpareDongle,
+    /// Mocap datagrams from a second sender while the established stream runs were ignored
+    /// (value: how many so far).
+    MocapSecondSender,
+    /// Mocap datagrams whose frame numbers do not fit the established stream were ignored
+    /// (value: how many so far).
+    MocapFrameNumbers,
+    /// Two different poses of one body under one frame number: the body was withheld from the
+    /// controller for that frame (value: how many so far).
+    MocapBodyConflict,
 }
 
 impl Cause {
@@ -63,6 +72,9 @@ impl Cause {
             Cause::PosesLost => "poses_lost",
             Cause::Unreachable => "unreachable",
             Cause::SpareDongle => "spare_dongle",
+            Cause::MocapSecondSender => "mocap_second_sender",
+            Cause::MocapFrameNumbers => "mocap_frame_numbers",
+            Cause::MocapBodyConflict => "mocap_body_conflict",
         }
     }
 }
@@ -129,6 +141,8 @@ impl Failsafe {
             Cause::BatteryLow => "V",
             Cause::LoopOverrun => "deadlines",
             Cause::Locked | Cause::Crashed | Cause::Tumbled => "state_bits",
+            Cause::MocapSecondSender | Cause::MocapFrameNumbers => "datagrams",
+            Cause::MocapBodyConflict => "samples",
         }
     }
 
@@ -167,6 +181,20 @@ impl Failsafe {
             Cause::Unreachable => format!(
                 "its radio is gone at {:.2} m: nothing can reach it to land it (its firmware \
                  levels out at 0.5 s and stops the motors at 2 s: it falls)",
+                self.value
+            ),
+            Cause::MocapSecondSender => format!(
+                "{:.0} mocap datagrams from a second sender ignored (the established stream is \
+                 kept; see the log for the addresses)",
+                self.value
+            ),
+            Cause::MocapFrameNumbers => format!(
+                "{:.0} mocap datagrams with frame numbers that do not fit the stream ignored",
+                self.value
+            ),
+            Cause::MocapBodyConflict => format!(
+                "{:.0} body samples conflicting with another sample of the same frame withheld \
+                 from the controller",
                 self.value
             ),
             Cause::Locked | Cause::Crashed | Cause::Tumbled => format!(
@@ -210,6 +238,60 @@ pub fn supervisor_fault(bits: Option<u16>) -> Option<Cause> {
         Some(Cause::Tumbled)
     } else {
         None
+    }
+}
+
+/// Quiet time after which a new conflict of the same kind is noted again.
+pub const CONFLICT_RENOTE: flocktime::Duration = flocktime::Duration::from_secs(2);
+
+/// Turns the mocap stream's cumulative conflict counters ([`vicon::integrity::Integrity`],
+/// carried by every frame) into failsafe notes: one at the onset of each kind, again after
+/// [`CONFLICT_RENOTE`] without one. Noted at the next control tick (≤ one period after the
+/// frame that carried the count).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ConflictWatch {
+    seen: [u64; 3],
+    last_at: [Option<Instant>; 3],
+    pending: [Option<u64>; 3],
+}
+
+impl ConflictWatch {
+    /// Look at the counters a frame received at `at` carries.
+    pub fn see(&mut self, at: Instant, i: &vicon::integrity::Integrity) {
+        let now = [i.second_sender, i.frame_jumps, i.body_conflicts];
+        for k in 0..3 {
+            let (Some(seen), Some(n), Some(last), Some(p)) = (
+                self.seen.get_mut(k),
+                now.get(k),
+                self.last_at.get_mut(k),
+                self.pending.get_mut(k),
+            ) else {
+                continue;
+            };
+            if *n > *seen {
+                let quiet =
+                    last.map_or(true, |t| at.saturating_duration_since(t) >= CONFLICT_RENOTE);
+                if quiet || p.is_some() {
+                    *p = Some(*n);
+                }
+                *last = Some(at);
+            }
+            *seen = *n;
+        }
+    }
+
+    /// Fire the pending notes into `watch` at tick time `now`.
+    pub fn note_into(&mut self, now: Instant, watch: &mut FailsafeWatch) {
+        let causes = [
+            Cause::MocapSecondSender,
+            Cause::MocapFrameNumbers,
+            Cause::MocapBodyConflict,
+        ];
+        for (p, c) in self.pending.iter_mut().zip(causes) {
+            if let Some(n) = p.take() {
+                watch.fire(now, c, None, n as f64, None, Response::FlightGoesOn);
+            }
+        }
     }
 }
 

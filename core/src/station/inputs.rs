@@ -25,6 +25,8 @@ pub struct FrameHeader {
     pub frame_period: Option<Duration>,
     /// How many bodies follow in [`StationInputs::bodies`].
     pub bodies: u8,
+    /// Bodies withheld for a conflict ([`vicon::MocapFrame::conflicted`]).
+    pub conflicted: u64,
 }
 
 /// One tick's inputs.
@@ -110,6 +112,7 @@ impl StationInputs {
             server_latency: f.server_latency,
             frame_period: f.frame_period,
             bodies: u8::try_from(bodies.len()).unwrap_or(u8::MAX),
+            conflicted: f.conflicted,
         });
         self.bodies.extend_from_slice(bodies);
     }
@@ -140,6 +143,7 @@ impl StationInputs {
                 rx_time: h.rx_time,
                 server_latency: h.server_latency,
                 frame_period: h.frame_period,
+                conflicted: h.conflicted,
                 ..vicon::MocapFrame::default()
             };
             for b in mine {

@@ -159,6 +159,8 @@ pub struct ControlCore {
     refusal: Vec<String>,
     record: StationInputs,
     frames_seen: u64,
+    /// The mocap stream's conflict counters last seen, and conflicts to note at the next tick.
+    conflicts: failsafe::ConflictWatch,
     /// Until when the end-of-flight handover runs.
     handover_until: Option<Instant>,
     /// The mission asked to exit during a handover.
@@ -204,6 +206,7 @@ impl ControlCore {
             refusal: Vec::new(),
             record: StationInputs::with_uavs(n),
             frames_seen: 0,
+            conflicts: failsafe::ConflictWatch::default(),
             handover_until: None,
             exit_deferred: false,
             arm_until: None,
@@ -220,6 +223,7 @@ impl ControlCore {
     /// Step 2, ingest: one mocap frame, stamped with its receive time. Kept for the record.
     pub fn on_mocap_frame(&mut self, frame: &vicon::MocapFrame) {
         self.ground.on_mocap_frame(frame.rx_time, frame);
+        self.conflicts.see(frame.rx_time, &frame.integrity);
         self.record.push_frame(frame);
         self.frames_seen += 1;
     }
@@ -368,6 +372,7 @@ impl ControlCore {
             overrun,
             policy: self.cfg.link_lost_action,
         });
+        self.conflicts.note_into(now, &mut self.watch);
         for h in handovers.iter().flatten() {
             self.watch.handed_over(now, h);
             tracing::warn!(

@@ -59,17 +59,28 @@ fn absent_body_is_held_then_stale_after_three_frames() {
         assert_eq!(a.status.is_valid(), st == BodyStatus::Held);
         assert_eq!(a.age_frames, u64::from(k - 5));
     }
-    // It comes back: fresh again, velocity restarted.
+    // It comes back where it could be: fresh again, velocity restarted.
     step(
         &mut q,
-        &frame(
-            10,
-            50_000,
-            &[("a", [1.0, 1.0, 1.0], false), ("b", p(10), false)],
-        ),
+        &frame(10, 50_000, &[("a", p(10), false), ("b", p(10), false)]),
     );
     let a = q.estimate("a").unwrap();
     assert_eq!((a.status, a.vel_mps), (BodyStatus::Fresh, [0.0; 3]));
+    // Re-acquisition passes the same speed gate (on host time since its last sample): 1 m away
+    // 30 ms after being stale is rejected, however it came back.
+    for k in 11..=14 {
+        step(&mut q, &frame(k, k as u64 * 5000, &[("b", p(k), false)]));
+    }
+    step(
+        &mut q,
+        &frame(
+            15,
+            75_000,
+            &[("a", [1.0, 1.0, 1.0], false), ("b", p(15), false)],
+        ),
+    );
+    let a = q.estimate("a").unwrap();
+    assert!(a.rejected && !a.status.is_valid(), "{a:?}");
 }
 
 #[test]

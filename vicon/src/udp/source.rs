@@ -1,9 +1,12 @@
 //! The UDP object-stream receiver: the only module that opens the Tracker UDP socket. Binds to a
 //! configured address (loopback by default), drops and counts datagrams from anyone but the
-//! configured sender, decodes with [`super::wire`] and stamps each frame with the host clock.
+//! configured sender, stamps each with the host clock and hands it to [`super::ingest`]
+//! (decode what can be kept, judge it against the established stream, merge a frame's parts).
 
-use super::wire::{ObjectStream, MAX_DATAGRAM_LEN};
-use crate::body::MocapFrame;
+use super::ingest::UdpIngest;
+use super::wire::MAX_DATAGRAM_LEN;
+use crate::body::{BodyName, MocapFrame};
+use crate::integrity::GuardConfig;
 use crate::source::{MocapSource, RxStats};
 use crate::Error;
 use flocktime::{Clock, Duration, Instant};
@@ -26,6 +29,8 @@ pub struct UdpSourceConfig {
     pub sender_ip: Option<IpAddr>,
     /// If set, the only source port accepted as well.
     pub sender_port: Option<u16>,
+    /// Stream-integrity settings.
+    pub guard: GuardConfig,
 }
 
 impl Default for UdpSourceConfig {
@@ -34,6 +39,7 @@ impl Default for UdpSourceConfig {
             bind: SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), DEFAULT_PORT),
             sender_ip: Some(IpAddr::V4(Ipv4Addr::LOCALHOST)),
             sender_port: None,
+            guard: GuardConfig::default(),
         }
     }
 }
@@ -56,6 +62,7 @@ pub struct UdpObjectSource<C: Clock> {
     cfg: UdpSourceConfig,
     clock: C,
     buf: [u8; MAX_DATAGRAM_LEN + 1],
+    ingest: UdpIngest,
     frame: MocapFrame,
     stats: RxStats,
     timeout: Option<Duration>,
@@ -71,11 +78,18 @@ impl<C: Clock> UdpObjectSource<C> {
             cfg,
             clock,
             buf: [0; MAX_DATAGRAM_LEN + 1],
+            ingest: UdpIngest::new(cfg.guard, &[]),
             frame: MocapFrame::default(),
             stats: RxStats::default(),
             timeout: None,
             tap: None,
         })
+    }
+
+    /// The bodies a frame is complete with (the daemon's UAVs): a frame split over several
+    /// datagrams is handed on as soon as all of them are in. Call before the first receive.
+    pub fn set_expected_bodies(&mut self, names: &[BodyName]) {
+        self.ingest = UdpIngest::new(self.cfg.guard, names);
     }
 
     /// The bound address (useful after binding port 0).
@@ -89,7 +103,10 @@ impl<C: Clock> UdpObjectSource<C> {
     }
 
     fn set_timeout(&mut self, timeout: Duration) -> Result<(), Error> {
-        let t = timeout.max(Duration::from_micros(1));
+        // Whole milliseconds (rounded up): the timeout then rarely changes between calls, and
+        // each change is a syscall.
+        let ms = u64::try_from(timeout.as_micros().div_ceil(1000)).unwrap_or(u64::MAX);
+        let t = Duration::from_millis(ms.max(1));
         if self.timeout != Some(t) {
             self.socket.set_read_timeout(Some(t))?;
             self.timeout = Some(t);
@@ -100,23 +117,31 @@ impl<C: Clock> UdpObjectSource<C> {
 
 impl<C: Clock> MocapSource for UdpObjectSource<C> {
     fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<&MocapFrame>, Error> {
-        self.set_timeout(timeout)?;
+        let give_up = self.clock.now() + timeout;
         let mut rejects = 0;
         loop {
-            if rejects >= MAX_REJECTS_PER_CALL {
+            let now = self.clock.now();
+            if let Some(f) = self.ingest.pop(now, &mut self.stats) {
+                self.frame = *f;
+                return Ok(Some(&self.frame));
+            }
+            if rejects >= MAX_REJECTS_PER_CALL || now >= give_up {
                 return Ok(None);
             }
+            let until = self.ingest.deadline().map_or(give_up, |d| d.min(give_up));
+            self.set_timeout(until.saturating_duration_since(now))?;
             let (n, from) = match self.socket.recv_from(&mut self.buf) {
                 Ok(r) => r,
                 Err(e)
                     if matches!(
                         e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::Interrupted
                     ) =>
                 {
-                    return Ok(None)
+                    continue
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                 Err(e) => {
                     self.stats.io_errors += 1;
                     return Err(e.into());
@@ -135,20 +160,8 @@ impl<C: Clock> MocapSource for UdpObjectSource<C> {
             if let Some(tap) = self.tap.as_mut() {
                 tap(rx_time, data);
             }
-            if n > MAX_DATAGRAM_LEN {
-                self.stats.oversize += 1;
+            if !self.ingest.push(from, rx_time, data, &mut self.stats) {
                 rejects += 1;
-                continue;
-            }
-            match ObjectStream::parse(data).and_then(|s| s.to_frame(rx_time, &mut self.frame)) {
-                Ok(()) => {
-                    self.stats.frames += 1;
-                    return Ok(Some(&self.frame));
-                }
-                Err(e) => {
-                    self.stats.count_udp(e);
-                    rejects += 1;
-                }
             }
         }
     }

@@ -300,6 +300,7 @@ impl<'a> ObjectStream<'a> {
         out.rx_time = rx_time;
         out.server_latency = None;
         out.frame_period = None;
+        out.conflicted = 0;
         out.bodies.clear();
         for item in self.items() {
             let body = item.to_body()?;
@@ -308,6 +309,129 @@ impl<'a> ObjectStream<'a> {
                 .map_err(|_| UdpError::TooManyBodies { items: self.items })?;
         }
         Ok(())
+    }
+}
+
+/// What [`decode_lenient`] kept of a datagram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Decoded {
+    /// Tracker frame number.
+    pub frame_no: u32,
+    /// Items the header declares.
+    pub declared: u8,
+    /// Items skipped (bad id, size, name or value, past the end, beyond the frame capacity).
+    pub skipped: usize,
+}
+
+/// Check one item at `at` of `buf`; `Ok(Some(end, item))` for a good object, `Ok(None)` plus
+/// the error for an item skipped by its size field, `Err` when the walk cannot go on.
+fn walk_item(
+    buf: &[u8],
+    at: usize,
+    index: u8,
+) -> Result<(usize, Result<ObjectItem<'_>, UdpError>), UdpError> {
+    let len = buf.len();
+    let past = UdpError::ItemCount {
+        items: index.saturating_add(1),
+        need: at + ITEM_LEN,
+        got: len,
+    };
+    let head = buf.get(at..at + ITEM_HEADER_LEN).ok_or(past)?;
+    let id = head.first().copied().unwrap_or(u8::MAX);
+    let size = head
+        .get(1..3)
+        .and_then(|s| <[u8; 2]>::try_from(s).ok())
+        .map_or(0, u16::from_le_bytes);
+    let end = at + ITEM_HEADER_LEN + usize::from(size);
+    if end > len {
+        return Err(past);
+    }
+    if id != ITEM_ID_OBJECT {
+        return Ok((end, Err(UdpError::ItemId { index, id })));
+    }
+    if usize::from(size) != OBJECT_DATA_LEN {
+        return Ok((end, Err(UdpError::ItemSize { index, size })));
+    }
+    let item = buf.get(at..end).unwrap_or(&[]);
+    let name = match name_of(item, index) {
+        Ok(n) => n,
+        Err(e) => return Ok((end, Err(e))),
+    };
+    let v = values_of(item);
+    if v.iter().any(|x| !x.is_finite()) {
+        return Ok((end, Err(UdpError::NonFinite { index })));
+    }
+    Ok((
+        end,
+        Ok(ObjectItem {
+            name,
+            trans_mm: [v[0], v[1], v[2]],
+            rot_xyz_rad: [v[3], v[4], v[5]],
+        }),
+    ))
+}
+
+/// Decode what can be kept of a datagram into `out` (mocap.md §5): items are walked by their
+/// size field, so an item with an unknown id, a wrong size, a bad name or a non-finite value is
+/// skipped and the other bodies are kept (as UoBFlightLab/vicon_udp `UDPInterface.hpp` skips
+/// unknown items by `ItemDataSize`). The walk stops at an item that runs past the end; the
+/// items before it are kept. `Err` only when the header is short or no declared item could be
+/// kept (then the error is the first item's). Trailing padding is ignored. No allocation.
+pub fn decode_lenient(
+    buf: &[u8],
+    rx_time: Instant,
+    out: &mut MocapFrame,
+) -> Result<Decoded, UdpError> {
+    let truncated = UdpError::Truncated {
+        need: HEADER_LEN,
+        got: buf.len(),
+    };
+    let frame_no = buf
+        .get(field::FRAME_NO)
+        .and_then(|f| <[u8; 4]>::try_from(f).ok())
+        .map(u32::from_le_bytes)
+        .ok_or(truncated)?;
+    let declared = buf.get(field::ITEMS).copied().ok_or(truncated)?;
+    out.frame_no = frame_no;
+    out.rx_time = rx_time;
+    out.server_latency = None;
+    out.frame_period = None;
+    out.conflicted = 0;
+    out.bodies.clear();
+    let mut first_err = None;
+    let mut skipped = 0usize;
+    let mut at = HEADER_LEN;
+    for index in 0..declared {
+        let (end, item) = match walk_item(buf, at, index) {
+            Ok(r) => r,
+            Err(e) => {
+                first_err.get_or_insert(e);
+                skipped += usize::from(declared - index);
+                break;
+            }
+        };
+        at = end;
+        let body = item.and_then(|i| i.to_body());
+        match body {
+            Ok(b) => {
+                if out.bodies.push(b).is_err() {
+                    first_err.get_or_insert(UdpError::TooManyBodies { items: declared });
+                    skipped += 1;
+                }
+            }
+            Err(e) => {
+                first_err.get_or_insert(e);
+                skipped += 1;
+            }
+        }
+    }
+    match first_err {
+        Some(e) if out.bodies.is_empty() => Err(e),
+        _ => Ok(Decoded {
+            frame_no,
+            declared,
+            skipped,
+        }),
     }
 }
 
@@ -447,6 +571,48 @@ mod tests {
             ObjectStream::parse(&b[..n]).unwrap_err(),
             UdpError::NonFinite { index: 0 }
         );
+    }
+
+    #[test]
+    fn a_bad_item_costs_only_itself() {
+        let three = [sample()[0], sample()[1], sample()[0]];
+        let mut buf = [0u8; 256];
+        let n = emit(9, &three, None, &mut buf).unwrap();
+        let mut f = MocapFrame::default();
+        // Item 1: an unknown id (skipped by its size field); item 2: a NaN.
+        let mut b = buf;
+        b[5 + 75] = 4;
+        b[5 + 150 + 27..5 + 150 + 35].copy_from_slice(&f64::NAN.to_le_bytes());
+        let d = decode_lenient(&b[..n], Instant::ZERO, &mut f).unwrap();
+        assert_eq!((d.frame_no, d.declared, d.skipped), (9, 3, 2));
+        assert_eq!(f.bodies.len(), 1);
+        assert_eq!(f.bodies.as_slice()[0].name.as_str(), "cf1");
+        // An item of another size (here 10 bytes of data) is stepped over by its size field.
+        let mut v = buf[..5].to_vec();
+        v.extend_from_slice(&[7, 10, 0]);
+        v.extend_from_slice(&[0xee; 10]);
+        v.extend_from_slice(&buf[5 + 75..n]);
+        v[4] = 3;
+        let d = decode_lenient(&v, Instant::ZERO, &mut f).unwrap();
+        assert_eq!((d.skipped, f.bodies.len()), (1, 2));
+        assert_eq!(f.bodies.as_slice()[0].name.as_str(), "cf2");
+        // A declared count beyond the datagram keeps the items that are there.
+        let mut b = buf;
+        b[4] = 5;
+        let d = decode_lenient(&b[..n], Instant::ZERO, &mut f).unwrap();
+        assert_eq!((d.skipped, f.bodies.len()), (2, 3));
+        // Nothing keepable: the first item's error.
+        let mut b = buf;
+        b[4] = 1;
+        b[5] = 2;
+        assert_eq!(
+            decode_lenient(&b[..n], Instant::ZERO, &mut f),
+            Err(UdpError::ItemId { index: 0, id: 2 })
+        );
+        assert!(matches!(
+            decode_lenient(&b[..3], Instant::ZERO, &mut f),
+            Err(UdpError::Truncated { .. })
+        ));
     }
 
     #[test]

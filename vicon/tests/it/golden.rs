@@ -180,20 +180,23 @@ fn ds_yup_is_refused() {
 
 #[test]
 fn capture_fixture_replays() {
-    let mut src = ReplaySource::new(fixture("capture_v1_udp.fvcap")).unwrap();
+    // Replay judges the stream like the live receiver (believed from its first datagram here):
+    // the second record, frame 7 five milliseconds after frame 123456, does not fit the stream
+    // and is dropped as a frame-number conflict.
+    let guard = vicon::integrity::GuardConfig {
+        establish_frames: 1,
+        ..Default::default()
+    };
+    let mut src = ReplaySource::with_guard(fixture("capture_v1_udp.fvcap"), guard).unwrap();
     let f = *src
         .recv_timeout(flocktime::Duration::ZERO)
         .unwrap()
         .unwrap();
     assert_eq!((f.frame_no, f.rx_time.as_micros()), (123_456, 1_000_000));
-    let f = *src
-        .recv_timeout(flocktime::Duration::ZERO)
-        .unwrap()
-        .unwrap();
-    assert_eq!((f.frame_no, f.rx_time.as_micros()), (7, 1_005_000));
     assert!(matches!(
         src.recv_timeout(flocktime::Duration::ZERO),
         Err(vicon::Error::Closed)
     ));
-    assert_eq!(src.stats().frames, 2);
+    let s = src.stats();
+    assert_eq!((s.received, s.frames, s.integrity.frame_jumps), (2, 1, 1));
 }

@@ -16,6 +16,7 @@ use vicon::ds::client::{DataStreamConfig, DataStreamSource, StreamMode};
 use vicon::fake::ds_server::DataStreamServer;
 use vicon::fake::udp::UdpSender;
 use vicon::fake::{FakeVicon, NoiseModel, OutFrame, Scripted};
+use vicon::integrity::GuardConfig;
 use vicon::quality::{PoseQuality, QualityConfig};
 use vicon::udp::source::{UdpObjectSource, UdpSourceConfig};
 use vicon::{Bodies, MocapSource};
@@ -38,12 +39,22 @@ fn poses_match(got: &Bodies, want: &Bodies) -> bool {
         })
 }
 
+/// These lock-step tests expect every frame back: the stream is believed from its first
+/// datagram (the 5-datagram probation is tested in `integrity` and `r13_stream_integrity`).
+fn believe_at_once() -> GuardConfig {
+    GuardConfig {
+        establish_frames: 1,
+        ..GuardConfig::default()
+    }
+}
+
 /// A receiver that accepts only the returned sender.
 fn udp_pair() -> (UdpObjectSource<SystemClock>, UdpSender) {
     let mut tx = UdpSender::bind(lo(), lo()).unwrap();
     let cfg = UdpSourceConfig {
         bind: lo(),
         sender_port: Some(tx.local_addr().unwrap().port()),
+        guard: believe_at_once(),
         ..Default::default()
     };
     let rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
@@ -87,7 +98,20 @@ fn udp_2000_frames_3_bodies_all_correct() {
 
 #[test]
 fn udp_20_percent_dropped_equals_gap_count() {
-    let (mut rx, mut tx) = udp_pair();
+    // Sent as fast as the loop runs, not at 200 Hz: a run of dropped frames then looks like a
+    // frame-number jump faster than time allows. Give the guard a slack wider than any run.
+    let mut tx = UdpSender::bind(lo(), lo()).unwrap();
+    let cfg = UdpSourceConfig {
+        bind: lo(),
+        sender_port: Some(tx.local_addr().unwrap().port()),
+        guard: GuardConfig {
+            slack_frames: 100,
+            ..believe_at_once()
+        },
+        ..Default::default()
+    };
+    let mut rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
+    tx.set_dest(rx.local_addr().unwrap());
     let noise = NoiseModel {
         frame_drop_prob: 0.2,
         ..Default::default()
@@ -193,7 +217,7 @@ fn udp_capture_replays_identically() {
         .unwrap()
         .finish()
         .unwrap();
-    let mut rep = ReplaySource::new(bytes).unwrap();
+    let mut rep = ReplaySource::with_guard(bytes, believe_at_once()).unwrap();
     for l in &live {
         assert_eq!(rep.recv_timeout(Duration::ZERO).unwrap().unwrap(), l);
     }
@@ -384,6 +408,7 @@ fn r13_bound_to_any_address_it_believes_the_named_host_only() {
             bind: any,
             sender_ip: sender_ip.map(std::net::IpAddr::from),
             sender_port: None,
+            guard: believe_at_once(),
         };
         let mut rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
         let port = rx.local_addr().unwrap().port();
@@ -420,4 +445,92 @@ fn r13_bound_to_any_address_it_believes_the_named_host_only() {
             assert_eq!(rx.stats().bad_sender, 20);
         }
     }
+}
+
+/// Issue 13: 49 bodies at 200 Hz, each frame split over four datagrams (13 + 13 + 13 + 10
+/// objects) under one frame number, sent in real time over loopback by the fake Vicon; the
+/// receiver (expecting the 49) and the quality stage see ≥ 99.9 % of the frames complete, every
+/// body fresh.
+#[test]
+fn r13_49_bodies_in_multi_datagram_frames_reach_the_controller() {
+    use std::sync::atomic::AtomicBool;
+    use vicon::fake::{run_fake_vicon, FakeProtocol, FakeViconArgs, Trajectory};
+    let names: Vec<vicon::BodyName> = (1..=49)
+        .map(|i| vicon::BodyName::from_str(&format!("cf{i}")).unwrap())
+        .collect();
+    let bodies = Scripted {
+        bodies: names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let c = [(i % 7) as f64 * 0.5, (i / 7) as f64 * 0.5, 1.0];
+                let t = Trajectory::Circle {
+                    center_m: c,
+                    radius_m: 0.1,
+                    period_s: 4.0,
+                    phase_rad: i as f64,
+                };
+                (*n, t)
+            })
+            .collect(),
+    };
+    let tx_addr = std::net::UdpSocket::bind(lo()).unwrap();
+    let from = tx_addr.local_addr().unwrap();
+    drop(tx_addr);
+    let cfg = UdpSourceConfig {
+        bind: lo(),
+        sender_port: Some(from.port()),
+        ..Default::default()
+    };
+    let mut rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
+    rx.set_expected_bodies(&names);
+    let frames = 2000u32;
+    let args = FakeViconArgs {
+        protocol: FakeProtocol::Udp {
+            bind: from,
+            dest: rx.local_addr().unwrap(),
+        },
+        duration: Some(Duration::from_millis(u64::from(frames) * 5)),
+        bodies,
+        ..Default::default()
+    };
+    let stop = AtomicBool::new(false);
+    let h = std::thread::spawn(move || run_fake_vicon(&args, &stop).unwrap());
+    let mut q = PoseQuality::with_bodies(QualityConfig::default(), &names);
+    let (mut complete, mut all_fresh) = (0u64, 0u64);
+    while let Some(f) = rx.recv_timeout(Duration::from_millis(500)).unwrap() {
+        let f = *f;
+        if f.bodies.len() == 49 && f.conflicted == 0 {
+            complete += 1;
+        }
+        q.step(f.rx_time, &f);
+        if q.estimates()
+            .iter()
+            .all(|e| e.status == vicon::quality::BodyStatus::Fresh)
+        {
+            all_fresh += 1;
+        }
+    }
+    let sent = h.join().unwrap();
+    let s = rx.stats();
+    println!(
+        "49 bodies: {} frames sent in {} datagrams; {complete} handed on complete, {all_fresh} \
+         with all 49 fresh; assembly {:?}; integrity conflicts {}",
+        sent.sent,
+        s.received,
+        s.assembly,
+        s.integrity.conflicts()
+    );
+    assert_eq!(s.received, 4 * sent.sent);
+    // The first 4 frames are the stream's probation.
+    let believed = sent.sent - 4;
+    assert!(
+        complete as f64 >= 0.999 * believed as f64,
+        "{complete}/{believed}"
+    );
+    assert!(
+        all_fresh as f64 >= 0.999 * believed as f64,
+        "{all_fresh}/{believed}"
+    );
+    assert_eq!(s.integrity.conflicts(), 0);
 }

@@ -44,7 +44,11 @@ fn run_fake_vicon_udp_feeds_a_receiver() {
         got += 1;
     }
     let stats = h.join().unwrap();
-    assert!(stats.sent > 10 && got == stats.sent, "{got} of {stats:?}");
+    // The first 4 frames are the stream's probation (believed after 5 that fit).
+    assert!(
+        stats.sent > 10 && got + 4 == stats.sent,
+        "{got} of {stats:?}"
+    );
 }
 
 #[test]
