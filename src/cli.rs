@@ -61,6 +61,10 @@ pub enum Command {
         /// RNG seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Write every Crazyflie's true position to this CSV every 20 ms
+        /// (`t_s,vicon_frame_no,name,x_m,y_m,z_m`), to judge a live run from outside.
+        #[arg(long)]
+        truth: Option<PathBuf>,
     },
     /// A fake Vicon: stream scripted bodies (circles) with seeded noise as the Tracker UDP object
     /// stream, or serve them as a DataStream server.

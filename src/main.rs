@@ -66,6 +66,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             vicon_dest,
             seconds,
             seed,
+            truth,
         } => {
             let args = cmd::world::WorldArgs {
                 config,
@@ -73,6 +74,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 vicon_dest,
                 seconds,
                 seed,
+                truth,
             };
             cmd::world::run(&args, out)?;
         }

@@ -24,6 +24,8 @@ pub struct WorldArgs {
     pub seconds: Option<f64>,
     /// RNG seed.
     pub seed: u64,
+    /// Write the true positions to this CSV file.
+    pub truth: Option<PathBuf>,
 }
 
 /// Why `flockd world` failed.
@@ -48,13 +50,14 @@ pub fn run(args: &WorldArgs, out: &mut dyn Write) -> Result<(), Error> {
         vicon_dest: args.vicon_dest,
         duration: args.seconds.map(flocktime::Duration::from_secs_f64),
         seed: args.seed,
+        truth: args.truth.clone(),
         ..Default::default()
     };
     let stop = AtomicBool::new(false);
     let names: Vec<String> = config.robots.iter().map(|r| r.name.clone()).collect();
     let mut ready: std::io::Result<()> = Ok(());
-    let stats = crate::sim::serve::serve(&config, &opts, &stop, |addrs, dest| {
-        ready = write_addresses(&mut *out, &names, addrs, dest);
+    let stats = crate::sim::serve::serve(&config, &opts, &stop, |addrs, dest, from| {
+        ready = write_addresses(&mut *out, &names, addrs, dest, from);
         if ready.is_err() {
             stop.store(true, Ordering::Relaxed);
         }
@@ -74,10 +77,11 @@ fn write_addresses(
     names: &[String],
     addrs: &[SocketAddr],
     dest: SocketAddr,
+    from: SocketAddr,
 ) -> std::io::Result<()> {
     for (name, a) in names.iter().zip(addrs) {
         writeln!(out, "{name}: udp://{a}")?;
     }
-    writeln!(out, "fake Vicon -> {dest}")?;
+    writeln!(out, "fake Vicon {from} -> {dest}")?;
     out.flush()
 }

@@ -98,7 +98,7 @@ pub fn run(
                 seed,
                 ..WorldOptions::default()
             };
-            serve(&world_cfg, &wopts, &world_stop, |addrs, _| {
+            serve(&world_cfg, &wopts, &world_stop, |addrs, _, _| {
                 let _ = tx.send(addrs.to_vec());
             })
             .map_err(|e| e.to_string())

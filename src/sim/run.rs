@@ -299,7 +299,7 @@ pub fn run(
             "gaps": q.gaps,
             "rejected_speed": q.outlier_speed,
             "rejected_volume": q.outlier_volume,
-            "quality": crate::record::summary::mocap_counters(&q, None),
+            "quality": crate::record::summary::mocap_counters(&q, None, core.ground().quality().estimates()),
         },
     });
     let (uavs, followers_rms_after_push_m) = rec.finish(extra)?;

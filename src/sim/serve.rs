@@ -10,7 +10,7 @@ use flocktime::{Clock, Duration, SystemClock};
 
 use super::udp_server::{UdpCfServer, UdpServerConfig};
 use super::world::{UdpFacing, World, WorldError};
-use crate::config::{Config, MocapSource};
+use crate::config::{Config, MocapSource, Robot};
 
 /// Options of `flockd world`.
 #[derive(Debug, Clone)]
@@ -25,6 +25,8 @@ pub struct WorldOptions {
     pub duration: Option<Duration>,
     /// RNG seed.
     pub seed: u64,
+    /// Write the true positions here (CSV, every 20 ms), for judging a live run from outside.
+    pub truth: Option<std::path::PathBuf>,
 }
 
 impl Default for WorldOptions {
@@ -35,6 +37,7 @@ impl Default for WorldOptions {
             vicon_dest: None,
             duration: None,
             seed: 1,
+            truth: None,
         }
     }
 }
@@ -56,6 +59,14 @@ pub enum ServeError {
     /// The UDP server failed.
     #[error("{0}")]
     Server(#[from] super::udp_server::UdpServerError),
+    /// The `--truth` file could not be written.
+    #[error("cannot write the truth file {path}: {source}")]
+    Truth {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 /// What `serve` reports when it stops.
@@ -91,7 +102,7 @@ pub fn serve(
     c: &Config,
     opts: &WorldOptions,
     stop: &AtomicBool,
-    on_ready: impl FnOnce(&[SocketAddr], SocketAddr),
+    on_ready: impl FnOnce(&[SocketAddr], SocketAddr, SocketAddr),
 ) -> Result<ServeStats, ServeError> {
     let mut world = World::standalone(c, opts.seed)?;
     let devices: Vec<UdpFacing> = world.crazyflies().iter().cloned().map(UdpFacing).collect();
@@ -110,7 +121,12 @@ pub fn serve(
                 source: e,
             }
         })?;
-    on_ready(&server.local_addrs(), dest);
+    let mut truth = TruthLog::open(opts.truth.as_deref())?;
+    let from = vicon.local_addr().map_err(|e| ServeError::Socket {
+        what: "fake Vicon socket".into(),
+        source: e,
+    })?;
+    on_ready(&server.local_addrs(), dest, from);
     let clock = SystemClock::new();
     let mut stats = ServeStats::default();
     let mut datagrams = Vec::new();
@@ -125,6 +141,9 @@ pub fn serve(
         server.pump(now);
         world.advance_to(now);
         world.take_datagrams(&mut datagrams);
+        if let Some(t) = truth.as_mut() {
+            t.write(now, &world, &datagrams, &c.robots)?;
+        }
         for d in &datagrams {
             match vicon.send_to(d, dest) {
                 Ok(_) => stats.vicon_sent += 1,
@@ -135,5 +154,90 @@ pub fn serve(
         clock.sleep_until(now + Duration::from_millis(1));
     }
     stats.seconds = clock.now().as_secs_f64();
+    if let Some(t) = truth.as_mut() {
+        t.flush()?;
+    }
     Ok(stats)
+}
+
+/// The `--truth` CSV: `t_s,vicon_frame_no,name,x_m,y_m,z_m`, one row per Crazyflie every
+/// 20 ms (the frame number is the fake Vicon's latest, so an outside judge can line up
+/// attacks with the real stream).
+struct TruthLog {
+    out: std::io::BufWriter<std::fs::File>,
+    path: std::path::PathBuf,
+    next: flocktime::Instant,
+    frame_no: u32,
+    pos: Vec<nalgebra::Vector3<f64>>,
+}
+
+impl TruthLog {
+    fn open(path: Option<&std::path::Path>) -> Result<Option<Self>, ServeError> {
+        let Some(path) = path else {
+            return Ok(None);
+        };
+        let fail = |e| ServeError::Truth {
+            path: path.display().to_string(),
+            source: e,
+        };
+        let f = std::fs::File::create(path).map_err(fail)?;
+        let mut out = std::io::BufWriter::new(f);
+        std::io::Write::write_all(&mut out, b"t_s,vicon_frame_no,name,x_m,y_m,z_m\n")
+            .map_err(fail)?;
+        Ok(Some(TruthLog {
+            out,
+            path: path.to_owned(),
+            next: flocktime::Instant::ZERO,
+            frame_no: 0,
+            pos: Vec::new(),
+        }))
+    }
+
+    fn write(
+        &mut self,
+        now: flocktime::Instant,
+        world: &World,
+        datagrams: &[Vec<u8>],
+        robots: &[Robot],
+    ) -> Result<(), ServeError> {
+        if let Some(n) = datagrams
+            .last()
+            .and_then(|d| d.get(..4))
+            .and_then(|b| <[u8; 4]>::try_from(b).ok())
+        {
+            self.frame_no = u32::from_le_bytes(n);
+        }
+        if now < self.next {
+            return Ok(());
+        }
+        self.next = now + Duration::from_millis(20);
+        world.truth_into(&mut self.pos);
+        let fail = |e| ServeError::Truth {
+            path: self.path.display().to_string(),
+            source: e,
+        };
+        for (r, p) in robots.iter().zip(&self.pos) {
+            std::io::Write::write_fmt(
+                &mut self.out,
+                format_args!(
+                    "{:.3},{},{},{:.4},{:.4},{:.4}\n",
+                    now.as_secs_f64(),
+                    self.frame_no,
+                    r.name,
+                    p.x,
+                    p.y,
+                    p.z
+                ),
+            )
+            .map_err(fail)?;
+        }
+        std::io::Write::flush(&mut self.out).map_err(fail)
+    }
+
+    fn flush(&mut self) -> Result<(), ServeError> {
+        std::io::Write::flush(&mut self.out).map_err(|e| ServeError::Truth {
+            path: self.path.display().to_string(),
+            source: e,
+        })
+    }
 }
