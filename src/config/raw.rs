@@ -261,6 +261,7 @@ pub struct RawMocap {
     pub allowed_sender: Option<String>,
     pub accept_any_sender: Option<bool>,
     pub server: Option<String>,
+    #[serde(alias = "file")]
     pub replay_file: Option<String>,
     pub stale_frames: Option<u32>,
     pub flight_volume: Option<RawBox>,

@@ -183,7 +183,14 @@ pub fn run_live_config(
     let clock = SystemClock::new();
     let handle = if opts.emulated {
         let dongles = emulated_dongles(&c, 1)?;
-        let mocap = Box::new(StandingMocap::new(&c, clock.clone(), 200));
+        // A replayed capture is a real input even with emulated dongles; otherwise the bodies
+        // stand where the config puts them.
+        let mocap: Box<dyn vicon::MocapSource + Send> =
+            if matches!(c.mocap.source, crate::config::MocapSource::Replay { .. }) {
+                mocap_source(&c, clock.clone())?
+            } else {
+                Box::new(StandingMocap::new(&c, clock.clone(), 200))
+            };
         Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &dopts)?.spawn()?
     } else {
         let dongles = open_dongles(&c)?;

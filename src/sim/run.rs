@@ -208,6 +208,12 @@ pub fn run(
         state: Arc::clone(&state),
     }));
     world.connect_mocap(daemon.mocap_ports());
+    if let crate::config::MocapSource::Replay { file } = &c.mocap.source {
+        // The capture's first frame arrives when the links are up (the warm-up's start).
+        let src = vicon::capture::ReplaySource::open(file)
+            .map_err(|e| SimError::Mocap(format!("replay capture {}: {e}", file.display())))?;
+        world.set_mocap_replay(src, Instant::ZERO);
+    }
     if opts.record_usb_out {
         world.record_usb_out();
     }

@@ -30,6 +30,9 @@ pub enum SimError {
     /// The run folder could not be written.
     #[error("recording: {0}")]
     Record(#[from] RecordError),
+    /// The mocap input (a replayed capture) could not be opened.
+    #[error("mocap: {0}")]
+    Mocap(String),
 }
 
 /// The config the simulator flies: `c` with every robot that has no `radio://` URI moved onto

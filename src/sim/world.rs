@@ -145,6 +145,14 @@ pub struct World {
     datagrams: Vec<Vec<u8>>,
     mocap_out: Option<MocapPorts>,
     truth: Arc<Mutex<Vec<Vector3<f64>>>>,
+    /// `mocap: {kind: replay}`: the capture whose frames replace the world's own, and the
+    /// (capture time of its first frame, world time it is delivered at).
+    /// (Boxed: the source holds several frame buffers.)
+    replay: Option<Box<(vicon::capture::ReplaySource, Option<(Instant, Instant)>)>>,
+    replay_next: Option<MocapFrame>,
+    replay_start: Instant,
+    /// The world's own mocap is off for good (a replay replaced it).
+    replaying: bool,
 }
 
 /// The emulated dongle for dongle `sel`: the profile its declared kind and firmware give (the
@@ -364,6 +372,10 @@ impl World {
             datagrams: Vec::new(),
             mocap_out: None,
             truth: Arc::new(Mutex::new(vec![Vector3::zeros(); n])),
+            replay: None,
+            replay_next: None,
+            replay_start: Instant::ZERO,
+            replaying: false,
         };
         w.publish_truth();
         Ok(w)
@@ -392,6 +404,48 @@ impl World {
     /// Publish each mocap frame into the daemon's slot when it arrives.
     pub fn connect_mocap(&mut self, ports: MocapPorts) {
         self.mocap_out = Some(ports);
+    }
+
+    /// Replace the world's mocap by a `flockd capture` file from `start` on: its frames arrive
+    /// at their recorded spacing, the first at `start`, decoded by the live receiver's pipeline
+    /// (stream guard and frame assembly included). Open loop: the simulated Crazyflies do not
+    /// move the replayed bodies. After the capture's last frame no mocap comes (the daemon's
+    /// mocap-stale failsafe then acts, as it would live).
+    pub fn set_mocap_replay(&mut self, src: vicon::capture::ReplaySource, start: Instant) {
+        self.replay = Some(Box::new((src, None)));
+        self.replay_next = None;
+        self.replay_start = start;
+        self.replaying = true;
+    }
+
+    fn replay_due(&mut self) {
+        let Some((src, origin)) = self.replay.as_deref_mut() else {
+            return;
+        };
+        loop {
+            if self.replay_next.is_none() {
+                match vicon::MocapSource::recv_timeout(src, flocktime::Duration::ZERO) {
+                    Ok(Some(f)) => self.replay_next = Some(*f),
+                    Ok(None) => return,
+                    Err(_) => {
+                        self.replay = None;
+                        return;
+                    }
+                }
+            }
+            let Some(mut f) = self.replay_next else {
+                return;
+            };
+            let (cap0, w0) = *origin.get_or_insert((f.rx_time, self.replay_start));
+            let due = w0 + f.rx_time.saturating_duration_since(cap0);
+            if due > self.now {
+                return;
+            }
+            f.rx_time = due;
+            self.in_flight.push_back(f);
+            self.counters.mocap_frames += 1;
+            self.replay_next = None;
+        }
     }
 
     /// Current world time.
@@ -618,6 +672,7 @@ impl World {
                 self.next_mocap = t + self.mocap_period;
                 self.mocap_frame(t);
             }
+            self.replay_due();
         }
         self.apply_faults();
         self.publish_truth();
@@ -678,6 +733,9 @@ impl World {
             s.bodies = bodies;
         }
         self.vicon.step(&mut self.out_frames);
+        if self.replaying {
+            return;
+        }
         self.counters.mocap_frames += 1;
         if stopped {
             return;

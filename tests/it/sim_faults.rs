@@ -133,3 +133,73 @@ fn r12_successive_faults_on_one_link_stack_in_time_order() {
     assert_eq!(loss, [0.0, 0.5, 0.3, 0.8, 0.8, 0.95, 1.0]);
     assert!(seen.iter().all(|x| x.1 == x.2));
 }
+
+/// Issue 13 item 5: `mocap: {kind: replay, file: …}` runs in `flockd sim` from a capture file
+/// (here 6 s of the three experiment-3 bodies standing at their start positions, 200 Hz, as
+/// `flockd capture` writes it): every frame after the stream's 4-frame probation reaches the
+/// controller, through the live receiver's pipeline.
+#[test]
+fn r13_a_capture_replays_through_flockd_sim() {
+    use vicon::capture::{CaptureWriter, Protocol};
+    use vicon::udp::wire::{emit, ObjectItem};
+    let dir = std::env::temp_dir().join(format!("flockd-replay-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cap = dir.join("capture.fvcap");
+    let mut w = CaptureWriter::new(Vec::new(), Protocol::UdpObjectStream).unwrap();
+    let start = [("cf1", -0.5, 0.5), ("cf2", 0.5, 0.5), ("cf3", -0.5, -0.5)];
+    let mut buf = [0u8; 1024];
+    let frames = 1200u32;
+    for k in 0..frames {
+        let items: Vec<ObjectItem<'_>> = start
+            .iter()
+            .map(|(n, x, y)| ObjectItem {
+                name: n,
+                trans_mm: [x * 1e3, y * 1e3, 10.0],
+                rot_xyz_rad: [0.0; 3],
+            })
+            .collect();
+        let n = emit(5000 + k, &items, None, &mut buf).unwrap();
+        let t = flocktime::Instant::from_micros(3_000_000 + 5000 * u64::from(k));
+        w.record(t, &buf[..n]).unwrap();
+    }
+    std::fs::write(&cap, w.finish().unwrap()).unwrap();
+    let base = std::fs::read_to_string(root().join("config/experiment-3.yaml")).unwrap();
+    let text = base
+        .replace(
+            "mocap:\n  kind: sim\n",
+            &format!("mocap:\n  kind: replay\n  file: {}\n", cap.display()),
+        )
+        .replace("duration_s: 35", "duration_s: 12");
+    assert!(text.contains("kind: replay"));
+    let cfg = Config::from_yaml_str(&text, root().join("config")).unwrap();
+    let out = dir.join("run");
+    run(
+        &cfg,
+        &text,
+        "replay",
+        &SimOptions {
+            out_dir: Some(out.clone()),
+            progress: false,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let q = &s["mocap"]["quality"];
+    println!(
+        "replayed {frames} captured frames: summary mocap {}",
+        s["mocap"]
+    );
+    // Delivered: all but the probation. Accepted: the control tick reads the newest frame, so
+    // a frame overtaken within one tick is not ingested (as live).
+    let believed = u64::from(frames) - 4;
+    assert_eq!(s["mocap"]["delivered"].as_u64(), Some(believed));
+    let accepted = q["frames_accepted"].as_u64().unwrap();
+    assert!(
+        accepted * 100 >= believed * 99 && accepted <= believed,
+        "{accepted}"
+    );
+    assert_eq!(q["bodies"]["cf1"]["accepted"].as_u64(), Some(accepted));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -194,7 +194,8 @@ pub struct ReplaySource {
     at: usize,
     protocol: Protocol,
     ds: DsState,
-    udp: UdpIngest,
+    /// Boxed: it holds several frame buffers.
+    udp: Box<UdpIngest>,
     frame: MocapFrame,
     stats: RxStats,
     ended: bool,
@@ -221,7 +222,7 @@ impl ReplaySource {
             at: HEADER_LEN,
             protocol,
             ds: DsState::new(),
-            udp: UdpIngest::new(guard, &[]),
+            udp: Box::new(UdpIngest::new(guard, &[])),
             frame: MocapFrame::default(),
             stats: RxStats::default(),
             ended: false,

@@ -62,7 +62,8 @@ pub struct UdpObjectSource<C: Clock> {
     cfg: UdpSourceConfig,
     clock: C,
     buf: [u8; MAX_DATAGRAM_LEN + 1],
-    ingest: UdpIngest,
+    /// Boxed: it holds several frame buffers.
+    ingest: Box<UdpIngest>,
     frame: MocapFrame,
     stats: RxStats,
     timeout: Option<Duration>,
@@ -78,7 +79,7 @@ impl<C: Clock> UdpObjectSource<C> {
             cfg,
             clock,
             buf: [0; MAX_DATAGRAM_LEN + 1],
-            ingest: UdpIngest::new(cfg.guard, &[]),
+            ingest: Box::new(UdpIngest::new(cfg.guard, &[])),
             frame: MocapFrame::default(),
             stats: RxStats::default(),
             timeout: None,
@@ -89,7 +90,7 @@ impl<C: Clock> UdpObjectSource<C> {
     /// The bodies a frame is complete with (the daemon's UAVs): a frame split over several
     /// datagrams is handed on as soon as all of them are in. Call before the first receive.
     pub fn set_expected_bodies(&mut self, names: &[BodyName]) {
-        self.ingest = UdpIngest::new(self.cfg.guard, names);
+        self.ingest = Box::new(UdpIngest::new(self.cfg.guard, names));
     }
 
     /// The bound address (useful after binding port 0).
