@@ -90,7 +90,7 @@ impl<C: Clock> UdpObjectSource<C> {
     /// The bodies a frame is complete with (the daemon's UAVs): a frame split over several
     /// datagrams is handed on as soon as all of them are in. Call before the first receive.
     pub fn set_expected_bodies(&mut self, names: &[BodyName]) {
-        self.ingest = Box::new(UdpIngest::new(self.cfg.guard, names));
+        *self.ingest = UdpIngest::new(self.cfg.guard, names);
     }
 
     /// The bound address (useful after binding port 0).
