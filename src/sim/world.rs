@@ -148,12 +148,15 @@ pub struct World {
     /// `mocap: {kind: replay}`: the capture whose frames replace the world's own, and the
     /// (capture time of its first frame, world time it is delivered at).
     /// (Boxed: the source holds several frame buffers.)
-    replay: Option<Box<(vicon::capture::ReplaySource, Option<(Instant, Instant)>)>>,
+    replay: Option<Box<Replay>>,
     replay_next: Option<MocapFrame>,
     replay_start: Instant,
     /// The world's own mocap is off for good (a replay replaced it).
     replaying: bool,
 }
+
+/// A replayed capture and (capture time of its first frame, world time it is delivered at).
+type Replay = (vicon::capture::ReplaySource, Option<(Instant, Instant)>);
 
 /// The emulated dongle for dongle `sel`: the profile its declared kind and firmware give (the
 /// unkind case when the firmware is not declared: `config::DongleInfo::emulated_model`). The
