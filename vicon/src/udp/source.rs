@@ -68,7 +68,12 @@ pub struct UdpObjectSource<C: Clock> {
     stats: RxStats,
     timeout: Option<Duration>,
     tap: Option<RawTap>,
+    /// When a datagram from an unexpected sender was last logged at WARN.
+    bad_sender_logged: Option<Instant>,
 }
+
+/// A datagram from an unexpected sender is logged (with its address) at most this often.
+const BAD_SENDER_LOG_EVERY: Duration = Duration::from_secs(5);
 
 impl<C: Clock> UdpObjectSource<C> {
     /// Bind the socket described by `cfg`; `clock` stamps receive times.
@@ -84,6 +89,7 @@ impl<C: Clock> UdpObjectSource<C> {
             stats: RxStats::default(),
             timeout: None,
             tap: None,
+            bad_sender_logged: None,
         })
     }
 
@@ -153,7 +159,14 @@ impl<C: Clock> MocapSource for UdpObjectSource<C> {
             self.stats.bytes += n as u64;
             if !self.cfg.accepts(from) {
                 self.stats.bad_sender += 1;
-                tracing::trace!(%from, "udp datagram from unexpected sender dropped");
+                let due = self.bad_sender_logged.map_or(true, |t| {
+                    rx_time.saturating_duration_since(t) >= BAD_SENDER_LOG_EVERY
+                });
+                if due {
+                    // mocap.md §5: log the source of rejected datagrams (rate-limited).
+                    tracing::warn!(%from, bad_sender = self.stats.bad_sender, "mocap datagram from a sender that is not the configured Vicon host: dropped");
+                    self.bad_sender_logged = Some(rx_time);
+                }
                 rejects += 1;
                 continue;
             }

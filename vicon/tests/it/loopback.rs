@@ -534,3 +534,71 @@ fn r13_49_bodies_in_multi_datagram_frames_reach_the_controller() {
     );
     assert_eq!(s.integrity.conflicts(), 0);
 }
+
+/// Issue 13: through the real socket, with only the IP allowlisted (any port of 127.0.0.1): once
+/// the stream is established, a second local sender with cf1 displaced by 1 m and frame numbers
+/// one ahead of the real ones never reaches the output (a second sender present from the very
+/// start keeps either from being believed: `integrity::tests::two_streams_from_the_start…`); datagrams from the stream's own address whose numbers jump by 900
+/// are dropped as conflicts and the real stream goes on; a restart is taken only after the old
+/// stream stopped for 100 ms.
+#[test]
+fn r13_stream_integrity_over_loopback() {
+    let mut tx = UdpSender::bind(lo(), lo()).unwrap();
+    let cfg = UdpSourceConfig {
+        bind: lo(),
+        ..Default::default()
+    };
+    let mut rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
+    tx.set_dest(rx.local_addr().unwrap());
+    let mut attacker = UdpSender::bind(lo(), rx.local_addr().unwrap()).unwrap();
+    let mut gen = FakeVicon::new(Scripted::circles(3), NoiseModel::default(), 200.0, 1, 11);
+    let mut out = Vec::new();
+    let mut handed = 0;
+    for k in 0..300u32 {
+        gen.step(&mut out);
+        let f = out[0];
+        let mut fake = f.bodies;
+        fake.as_mut_slice()[0].pos_m[0] += 1.0;
+        if k >= 10 {
+            attacker.send(f.frame_no + 1, &fake).unwrap();
+        }
+        tx.send(f.frame_no, &f.bodies).unwrap();
+        if k % 30 == 7 {
+            // From the stream's own address, numbered 900 ahead.
+            tx.send(f.frame_no + 900, &fake).unwrap();
+        }
+        // Probation: the first 4 frames are not handed on.
+        let wait = if k < 5 {
+            Duration::from_millis(30)
+        } else {
+            WAIT
+        };
+        if let Some(got) = rx.recv_timeout(wait).unwrap() {
+            assert_eq!(got.frame_no, f.frame_no);
+            assert!(poses_match(&got.bodies, gen.truth()), "frame {k}");
+            handed += 1;
+        }
+    }
+    let i = rx.stats().integrity;
+    println!("handed {handed}/300; integrity {i:?}");
+    assert_eq!(handed, 296);
+    assert_eq!(i.second_sender, 290);
+    assert_eq!(i.frame_jumps, 10);
+    assert_eq!(i.restarts, 0);
+    // The real stream stops; the attacker's stream (its own numbering) is believed only after
+    // 100 ms of silence and its own probation.
+    std::thread::sleep(std::time::Duration::from_millis(120));
+    let mut taken = 0;
+    for k in 0..8u32 {
+        attacker.send(50_000 + k, &out[0].bodies).unwrap();
+        if rx
+            .recv_timeout(Duration::from_millis(30))
+            .unwrap()
+            .is_some()
+        {
+            taken += 1;
+        }
+    }
+    assert_eq!(rx.stats().integrity.restarts, 1);
+    assert_eq!(taken, 4);
+}
