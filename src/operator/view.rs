@@ -23,6 +23,11 @@ pub fn render(s: &StatusView) -> Vec<String> {
         s.mocap_rate_hz,
         s.records_dropped
     ));
+    if let Some((rate, expected)) = s.mocap_rate_alert {
+        out.push(format!(
+            "MOCAP RATE {rate:.0} Hz, expected {expected:.0} Hz (check the Tracker's output rate, the network, or whether the stream stopped)"
+        ));
+    }
     out.push(format!("mission: {}", s.script));
     let (q, r) = (&s.mocap, &s.mocap_rx);
     out.push(format!(

@@ -40,6 +40,9 @@ pub struct StatusView {
     pub loop_stats: LoopSummary,
     /// Mocap frames per second over the last status interval.
     pub mocap_rate_hz: f64,
+    /// Set while the mocap rate (over the last second) is more than 10 % off the expected one
+    /// (mocap.md §5): (measured, expected) Hz.
+    pub mocap_rate_alert: Option<(f64, f64)>,
     /// Tick records dropped because the recorder was behind.
     pub records_dropped: u64,
     /// Tick records not written because the run folder failed in flight (disk full).
@@ -71,6 +74,9 @@ pub struct StatusBuilder {
     t0: Instant,
     last_t: Instant,
     last_frames: u64,
+    /// Start of the current one-second rate window and the frames seen at its start.
+    rate_window: (Instant, u64),
+    rate_alert_logged: Option<Instant>,
 }
 
 impl StatusBuilder {
@@ -102,6 +108,8 @@ impl StatusBuilder {
             t0,
             last_t: t0,
             last_frames: 0,
+            rate_window: (t0, 0),
+            rate_alert_logged: None,
         }
     }
 
@@ -130,6 +138,38 @@ impl StatusBuilder {
         self.view.records_unwritten = n;
     }
 
+    /// Over each second: alert while the mocap rate is more than 10 % off the expected one
+    /// (once the stream has started), logged at WARN at most every 10 s.
+    fn check_rate(&mut self, core: &ControlCore, now: Instant, frames: u64) {
+        let (t0, f0) = self.rate_window;
+        let dt = now.saturating_duration_since(t0).as_secs_f64();
+        if dt < 1.0 {
+            return;
+        }
+        self.rate_window = (now, frames);
+        let period = core.ground().quality().config().frame_period.as_secs_f64();
+        if frames == 0 || period <= 0.0 {
+            return;
+        }
+        let expected = 1.0 / period;
+        let rate = frames.saturating_sub(f0) as f64 / dt;
+        self.view.mocap_rate_alert =
+            ((rate - expected).abs() > 0.1 * expected).then_some((rate, expected));
+        if self.view.mocap_rate_alert.is_some() {
+            let due = self.rate_alert_logged.map_or(true, |t| {
+                now.saturating_duration_since(t).as_secs_f64() >= 10.0
+            });
+            if due {
+                tracing::warn!(
+                    rate_hz = rate,
+                    expected_hz = expected,
+                    "mocap rate off by more than 10 %"
+                );
+                self.rate_alert_logged = Some(now);
+            }
+        }
+    }
+
     /// Update from `core` at `now` and return the view.
     pub fn update(
         &mut self,
@@ -146,6 +186,7 @@ impl StatusBuilder {
         }
         self.last_frames = frames;
         self.last_t = now;
+        self.check_rate(core, now, frames);
         let st = core.ground().state();
         let inputs = core.last_tick_inputs();
         self.view.t_s = (now - self.t0).as_secs_f64();

@@ -273,6 +273,11 @@ impl PoseQuality {
         q
     }
 
+    /// The settings.
+    pub fn config(&self) -> &QualityConfig {
+        &self.cfg
+    }
+
     /// Counters so far.
     pub fn stats(&self) -> QualityStats {
         self.stats
