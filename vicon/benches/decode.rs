@@ -1,5 +1,7 @@
-//! Decode cost per datagram/packet with 13 bodies: Tracker UDP (parse + convert to a MocapFrame)
-//! and DataStream (session state on one frame packet). Run: `cargo bench -p flockd-vicon --bench decode`.
+//! Decode cost per datagram/packet with 13 bodies: Tracker UDP (parse + convert to a MocapFrame;
+//! and the live receiver's whole pipeline after the socket: lenient decode, stream guard, frame
+//! assembly — also for 49 bodies in four datagrams per frame) and DataStream (session state on
+//! one frame packet). Run: `cargo bench -p flockd-vicon --bench decode`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -11,9 +13,11 @@ use std::hint::black_box;
 use std::time::Instant;
 use vicon::ds::state::DsState;
 use vicon::ds::wire::Writer;
-use vicon::fake::udp::encode;
+use vicon::fake::udp::{encode, encode_part};
 use vicon::fake::{FakeVicon, NoiseModel, Scripted};
+use vicon::integrity::GuardConfig;
 use vicon::rot::matrix_from_quat;
+use vicon::udp::ingest::UdpIngest;
 use vicon::udp::wire::ObjectStream;
 use vicon::{MocapFrame, RxStats};
 
@@ -47,6 +51,70 @@ fn main() {
         black_box(&frame);
     }
     let udp_ns = t0.elapsed().as_nanos() as f64 / f64::from(N);
+
+    // The live pipeline (UdpIngest), 13 bodies in one datagram and 49 in four, per frame.
+    let ingest_ns = |n_bodies: usize| -> (f64, usize) {
+        let mut gen = FakeVicon::new(
+            Scripted::circles(n_bodies),
+            NoiseModel::default(),
+            200.0,
+            1,
+            1,
+        );
+        let mut out = Vec::new();
+        gen.step(&mut out);
+        let bodies = out[0].bodies;
+        let names: Vec<vicon::BodyName> = bodies.as_slice().iter().map(|b| b.name).collect();
+        let mut ing = UdpIngest::new(GuardConfig::default(), &names);
+        let mut stats = RxStats::default();
+        let from: std::net::SocketAddr = "127.0.0.1:50000".parse().unwrap();
+        let frames = N / 4;
+        let mut parts = 0;
+        let mut dgrams: Vec<Vec<u8>> = Vec::new();
+        let t0 = Instant::now();
+        for k in 0..frames {
+            // Encoding is not timed separately: it is cheap and done by the sender; subtract
+            // it by encoding once per frame number into a reused set of buffers.
+            dgrams.clear();
+            let mut at = 0;
+            loop {
+                let mut buf = vec![0u8; 1024];
+                let (n, next) = encode_part(k, &bodies, at, false, &mut buf).unwrap();
+                buf.truncate(n);
+                dgrams.push(buf);
+                if next >= bodies.len() {
+                    break;
+                }
+                at = next;
+            }
+            parts = dgrams.len();
+            let t = flocktime::Instant::from_micros(5000 * u64::from(k));
+            for d in &dgrams {
+                ing.push(from, t, black_box(d), &mut stats);
+            }
+            black_box(ing.pop(None, &mut stats));
+        }
+        let total = t0.elapsed().as_nanos() as f64 / f64::from(frames);
+        // The encoding part alone, to subtract.
+        let t0 = Instant::now();
+        for k in 0..frames {
+            let mut at = 0;
+            loop {
+                let mut buf = vec![0u8; 1024];
+                let (n, next) = encode_part(k, &bodies, at, false, &mut buf).unwrap();
+                black_box(&buf[..n]);
+                if next >= bodies.len() {
+                    break;
+                }
+                at = next;
+            }
+        }
+        let enc = t0.elapsed().as_nanos() as f64 / f64::from(frames);
+        assert!(stats.frames >= u64::from(frames) - 5, "{stats:?}");
+        (total - enc, parts)
+    };
+    let (ing13, p13) = ingest_ns(13);
+    let (ing49, p49) = ingest_ns(49);
 
     // DataStream: statics once, then time a dynamic-only frame packet (the steady state).
     let mut v = Vec::new();
@@ -90,6 +158,8 @@ fn main() {
     println!("| decode (13 bodies) | bytes | ns per datagram/packet |");
     println!("|---|---|---|");
     println!("| Tracker UDP parse + to_frame | {n} | {udp_ns:.0} |");
+    println!("| Tracker UDP live pipeline (decode, guard, assembly), 13 bodies, {p13} datagram per frame | - | {ing13:.0} per frame |");
+    println!("| Tracker UDP live pipeline, 49 bodies, {p49} datagrams per frame | - | {ing49:.0} per frame |");
     println!(
         "| DataStream frame packet (state) | {} | {ds_ns:.0} |",
         dynamic.len()

@@ -253,7 +253,7 @@ impl MocapSource for ReplaySource {
                 self.ended = true;
                 if let Some(f) = self
                     .udp
-                    .pop(Instant::from_micros(u64::MAX / 2), &mut self.stats)
+                    .pop(Some(Instant::from_micros(u64::MAX / 2)), &mut self.stats)
                 {
                     self.frame = *f;
                     return Ok(Some(&self.frame));
@@ -263,7 +263,7 @@ impl MocapSource for ReplaySource {
             if self.protocol == Protocol::UdpObjectStream {
                 // A frame whose assembly ends before this record arrived (as live: complete,
                 // pushed out, or timed out by the record's receive time).
-                if let Some(f) = self.udp.pop(t, &mut self.stats) {
+                if let Some(f) = self.udp.pop(Some(t), &mut self.stats) {
                     self.frame = *f;
                     return Ok(Some(&self.frame));
                 }
@@ -274,7 +274,7 @@ impl MocapSource for ReplaySource {
             let ok = match self.protocol {
                 Protocol::UdpObjectStream => {
                     self.udp.push(REPLAY_SENDER, t, payload, &mut self.stats);
-                    match self.udp.pop(t, &mut self.stats) {
+                    match self.udp.pop(Some(t), &mut self.stats) {
                         Some(f) => {
                             self.frame = *f;
                             return Ok(Some(&self.frame));

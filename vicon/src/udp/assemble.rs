@@ -2,7 +2,7 @@
 //! at most 13 objects (1024 bytes, mocap.md §1.3), all under one frame number. The assembler
 //! merges the parts of a frame number and hands the frame on as soon as every expected body
 //! is in it (the configured ones, or, with none configured, those of the previous frame);
-//! otherwise when the next frame number starts or [`FLUSH_AFTER`] after its first
+//! otherwise when the next frame number starts or a timeout after its first
 //! part (then incomplete: the missing bodies age towards stale like a lost frame). Two
 //! different poses of one body under one frame number are a conflict: that body is marked in
 //! [`MocapFrame::conflicted`] and must not be used. The same pose twice is a duplicate part.
@@ -14,8 +14,16 @@
 use crate::body::{Body, BodyName, MocapFrame, MAX_BODIES};
 use flocktime::{Duration, Instant};
 
-/// An incomplete frame is handed on this long after its first part.
-pub const FLUSH_AFTER: Duration = Duration::from_millis(2);
+/// Without configured bodies, an incomplete frame is handed on once no datagram came for this
+/// long after its first part (Tracker sends a frame's parts back to back; under a 200 Hz
+/// period).
+pub const FLUSH_AFTER: Duration = Duration::from_millis(4);
+
+/// With the expected bodies configured, a frame missing some is normally pushed out by the next
+/// frame number; this timeout only hands on the last frame before the stream pauses. Long, so a
+/// sender descheduled between two parts (the parts then arrive late but in order) still
+/// completes its frame instead of splitting it.
+pub const FLUSH_AFTER_EXPECTED: Duration = Duration::from_millis(20);
 
 pub use crate::integrity::AssemblyStats;
 
@@ -71,6 +79,14 @@ impl FrameAssembler {
     /// The counters so far.
     pub fn stats(&self) -> AssemblyStats {
         self.stats
+    }
+
+    fn flush_after(&self) -> Duration {
+        if self.learn {
+            FLUSH_AFTER
+        } else {
+            FLUSH_AFTER_EXPECTED
+        }
     }
 
     fn all_seen(&self) -> bool {
@@ -151,12 +167,16 @@ impl FrameAssembler {
 
     /// When the open frame will be handed on incomplete, if one is waiting.
     pub fn deadline(&self) -> Option<Instant> {
-        (self.open && !self.handed && self.pushed_out.is_none()).then(|| self.started + FLUSH_AFTER)
+        (self.open && !self.handed && self.pushed_out.is_none())
+            .then(|| self.started + self.flush_after())
     }
 
     /// The next frame to hand on at `now`, if any: a frame pushed out by a newer one, the
-    /// current one once complete, or the current one after [`FLUSH_AFTER`].
-    pub fn pop(&mut self, now: Instant) -> Option<&MocapFrame> {
+    /// current one once complete, or the current one after [`FLUSH_AFTER`]. Call with the
+    /// time of a receive that found nothing pending (a live receiver that was descheduled must
+    /// read the parts already waiting before it times a frame out); `None`: no timeout flush.
+    pub fn pop(&mut self, now: impl Into<Option<Instant>>) -> Option<&MocapFrame> {
+        let now: Option<Instant> = now.into();
         if let Some(f) = self.pushed_out.take() {
             self.out = f;
             return Some(&self.out);
@@ -165,7 +185,8 @@ impl FrameAssembler {
             return None;
         }
         let complete = self.all_seen();
-        let timed_out = now.saturating_duration_since(self.started) >= FLUSH_AFTER;
+        let timed_out =
+            now.is_some_and(|t| t.saturating_duration_since(self.started) >= self.flush_after());
         if complete || timed_out {
             if complete {
                 self.stats.complete += 1;
@@ -245,8 +266,9 @@ mod tests {
     fn a_lost_part_is_handed_on_incomplete() {
         let mut a = FrameAssembler::new(&names(20));
         a.start(&part(1, 0, &bodies(0..13)));
-        assert_eq!(a.deadline(), Some(Instant::ZERO + FLUSH_AFTER));
-        let f = a.pop(Instant::ZERO + FLUSH_AFTER).unwrap();
+        assert_eq!(a.deadline(), Some(Instant::ZERO + FLUSH_AFTER_EXPECTED));
+        assert!(a.pop(Instant::ZERO + FLUSH_AFTER).is_none());
+        let f = a.pop(Instant::ZERO + FLUSH_AFTER_EXPECTED).unwrap();
         assert_eq!(f.bodies.len(), 13);
         // The next frame pushes out an incomplete one at once.
         a.start(&part(2, 5000, &bodies(0..13)));

@@ -87,8 +87,10 @@ impl UdpIngest {
         self.asm.deadline()
     }
 
-    /// The next frame to hand on at `now`, carrying the stream's integrity counters.
-    pub fn pop(&mut self, now: Instant, stats: &mut RxStats) -> Option<&MocapFrame> {
+    /// The next frame to hand on, carrying the stream's integrity counters: a complete one, or
+    /// with `now` (the time a receive found nothing pending) also one whose parts stopped
+    /// coming (see [`FrameAssembler::pop`]).
+    pub fn pop(&mut self, now: Option<Instant>, stats: &mut RxStats) -> Option<&MocapFrame> {
         let f = self.asm.pop(now)?;
         self.frame = *f;
         stats.frames += 1;

@@ -128,11 +128,20 @@ impl<C: Clock> MocapSource for UdpObjectSource<C> {
         let mut rejects = 0;
         loop {
             let now = self.clock.now();
-            if let Some(f) = self.ingest.pop(now, &mut self.stats) {
+            if let Some(f) = self.ingest.pop(None, &mut self.stats) {
                 self.frame = *f;
                 return Ok(Some(&self.frame));
             }
-            if rejects >= MAX_REJECTS_PER_CALL || now >= give_up {
+            if rejects >= MAX_REJECTS_PER_CALL {
+                return Ok(None);
+            }
+            if now >= give_up {
+                // Datagrams kept coming without completing a frame: give the caller its turn
+                // (it checks its stop flag), handing on what is due.
+                if let Some(f) = self.ingest.pop(Some(now), &mut self.stats) {
+                    self.frame = *f;
+                    return Ok(Some(&self.frame));
+                }
                 return Ok(None);
             }
             let until = self.ingest.deadline().map_or(give_up, |d| d.min(give_up));
@@ -142,13 +151,21 @@ impl<C: Clock> MocapSource for UdpObjectSource<C> {
                 Err(e)
                     if matches!(
                         e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
                     ) =>
                 {
-                    continue
+                    // Nothing pending: now an open frame whose parts stopped may go on.
+                    let now = self.clock.now();
+                    if let Some(f) = self.ingest.pop(Some(now), &mut self.stats) {
+                        self.frame = *f;
+                        return Ok(Some(&self.frame));
+                    }
+                    if now >= give_up {
+                        return Ok(None);
+                    }
+                    continue;
                 }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                 Err(e) => {
                     self.stats.io_errors += 1;
                     return Err(e.into());

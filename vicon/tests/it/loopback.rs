@@ -447,12 +447,72 @@ fn r13_bound_to_any_address_it_believes_the_named_host_only() {
     }
 }
 
-/// Issue 13: 49 bodies at 200 Hz, each frame split over four datagrams (13 + 13 + 13 + 10
-/// objects) under one frame number, sent in real time over loopback by the fake Vicon; the
-/// receiver (expecting the 49) and the quality stage see ≥ 99.9 % of the frames complete, every
-/// body fresh.
+/// 49 bodies, each frame split over four datagrams (13 + 13 + 13 + 10 objects) under one frame
+/// number, through the real socket in lock-step (deterministic): every frame reaches the quality
+/// stage complete, all 49 fresh.
 #[test]
-fn r13_49_bodies_in_multi_datagram_frames_reach_the_controller() {
+fn r13_49_bodies_in_multi_datagram_frames_lock_step() {
+    let names: Vec<vicon::BodyName> = (1..=49)
+        .map(|i| vicon::BodyName::from_str(&format!("cf{i}")).unwrap())
+        .collect();
+    let mut tx = UdpSender::bind(lo(), lo()).unwrap();
+    let cfg = UdpSourceConfig {
+        bind: lo(),
+        sender_port: Some(tx.local_addr().unwrap().port()),
+        ..Default::default()
+    };
+    let mut rx = UdpObjectSource::bind(cfg, SystemClock::new()).unwrap();
+    rx.set_expected_bodies(&names);
+    tx.set_dest(rx.local_addr().unwrap());
+    let mut bodies = Bodies::new();
+    for (i, n) in names.iter().enumerate() {
+        let b = vicon::Body {
+            name: *n,
+            pos_m: [(i % 7) as f64 * 0.5, (i / 7) as f64 * 0.5, 1.0],
+            quat: vicon::Quat::IDENTITY,
+            occluded: false,
+        };
+        bodies.push(b).unwrap();
+    }
+    let mut q = PoseQuality::with_bodies(QualityConfig::default(), &names);
+    let mut fresh = 0;
+    for k in 0..FRAMES {
+        for b in bodies.as_mut_slice() {
+            b.pos_m[2] = 1.0 + 1e-4 * f64::from(k % 50);
+        }
+        tx.send(100 + k, &bodies).unwrap();
+        // Probation: the first 4 frames are not handed on.
+        let wait = if k < 5 {
+            Duration::from_millis(30)
+        } else {
+            WAIT
+        };
+        if let Some(f) = rx.recv_timeout(wait).unwrap() {
+            let f = *f;
+            assert_eq!((f.frame_no, f.bodies.len()), (100 + k, 49));
+            q.step(f.rx_time, &f);
+            fresh += u32::from(
+                q.estimates()
+                    .iter()
+                    .all(|e| e.status == vicon::quality::BodyStatus::Fresh),
+            );
+        }
+    }
+    let s = rx.stats();
+    assert_eq!(s.received, 4 * u64::from(FRAMES));
+    assert_eq!(
+        (s.assembly.complete, s.assembly.incomplete),
+        (u64::from(FRAMES) - 4, 0)
+    );
+    assert_eq!(fresh, FRAMES - 4);
+}
+
+/// Measurement (run with `--ignored --nocapture`; a timed test is not a CI test): 49 bodies at
+/// 200 Hz in real time, four datagrams per frame, sent by the fake Vicon over loopback; the
+/// receiver (expecting the 49) and the quality stage. BENCHMARKS.md has the figures.
+#[test]
+#[ignore = "real-time measurement; BENCHMARKS.md"]
+fn r13_49_bodies_in_multi_datagram_frames_at_200_hz() {
     use std::sync::atomic::AtomicBool;
     use vicon::fake::{run_fake_vicon, FakeProtocol, FakeViconArgs, Trajectory};
     let names: Vec<vicon::BodyName> = (1..=49)
