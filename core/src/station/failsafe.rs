@@ -604,4 +604,46 @@ mod tests {
             Some(Cause::Crashed)
         );
     }
+
+    #[test]
+    fn a_mocap_conflict_is_noted_at_its_onset_and_again_after_a_quiet_spell() {
+        let mut w = FailsafeWatch::new(3);
+        let mut c = ConflictWatch::default();
+        let ms = |t: u64| Instant::from_micros(t * 1000);
+        let mut i = vicon::integrity::Integrity::default();
+        let mut notes = Vec::new();
+        // A second sender from 1 s to 3 s (one datagram per 5 ms), again at 6 s; frame-number
+        // conflicts at 2 s.
+        for t in (0..8000).step_by(5) {
+            if (1000..3000).contains(&t) || (6000..6100).contains(&t) {
+                i.second_sender += 1;
+            }
+            if t == 2000 {
+                i.frame_jumps += 10;
+            }
+            c.see(ms(t), &i);
+            c.note_into(ms(t), &mut w);
+            for f in w.active() {
+                if !notes.contains(&(f.at, f.cause, f.value)) {
+                    notes.push((f.at, f.cause, f.value));
+                }
+            }
+        }
+        let got: Vec<_> = notes
+            .iter()
+            .map(|(at, c, v)| (at.as_micros() / 1000, c.name(), *v))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (1000, "mocap_second_sender", 1.0),
+                (2000, "mocap_frame_numbers", 10.0),
+                (6000, "mocap_second_sender", 401.0),
+            ]
+        );
+        assert!(w
+            .active()
+            .iter()
+            .all(|f| f.response == Response::FlightGoesOn));
+    }
 }
