@@ -55,6 +55,9 @@ pub enum Cause {
     /// Two different poses of one body under one frame number: the body was withheld from the
     /// controller for that frame (value: how many so far).
     MocapBodyConflict,
+    /// A UAV's measured pose jumped faster than `mocap.max_speed_mps` allows (or left the flight
+    /// volume): the sample was rejected (value: rejected samples of it so far).
+    MocapBodyJump,
 }
 
 impl Cause {
@@ -75,6 +78,7 @@ impl Cause {
             Cause::MocapSecondSender => "mocap_second_sender",
             Cause::MocapFrameNumbers => "mocap_frame_numbers",
             Cause::MocapBodyConflict => "mocap_body_conflict",
+            Cause::MocapBodyJump => "mocap_body_jump",
         }
     }
 }
@@ -142,7 +146,7 @@ impl Failsafe {
             Cause::LoopOverrun => "deadlines",
             Cause::Locked | Cause::Crashed | Cause::Tumbled => "state_bits",
             Cause::MocapSecondSender | Cause::MocapFrameNumbers => "datagrams",
-            Cause::MocapBodyConflict => "samples",
+            Cause::MocapBodyConflict | Cause::MocapBodyJump => "samples",
         }
     }
 
@@ -195,6 +199,11 @@ impl Failsafe {
             Cause::MocapBodyConflict => format!(
                 "{:.0} body samples conflicting with another sample of the same frame withheld \
                  from the controller",
+                self.value
+            ),
+            Cause::MocapBodyJump => format!(
+                "{:.0} of its mocap samples rejected: they jump faster than mocap.max_speed_mps \
+                 allows or leave the flight volume (its last good pose is held)",
                 self.value
             ),
             Cause::Locked | Cause::Crashed | Cause::Tumbled => format!(
@@ -290,6 +299,63 @@ impl ConflictWatch {
         for (p, c) in self.pending.iter_mut().zip(causes) {
             if let Some(n) = p.take() {
                 watch.fire(now, c, None, n as f64, None, Response::FlightGoesOn);
+            }
+        }
+    }
+}
+
+/// Notes, per UAV, mocap samples rejected by the outlier gate (speed or volume): at the onset
+/// and again after [`CONFLICT_RENOTE`] without one. No allocation after construction.
+#[derive(Debug, Clone, Default)]
+pub struct JumpWatch {
+    seen: Vec<u64>,
+    last_at: Vec<Option<Instant>>,
+    pending: Vec<Option<u64>>,
+}
+
+impl JumpWatch {
+    /// For `n` UAVs (tracks `0..n` of the quality stage).
+    pub fn new(n: usize) -> Self {
+        JumpWatch {
+            seen: vec![0; n],
+            last_at: vec![None; n],
+            pending: vec![None; n],
+        }
+    }
+
+    /// Look at the quality stage's estimates after a frame received at `at`.
+    pub fn see(&mut self, at: Instant, est: &[vicon::quality::BodyEstimate]) {
+        for (((e, seen), last), p) in est
+            .iter()
+            .zip(self.seen.iter_mut())
+            .zip(self.last_at.iter_mut())
+            .zip(self.pending.iter_mut())
+        {
+            let n = e.counters.outlier_speed + e.counters.outlier_volume;
+            if n > *seen {
+                let quiet =
+                    last.map_or(true, |t| at.saturating_duration_since(t) >= CONFLICT_RENOTE);
+                if quiet || p.is_some() {
+                    *p = Some(n);
+                }
+                *last = Some(at);
+            }
+            *seen = n;
+        }
+    }
+
+    /// Fire the pending notes into `watch` at tick time `now`.
+    pub fn note_into(&mut self, now: Instant, watch: &mut FailsafeWatch) {
+        for (uav, p) in self.pending.iter_mut().enumerate() {
+            if let Some(n) = p.take() {
+                watch.fire(
+                    now,
+                    Cause::MocapBodyJump,
+                    Some(uav),
+                    n as f64,
+                    None,
+                    Response::FlightGoesOn,
+                );
             }
         }
     }
@@ -645,5 +711,26 @@ mod tests {
             .active()
             .iter()
             .all(|f| f.response == Response::FlightGoesOn));
+    }
+
+    #[test]
+    fn a_uav_whose_samples_jump_is_noted_by_name() {
+        let mut w = FailsafeWatch::new(2);
+        let mut j = JumpWatch::new(2);
+        let mut est = [vicon::quality::BodyEstimate::default(); 3];
+        let ms = |t: u64| Instant::from_micros(t * 1000);
+        for t in (0..3000).step_by(5) {
+            if t == 500 || t == 600 {
+                est[1].counters.outlier_speed += 1;
+            }
+            // A third body (not a UAV) is ignored.
+            est[2].counters.outlier_volume += 1;
+            j.see(ms(t), &est);
+            j.note_into(ms(t), &mut w);
+        }
+        let names = ["cf1".to_string(), "cf2".into()];
+        let got: Vec<String> = w.active().iter().map(|f| f.message(&names)).collect();
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert!(got[0].starts_with("mocap_body_jump cf2: 1 of its mocap samples rejected"));
     }
 }

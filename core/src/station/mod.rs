@@ -161,6 +161,8 @@ pub struct ControlCore {
     frames_seen: u64,
     /// The mocap stream's conflict counters last seen, and conflicts to note at the next tick.
     conflicts: failsafe::ConflictWatch,
+    /// Per UAV, samples the outlier gate rejected, to note.
+    jumps: failsafe::JumpWatch,
     /// Until when the end-of-flight handover runs.
     handover_until: Option<Instant>,
     /// The mission asked to exit during a handover.
@@ -207,6 +209,7 @@ impl ControlCore {
             record: StationInputs::with_uavs(n),
             frames_seen: 0,
             conflicts: failsafe::ConflictWatch::default(),
+            jumps: failsafe::JumpWatch::new(n),
             handover_until: None,
             exit_deferred: false,
             arm_until: None,
@@ -224,6 +227,9 @@ impl ControlCore {
     pub fn on_mocap_frame(&mut self, frame: &vicon::MocapFrame) {
         self.ground.on_mocap_frame(frame.rx_time, frame);
         self.conflicts.see(frame.rx_time, &frame.integrity);
+        // Tracks 0..N are the UAVs' bodies (`PoseQuality::with_bodies`); the watch zips to N.
+        self.jumps
+            .see(frame.rx_time, self.ground.quality().estimates());
         self.record.push_frame(frame);
         self.frames_seen += 1;
     }
@@ -373,6 +379,7 @@ impl ControlCore {
             policy: self.cfg.link_lost_action,
         });
         self.conflicts.note_into(now, &mut self.watch);
+        self.jumps.note_into(now, &mut self.watch);
         for h in handovers.iter().flatten() {
             self.watch.handed_over(now, h);
             tracing::warn!(
