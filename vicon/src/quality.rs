@@ -219,9 +219,10 @@ pub struct PoseQuality {
     last_frame_no: Option<u32>,
     seq: u64,
     period: Duration,
-    tracks: [Track; MAX_BODIES],
+    /// Boxed (with `out`: ~30 KB): kept off the stack of whoever builds and moves the stage.
+    tracks: Box<[Track; MAX_BODIES]>,
     n: usize,
-    out: [BodyEstimate; MAX_BODIES],
+    out: Box<[BodyEstimate; MAX_BODIES]>,
     stats: QualityStats,
 }
 
@@ -245,9 +246,9 @@ impl PoseQuality {
             last_frame_no: None,
             seq: 0,
             period: cfg.frame_period,
-            tracks: [Track::default(); MAX_BODIES],
+            tracks: Box::new([Track::default(); MAX_BODIES]),
             n: 0,
-            out: [BodyEstimate::default(); MAX_BODIES],
+            out: Box::new([BodyEstimate::default(); MAX_BODIES]),
             stats: QualityStats::default(),
         }
     }
