@@ -18,8 +18,10 @@ fn init_tracing() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     // A second init (never in this binary) would fail; ignoring that is harmless.
+    // Colour only on a terminal (a piped or redirected log gets plain text).
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .try_init();
 }
@@ -37,6 +39,23 @@ fn init_tracing_file(path: &std::path::Path) {
         }
         Err(_) => init_tracing(),
     }
+}
+
+/// The error and its causes, each printed once: a cause whose text the message already holds
+/// (an outer error that formats its source into itself) is skipped.
+fn chain_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if c.is_empty() || text.contains(&c) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&c);
+    }
+    text
 }
 
 /// Run `command`, writing its report to stdout (`run`'s to stderr: its view owns the terminal).
@@ -178,7 +197,7 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", chain_text(&e));
             ExitCode::FAILURE
         }
     }

@@ -572,7 +572,8 @@ pub fn preflight_reasons(
         }
         if supervisor_blocks(h.supervisor) {
             out.push(format!(
-                "{name}: its supervisor reports it locked, crashed or unable to fly (reboot it)"
+                "{name}: its supervisor reports it locked, crashed or unable to fly; it stays so \
+                 until rebooted (power-cycle it, then take off again)"
             ));
         }
         if l.link_ok && h.proto.is_none() {

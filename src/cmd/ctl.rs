@@ -19,7 +19,7 @@ pub struct CtlArgs {
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The daemon could not be reached or refused the command.
-    #[error("flockd ctl {command} ({})", .socket.display())]
+    #[error("flockd ctl {command}")]
     Ctl {
         /// The command word.
         command: String,
@@ -32,10 +32,25 @@ pub enum Error {
     /// The reply could not be written.
     #[error("cannot write the reply")]
     Output(#[from] std::io::Error),
+    /// Not a command word (checked before the socket is touched).
+    #[error("flockd ctl: unknown command `{0}`; commands: {WORDS}")]
+    Unknown(String),
+}
+
+/// The command words `flockd ctl` takes.
+pub const WORDS: &str =
+    "takeoff, land, emergency-land, kill, waypoint, consensus, quit, reset, ack, status";
+
+/// True when `w` is a command the daemon takes (the key words, and `status`).
+pub fn is_command(w: &str) -> bool {
+    w.trim() == "status" || crate::operator::keys::parse_word(w).is_some()
 }
 
 /// Send `args.command` to the daemon on `args.socket`; write its reply to `out`.
 pub fn run(args: &CtlArgs, out: &mut dyn Write) -> Result<(), Error> {
+    if !is_command(&args.command) {
+        return Err(Error::Unknown(args.command.clone()));
+    }
     let reply =
         crate::operator::socket::ctl(&args.socket, &args.command).map_err(|source| Error::Ctl {
             command: args.command.clone(),

@@ -18,15 +18,42 @@ pub mod scan;
 pub mod sim;
 pub mod world;
 
-/// A config file that does not load (shared by the commands that take `CONFIG`).
-#[derive(Debug, thiserror::Error)]
-#[error("config {} is invalid", .path.display())]
+/// A config file that does not load (shared by the commands that take `CONFIG`). A file that
+/// cannot be read says so (not "invalid") with the OS reason and what to check; an invalid one
+/// names the key and the problem through its source.
+#[derive(Debug)]
 pub struct InvalidConfig {
     /// The file.
     pub path: PathBuf,
     /// Why.
-    #[source]
     pub source: ConfigError,
+}
+
+impl std::fmt::Display for InvalidConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.source {
+            ConfigError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+                write!(
+                    f,
+                    "config {} not found (check the path; the examples are in config/)",
+                    self.path.display()
+                )
+            }
+            ConfigError::Io { source, .. } => {
+                write!(f, "config {} cannot be read: {source}", self.path.display())
+            }
+            _ => write!(f, "config {} is invalid", self.path.display()),
+        }
+    }
+}
+
+impl std::error::Error for InvalidConfig {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.source {
+            ConfigError::Io { .. } => None,
+            other => Some(other),
+        }
+    }
 }
 
 /// Load the config at `path`.

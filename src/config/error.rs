@@ -37,7 +37,16 @@ pub enum ConfigError {
 impl From<serde_yaml::Error> for ConfigError {
     /// The parser's message, cut (not kept as a source: a chain would repeat it in full).
     fn from(e: serde_yaml::Error) -> Self {
-        ConfigError::Yaml(super::limits::cut(&e.to_string()))
+        let msg = super::limits::cut(&e.to_string());
+        // Say what to do about the two commonest: a missing section and a misspelt key.
+        let hint = if msg.starts_with("missing field") {
+            " (every key and section is shown, with its default, in config/lab.yaml)"
+        } else if msg.contains("unknown field") {
+            " (misspelt? the keys accepted there are listed)"
+        } else {
+            ""
+        };
+        ConfigError::Yaml(format!("{msg}{hint}"))
     }
 }
 

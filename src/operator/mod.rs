@@ -29,6 +29,9 @@ pub enum OperatorError {
     /// The daemon could not be built or started.
     #[error(transparent)]
     Runtime(#[from] crate::runtime::RuntimeError),
+    /// Nothing listens on the control socket.
+    #[error("no flockd daemon is listening on {}: start `flockd run CONFIG` (or pass the daemon's --socket)", .0.display())]
+    NoDaemon(std::path::PathBuf),
     /// The control socket failed.
     #[error("control socket {}", path.display())]
     Socket {

@@ -536,8 +536,19 @@ fn connect_checked(path: &Path) -> Result<std::os::unix::net::UnixStream, Operat
 /// `flockd ctl`: send one command to the daemon at `path` and return its reply.
 pub fn ctl(path: &Path, word: &str) -> Result<String, OperatorError> {
     check_dir(path)?;
+    if std::fs::symlink_metadata(path).is_err() {
+        return Err(OperatorError::NoDaemon(path.to_path_buf()));
+    }
     check_socket_owner(path)?;
-    let mut s = connect_checked(path)?;
+    let mut s = match connect_checked(path) {
+        Err(OperatorError::Socket { source, .. })
+            if source.kind() == std::io::ErrorKind::ConnectionRefused =>
+        {
+            // A socket file left behind by a daemon that is gone.
+            return Err(OperatorError::NoDaemon(path.to_path_buf()));
+        }
+        r => r?,
+    };
     s.set_read_timeout(Some(std::time::Duration::from_secs(5)))
         .map_err(|e| sock_err(path, e))?;
     // A daemon that refuses this peer answers and closes before reading, so a failed write is

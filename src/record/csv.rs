@@ -194,7 +194,8 @@ impl EventsWriter {
         fields: serde_json::Value,
     ) -> Result<(), RecordError> {
         let mut obj = serde_json::Map::new();
-        obj.insert("t_s".into(), serde_json::json!(t_s));
+        // Microseconds are the clock's resolution: 3.006177, not 3.0061769999999997.
+        obj.insert("t_s".into(), serde_json::json!((t_s * 1e6).round() / 1e6));
         obj.insert("kind".into(), serde_json::json!(kind));
         if let serde_json::Value::Object(m) = fields {
             obj.extend(m);

@@ -220,8 +220,16 @@ impl RunRecorder {
             self.last_state = Some(rec.state);
         }
         for a in rec.actions.iter() {
-            self.events
-                .write(t_s, "action", json!({"action": format!("{a:?}")}))?;
+            let fields = match a {
+                flockd_core::mission::Action::PreflightFailed(why) => json!({
+                    "action": a.name(),
+                    "reason": why.name(),
+                    "uav": why.uav().and_then(|i| self.meta.names.get(i)),
+                    "message": why.describe(&self.meta.names),
+                }),
+                _ => json!({"action": a.name()}),
+            };
+            self.events.write(t_s, "action", fields)?;
         }
         let plot = t_s - self.last_plot_s >= self.plot_every_s - 1e-9;
         if plot {

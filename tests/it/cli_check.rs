@@ -118,7 +118,15 @@ fn check_reports_a_missing_file() {
     let out = flockd_check("config/does-not-exist.yaml");
     assert!(!out.status.success());
     let err = String::from_utf8(out.stderr).unwrap();
-    assert!(err.contains("cannot read"), "{err}");
+    // Not "invalid", and the OS reason once: what is wrong and what to check.
+    assert!(
+        err.contains("config/does-not-exist.yaml not found (check the path"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("invalid") && !err.contains("os error"),
+        "{err}"
+    );
 }
 
 /// Issue 13 ("config input limits"): a 400 KB file of nested brackets is refused at once, a 50 MB

@@ -155,6 +155,56 @@ pub enum PreflightFailure {
     FaultDuringPreflight,
 }
 
+impl PreflightFailure {
+    /// For the operator: which UAV (by name), why, and what to do.
+    pub fn describe(&self, names: &[String]) -> String {
+        let name = |i: &usize| {
+            names
+                .get(*i)
+                .map_or_else(|| format!("UAV {i}"), String::clone)
+        };
+        match self {
+            PreflightFailure::NotConnected(i) => format!(
+                "{}: not connected (is it on, and its radio address/channel the config's?)",
+                name(i)
+            ),
+            PreflightFailure::NotTracked(i) => format!(
+                "{}: not seen by the mocap (is its body named as in `mocap_name`, and inside the \
+                 flight volume?)",
+                name(i)
+            ),
+            PreflightFailure::BatteryLow(i) => {
+                format!(
+                    "{}: battery below its threshold (charge or swap it)",
+                    name(i)
+                )
+            }
+            PreflightFailure::Locked(i) => format!(
+                "{}: its supervisor reports it locked, crashed or unable to fly; it stays so until \
+                 rebooted (power-cycle it, then take off again)",
+                name(i)
+            ),
+            PreflightFailure::UnknownProtocol(i) => format!(
+                "{}: it never answered the CRTP version request at connect (check its link, or \
+                 reboot it)",
+                name(i)
+            ),
+            PreflightFailure::RadioBudget => {
+                "the radio budget does not fit (see `flockd check`)".to_owned()
+            }
+            PreflightFailure::Timeout => {
+                "preflight found no verdict in time (links or mocap not ready yet; try again)"
+                    .to_owned()
+            }
+            PreflightFailure::FaultDuringPreflight => {
+                "a link, mocap or battery fault came up during preflight (see the failsafe \
+                 notes)"
+                    .to_owned()
+            }
+        }
+    }
+}
+
 /// Inputs of the state machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Event {
@@ -180,6 +230,90 @@ pub enum Event {
     PreflightPassed,
     /// Preflight checks failed.
     PreflightFailed(PreflightFailure),
+}
+
+impl PreflightFailure {
+    /// Short name for records.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PreflightFailure::NotConnected(_) => "not_connected",
+            PreflightFailure::NotTracked(_) => "not_tracked",
+            PreflightFailure::BatteryLow(_) => "battery_low",
+            PreflightFailure::Locked(_) => "locked",
+            PreflightFailure::UnknownProtocol(_) => "unknown_protocol",
+            PreflightFailure::RadioBudget => "radio_budget",
+            PreflightFailure::Timeout => "timeout",
+            PreflightFailure::FaultDuringPreflight => "fault_during_preflight",
+        }
+    }
+
+    /// The UAV it concerns, if one.
+    pub fn uav(&self) -> Option<usize> {
+        match self {
+            PreflightFailure::NotConnected(i)
+            | PreflightFailure::NotTracked(i)
+            | PreflightFailure::BatteryLow(i)
+            | PreflightFailure::Locked(i)
+            | PreflightFailure::UnknownProtocol(i) => Some(*i),
+            _ => None,
+        }
+    }
+}
+
+impl OperatorCommand {
+    /// Short name for records (the control-socket word with `_`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            OperatorCommand::TakeOff => "takeoff",
+            OperatorCommand::Land => "land",
+            OperatorCommand::EmergencyLand => "emergency_land",
+            OperatorCommand::Kill => "kill",
+            OperatorCommand::SwitchTask(Task::Waypoint) => "waypoint",
+            OperatorCommand::SwitchTask(Task::Consensus) => "consensus",
+            OperatorCommand::Quit => "quit",
+            OperatorCommand::Reset => "reset",
+            OperatorCommand::Acknowledge => "ack",
+        }
+    }
+}
+
+impl Event {
+    /// Short name for records.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Event::Tick => "tick",
+            Event::Operator(c) => c.name(),
+            Event::LinkLost => "link_lost",
+            Event::LinkRestored => "link_restored",
+            Event::MocapStale => "mocap_stale",
+            Event::MocapFresh => "mocap_fresh",
+            Event::BatteryLow => "battery_low",
+            Event::LoopOverrun => "loop_overrun",
+            Event::Landed => "landed",
+            Event::PreflightPassed => "preflight_passed",
+            Event::PreflightFailed(_) => "preflight_failed",
+        }
+    }
+}
+
+impl Action {
+    /// Short name for records (`Ignored(e)` is `<e>_ignored`, e.g. `loop_overrun_ignored`).
+    pub fn name(&self) -> std::borrow::Cow<'static, str> {
+        use std::borrow::Cow;
+        Cow::Borrowed(match self {
+            Action::RunPreflight => "run_preflight",
+            Action::PreflightFailed(_) => "preflight_failed",
+            Action::StartTakeoff => "start_takeoff",
+            Action::HoldPosition => "hold_position",
+            Action::ResetTrust => "reset_trust",
+            Action::StartLanding => "start_landing",
+            Action::StartEmergencyLand => "start_emergency_land",
+            Action::EmergencyStop => "emergency_stop",
+            Action::MotorsOff => "motors_off",
+            Action::Exit => "exit",
+            Action::Ignored(e) => return Cow::Owned(format!("{}_ignored", e.name())),
+        })
+    }
 }
 
 /// What the runtime must do after a step.

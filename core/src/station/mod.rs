@@ -464,9 +464,9 @@ impl ControlCore {
                     self.refusal =
                         preflight_reasons(&last.mocap, &last.links, &self.health, &self.cfg.names);
                     if self.refusal.is_empty() {
-                        self.refusal.push(format!("{why:?}"));
+                        self.refusal.push(why.describe(&self.cfg.names));
                     }
-                    tracing::warn!(reasons = ?self.refusal, "take-off refused by preflight");
+                    tracing::warn!(reasons = %self.refusal.join("; "), "take-off refused by preflight");
                 }
                 Action::StartLanding | Action::StartEmergencyLand | Action::MotorsOff => {
                     tracing::info!(action = ?a, state = state.name(), "mission action");

@@ -52,7 +52,23 @@ pub enum NotFoundReason {
 impl std::fmt::Display for NotFoundReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            NotFoundReason::UsbUnavailable(k) => write!(f, "USB subsystem unavailable: {k:?}"),
+            NotFoundReason::UsbUnavailable(k) => {
+                let (what, todo) = match k {
+                    UsbErrorKind::Access => (
+                        "no permission to use USB",
+                        "install the udev rules (README \"USB permissions\") or run as a user in the plugdev group",
+                    ),
+                    UsbErrorKind::Busy => (
+                        "the USB device is claimed by another process",
+                        "close cfclient/cflib or another flockd",
+                    ),
+                    _ => (
+                        "USB is not available on this machine (no USB subsystem or no /dev/bus/usb)",
+                        "plug in a Crazyradio on a machine with USB, or fly the simulator: `flockd sim CONFIG`, or `flockd run CONFIG --emulated`",
+                    ),
+                };
+                write!(f, "{what}; {todo}")
+            }
             NotFoundReason::NoDevice => write!(f, "no 1915:7777 device on the bus"),
             NotFoundReason::NoSuchIndex { index, count } => {
                 write!(f, "index {index} asked, {count} dongle(s) present")
