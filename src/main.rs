@@ -170,6 +170,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 mocap_trigger,
                 record_dir,
                 no_record,
+                config_name: None,
             };
             cmd::run::run(
                 &cmd::run::RunArgs { config, options },

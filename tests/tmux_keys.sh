@@ -13,7 +13,7 @@ TMP=$(mktemp -d /tmp/flockd-tmux-XXXXXX)
 SOCK=$TMP/flockd.sock
 LOG=$TMP/flockd.log
 S=flockd-keys-$$
-cleanup() { tmux kill-session -t "$S" 2>/dev/null || true; }
+cleanup() { tmux kill-session -t "$S" 2>/dev/null || true; rm -rf "$TMP"; }
 trap cleanup EXIT
 tmux new-session -d -s "$S" -x 220 -y 50 \
   "$BIN run $CONFIG --emulated --no-script --socket $SOCK --record-dir $TMP/run --log $LOG; echo EXITED \$?; sleep 30"

@@ -43,7 +43,19 @@ pub fn run(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
             config: args.config.clone(),
             source: Box::new(source),
         })?;
-    writeln!(out, "flockd run ended: {:?}", report.reason)?;
+    writeln!(out, "flockd run ended: {}", report.reason)?;
+    match &report.run_dir {
+        Some(d) => writeln!(
+            out,
+            "run folder: {} (replay it: flockd replay {})",
+            d.display(),
+            d.display()
+        )?,
+        None => writeln!(
+            out,
+            "not recorded (--no-record or recording.enabled: false)"
+        )?,
+    }
     if let Some(l) = report.loop_stats {
         writeln!(out, "{}", super::loop_line(&l))?;
     }

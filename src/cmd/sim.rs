@@ -106,6 +106,7 @@ fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
                 .join(format!("{name}-realtime-seed{seed}"))
         })),
         no_record: false,
+        config_name: Some(name.clone()),
     };
     let text = std::fs::read_to_string(path).ok();
     let report = crate::sim::realtime::run(&config, text, seed, &opts).map_err(Error::Realtime)?;

@@ -35,8 +35,10 @@ pub struct OperatorOptions {
     pub emulated: bool,
     /// Wake the control loop on each mocap frame.
     pub mocap_trigger: bool,
-    /// Run folder override (default: the config's `recording.out_dir`/run-<unix time>).
+    /// Run folder override (default: the config's `recording.out_dir`/`<config>-<date>-<time>`).
     pub record_dir: Option<PathBuf>,
+    /// The config's name (its file stem), for the default run folder name.
+    pub config_name: Option<String>,
     /// Fly unrecorded (`--no-record`): the operator's explicit choice, warned about.
     pub no_record: bool,
 }
@@ -134,7 +136,30 @@ fn record_dir(c: &Config, opts: &OperatorOptions) -> Option<PathBuf> {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    Some(c.recording.out_dir.join(format!("run-{secs}")))
+    let name = opts.config_name.as_deref().unwrap_or("run");
+    Some(c.recording.out_dir.join(run_folder_name(name, secs)))
+}
+
+/// `<config>-<YYYYMMDD>-<HHMMSS>` (UTC) for a run started `unix_s` seconds after the epoch.
+pub fn run_folder_name(config: &str, unix_s: u64) -> String {
+    let days = i64::try_from(unix_s / 86_400).unwrap_or(0);
+    let s = unix_s % 86_400;
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{config}-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        s / 3600,
+        s % 3600 / 60,
+        s % 60
+    )
 }
 
 /// `flockd run <config>`.
@@ -144,7 +169,13 @@ pub fn run_live(config_path: &Path, opts: &OperatorOptions) -> Result<DaemonRepo
         source,
     })?;
     let text = std::fs::read_to_string(config_path).ok();
-    run_live_config(c, text, opts)
+    let mut opts = opts.clone();
+    if opts.config_name.is_none() {
+        opts.config_name = config_path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned());
+    }
+    run_live_config(c, text, &opts)
 }
 
 /// [`run_live`] for an already loaded config (`config_text` is copied into the run folder).
@@ -167,6 +198,7 @@ pub fn run_live_config(
             ScriptTrigger::WhenReady
         }
     };
+    let run_dir = record_dir(&c, opts);
     let dopts = DaemonOptions {
         script_trigger,
         trigger: if opts.mocap_trigger {
@@ -174,7 +206,7 @@ pub fn run_live_config(
         } else {
             Trigger::Deadline
         },
-        record_dir: record_dir(&c, opts),
+        record_dir: run_dir.clone(),
         config_text,
         // TOCs cached on disk by CRC, so reconnecting a swarm skips the item fetch.
         toc_cache_dir: crate::runtime::toc_cache::default_cache_dir(),
@@ -197,5 +229,24 @@ pub fn run_live_config(
         let mocap = mocap_source(&c, clock.clone())?;
         Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &dopts)?.spawn()?
     };
-    supervise(handle, opts)
+    let mut report = supervise(handle, opts)?;
+    report.run_dir = run_dir;
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn run_folders_are_named_by_config_and_utc_date() {
+        assert_eq!(
+            super::run_folder_name("lab", 1_797_360_391),
+            "lab-20261215-184631"
+        );
+        // A leap day.
+        assert_eq!(
+            super::run_folder_name("world", 951_782_400),
+            "world-20000229-000000"
+        );
+        assert_eq!(super::run_folder_name("x", 0), "x-19700101-000000");
+    }
 }

@@ -697,6 +697,8 @@ pub struct DaemonReport {
     pub loop_stats: Option<super::stats::LoopSummary>,
     /// Threads that panicked.
     pub panicked: Option<String>,
+    /// The run folder, if the flight was recorded.
+    pub run_dir: Option<std::path::PathBuf>,
 }
 
 impl DaemonHandle {
@@ -732,6 +734,7 @@ impl DaemonHandle {
             reason,
             loop_stats,
             panicked: self.life.panicked(),
+            run_dir: None,
         }
     }
 }

@@ -141,6 +141,16 @@ pub enum ExitReason {
     Stopped,
 }
 
+impl std::fmt::Display for ExitReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ExitReason::Quit => "quit after landing",
+            ExitReason::Panic => "a thread panicked",
+            ExitReason::Stopped => "stopped",
+        })
+    }
+}
+
 /// The safety commands (land, emergency land, quit) latched outside the bounded queue, so a full
 /// queue (a flood of other commands) can never drop them: the operator side sets a bit, the
 /// control thread takes them all at its next tick and hands them to the core after the queued

@@ -39,8 +39,31 @@ impl Served {
     }
 }
 
-fn sock_path(tag: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("flockd-test-{tag}-{}.sock", std::process::id()))
+/// A path in the temp dir removed when the test ends (the served sockets outlive their tests'
+/// threads otherwise).
+struct TempPath(PathBuf);
+
+impl std::ops::Deref for TempPath {
+    type Target = PathBuf;
+    fn deref(&self) -> &PathBuf {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for TempPath {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn sock_path(tag: &str) -> TempPath {
+    TempPath(std::env::temp_dir().join(format!("flockd-test-{tag}-{}.sock", std::process::id())))
 }
 
 /// Serve `path` on a background tokio runtime; returns the daemon side.
@@ -132,7 +155,8 @@ fn as_nobody(args: &[&str]) -> Option<std::process::Output> {
 fn another_user_is_refused() {
     // The flockd binary must be executable by `nobody`: copy it to a world-readable place.
     let exe = PathBuf::from(env!("CARGO_BIN_EXE_flockd"));
-    let copy = std::env::temp_dir().join(format!("flockd-test-bin-{}", std::process::id()));
+    let copy =
+        TempPath(std::env::temp_dir().join(format!("flockd-test-bin-{}", std::process::id())));
     std::fs::copy(&exe, &copy).unwrap();
     std::fs::set_permissions(&copy, std::fs::Permissions::from_mode(0o755)).unwrap();
     let copy_s = copy.to_str().unwrap().to_owned();
