@@ -54,6 +54,23 @@ pub enum Error {
     /// The summary could not be written.
     #[error("cannot write the summary")]
     Output(#[from] std::io::Error),
+    /// The run did not do what its script says (it never took off, or never reached
+    /// consensus).
+    #[error("the run did not do what its script says (run folder {})", .dir.display())]
+    Shortfall {
+        /// The run folder.
+        dir: PathBuf,
+        /// What was not done and why.
+        #[source]
+        source: crate::record::outcome::Shortfall,
+    },
+}
+
+fn scripted(config: &Config, dir: &Path) -> Result<(), Error> {
+    crate::record::outcome::check(config, dir).map_err(|source| Error::Shortfall {
+        dir: dir.to_path_buf(),
+        source,
+    })
 }
 
 /// Run the simulation `args` asks for and write its summary to `out`.
@@ -82,7 +99,7 @@ fn lockstep(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
     };
     let r = crate::sim::run::run(&config, &text, &name, &opts).map_err(Error::Sim)?;
     out.write_all(crate::sim::run::report(&name, &r).as_bytes())?;
-    Ok(())
+    scripted(&config, &r.dir)
 }
 
 fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
@@ -109,13 +126,20 @@ fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
         config_name: Some(name.clone()),
     };
     let text = std::fs::read_to_string(path).ok();
+    let dir = opts.record_dir.clone();
     let report = crate::sim::realtime::run(&config, text, seed, &opts).map_err(Error::Realtime)?;
-    writeln!(out, "flockd sim --realtime ended: {:?}", report.reason)?;
+    writeln!(out, "flockd sim --realtime ended: {}", report.reason)?;
     if let Some(l) = report.loop_stats {
         writeln!(out, "{}", super::loop_line(&l))?;
     }
-    match report.panicked {
-        Some(t) => Err(Error::Panicked(t)),
+    if let Some(d) = &dir {
+        writeln!(out, "run folder: {}", d.display())?;
+    }
+    if let Some(t) = report.panicked {
+        return Err(Error::Panicked(t));
+    }
+    match &dir {
+        Some(d) => scripted(&config, d),
         None => Ok(()),
     }
 }

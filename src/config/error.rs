@@ -252,6 +252,16 @@ pub enum Problem {
         /// Required minimum, m.
         min_m: f64,
     },
+    /// Two robots that start (on the ground) too close together.
+    #[error("starts {distance_m:.3} m from {other}'s start; Crazyflies must start at least {min_m} m apart (omit initial_position_m to start each under its slot)")]
+    StartsTooClose {
+        /// The other robot.
+        other: String,
+        /// Horizontal distance between the starts, m.
+        distance_m: f64,
+        /// Required minimum, m.
+        min_m: f64,
+    },
     /// A point outside the flight volume.
     #[error("{what} ({x:.3}, {y:.3}, {z:.3}) m is outside mocap.flight_volume")]
     OutsideVolume {

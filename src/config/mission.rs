@@ -158,13 +158,7 @@ pub(crate) fn check_volume(
         )
     };
     for r in robots {
-        if !v.contains(&r.initial_position_m) {
-            return Err(outside(
-                format!("robots.{}.initial_position_m", r.name),
-                "initial position",
-                r.initial_position_m,
-            ));
-        }
+        // The slot first: an omitted start is under it.
         let mut slot = graph.leader_m() + r.offset_m;
         slot.z = mission.takeoff_height_m + r.offset_m.z;
         if !v.contains(&slot) {
@@ -172,6 +166,13 @@ pub(crate) fn check_volume(
                 format!("robots.{}.offset_m", r.name),
                 "formation slot x_0 + offset",
                 slot,
+            ));
+        }
+        if !v.contains(&r.initial_position_m) {
+            return Err(outside(
+                format!("robots.{}.initial_position_m", r.name),
+                "initial position",
+                r.initial_position_m,
             ));
         }
     }

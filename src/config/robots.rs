@@ -31,14 +31,24 @@ struct Candidate {
 }
 
 /// The enabled robots in order, and the names of the disabled ones.
+/// What a robot takes when its entry does not say.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RobotDefaults {
+    /// `controller.hover_thrust_pwm`.
+    pub hover_pwm: u16,
+    /// `failsafe.battery_low_v`.
+    pub battery_v: f64,
+    /// `graph.leader_m`: an omitted start is on the floor under leader + offset.
+    pub leader_m: Vector3<f64>,
+}
+
 pub(crate) fn build(
     robots_from: Option<&str>,
     robots: Option<OrderedMap<RawRobot>>,
     robot_types: &OrderedMap<RawRobotType>,
     base_dir: &Path,
     radio: &RadioConfig,
-    default_hover_pwm: u16,
-    default_battery_v: f64,
+    defaults: &RobotDefaults,
 ) -> Result<(Vec<Robot>, Vec<String>), ConfigError> {
     let candidates = match robots_from {
         Some(file) => imported(file, robots.unwrap_or_default(), base_dir)?,
@@ -75,13 +85,7 @@ pub(crate) fn build(
                 },
             ));
         }
-        enabled.push(robot(
-            c,
-            robot_types,
-            radio,
-            default_hover_pwm,
-            default_battery_v,
-        )?);
+        enabled.push(robot(c, robot_types, radio, defaults)?);
     }
     if enabled.is_empty() {
         return Err(ConfigError::invalid("robots", Problem::NoRobots));
@@ -180,9 +184,10 @@ fn robot(
     c: Candidate,
     robot_types: &OrderedMap<RawRobotType>,
     radio: &RadioConfig,
-    default_hover_pwm: u16,
-    default_battery_v: f64,
+    defaults: &RobotDefaults,
 ) -> Result<Robot, ConfigError> {
+    let (default_hover_pwm, default_battery_v, leader_m) =
+        (defaults.hover_pwm, defaults.battery_v, defaults.leader_m);
     let key = &c.key;
     let uri_text = c
         .raw
@@ -242,11 +247,12 @@ fn robot(
     Ok(Robot {
         firmware_params,
         mocap_name: c.raw.mocap_name.unwrap_or_else(|| c.name.clone()),
-        initial_position_m: c
-            .raw
-            .initial_position_m
-            .map(vec3)
-            .unwrap_or_else(Vector3::zeros),
+        // Not given: on the floor under its slot, leader + offset (distinct starts, since slots
+        // are).
+        initial_position_m: c.raw.initial_position_m.map(vec3).unwrap_or_else(|| {
+            let o = c.raw.offset_m.map(vec3).unwrap_or_else(Vector3::zeros);
+            Vector3::new(leader_m.x + o.x, leader_m.y + o.y, 0.0)
+        }),
         offset_m: c.raw.offset_m.map(vec3).unwrap_or_else(Vector3::zeros),
         battery_low_v,
         name: c.name,
@@ -343,6 +349,17 @@ fn check_unique(robots: &[Robot], radio: &RadioConfig) -> Result<(), ConfigError
                 return Err(ConfigError::invalid(
                     format!("robots.{}.offset_m", a.name),
                     Problem::SlotsTooClose {
+                        other: b.name.clone(),
+                        distance_m: d,
+                        min_m: MIN_SLOT_SEPARATION_M,
+                    },
+                ));
+            }
+            let d = (a.initial_position_m - b.initial_position_m).xy().norm();
+            if d < MIN_SLOT_SEPARATION_M {
+                return Err(ConfigError::invalid(
+                    format!("robots.{}.initial_position_m", a.name),
+                    Problem::StartsTooClose {
                         other: b.name.clone(),
                         distance_m: d,
                         min_m: MIN_SLOT_SEPARATION_M,

@@ -39,8 +39,11 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         &raw.robot_types.unwrap_or_default(),
         base_dir,
         &radio,
-        hover_pwm,
-        failsafe.battery_low_v,
+        &super::robots::RobotDefaults {
+            hover_pwm,
+            battery_v: failsafe.battery_low_v,
+            leader_m: vec3(raw.graph.leader_m),
+        },
     )?;
     for r in &robots {
         if let radio::uri::Uri::Radio(u) = &r.uri {

@@ -4,6 +4,7 @@
 
 pub mod csv;
 pub mod inputs;
+pub mod outcome;
 pub mod plot;
 pub mod run;
 pub mod summary;

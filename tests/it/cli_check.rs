@@ -182,3 +182,66 @@ fn r13_a_capture_that_records_nothing_is_an_error() {
     );
     let _ = std::fs::remove_file(&out);
 }
+
+/// Issue 14 item 3: a scripted run that never takes off exits non-zero with the reason, and the
+/// smallest config (starts omitted: each under its slot) flies. Also: two Crazyflies may not
+/// start at the same place.
+#[test]
+fn r14_a_sim_that_never_takes_off_fails_with_the_reason() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("flockd-r14-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let minimal = std::fs::read_to_string(root.join("fixtures/config/ok/minimal.yaml")).unwrap();
+    let sim = |name: &str, text: &str| {
+        let cfg = dir.join(format!("{name}.yaml"));
+        std::fs::write(&cfg, text).unwrap();
+        Command::new(env!("CARGO_BIN_EXE_flockd"))
+            .arg("sim")
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.join(name))
+            .env("RUST_LOG", "warn")
+            .output()
+            .unwrap()
+    };
+    let ok = sim("minimal", &minimal);
+    let out = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        ok.status.success() && out.contains("final state consensus"),
+        "{out}"
+    );
+    // cf1 exactly at the origin, no noise: its pose is six exact zeros, Tracker's "not tracked".
+    let origin = minimal.replace("offset_m: [-0.5, 0.5, 0]", "offset_m: [0, 0, 0]");
+    let bad = sim("origin", &origin);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    println!("{err}");
+    assert!(!bad.status.success());
+    assert!(
+        err.contains("never took off")
+            && err.contains("cf1 (cf1): reported occluded in every frame"),
+        "{err}"
+    );
+    let same = minimal
+        .replace(
+            "offset_m: [-0.5, 0.5, 0] }",
+            "offset_m: [-0.5, 0.5, 0], initial_position_m: [0, 0, 0] }",
+        )
+        .replace(
+            "offset_m: [0.5, 0.5, 0] }",
+            "offset_m: [0.5, 0.5, 0], initial_position_m: [0.1, 0, 0] }",
+        );
+    let cfg = dir.join("same.yaml");
+    std::fs::write(&cfg, same).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_flockd"))
+        .arg("check")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("robots.cf2.initial_position_m: starts 0.100 m from cf1's start"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
