@@ -284,7 +284,7 @@ fn radio(o: &mut String, c: &Config) -> std::fmt::Result {
             }
         )?;
     }
-    for d in crate::config::analysis::radio_budget(r, &c.robots) {
+    for d in crate::config::analysis::radio_budget(r, &c.robots, c.controller.rate_hz.get()) {
         let firmware = if d.assumed {
             String::new()
         } else if d.firmware_assumed {
@@ -297,7 +297,7 @@ fn radio(o: &mut String, c: &Config) -> std::fmt::Result {
         };
         writeln!(
             o,
-            "  budget, dongle {} ({:?}{}{firmware}, {}): {}",
+            "  budget, dongle {} ({}{}{firmware}, {}): {}",
             d.selector,
             d.protocol,
             if d.assumed {

@@ -57,8 +57,13 @@ fn protocol_of(
     }
 }
 
-/// The radio budget of every dongle the robots use (robots on `udp://` use none).
-pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> {
+/// The radio budget of every dongle the robots use (robots on `udp://` use none); advice names
+/// rates the config accepts (divisors of `control_rate_hz`).
+pub fn radio_budget(
+    radio: &RadioConfig,
+    robots: &[Robot],
+    control_rate_hz: u32,
+) -> Vec<DongleBudget> {
     let mut out: Vec<DongleBudget> = Vec::new();
     for r in robots {
         if let Uri::Radio(u) = &r.uri {
@@ -107,6 +112,7 @@ pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> 
             broadcast_repeats: radio.broadcast_repeats,
             poll_rate_hz: 0.0,
             max_utilisation: MAX_DONGLE_UTILISATION,
+            rate_base_hz: Some(control_rate_hz),
         });
         if d.inline_fallback {
             d.report.message.push_str(
@@ -118,16 +124,29 @@ pub fn radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Vec<DongleBudget> 
     out
 }
 
-/// Refuse a config whose robots do not fit on their declared dongles. A dongle whose kind is not
-/// declared in `radio.dongles` is only reported (as if it were a Crazyradio PA) by `flockd check`;
-/// `flockd run` evaluates it again once the dongle's real kind is known, before take-off.
-pub(crate) fn check_radio_budget(radio: &RadioConfig, robots: &[Robot]) -> Result<(), ConfigError> {
-    for d in radio_budget(radio, robots) {
-        if !d.report.fits() && !d.assumed {
+/// Refuse a config whose robots do not fit on their dongles. A dongle whose kind is not declared
+/// in `radio.dongles` is assumed to be the slowest (a Crazyradio PA on 0.53): over that budget the
+/// config is refused too, saying to declare the kind (`flockd run` re-checks with the real
+/// dongle before take-off).
+pub(crate) fn check_radio_budget(
+    radio: &RadioConfig,
+    robots: &[Robot],
+    control_rate_hz: u32,
+) -> Result<(), ConfigError> {
+    for d in radio_budget(radio, robots, control_rate_hz) {
+        if !d.report.fits() {
             let mut message = d.report.message;
-            if d.firmware_assumed {
+            if d.assumed {
                 message.push_str(&format!(
-                    " (firmware not declared: {} assumed; declare it in radio.dongles[].firmware)",
+                    "; its kind is not declared, so the slowest, a {}, is assumed: declare it in \
+                     radio.dongles[] (e.g. `- {{ dongle: {}, kind: crazyradio2 }}`) if yours is \
+                     faster",
+                    d.protocol, d.selector
+                ));
+            }
+            if d.firmware_assumed && !d.assumed {
+                message.push_str(&format!(
+                    "; its firmware is not declared: {} assumed (radio.dongles[].firmware)",
                     d.firmware
                 ));
             }

@@ -100,7 +100,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         .scenario
         .map(|s| super::mission::scenario_section(s, &names))
         .transpose()?;
-    super::analysis::check_radio_budget(&radio, &robots)?;
+    super::analysis::check_radio_budget(&radio, &robots, control_rate.get())?;
     Ok(Config {
         base_dir: base_dir.to_path_buf(),
         robots,

@@ -133,7 +133,8 @@ fn budget_refusal<B: UsbBackend>(c: &Config, dongles: &[DongleInput<B>]) -> Opti
             spare_for: c.radio.dongle(sel).and_then(|d| d.spare_for),
         })
         .collect();
-    let reports = crate::config::analysis::radio_budget(&radio_cfg, &c.robots);
+    let reports =
+        crate::config::analysis::radio_budget(&radio_cfg, &c.robots, c.controller.rate_hz.get());
     let bad: Vec<String> = reports
         .iter()
         .filter(|d| !d.report.fits())

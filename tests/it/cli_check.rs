@@ -81,22 +81,24 @@ fn r11_check_reports_unicast_poses_on_a_pa_053() {
         .lines()
         .find(|l| l.contains("budget, dongle 0"))
         .unwrap_or_else(|| panic!("no budget line:\n{out}"));
-    assert!(budget.contains("PaRelease, firmware 0.53"), "{budget}");
+    assert!(
+        budget.contains("Crazyradio PA (firmware 0.53), firmware 0.53"),
+        "{budget}"
+    );
     assert!(budget.contains("radio budget fits"), "{budget}");
     assert!(
         budget.contains("poses unicast, 50 acked packets/s per UAV"),
         "{budget}"
     );
     assert!(budget.contains("cannot broadcast"), "{budget}");
-    // A PA 99.55 broadcasts: no unicast note. Undeclared firmware: 0.53 is assumed, and said.
+    // A Crazyradio 2.0 in inline mode broadcasts: no unicast note.
     let lab = stdout_of("config/lab.yaml");
     assert!(lab.contains("firmware 5.4"), "{lab}");
     assert!(!lab.contains("poses unicast"), "{lab}");
-    let minimal = stdout_of("fixtures/config/ok/minimal.yaml");
-    assert!(minimal.contains("poses unicast"), "{minimal}");
+    // (An undeclared kind is budgeted as a PA 0.53: r14_an_undeclared_dongle_kind….)
     // A 1M Crazyflie on an inline Crazyradio 2.0: budgeted in legacy mode, and said.
     let ds = stdout_of("fixtures/config/ok/datastream-cr2.yaml");
-    assert!(ds.contains("(Cr2Legacy"), "{ds}");
+    assert!(ds.contains("(Crazyradio 2.0 (legacy mode)"), "{ds}");
     assert!(ds.contains("inline mode reaches only 2M"), "{ds}");
 }
 
@@ -244,4 +246,31 @@ fn r14_a_sim_that_never_takes_off_fails_with_the_reason() {
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 14 item 4: a dongle whose kind is not declared is budgeted as the slowest (a PA 0.53);
+/// over that, `check` exits non-zero and says to declare the kind (it printed OK before).
+#[test]
+fn r14_an_undeclared_dongle_kind_over_the_worst_case_budget_is_refused() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let minimal = std::fs::read_to_string(root.join("fixtures/config/ok/minimal.yaml")).unwrap();
+    let cut = minimal.find("\nradio:").unwrap() + 1;
+    let dir = std::env::temp_dir().join(format!("flockd-r14b-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("undeclared.yaml");
+    std::fs::write(&cfg, &minimal[..cut]).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_flockd"))
+        .arg("check")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!("{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("radio budget exceeded")
+            && err.contains("its kind is not declared, so the slowest, a Crazyradio PA (firmware 0.53), is assumed"),
+        "{err}"
+    );
 }

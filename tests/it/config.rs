@@ -301,3 +301,60 @@ fn r10_each_uav_gets_its_own_types_hover_thrust() {
     let hover: Vec<f64> = s.tick.uav_thrust.iter().map(|t| t.hover_pwm).collect();
     assert_eq!(hover, [42000.0, 42000.0, 40000.0]);
 }
+
+/// Issue 14 item 4: the setpoint rate `check` advises for a config over its radio budget is one
+/// the validator accepts, and with it the config fits (advice → config → check, over swarm sizes
+/// and dongle kinds).
+#[test]
+fn r14_the_advised_setpoint_rate_validates_and_fits() {
+    let mut tried = 0;
+    for (kind, extra) in [
+        ("crazyradio-pa", ", firmware: \"0.53\""),
+        ("crazyradio-pa", ", firmware: \"99.55\""),
+        ("crazyradio2", ", firmware: \"1.x\""),
+        ("crazyradio2", ", inline_mode: true"),
+    ] {
+        for n in 2..=12 {
+            let mut robots = String::from("robots:\n");
+            for i in 0..n {
+                let x = (i % 4) as f64 * 0.5 - 0.75;
+                let y = (i / 4) as f64 * 0.5 - 0.5;
+                robots.push_str(&format!(
+                    "  cf{i}: {{ uri: radio://0/80/2M/E7E7E7E7{:02X}, offset_m: [{x}, {y}, 0] }}\n",
+                    i + 1
+                ));
+            }
+            let adj: Vec<String> = (0..n)
+                .map(|i| {
+                    let row: Vec<&str> = (0..n).map(|j| if i == j { "0" } else { "1" }).collect();
+                    format!("    - [{}]\n", row.join(", "))
+                })
+                .collect();
+            let pin: Vec<&str> = (0..n).map(|i| if i == 0 { "1" } else { "0" }).collect();
+            let text = |rate: &str| {
+                format!(
+                    "{robots}mocap: {{ kind: sim }}\ngraph:\n  adjacency:\n{}  pinning: [{}]\n  leader_m: [0, 0, 0.7]\nradio:\n{rate}  dongles:\n    - {{ dongle: 0, kind: {kind}{extra} }}\n",
+                    adj.concat(),
+                    pin.join(", ")
+                )
+            };
+            let Err(e) = Config::from_yaml_str(&text(""), ".") else {
+                continue;
+            };
+            let msg = e.to_string();
+            let Some(at) = msg.find("lower the setpoint rate to ") else {
+                continue;
+            };
+            let hz: u32 = msg[at + 27..].split(' ').next().unwrap().parse().unwrap();
+            let fixed = text(&format!("  setpoint_rate_hz: {hz}\n"));
+            let c = Config::from_yaml_str(&fixed, ".");
+            assert!(
+                c.is_ok(),
+                "{kind}{extra}, {n} UAVs: advised {hz} Hz: {:?}",
+                c.err()
+            );
+            tried += 1;
+        }
+    }
+    assert!(tried >= 10, "only {tried} advice cases");
+}

@@ -26,6 +26,14 @@ use flockd::sim::run::{run, SimOptions};
 /// Three Crazyflies on one Crazyradio 2.0 (experiment 3's complete graph), with `extra` YAML
 /// sections appended.
 fn config_text(extra: &str) -> String {
+    // The dongle's kind declared (an undeclared one is budgeted as a PA 0.53, which three
+    // Crazyflies at 100 Hz overload), unless the test's own radio section says.
+    let radio = if extra.contains("radio:") {
+        ""
+    } else {
+        "radio:\n  dongles: [{ dongle: 0, kind: crazyradio2, inline_mode: true }]\n"
+    };
+    let extra = format!("{radio}{extra}");
     format!(
         "\
 robots:

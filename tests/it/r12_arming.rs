@@ -17,6 +17,8 @@ robots:
   cf1: { uri: radio://0/80/2M/E7E7E7E7E1, initial_position_m: [-0.5, 0.0, 0.0], offset_m: [-0.5, 0.0, 0.0] }
   cf2: { uri: radio://0/80/2M/E7E7E7E7E2, initial_position_m: [0.5, 0.0, 0.0], offset_m: [0.5, 0.0, 0.0] }
 mocap: { kind: sim }
+radio:
+  dongles: [{ dongle: 0, kind: crazyradio2, inline_mode: true }]
 graph:
   adjacency: [[0, 1], [1, 0]]
   pinning: [1, 1]

@@ -31,6 +31,17 @@ pub enum DongleProtocol {
     Cr2Inline,
 }
 
+impl std::fmt::Display for DongleProtocol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DongleProtocol::PaRelease => "Crazyradio PA (firmware 0.53)",
+            DongleProtocol::PaMaster => "Crazyradio PA (firmware 99.55)",
+            DongleProtocol::Cr2Legacy => "Crazyradio 2.0 (legacy mode)",
+            DongleProtocol::Cr2Inline => "Crazyradio 2.0 (inline mode)",
+        })
+    }
+}
+
 impl DongleProtocol {
     /// Whether the dongle can send no-ack broadcasts (every one but a PA before 99.55).
     pub const fn can_broadcast(self) -> bool {
@@ -82,6 +93,9 @@ pub struct BudgetInput<'a> {
     pub poll_rate_hz: f64,
     /// Highest busy fraction allowed per dongle (headroom for retries), e.g. 0.8.
     pub max_utilisation: f64,
+    /// When set, an advised setpoint rate is one the config accepts: a divisor of this (the
+    /// control rate) that also divides 1 kHz.
+    pub rate_base_hz: Option<u32>,
 }
 
 /// One dongle's load.
@@ -253,8 +267,8 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
         fits(&BudgetInput { dongles: &ds, ..*i })
     });
     match need {
-        Some(k) => advice.push(format!("use {k} {kind:?} dongles")),
-        None => advice.push(format!("no number of {kind:?} dongles carries this")),
+        Some(k) => advice.push(format!("use {k} × {kind}")),
+        None => advice.push(format!("no number of {kind} carries this")),
     }
     if forced_unicast && kind == DongleProtocol::PaRelease {
         let master = (1..=64).find(|&k| {
@@ -263,7 +277,7 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
         });
         if let Some(k) = master {
             advice.push(format!(
-                "or {k} PA dongle(s) on firmware 99.55 (broadcast poses)"
+                "or {k} × Crazyradio PA on firmware 99.55 (broadcast poses)"
             ));
         }
     }
@@ -274,7 +288,7 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
         });
         if let Some(k) = inline {
             advice.push(format!(
-                "or {k} Crazyradio 2.0 dongle(s) in inline mode (firmware ≥ 5.1)"
+                "or {k} × Crazyradio 2.0 in inline mode (firmware ≥ 5.1)"
             ));
         }
     }
@@ -291,11 +305,22 @@ pub fn evaluate(i: &BudgetInput<'_>) -> BudgetReport {
             hi = mid;
         }
     }
-    if lo >= 1.0 {
-        advice.push(format!(
-            "or lower the setpoint rate to {:.0} Hz",
-            lo.floor()
-        ));
+    let advised = match i.rate_base_hz {
+        // The largest accepted rate that fits.
+        Some(base) => (1..=base)
+            .rev()
+            .filter(|r| base % r == 0 && 1000 % r == 0 && f64::from(*r) < i.setpoint_rate_hz)
+            .find(|r| {
+                fits(&BudgetInput {
+                    setpoint_rate_hz: f64::from(*r),
+                    ..*i
+                })
+            })
+            .map(f64::from),
+        None => (lo >= 1.0).then(|| lo.floor()),
+    };
+    if let Some(r) = advised {
+        advice.push(format!("or lower the setpoint rate to {r:.0} Hz"));
     }
     if i.pose_mode == PoseMode::Unicast {
         advice.push("or stream poses as packed broadcasts".into());
@@ -325,6 +350,7 @@ mod tests {
             broadcast_repeats: 1,
             poll_rate_hz: 0.0,
             max_utilisation: 0.9,
+            rate_base_hz: None,
         }
     }
 
