@@ -30,12 +30,13 @@ mocap:
   kind: sim
 
 graph:
-  # a_ij: row i listens to column j (paper eq. (64))
-  adjacency:
-    - [0, 0, 2]
-    - [0, 0, 3]
-    - [2, 3, 0]
-  pinning: [0, 3, 0]
+  # a_ij: i listens to j (paper eq. (64))
+  # By robot name (both ways: a_13 = a_31 = 2, a_23 = a_32 = 3); disabling a robot drops its
+  # edges. The matrix form (`adjacency:`, row i listens to column j) is accepted too.
+  edges:
+    - [cf1, cf3, 2]
+    - [cf2, cf3, 3]
+  pinning: { cf2: 3 }     # g_i by name; unlisted robots are not pinned
   leader_m: [0.0, 0.0, 0.7]
 
 controller:

@@ -31,12 +31,13 @@ mocap:
   kind: sim
 
 graph:
-  # a_ij: row i listens to column j (paper eq. (65))
-  adjacency:
-    - [0, 2, 2]
-    - [2, 0, 3]
-    - [2, 3, 0]
-  pinning: [0, 3, 0]
+  # a_ij: i listens to j (paper eq. (65))
+  # By robot name, both ways (a_ij = a_ji); disabling a robot drops its edges.
+  edges:
+    - [cf1, cf2, 2]
+    - [cf1, cf3, 2]
+    - [cf2, cf3, 3]
+  pinning: { cf2: 3 }
   leader_m: [0.0, 0.0, 0.7]
 
 controller:

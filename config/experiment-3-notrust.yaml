@@ -31,12 +31,13 @@ mocap:
   kind: sim
 
 graph:
-  # a_ij: row i listens to column j (paper eq. (66))
-  adjacency:
-    - [0, 1, 1]
-    - [1, 0, 1]
-    - [1, 1, 0]
-  pinning: [1, 1, 1]
+  # a_ij: i listens to j (paper eq. (66))
+  # By robot name, both ways, weight 1; disabling a robot drops its edges.
+  edges:
+    - [cf1, cf2]
+    - [cf1, cf3]
+    - [cf2, cf3]
+  pinning: { cf1: 1, cf2: 1, cf3: 1 }
   leader_m: [0.0, 0.0, 0.7]
 
 controller:

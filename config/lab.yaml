@@ -76,13 +76,18 @@ mocap:
   max_speed_mps: 3.0          # outlier gate (default 3.0)
 
 graph:
-  # a_ij >= 0: weight with which UAV i (row) uses UAV j's (column) information; a_ii = 0.
-  # Every UAV must reach a pinned UAV along a_ij > 0 (paper Assumptions 1-2).
-  adjacency:
-    - [0, 1, 1]
-    - [1, 0, 1]
-    - [1, 1, 0]
-  pinning: [1, 1, 1]          # g_i >= 0, at least one > 0: UAV i sees the leader
+  # a_ij >= 0: weight with which UAV i uses UAV j's information. Every UAV must reach a pinned
+  # UAV along a_ij > 0 (paper Assumptions 1-2). By robot name:
+  #   edges: [[a, b], [a, b, w]]        both ways (a_ab = a_ba = w, default 1)
+  #   directed_edges: [[i, j, w]]       one way: i listens to j
+  # an edge or pinning entry naming a disabled robot is dropped, so disabling or adding a robot
+  # needs no other edit. The matrix form is accepted too: `adjacency: [[0, 1, 1], …]` (row i,
+  # column j, robots in config order) with `pinning: [1, 1, 1]`.
+  edges:
+    - [cf1, cf2]
+    - [cf1, cf3]
+    - [cf2, cf3]
+  pinning: { cf1: 1, cf2: 1, cf3: 1 }   # g_i >= 0 by name (unlisted: 0), at least one > 0
   leader_m: [0.0, 0.0, 0.7]   # leader (virtual reference) x_0
 
 controller:

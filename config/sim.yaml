@@ -18,11 +18,12 @@ mocap:
   kind: sim
 
 graph:
-  adjacency:
-    - [0, 1, 1]
-    - [1, 0, 1]
-    - [1, 1, 0]
-  pinning: [1, 1, 1]
+  # By robot name, both ways, weight 1; disabling a robot drops its edges.
+  edges:
+    - [cf1, cf2]
+    - [cf1, cf3]
+    - [cf2, cf3]
+  pinning: { cf1: 1, cf2: 1, cf3: 1 }
   leader_m: [0.0, 0.0, 0.7]
 
 trust:

@@ -280,9 +280,87 @@ pub struct RawBox {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawGraph {
-    pub adjacency: Vec<Vec<Finite>>,
-    pub pinning: Vec<Finite>,
+    /// The matrix form: row i, column j = a_ij (robots in config order).
+    pub adjacency: Option<Vec<Vec<Finite>>>,
+    /// By name, both ways: `[cf1, cf2]` (weight 1) or `[cf1, cf2, 2.0]`.
+    pub edges: Option<Vec<RawEdge>>,
+    /// By name, one way: `[cf1, cf2]` = cf1 listens to cf2 (a_12).
+    pub directed_edges: Option<Vec<RawEdge>>,
+    /// A list (config order) or a map `{cf2: 3}` (unlisted: 0).
+    pub pinning: RawPinning,
     pub leader_m: Vec3,
+}
+
+/// One named edge: `[a, b]` (weight 1) or `[a, b, w]`.
+#[derive(Debug)]
+pub enum RawEdge {
+    /// `[a, b]`: weight 1.
+    Pair(String, String),
+    /// `[a, b, w]`.
+    Weighted(String, String, Finite),
+}
+
+impl<'de> Deserialize<'de> for RawEdge {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        // A visitor (not `untagged`) so a bad edge keeps its key path and a readable message.
+        struct EdgeVisitor;
+        impl<'de> Visitor<'de> for EdgeVisitor {
+            type Value = RawEdge;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("an edge `[robot, robot]` or `[robot, robot, weight]`")
+            }
+            fn visit_seq<A: de::SeqAccess<'de>>(self, mut s: A) -> Result<RawEdge, A::Error> {
+                let a: String = s
+                    .next_element()?
+                    .ok_or_else(|| de::Error::invalid_length(0, &self))?;
+                let b: String = s
+                    .next_element()?
+                    .ok_or_else(|| de::Error::invalid_length(1, &self))?;
+                let w: Option<Finite> = s.next_element()?;
+                if s.next_element::<de::IgnoredAny>()?.is_some() {
+                    return Err(de::Error::invalid_length(4, &self));
+                }
+                Ok(match w {
+                    Some(w) => RawEdge::Weighted(a, b, w),
+                    None => RawEdge::Pair(a, b),
+                })
+            }
+        }
+        d.deserialize_seq(EdgeVisitor)
+    }
+}
+
+/// Pinning gains g_i: a list in config order, or a map by robot name (unlisted: 0).
+#[derive(Debug)]
+pub enum RawPinning {
+    /// One per enabled robot, in config order.
+    List(Vec<Finite>),
+    /// By name; unlisted robots 0.
+    Map(OrderedMap<Finite>),
+}
+
+impl<'de> Deserialize<'de> for RawPinning {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct PinVisitor;
+        impl<'de> Visitor<'de> for PinVisitor {
+            type Value = RawPinning;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a list of gains in robot order, or a map `robot: gain`")
+            }
+            fn visit_seq<A: de::SeqAccess<'de>>(self, mut s: A) -> Result<RawPinning, A::Error> {
+                let mut v = Vec::new();
+                while let Some(g) = s.next_element::<Finite>()? {
+                    v.push(g);
+                }
+                Ok(RawPinning::List(v))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RawPinning, A::Error> {
+                OrderedMap::deserialize(de::value::MapAccessDeserializer::new(map))
+                    .map(RawPinning::Map)
+            }
+        }
+        d.deserialize_any(PinVisitor)
+    }
 }
 
 /// Controller section.

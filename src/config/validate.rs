@@ -76,7 +76,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         }
     }
     let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();
-    let graph = graph_section(raw.graph, &names)?;
+    let graph = graph_section(raw.graph, &names, &disabled_robots)?;
     super::analysis::check_lemma1(&graph)?;
     let controller = controller_section(controller_raw, control_rate)?;
     check_type_hover(&robots, &controller)?;
@@ -419,20 +419,181 @@ fn mocap_section(m: raw::RawMocap, base_dir: &Path) -> Result<MocapConfig, Confi
     })
 }
 
-fn graph_section(g: raw::RawGraph, names: &[&str]) -> Result<Graph, ConfigError> {
+/// The adjacency by robot name (`edges` both ways, `directed_edges` one way): an edge to a
+/// disabled robot is dropped, so disabling or adding a robot needs no matrix edits.
+fn named_adjacency(
+    edges: Option<Vec<raw::RawEdge>>,
+    directed: Option<Vec<raw::RawEdge>>,
+    names: &[&str],
+    disabled: &[String],
+) -> Result<Vec<f64>, ConfigError> {
     let n = names.len();
-    if g.adjacency.len() != n {
+    let mut a = vec![0.0; n * n];
+    let lists = [
+        ("graph.edges", edges, true),
+        ("graph.directed_edges", directed, false),
+    ];
+    for (key, list, both) in lists {
+        for (k, e) in list.unwrap_or_default().into_iter().enumerate() {
+            let key = format!("{key}[{k}]");
+            let (from, to, w) = match e {
+                raw::RawEdge::Pair(a, b) => (a, b, 1.0),
+                raw::RawEdge::Weighted(a, b, w) => (a, b, w.0),
+            };
+            let index = |name: &str| -> Result<Option<usize>, ConfigError> {
+                match names.iter().position(|x| *x == name) {
+                    Some(i) => Ok(Some(i)),
+                    None if disabled.iter().any(|d| d == name) => Ok(None),
+                    None => Err(ConfigError::invalid(
+                        key.clone(),
+                        Problem::UnknownRobot {
+                            name: name.to_owned(),
+                        },
+                    )),
+                }
+            };
+            let (Some(i), Some(j)) = (index(&from)?, index(&to)?) else {
+                continue; // a disabled robot's edge
+            };
+            if w < 0.0 {
+                return Err(ConfigError::invalid(key, Problem::Negative { value: w }));
+            }
+            if i == j {
+                return Err(ConfigError::invalid(
+                    key,
+                    Problem::SelfLoop {
+                        robot: from,
+                        value: w,
+                    },
+                ));
+            }
+            let mut set = |i: usize, j: usize| -> Result<(), ConfigError> {
+                let slot = a.get_mut(i * n + j).ok_or_else(|| {
+                    ConfigError::invalid(key.clone(), Problem::Order("index".into()))
+                })?;
+                if *slot != 0.0 {
+                    return Err(ConfigError::invalid(
+                        key.clone(),
+                        Problem::Duplicate {
+                            what: "edge",
+                            value: format!(
+                                "{} -> {}",
+                                names.get(i).copied().unwrap_or("?"),
+                                names.get(j).copied().unwrap_or("?")
+                            ),
+                            other: "an earlier entry".to_owned(),
+                        },
+                    ));
+                }
+                *slot = w;
+                Ok(())
+            };
+            set(i, j)?;
+            if both {
+                set(j, i)?;
+            }
+        }
+    }
+    Ok(a)
+}
+
+fn graph_section(
+    g: raw::RawGraph,
+    names: &[&str],
+    disabled: &[String],
+) -> Result<Graph, ConfigError> {
+    let n = names.len();
+    let entries = match (g.adjacency, g.edges.is_some() || g.directed_edges.is_some()) {
+        (Some(_), true) => {
+            return Err(ConfigError::invalid(
+                "graph",
+                Problem::Order(
+                    "give the graph either as `adjacency` (a matrix) or as `edges`/\
+                     `directed_edges` (by robot name), not both"
+                        .into(),
+                ),
+            ))
+        }
+        (Some(m), false) => matrix_adjacency(&m, names)?,
+        (None, true) => named_adjacency(g.edges, g.directed_edges, names, disabled)?,
+        (None, false) => return Err(ConfigError::invalid("graph.edges", Problem::Missing)),
+    };
+    let pinning: Vec<f64> = match g.pinning {
+        raw::RawPinning::List(p) => {
+            if p.len() != n {
+                return Err(ConfigError::invalid(
+                    "graph.pinning",
+                    Problem::Length {
+                        got: p.len(),
+                        expected: n,
+                        what: "one gain per enabled robot; or give a map by name, e.g. {cf2: 3}",
+                    },
+                ));
+            }
+            p.iter().map(|x| x.0).collect()
+        }
+        raw::RawPinning::Map(m) => {
+            let mut p = vec![0.0; n];
+            for (name, gain) in m.0 {
+                match names.iter().position(|x| *x == name) {
+                    Some(i) => {
+                        if let Some(s) = p.get_mut(i) {
+                            *s = gain.0;
+                        }
+                    }
+                    None if disabled.contains(&name) => {}
+                    None => {
+                        return Err(ConfigError::invalid(
+                            format!("graph.pinning.{name}"),
+                            Problem::UnknownRobot { name },
+                        ))
+                    }
+                }
+            }
+            p
+        }
+    };
+    for (i, p) in pinning.iter().enumerate() {
+        if *p < 0.0 {
+            let who = names.get(i).copied().unwrap_or("?");
+            return Err(ConfigError::invalid(
+                format!("graph.pinning.{who}"),
+                Problem::Negative { value: *p },
+            ));
+        }
+    }
+    let adjacency = DMatrix::from_row_iterator(n, n, entries);
+    let pinning = DVector::from_iterator(n, pinning);
+    Graph::new(adjacency, pinning, vec3(g.leader_m)).map_err(|v| match v {
+        GraphViolation::NoPinned => ConfigError::invalid("graph.pinning", Problem::NoPinned),
+        GraphViolation::Unreachable(idx) => ConfigError::invalid(
+            "graph",
+            Problem::Unreachable {
+                names: idx
+                    .iter()
+                    .filter_map(|&i| names.get(i))
+                    .map(|s| (*s).to_owned())
+                    .collect(),
+            },
+        ),
+    })
+}
+
+/// The matrix form, checked: one row of `n` per enabled robot, no negatives, zero diagonal.
+fn matrix_adjacency(m: &[Vec<raw::Finite>], names: &[&str]) -> Result<Vec<f64>, ConfigError> {
+    let n = names.len();
+    if m.len() != n {
         return Err(ConfigError::invalid(
             "graph.adjacency",
             Problem::Length {
-                got: g.adjacency.len(),
+                got: m.len(),
                 expected: n,
                 what: "one row per enabled robot",
             },
         ));
     }
     let mut entries = Vec::with_capacity(n * n);
-    for (i, row) in g.adjacency.iter().enumerate() {
+    for (i, row) in m.iter().enumerate() {
         if row.len() != n {
             return Err(ConfigError::invalid(
                 "graph.adjacency",
@@ -458,39 +619,7 @@ fn graph_section(g: raw::RawGraph, names: &[&str]) -> Result<Graph, ConfigError>
             entries.push(a.0);
         }
     }
-    if g.pinning.len() != n {
-        return Err(ConfigError::invalid(
-            "graph.pinning",
-            Problem::Length {
-                got: g.pinning.len(),
-                expected: n,
-                what: "one gain per enabled robot",
-            },
-        ));
-    }
-    for (i, p) in g.pinning.iter().enumerate() {
-        if p.0 < 0.0 {
-            return Err(ConfigError::invalid(
-                format!("graph.pinning[{i}]"),
-                Problem::Negative { value: p.0 },
-            ));
-        }
-    }
-    let adjacency = DMatrix::from_row_iterator(n, n, entries);
-    let pinning = DVector::from_iterator(n, g.pinning.iter().map(|p| p.0));
-    Graph::new(adjacency, pinning, vec3(g.leader_m)).map_err(|v| match v {
-        GraphViolation::NoPinned => ConfigError::invalid("graph.pinning", Problem::NoPinned),
-        GraphViolation::Unreachable(idx) => ConfigError::invalid(
-            "graph",
-            Problem::Unreachable {
-                names: idx
-                    .iter()
-                    .filter_map(|&i| names.get(i))
-                    .map(|s| (*s).to_owned())
-                    .collect(),
-            },
-        ),
-    })
+    Ok(entries)
 }
 
 fn matrix2(

@@ -358,3 +358,53 @@ fn r14_the_advised_setpoint_rate_validates_and_fits() {
     }
     assert!(tried >= 10, "only {tried} advice cases");
 }
+
+/// Issue 14 item 5: the graph and the pinning by robot name. The experiment configs use named
+/// edges; disabling a robot in a copy needs no other edit (its edges and pinning entry drop);
+/// a directed edge is one way; an unknown name, both forms at once and duplicates are refused.
+#[test]
+fn r14_the_graph_by_robot_name() {
+    let text = std::fs::read_to_string(root().join("config/experiment-3.yaml")).unwrap();
+    assert!(text.contains("edges:") && !text.contains("adjacency:\n    -"));
+    let full = Config::from_yaml_str(&text, root().join("config")).unwrap();
+    assert_eq!(full.robots.len(), 3);
+    // Disable cf3 (its push and faults in the scenario name it: drop the scenario too).
+    let cut = text.find("\nscenario:").map_or(text.len(), |i| i + 1);
+    let disabled = text[..cut].replacen("  cf3:\n", "  cf3:\n    enabled: false\n", 1);
+    let c = Config::from_yaml_str(&disabled, root().join("config"))
+        .unwrap_or_else(|e| panic!("{e}\n{disabled}"));
+    assert_eq!(c.robots.len(), 2);
+    assert_eq!(c.disabled_robots, ["cf3"]);
+    let a = c.graph.adjacency();
+    assert_eq!((a.nrows(), a[(0, 1)], a[(1, 0)]), (2, 1.0, 1.0));
+    // The matrix form gives the same graph as the named one.
+    let named = &full.graph;
+    let matrix = Config::from_yaml_str(
+        &text.replace(
+            "  edges:\n    - [cf1, cf2]\n    - [cf1, cf3]\n    - [cf2, cf3]\n  pinning: { cf1: 1, cf2: 1, cf3: 1 }",
+            "  adjacency: [[0, 1, 1], [1, 0, 1], [1, 1, 0]]\n  pinning: [1, 1, 1]",
+        ),
+        root().join("config"),
+    )
+    .unwrap();
+    assert_eq!(matrix.graph.adjacency(), named.adjacency());
+    let g = |graph: &str| {
+        let t = format!(
+            "robots:\n  a: {{ uri: udp://127.0.0.1:19901, offset_m: [-0.5, 0, 0] }}\n  b: {{ uri: udp://127.0.0.1:19902, offset_m: [0.5, 0, 0] }}\nmocap: {{ kind: sim }}\ngraph:\n{graph}  leader_m: [0, 0, 0.7]\n"
+        );
+        Config::from_yaml_str(&t, ".").map_err(|e| e.to_string())
+    };
+    let d = g("  directed_edges: [[b, a, 2]]\n  pinning: { a: 1 }\n").unwrap();
+    assert_eq!(
+        (d.graph.adjacency()[(1, 0)], d.graph.adjacency()[(0, 1)]),
+        (2.0, 0.0)
+    );
+    let e = g("  edges: [[a, c]]\n  pinning: { a: 1 }\n").unwrap_err();
+    assert!(e.contains("graph.edges[0]: unknown robot `c`"), "{e}");
+    let e = g("  edges: [[a, b]]\n  adjacency: [[0, 1], [1, 0]]\n  pinning: [1, 1]\n").unwrap_err();
+    assert!(e.contains("either as `adjacency`"), "{e}");
+    let e = g("  edges: [[a, b], [b, a]]\n  pinning: { a: 1 }\n").unwrap_err();
+    assert!(e.contains("graph.edges[1]: edge"), "{e}");
+    let e = g("  edges: [[a, b]]\n  pinning: { z: 1 }\n").unwrap_err();
+    assert!(e.contains("graph.pinning.z: unknown robot `z`"), "{e}");
+}
