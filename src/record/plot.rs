@@ -1,6 +1,9 @@
 //! PNG line plots for run folders (plotters, bitmap backend, the embedded DejaVu Sans font, so no
 //! system fonts are needed): positions of every UAV against time, like the paper's Figs. 5–10,
-//! and the trust weights d_ij.
+//! and the trust weights d_ij. Lines that overlap stay visible: each series is drawn thinner
+//! than the one before it (the first is widest, so it shows around the later ones) and carries
+//! its own marker shape; reference values (the slots) are dashed lines in the series' colour;
+//! events are labelled vertical dashes.
 
 use super::RecordError;
 use plotters::prelude::*;
@@ -36,6 +39,8 @@ pub struct PlotSpec<'a> {
     pub series: &'a [Series],
     /// Vertical markers.
     pub markers: &'a [Marker],
+    /// Horizontal dashed reference lines: (series index for the colour, value).
+    pub references: &'a [(usize, f64)],
     /// Fixed y range, or `None` to fit the data.
     pub y_range: Option<(f64, f64)>,
 }
@@ -112,10 +117,27 @@ fn draw(path: &Path, spec: &PlotSpec<'_>) -> Result<(), String> {
         .configure_mesh()
         .x_desc("t [s]")
         .y_desc(spec.y_label)
+        .y_label_formatter(&|v: &f64| {
+            // No "-0.0" tick.
+            let r = (v * 100.0).round() / 100.0;
+            format!("{}", if r == 0.0 { 0.0 } else { r })
+        })
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| e.to_string())?;
-    for m in spec.markers {
+    let n_series = spec.series.len();
+    for &(k, v) in spec.references {
+        let color = COLORS.get(k % COLORS.len()).copied().unwrap_or(BLACK);
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(t0, v), (t1, v)],
+                10,
+                6,
+                ShapeStyle::from(&color.mix(0.45)).stroke_width(1),
+            ))
+            .map_err(|e| e.to_string())?;
+    }
+    for (idx, m) in spec.markers.iter().enumerate() {
         let style = ShapeStyle::from(&BLACK.mix(0.5)).stroke_width(1);
         chart
             .draw_series(DashedLineSeries::new(
@@ -129,7 +151,8 @@ fn draw(path: &Path, spec: &PlotSpec<'_>) -> Result<(), String> {
             chart
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
-                    (m.t_s, y1),
+                    // Staggered down the top so neighbouring labels do not overprint.
+                    (m.t_s, y1 - (y1 - y0) * 0.045 * (idx % 4) as f64),
                     ("sans-serif", 13).into_font(),
                 )))
                 .map_err(|e| e.to_string())?;
@@ -137,17 +160,44 @@ fn draw(path: &Path, spec: &PlotSpec<'_>) -> Result<(), String> {
     }
     for (k, s) in spec.series.iter().enumerate() {
         let color = COLORS.get(k % COLORS.len()).copied().unwrap_or(BLACK);
+        // First drawn widest: a later line on top of it leaves its edges showing.
+        let width = (2 + 2 * n_series.saturating_sub(k + 1)).min(8) as u32;
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(t, y)| t.is_finite() && y.is_finite())
+            .collect();
         chart
             .draw_series(LineSeries::new(
-                s.points
-                    .iter()
-                    .copied()
-                    .filter(|(t, y)| t.is_finite() && y.is_finite()),
-                ShapeStyle::from(&color).stroke_width(2),
+                pts.iter().copied(),
+                ShapeStyle::from(&color.mix(0.85)).stroke_width(width),
             ))
             .map_err(|e| e.to_string())?
             .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(3)));
+        // A marker shape per series every ~1/25 of the points, offset per series.
+        let every = (pts.len() / 25).max(1);
+        let marks = pts
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (i + k * every / n_series.max(1)) % every == 0)
+            .map(|(_, p)| *p);
+        let style = ShapeStyle::from(&color).filled();
+        match k % 3 {
+            0 => chart
+                .draw_series(marks.map(|p| Circle::new(p, 4, style)))
+                .map(|_| ()),
+            1 => chart
+                .draw_series(marks.map(|p| TriangleMarker::new(p, 5, style)))
+                .map(|_| ()),
+            _ => chart
+                .draw_series(
+                    marks.map(|p| Cross::new(p, 4, ShapeStyle::from(&color).stroke_width(2))),
+                )
+                .map(|_| ()),
+        }
+        .map_err(|e| e.to_string())?;
     }
     chart
         .configure_series_labels()
@@ -186,6 +236,7 @@ mod tests {
                 y_label: "x [m]",
                 series: &s,
                 markers: &m,
+                references: &[(0, 0.5)],
                 y_range: None,
             },
         )

@@ -42,6 +42,9 @@ pub fn rel_s(t: flocktime::Instant, t0: flocktime::Instant) -> f64 {
     d as f64 * 1e-6
 }
 
+/// Most event markers a plot carries.
+const MAX_PLOT_EVENTS: usize = 24;
+
 /// Plot samples are kept at most this often at first, s (plots need no more than 50 Hz).
 const PLOT_EVERY_S: f64 = 0.02;
 
@@ -61,6 +64,10 @@ pub struct RunRecorder {
     inputs: InputsWriter,
     summary: SummaryAcc,
     last_state: Option<MissionState>,
+    /// Event markers for the plots (take-off, consensus, landing, kill, failsafes), capped.
+    plot_events: Vec<Marker>,
+    /// Whether the run ever left the ground (the z plot's title says what it shows).
+    landed_or_landing: bool,
     last_plot_s: f64,
     plot_every_s: f64,
     xs: Vec<Series>,
@@ -123,6 +130,8 @@ impl RunRecorder {
             zs: series(""),
             ds,
             last_state: None,
+            plot_events: Vec::with_capacity(MAX_PLOT_EVENTS),
+            landed_or_landing: false,
             last_plot_s: f64::NEG_INFINITY,
             plot_every_s: PLOT_EVERY_S,
             rows: 0,
@@ -156,6 +165,13 @@ impl RunRecorder {
         for f in fs {
             let t_s = rel_s(f.at, self.meta.t0);
             let uav = f.uav.and_then(|i| self.meta.names.get(i)).cloned();
+            if self.plot_events.len() < MAX_PLOT_EVENTS {
+                let who = uav.as_deref().map(|u| format!(" {u}")).unwrap_or_default();
+                self.plot_events.push(Marker {
+                    t_s,
+                    label: format!("{}{who}", f.cause.name()),
+                });
+            }
             self.events.write(
                 t_s,
                 "failsafe",
@@ -215,6 +231,27 @@ impl RunRecorder {
         }
         if self.last_state != Some(rec.state) {
             let from = self.last_state.map_or("start", MissionState::name);
+            let label = match rec.state {
+                MissionState::TakingOff => Some("take-off"),
+                MissionState::Consensus => Some("consensus"),
+                MissionState::WaypointTracking => Some("waypoint"),
+                MissionState::Landing => Some("land"),
+                MissionState::EmergencyLand => Some("emergency land"),
+                MissionState::Killed => Some("KILL"),
+                _ => None,
+            };
+            if matches!(
+                rec.state,
+                MissionState::Landing | MissionState::EmergencyLand
+            ) {
+                self.landed_or_landing = true;
+            }
+            if let (Some(l), true) = (label, self.plot_events.len() < MAX_PLOT_EVENTS) {
+                self.plot_events.push(Marker {
+                    t_s,
+                    label: l.to_owned(),
+                });
+            }
             self.events
                 .write(t_s, "state", json!({"from": from, "to": rec.state.name()}))?;
             self.last_state = Some(rec.state);
@@ -407,7 +444,7 @@ impl RunRecorder {
             &self.dir.join("summary.json"),
             &serde_json::Value::Object(obj),
         )?;
-        let markers: Vec<Marker> = self
+        let mut markers: Vec<Marker> = self
             .meta
             .push
             .map(|p| {
@@ -424,7 +461,25 @@ impl RunRecorder {
                 ]
             })
             .unwrap_or_default();
+        markers.extend(self.plot_events.iter().cloned());
         let title = &self.meta.title;
+        // Each UAV's slot (leader + offset) as a dashed line in its colour.
+        let slot = |axis: usize| -> Vec<(usize, f64)> {
+            self.meta
+                .offsets_xy_m
+                .iter()
+                .enumerate()
+                .map(|(i, o)| {
+                    let l = self.meta.leader_xy_m.get(axis).copied().unwrap_or(0.0);
+                    (i, l + o.get(axis).copied().unwrap_or(0.0))
+                })
+                .collect()
+        };
+        let z_title = if self.landed_or_landing {
+            format!("{title}: altitude (take-off, hover, landing)")
+        } else {
+            format!("{title}: altitude")
+        };
         line_plot(
             &self.dir.join("positions_x.png"),
             &PlotSpec {
@@ -432,6 +487,7 @@ impl RunRecorder {
                 y_label: "x [m]",
                 series: &self.xs,
                 markers: &markers,
+                references: &slot(0),
                 y_range: None,
             },
         )?;
@@ -442,16 +498,18 @@ impl RunRecorder {
                 y_label: "y [m]",
                 series: &self.ys,
                 markers: &markers,
+                references: &slot(1),
                 y_range: None,
             },
         )?;
         line_plot(
             &self.dir.join("positions_z.png"),
             &PlotSpec {
-                title: &format!("{title}: altitude (take-off, hover, landing)"),
+                title: &z_title,
                 y_label: "z [m]",
                 series: &self.zs,
                 markers: &markers,
+                references: &[],
                 y_range: None,
             },
         )?;
@@ -462,6 +520,7 @@ impl RunRecorder {
                 y_label: "d_ij",
                 series: &self.ds,
                 markers: &markers,
+                references: &[],
                 y_range: Some((0.0, 1.05)),
             },
         )?;
