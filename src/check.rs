@@ -113,6 +113,18 @@ fn robots(o: &mut String, c: &Config) -> std::fmt::Result {
             r.battery_low_v
         )?;
     }
+    // What flockd writes to each Crazyflie at connect (imported, configured and its own).
+    for r in &c.robots {
+        if r.firmware_params.is_empty() {
+            continue;
+        }
+        let p: Vec<String> = r
+            .firmware_params
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect();
+        writeln!(o, "  sets on {} at connect: {}", r.name, p.join(", "))?;
+    }
     writeln!(o)
 }
 
@@ -187,12 +199,27 @@ fn bound_line(
     o: &mut String,
     label: &str,
     b: &Result<crate::control::BoundReport, crate::control::BoundError>,
+    volume_diag_m: f64,
 ) -> std::fmt::Result {
     match b {
         Ok(b) => writeln!(
             o,
-            "  bound (58), {label}: c0 {:.4}, c1 {:.4}, c2 {:.4}, c3 {:.4} -> rho {:.4}; ultimate |r| <= {:.4}, |e| <= {:.4} m, slot error <= {:.4} m",
-            b.c0, b.c1, b.c2, b.c3, b.rho, b.r_ult, b.e_ult_m, b.delta_ult_m
+            "  bound (58), {label}: c0 {:.4}, c1 {:.4}, c2 {:.4}, c3 {:.4} -> rho {:.4}; ultimate |r| <= {:.4}, |e| <= {:.4} m, slot error <= {:.4} m{}",
+            b.c0,
+            b.c1,
+            b.c2,
+            b.c3,
+            b.rho,
+            b.r_ult,
+            b.e_ult_m,
+            b.delta_ult_m,
+            if b.delta_ult_m > volume_diag_m {
+                format!(
+                    " (uninformative: larger than the flight volume's {volume_diag_m:.2} m diagonal)"
+                )
+            } else {
+                String::new()
+            }
         ),
         Err(e) => writeln!(o, "  bound (58), {label}: not computed ({e})"),
     }
@@ -223,8 +250,10 @@ fn stability(o: &mut String, c: &Config) -> std::fmt::Result {
                 m2(&s.p),
                 m2(&s.k)
             )?;
-            bound_line(o, "P = W (x) P", &s.bound_lemma1)?;
-            bound_line(o, "P from the Lyapunov equation", &s.bound_lyapunov)?;
+            let v = &c.mocap.flight_volume;
+            let diag = (v.max_m - v.min_m).norm();
+            bound_line(o, "P = W (x) P", &s.bound_lemma1, diag)?;
+            bound_line(o, "P from the Lyapunov equation", &s.bound_lyapunov, diag)?;
         }
     }
     writeln!(o)

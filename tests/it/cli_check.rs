@@ -274,3 +274,21 @@ fn r14_an_undeclared_dongle_kind_over_the_worst_case_budget_is_refused() {
         "{err}"
     );
 }
+
+/// Issue 14 item 4: `check` lists what it will set on each Crazyflie at connect (imported from
+/// crazyflies.yaml, configured, and flockd's own estimator choice), and labels a bound that is
+/// larger than the flight volume as uninformative.
+#[test]
+fn r14_check_lists_the_firmware_parameters_and_labels_uninformative_bounds() {
+    let out = stdout_of("fixtures/config/ok/robots-from-crazyswarm.yaml");
+    assert!(
+        out.contains("sets on cf3 at connect: stabilizer.estimator = 2, stabilizer.controller = 1, kalman.pNAcc_xy = 1"),
+        "{out}"
+    );
+    assert!(
+        out.contains("slot error <= 140.6709 m (uninformative: larger than the flight volume's"),
+        "{out}"
+    );
+    let e3 = stdout_of("config/experiment-3.yaml");
+    assert!(!e3.contains("uninformative"), "{e3}");
+}
