@@ -11,6 +11,8 @@
 
 use serde::Serialize;
 
+use crate::config::{Config, DisturbanceEffect};
+
 /// Error under which a UAV counts as settled in its slot, m.
 pub const SETTLED_M: f64 = 0.1;
 /// How long after the push ends the peak is still looked for, s.
@@ -155,6 +157,20 @@ impl SummaryAcc {
             })
             .collect()
     }
+}
+
+/// The first scripted push of `c`'s scenario (what the summary reports on), in mission time.
+pub fn push_window(c: &Config) -> Option<PushWindow> {
+    c.scenario.as_ref().and_then(|s| {
+        s.disturbances
+            .iter()
+            .find(|d| matches!(d.effect, DisturbanceEffect::Push { .. }))
+            .map(|d| PushWindow {
+                uav: d.uav,
+                start_s: d.at.as_secs_f64(),
+                end_s: (d.at + d.duration).as_secs_f64(),
+            })
+    })
 }
 
 /// The mocap counters a run reports (`summary.json` "mocap", live and simulated alike): the pose

@@ -160,7 +160,8 @@ fn run_meta(c: &Config, core: &ControlCore, title: &str, t0: Instant) -> RunMeta
             .map(|r| [r.offset_m.x, r.offset_m.y])
             .collect(),
         leader_xy_m: [leader.x, leader.y],
-        push: None,
+        // A scenario push (`flockd sim --realtime`, or `flockd world` serving the scenario).
+        push: crate::record::summary::push_window(c),
         title: title.to_owned(),
         t0,
     }

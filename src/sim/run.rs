@@ -13,10 +13,10 @@ use nalgebra::Vector3;
 
 use serde_json::json;
 
-use crate::config::{Config, DisturbanceEffect};
+use crate::config::Config;
 use crate::mission::Action;
 use crate::record::run::{RunMeta, RunRecorder};
-use crate::record::summary::{PushWindow, UavSummary};
+use crate::record::summary::UavSummary;
 use crate::record::RecordError;
 use crate::runtime::lockstep::LockStep;
 use crate::runtime::recorder::{RecordSink, TickView};
@@ -83,19 +83,7 @@ pub fn quality_config(c: &Config) -> vicon::QualityConfig {
     crate::ground::quality_config(c, Duration::from_secs_f64(1.0 / f64::from(rate)))
 }
 
-/// The first scripted push (what the summary reports on).
-pub fn push_window(c: &Config) -> Option<PushWindow> {
-    c.scenario.as_ref().and_then(|s| {
-        s.disturbances
-            .iter()
-            .find(|d| matches!(d.effect, DisturbanceEffect::Push { .. }))
-            .map(|d| PushWindow {
-                uav: d.uav,
-                start_s: d.at.as_secs_f64(),
-                end_s: (d.at + d.duration).as_secs_f64(),
-            })
-    })
-}
+pub use crate::record::summary::push_window;
 
 /// The run folder writer as the control shell's record sink: every tick into `ticks.csv`,
 /// `trust.csv`, `inputs.bin`, `uplink.bin` (with the world's true positions), in the control
