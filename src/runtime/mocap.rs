@@ -30,28 +30,6 @@ pub fn run_mocap_thread(
         }
         match src.recv_timeout(MOCAP_RECV_TIMEOUT) {
             Ok(Some(frame)) => {
-                let i = frame.integrity;
-                if i.conflicts() > conflicts_logged {
-                    // Say who, at most once a second (the control side notes the failsafe).
-                    let due = logged_at.map_or(true, |t| {
-                        frame.rx_time.saturating_duration_since(t) >= Duration::from_secs(1)
-                    });
-                    if let (true, Some(c)) = (due, i.last) {
-                        tracing::warn!(
-                            kind = c.kind.name(),
-                            from = %c.from,
-                            stream = ?c.stream,
-                            frame_no = c.frame_no,
-                            stream_frame_no = c.stream_frame_no,
-                            second_sender = i.second_sender,
-                            frame_jumps = i.frame_jumps,
-                            body_conflicts = i.body_conflicts,
-                            "mocap conflict: ignored, the established stream is kept"
-                        );
-                        logged_at = Some(frame.rx_time);
-                        conflicts_logged = i.conflicts();
-                    }
-                }
                 ports.slot.publish(frame);
                 ports.counters.mocap_frames.fetch_add(1, Ordering::Relaxed);
                 ports.control_bell.ring();
@@ -67,6 +45,36 @@ pub fn run_mocap_thread(
             Err(e) => {
                 tracing::error!(error = %e, "mocap source ended: poses will go stale (hold, then land)");
                 break;
+            }
+        }
+        // From the source's counters, not the frames: when conflicts keep every frame out (two
+        // senders from the start), no frame carries them to the control side, and this log
+        // line is what says why the bodies are "not seen".
+        let i = src.stats().integrity;
+        if let (true, Some(c)) = (i.conflicts() > conflicts_logged, i.last) {
+            // Say who, at most once a second (the control side notes the failsafe).
+            let due = logged_at.map_or(true, |t| {
+                c.at.saturating_duration_since(t) >= Duration::from_secs(1)
+            });
+            if due {
+                tracing::warn!(
+                    kind = c.kind.name(),
+                    from = %c.from,
+                    stream = ?c.stream,
+                    frame_no = c.frame_no,
+                    stream_frame_no = c.stream_frame_no,
+                    second_sender = i.second_sender,
+                    frame_jumps = i.frame_jumps,
+                    body_conflicts = i.body_conflicts,
+                    "mocap conflict: ignored ({})",
+                    if c.stream.is_some() {
+                        "the established stream is kept"
+                    } else {
+                        "no stream is believed while two senders compete"
+                    }
+                );
+                logged_at = Some(c.at);
+                conflicts_logged = i.conflicts();
             }
         }
     }

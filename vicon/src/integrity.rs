@@ -186,7 +186,7 @@ impl StreamGuard {
             kind: ConflictKind::BodyPose,
             at,
             from,
-            stream: self.stream.map(|s| s.from),
+            stream: self.established(),
             frame_no,
             stream_frame_no: frame_no,
         });
@@ -207,7 +207,7 @@ impl StreamGuard {
             kind,
             at,
             from,
-            stream: self.stream.map(|s| s.from),
+            stream: self.established(),
             frame_no,
             stream_frame_no: self.stream.map_or(0, |s| s.frame_no),
         });

@@ -138,4 +138,6 @@ fn two_streams_from_the_start_are_never_believed() {
     }
     assert_eq!(g.established(), None);
     assert!(g.integrity().second_sender >= 199);
+    // The conflict says no stream is believed (for the log line that explains "not seen").
+    assert_eq!(g.integrity().last.map(|c| c.stream), Some(None));
 }
