@@ -11,10 +11,14 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn flockd_check(rel: &str) -> Output {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    check_path(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel))
+}
+
+/// `flockd check` on any file (the tests' temporary configs).
+fn check_path(path: &std::path::Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_flockd"))
         .arg("check")
-        .arg(root.join(rel))
+        .arg(path)
         .env("RUST_LOG", "warn")
         .output()
         .unwrap()
@@ -234,11 +238,7 @@ fn r14_a_sim_that_never_takes_off_fails_with_the_reason() {
         );
     let cfg = dir.join("same.yaml");
     std::fs::write(&cfg, same).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_flockd"))
-        .arg("check")
-        .arg(&cfg)
-        .output()
-        .unwrap();
+    let o = check_path(&cfg);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(
@@ -259,11 +259,7 @@ fn r14_an_undeclared_dongle_kind_over_the_worst_case_budget_is_refused() {
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("undeclared.yaml");
     std::fs::write(&cfg, &minimal[..cut]).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_flockd"))
-        .arg("check")
-        .arg(&cfg)
-        .output()
-        .unwrap();
+    let o = check_path(&cfg);
     let err = String::from_utf8_lossy(&o.stderr);
     println!("{err}");
     let _ = std::fs::remove_dir_all(&dir);

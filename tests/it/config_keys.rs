@@ -286,25 +286,9 @@ scenario:
     ))
 }
 
-#[test]
-fn failsafe_link_lost_action_swarm_lands_everyone_when_one_link_is_cut() {
-    let (dir, _, _) = fly("lost-swarm", &link_cut("swarm"));
-    let st = states(&dir);
-    let _ = std::fs::remove_dir_all(&dir);
-    assert!(st.iter().any(|(_, s)| s == "consensus"), "{st:?}");
-    let land = st
-        .iter()
-        .find(|(_, s)| s == "landing")
-        .map(|(t, _)| *t)
-        .unwrap_or_else(|| panic!("no landing: {st:?}"));
-    // The cut at 6 s is noticed after 100 ms of silence (cf2 is handed to its onboard
-    // commander, which counts as lost for the swarm).
-    assert!((6.05..=6.2).contains(&land), "landing at {land} s: {st:?}");
-}
-
-#[test]
-fn failsafe_onboard_landing_false_leaves_the_lost_one_to_its_watchdog_and_lands_later() {
-    let (dir, _, _) = fly("lost-no-onboard", &link_cut_with("swarm", false));
+/// Fly a link-cut config: the state changes, `events.jsonl`, and when landing started.
+fn fly_to_landing(name: &str, text: &str) -> (Vec<(f64, String)>, String, f64) {
+    let (dir, _, _) = fly(name, text);
     let st = states(&dir);
     let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
@@ -313,6 +297,21 @@ fn failsafe_onboard_landing_false_leaves_the_lost_one_to_its_watchdog_and_lands_
         .find(|(_, s)| s == "landing")
         .map(|(t, _)| *t)
         .unwrap_or_else(|| panic!("no landing: {st:?}"));
+    (st, events, land)
+}
+
+#[test]
+fn failsafe_link_lost_action_swarm_lands_everyone_when_one_link_is_cut() {
+    let (st, _, land) = fly_to_landing("lost-swarm", &link_cut("swarm"));
+    assert!(st.iter().any(|(_, s)| s == "consensus"), "{st:?}");
+    // The cut at 6 s is noticed after 100 ms of silence (cf2 is handed to its onboard
+    // commander, which counts as lost for the swarm).
+    assert!((6.05..=6.2).contains(&land), "landing at {land} s: {st:?}");
+}
+
+#[test]
+fn failsafe_onboard_landing_false_leaves_the_lost_one_to_its_watchdog_and_lands_later() {
+    let (st, events, land) = fly_to_landing("lost-no-onboard", &link_cut_with("swarm", false));
     // Noticed after radio.link_lost_timeout_ms (250 ms by default); no handover.
     assert!((6.2..=6.35).contains(&land), "landing at {land} s: {st:?}");
     assert!(!events.contains("link_failing"), "{events}");
@@ -400,15 +399,7 @@ fn the_kalman_estimator_is_set_at_connect_unless_the_config_sets_one() {
 
 #[test]
 fn failsafe_onboard_landing_after_ms_sets_when_a_silent_link_is_handed_over() {
-    let (dir, _, _) = fly("lost-after-200", &link_cut_after("swarm", true, 200));
-    let st = states(&dir);
-    let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-    let land = st
-        .iter()
-        .find(|(_, s)| s == "landing")
-        .map(|(t, _)| *t)
-        .unwrap_or_else(|| panic!("no landing: {st:?}"));
+    let (st, events, land) = fly_to_landing("lost-after-200", &link_cut_after("swarm", true, 200));
     // The cut at 6 s, handed over (and so lost for the swarm) after 200 ms of silence.
     assert!((6.15..=6.3).contains(&land), "landing at {land} s: {st:?}");
     assert!(
