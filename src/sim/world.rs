@@ -763,8 +763,9 @@ impl World {
                     }
                 })
                 .collect();
-            // As Tracker: one datagram per 13 objects under one frame number, each decoded
-            // as the live receiver does and merged into the frame.
+            // One datagram per 13 objects under one frame number (what a 1024-byte Tracker
+            // datagram holds; the split itself is our assumption, mocap.md §1.3/§7, as in
+            // `vicon::fake::udp`), each decoded as the live receiver does and merged.
             let mut frame = MocapFrame {
                 frame_no: of.frame_no,
                 rx_time: rx,
