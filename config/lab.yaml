@@ -69,6 +69,7 @@ mocap:
                               # never derived from bind. Or `accept_any_sender: true` (warned: any process
                               # that can reach the port then steers the UAVs)
   # vicon-datastream: server: 192.168.10.1:801   replay: replay_file: capture.bin
+  rate_hz: 200                # the Tracker's output rate (default 200): staleness and the rate alert
   stale_frames: 3             # a body missing this many frames is invalid (default 3)
   flight_volume:              # positions outside are rejected; slots must be inside
     min_m: [-1.5, -1.5, 0.0]
@@ -142,3 +143,4 @@ mission:
 recording:
   enabled: true               # flockd run records only when true (flockd sim always writes its run folder)
   out_dir: runs               # relative to the working directory
+  mcap: false                 # true: also run.mcap in the run folder (Foxglove; JSON channels, see README)

@@ -32,6 +32,7 @@ trust:
 recording:
   enabled: true
   out_dir: runs
+  mcap: true                  # also run.mcap (open it in Foxglove)
 
 scenario:
   seed: 42

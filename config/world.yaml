@@ -20,6 +20,7 @@ mocap:
   kind: vicon-udp
   bind: 127.0.0.1:51001
   allowed_sender: 127.0.0.1
+  rate_hz: 100                # `flockd world` streams at scenario.mocap_rate_hz (default 100)
 
 graph:
   # By robot name, both ways, weight 1; disabling a robot drops its edges.
@@ -36,6 +37,7 @@ trust:
 recording:
   enabled: true
   out_dir: runs
+  mcap: true
 
 mission:
   takeoff_height_m: 0.7

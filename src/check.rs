@@ -6,9 +6,7 @@ use std::fmt::Write as _;
 
 use nalgebra::{Complex, Matrix2, Vector3};
 
-use crate::config::{
-    Config, DisturbanceEffect, LinkLostAction, MissionAction, MocapSource, PoseStreaming,
-};
+use crate::config::{Config, DisturbanceEffect, LinkLostAction, MissionAction, MocapSource};
 
 fn v3(v: &Vector3<f64>) -> String {
     format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z)
@@ -29,13 +27,8 @@ pub fn format_eigenvalue(z: &Complex<f64>) -> String {
     }
 }
 
-fn action(a: MissionAction) -> &'static str {
-    match a {
-        MissionAction::Takeoff => "takeoff",
-        MissionAction::Hold => "hold",
-        MissionAction::Consensus => "consensus",
-        MissionAction::Land => "land",
-    }
+fn action(a: MissionAction) -> String {
+    crate::config::raw::word(&a)
 }
 
 /// The full report, one section per config part. `source` is shown in the header.
@@ -293,17 +286,14 @@ fn radio(o: &mut String, c: &Config) -> std::fmt::Result {
         "radio: setpoints {} Hz, poses {} Hz {}, broadcast repeats {}, link lost after {} ms",
         r.setpoint_rate_hz.get(),
         r.pose_rate_hz.get(),
-        match r.pose_streaming {
-            PoseStreaming::PackedBroadcast => "packed-broadcast",
-            PoseStreaming::Unicast => "unicast",
-        },
+        crate::config::raw::word(&r.pose_streaming),
         r.broadcast_repeats,
         r.link_lost_timeout.as_millis()
     )?;
     for d in &r.dongles {
         writeln!(
             o,
-            "  dongle {}: {:?}{}, firmware {}",
+            "  dongle {}: {}{}, firmware {}",
             d.selector,
             d.kind,
             if d.inline_mode { ", inline mode" } else { "" },
@@ -367,7 +357,8 @@ fn mocap(o: &mut String, c: &Config) -> std::fmt::Result {
     };
     writeln!(
         o,
-        "mocap: {source}; stale after {} frames; volume {}..{} m; outlier gate {} m/s",
+        "mocap: {source}; expected at {} Hz; stale after {} frames; volume {}..{} m; outlier gate {} m/s",
+        m.rate_hz,
         m.stale_frames,
         v3(&m.flight_volume.min_m),
         v3(&m.flight_volume.max_m),

@@ -33,9 +33,25 @@ pub enum Command {
         /// RNG seed (default: the scenario's, else 1).
         #[arg(long)]
         seed: Option<u64>,
-        /// Fly the world through the live daemon's real threads in real time (over loopback).
+        /// Fly the world through the live daemon's real threads in real time (over loopback);
+        /// on a terminal it shows the operator's status view (keys as in `flockd run`).
         #[arg(long)]
         realtime: bool,
+        /// With --realtime: no status view even on a terminal (status goes to the log).
+        #[arg(long, requires = "realtime")]
+        headless: bool,
+        /// With --realtime and the status view: the log file.
+        #[arg(long, default_value = "flockd.log")]
+        log: PathBuf,
+        /// With --realtime: ignore the config's mission script (keys or the control socket fly).
+        #[arg(long, requires = "realtime")]
+        no_script: bool,
+        /// With --realtime: the daemon's control socket (default: a per-process one in $TMPDIR).
+        #[arg(long, requires = "realtime")]
+        socket: Option<PathBuf>,
+        /// With --realtime: serve the live Foxglove view on ADDR (default 127.0.0.1:8765).
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765", requires = "realtime")]
+        foxglove: Option<std::net::SocketAddr>,
     },
     /// Feed a run folder's recorded inputs through the controller and mission again and report
     /// whether every output matches the recording exactly.
@@ -150,20 +166,24 @@ pub enum Command {
         /// Run the control tick as soon as a mocap frame arrives (deadlines still apply).
         #[arg(long)]
         mocap_trigger: bool,
-        /// Run folder (default: recording.out_dir/run-<unix time>).
+        /// Run folder (default: recording.out_dir/<config>-<YYYYMMDD>-<HHMMSS>, UTC).
         #[arg(long, conflicts_with = "no_record")]
         record_dir: Option<PathBuf>,
         /// Fly without recording (otherwise a run folder that cannot be written stops the start).
         #[arg(long)]
         no_record: bool,
+        /// Serve the live Foxglove view (WebSocket, view only) on ADDR (default 127.0.0.1:8765).
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+        foxglove: Option<std::net::SocketAddr>,
         /// Log file while the terminal view is shown.
         #[arg(long, default_value = "flockd.log")]
         log: PathBuf,
     },
     /// Send one command to a running `flockd run` over its control socket.
     Ctl {
-        /// takeoff | land | emergency-land | kill | waypoint | consensus | quit | reset | ack | status
-        command: String,
+        /// takeoff | land [ROBOT] | emergency-land | kill | waypoint | consensus | quit | reset | ack | status
+        #[arg(num_args = 1..=2, required = true)]
+        command: Vec<String>,
         /// Control socket path.
         #[arg(long)]
         socket: Option<PathBuf>,

@@ -68,13 +68,22 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             out: run_dir,
             seed,
             realtime,
+            headless,
+            log: _,
+            foxglove,
+            socket,
+            no_script,
         } => {
             let args = cmd::sim::SimArgs {
+                foxglove,
+                socket,
+                no_script,
                 config,
                 out: run_dir,
                 seed,
                 realtime,
                 progress: std::io::stderr().is_terminal(),
+                headless,
             };
             cmd::sim::run(&args, out)?;
         }
@@ -161,6 +170,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             record_dir,
             no_record,
             log: _,
+            foxglove,
         } => {
             let options = OperatorOptions {
                 headless,
@@ -171,6 +181,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 record_dir,
                 no_record,
                 config_name: None,
+                foxglove,
             };
             cmd::run::run(
                 &cmd::run::RunArgs { config, options },
@@ -179,6 +190,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         }
         Command::Ctl { command, socket } => {
             let socket = socket.unwrap_or_else(default_socket_path);
+            let command = command.join(" ");
             cmd::ctl::run(&cmd::ctl::CtlArgs { command, socket }, out)?;
         }
     }
@@ -193,6 +205,13 @@ fn main() -> ExitCode {
             log,
             ..
         } => init_tracing_file(log),
+        // `sim --realtime` on a terminal shows the status view: its log goes to the file.
+        Command::Sim {
+            realtime: true,
+            headless: false,
+            log,
+            ..
+        } if std::io::stdout().is_terminal() => init_tracing_file(log),
         _ => init_tracing(),
     }
     match dispatch(cli.command) {

@@ -40,7 +40,7 @@ impl Default for UdpServerConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum UdpServerError {
     /// Binding a device's port failed.
-    #[error("cannot bind UDP {addr}: {kind:?}")]
+    #[error("cannot bind UDP {addr}: {kind} (another `flockd world` or a cflib SITL may hold it: stop it, or pick another --port)")]
     Bind {
         /// The address.
         addr: SocketAddr,
@@ -51,7 +51,7 @@ pub enum UdpServerError {
     #[error("port range overflows at device {0}")]
     PortRange(usize),
     /// A socket call failed.
-    #[error("UDP socket error: {0:?}")]
+    #[error("UDP socket error: {0}")]
     Socket(io::ErrorKind),
 }
 

@@ -174,6 +174,15 @@ pub fn supervisor_blocks(bits: Option<u16>) -> bool {
     bits.is_some_and(|b| SupervisorState::new(b).blocks_flight())
 }
 
+/// True when a known supervisor state is locked or crashed: only a reboot clears it (any other
+/// blocking state may pass by itself: pre-flight checks, arming).
+pub fn supervisor_needs_reboot(bits: Option<u16>) -> bool {
+    bits.is_some_and(|b| {
+        let s = SupervisorState::new(b);
+        s.is_locked() || s.is_crashed()
+    })
+}
+
 /// The inputs the control tick consumed, kept for the run record and replay. `clone_from`
 /// reuses the vectors' storage (no allocation on the control path).
 #[derive(Debug, PartialEq)]
@@ -540,8 +549,13 @@ pub fn preflight(
         {
             return Event::PreflightFailed(PreflightFailure::BatteryLow(i));
         }
-        if supervisor_blocks(health.get(i).and_then(|h| h.supervisor)) {
-            return Event::PreflightFailed(PreflightFailure::Locked(i));
+        let bits = health.get(i).and_then(|h| h.supervisor);
+        if supervisor_blocks(bits) {
+            return Event::PreflightFailed(if supervisor_needs_reboot(bits) {
+                PreflightFailure::Locked(i)
+            } else {
+                PreflightFailure::NotReady(i)
+            });
         }
         if health.get(i).and_then(|h| h.proto).is_none() {
             return Event::PreflightFailed(PreflightFailure::UnknownProtocol(i));
@@ -571,10 +585,18 @@ pub fn preflight_reasons(
             out.push(format!("{name}: battery low"));
         }
         if supervisor_blocks(h.supervisor) {
-            out.push(format!(
-                "{name}: its supervisor reports it locked, crashed or unable to fly; it stays so \
-                 until rebooted (power-cycle it, then take off again)"
-            ));
+            out.push(if supervisor_needs_reboot(h.supervisor) {
+                format!(
+                    "{name}: its supervisor reports it locked or crashed; it stays so until \
+                     rebooted (power-cycle it, then take off again)"
+                )
+            } else {
+                format!(
+                    "{name}: its supervisor says it cannot fly yet (bits {:#06x}: pre-flight \
+                     checks not passed or not armed); wait a second and take off again",
+                    h.supervisor.unwrap_or(0)
+                )
+            });
         }
         if l.link_ok && h.proto.is_none() {
             out.push(format!(
@@ -619,12 +641,20 @@ mod tests {
         for bad in [
             SupervisorState::AUTO_ARMED | SupervisorState::IS_LOCKED,
             ready | SupervisorState::IS_CRASHED,
-            0,
         ] {
             assert_eq!(
                 preflight(&m, &l, &h(Some(bad)), &[3.3]),
                 Event::PreflightFailed(PreflightFailure::Locked(0)),
                 "{bad:#x}"
+            );
+        }
+        // Not locked, but not allowed to fly either (pre-flight checks, or the moment between
+        // pre-flight checks passed and ready to fly): refused as not ready, not as locked.
+        for not_yet in [0, ready & !SupervisorState::CAN_FLY] {
+            assert_eq!(
+                preflight(&m, &l, &h(Some(not_yet)), &[3.3]),
+                Event::PreflightFailed(PreflightFailure::NotReady(0)),
+                "{not_yet:#x}"
             );
         }
         assert_eq!(

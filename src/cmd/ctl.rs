@@ -43,7 +43,10 @@ pub const WORDS: &str =
 
 /// True when `w` is a command the daemon takes (the key words, and `status`).
 pub fn is_command(w: &str) -> bool {
-    w.trim() == "status" || crate::operator::keys::parse_word(w).is_some()
+    w.trim() == "status"
+        || crate::operator::keys::parse_word(w).is_some()
+        // `land cf1`: one robot lands alone (the daemon checks the name).
+        || w.trim().strip_prefix("land ").is_some_and(|n| !n.trim().is_empty())
 }
 
 /// Send `args.command` to the daemon on `args.socket`; write its reply to `out`.

@@ -1,5 +1,6 @@
 //! `flockd run CONFIG`: fly the swarm live (`crate::operator::run_live`: radio threads, control
-//! loop, failsafes, keys, control socket) and write how it ended. The caller picks the writer
+//! loop, failsafes, keys, control socket) and write how it ended; a recorded run whose script
+//! takes off (or switches to consensus) and never did fails with the reason. The caller picks the writer
 //! (the binary passes stderr, since the terminal view owns stdout).
 
 use std::io::Write;
@@ -34,6 +35,15 @@ pub enum Error {
     /// The end report could not be written.
     #[error("cannot write the end report")]
     Output(#[from] std::io::Error),
+    /// The config scripts a take-off or consensus the run never reached.
+    #[error("the run did not do what its script says (run folder {})", .dir.display())]
+    Shortfall {
+        /// The run folder.
+        dir: PathBuf,
+        /// What was not done and why.
+        #[source]
+        source: crate::record::outcome::Shortfall,
+    },
 }
 
 /// Run the live daemon until it exits; write why it ended and the loop statistics to `out`.
@@ -59,8 +69,18 @@ pub fn run(args: &RunArgs, out: &mut dyn Write) -> Result<(), Error> {
     if let Some(l) = report.loop_stats {
         writeln!(out, "{}", super::loop_line(&l))?;
     }
-    match report.panicked {
-        Some(t) => Err(Error::Panicked(t)),
-        None => Ok(()),
+    if let Some(t) = report.panicked {
+        return Err(Error::Panicked(t));
     }
+    // A scripted run that never took off (or never reached consensus) is a failure, with the
+    // reason from its run folder (an unrecorded run has nothing to judge by).
+    if let (false, Some(dir)) = (args.options.no_script, &report.run_dir) {
+        if let Ok(c) = crate::config::Config::load(&args.config) {
+            crate::record::outcome::check(&c, dir).map_err(|source| Error::Shortfall {
+                dir: dir.clone(),
+                source,
+            })?;
+        }
+    }
+    Ok(())
 }

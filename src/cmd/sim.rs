@@ -2,7 +2,7 @@
 //! or with `realtime` through the live daemon's threads (`crate::sim::realtime`), and write the
 //! run's summary. This module only resolves defaults, loads the config and writes.
 
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use crate::config::{Config, ConfigError};
@@ -25,6 +25,15 @@ pub struct SimArgs {
     pub realtime: bool,
     /// Show progress on stderr (lock-step only).
     pub progress: bool,
+    /// `--realtime` without the status view even on a terminal.
+    pub headless: bool,
+    /// `--realtime`: serve the live Foxglove view here.
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// `--realtime`: the control socket (default: `flockd-sim-<pid>.sock` in the temp dir).
+    pub socket: Option<PathBuf>,
+    /// `--realtime`: ignore the config's mission script (the operator, keys or the control
+    /// socket, flies).
+    pub no_script: bool,
 }
 
 /// Why `flockd sim` failed.
@@ -110,10 +119,14 @@ fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
         .or(config.scenario.as_ref().and_then(|s| s.seed))
         .unwrap_or(1);
     let name = crate::sim::run::default_name(path);
+    // The operator's status view (and keys: land, kill …) when run on a terminal; the log
+    // otherwise.
     let opts = OperatorOptions {
-        headless: true,
-        socket: std::env::temp_dir().join(format!("flockd-sim-{}.sock", std::process::id())),
-        no_script: false,
+        headless: args.headless || !std::io::stdout().is_terminal(),
+        socket: args.socket.clone().unwrap_or_else(|| {
+            std::env::temp_dir().join(format!("flockd-sim-{}.sock", std::process::id()))
+        }),
+        no_script: args.no_script,
         emulated: false,
         mocap_trigger: false,
         record_dir: Some(args.out.clone().unwrap_or_else(|| {
@@ -123,6 +136,7 @@ fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
                 .join(format!("{name}-realtime-seed{seed}"))
         })),
         no_record: false,
+        foxglove: args.foxglove,
         config_name: Some(name.clone()),
     };
     let text = std::fs::read_to_string(path).ok();
@@ -139,8 +153,8 @@ fn realtime(args: &SimArgs, out: &mut dyn Write) -> Result<(), Error> {
         return Err(Error::Panicked(t));
     }
     match &dir {
-        Some(d) => scripted(&config, d),
-        None => Ok(()),
+        Some(d) if !args.no_script => scripted(&config, d),
+        _ => Ok(()),
     }
 }
 

@@ -19,6 +19,8 @@ pub const DEFAULT_VICON_UDP_PORT: u16 = 51001;
 pub const DEFAULT_DATASTREAM_PORT: u16 = 801;
 /// Frames a body may be missing before it is invalid.
 pub const DEFAULT_STALE_FRAMES: u32 = 3;
+/// Expected mocap frame rate, Hz (`mocap.rate_hz`; the ground station's 200 Hz loop).
+pub const DEFAULT_MOCAP_RATE_HZ: u32 = 200;
 /// Outlier gate speed, m/s.
 pub const DEFAULT_MAX_SPEED_MPS: f64 = 3.0;
 /// Default flight volume corners, m.

@@ -6,7 +6,7 @@ use std::fmt;
 use std::marker::PhantomData;
 
 use serde::de::{self, Deserializer, MapAccess, Visitor};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// An `f64` that rejects NaN and ±∞ while deserializing (so the error carries the key path).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -195,7 +195,7 @@ pub struct RawRobotType {
 }
 
 /// Which Crazyradio model a dongle is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DongleKind {
     /// Crazyradio PA (nRF24LU1+): channels 0..=125, 250K/1M/2M.
@@ -205,8 +205,24 @@ pub enum DongleKind {
     Crazyradio2,
 }
 
+/// The config's word for a value of one of these enums (`packed-broadcast`, `takeoff`, …): its
+/// serde name, so what is printed is what is parsed.
+pub fn word<T: Serialize>(v: &T) -> String {
+    match serde_yaml::to_value(v) {
+        Ok(serde_yaml::Value::String(s)) => s,
+        _ => "?".to_owned(),
+    }
+}
+
+impl std::fmt::Display for DongleKind {
+    /// The config's word for it (`radio.dongles[].kind`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&word(self))
+    }
+}
+
 /// How poses reach the Crazyflies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PoseStreaming {
     /// Packed external positions for several CFs per broadcast packet (no acks).
@@ -264,6 +280,7 @@ pub struct RawMocap {
     #[serde(alias = "file")]
     pub replay_file: Option<String>,
     pub stale_frames: Option<u32>,
+    pub rate_hz: Option<u32>,
     pub flight_volume: Option<RawBox>,
     pub max_speed_mps: Option<Finite>,
 }
@@ -413,7 +430,7 @@ pub struct RawTrustEdge {
 }
 
 /// What to do when a UAV's link is lost.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LinkLostAction {
     /// Land the whole swarm.
@@ -436,7 +453,7 @@ pub struct RawFailsafe {
 }
 
 /// A mission step's action.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MissionAction {
     /// Ramp up to the take-off height.
@@ -450,7 +467,7 @@ pub enum MissionAction {
 }
 
 /// What starts the mission script on `flockd run`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MissionStart {
     /// The operator's take-off (key `t`, `flockd ctl takeoff`): nothing flies by itself.
@@ -488,6 +505,7 @@ pub struct RawStep {
 pub struct RawRecording {
     pub enabled: Option<bool>,
     pub out_dir: Option<String>,
+    pub mcap: Option<bool>,
 }
 
 /// Scenario section (simulator only).
@@ -568,4 +586,27 @@ pub struct RawDisturbance {
     pub offset_m: Option<Vec3>,
     pub force_n: Option<Vec3>,
     pub duration_s: Option<Finite>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The printed word of each value parses back to it (check, the resolved record).
+    #[test]
+    fn words_are_the_parsed_names() {
+        fn back<T: for<'de> Deserialize<'de> + Serialize + PartialEq + std::fmt::Debug>(v: T) {
+            let w = word(&v);
+            assert_eq!(serde_yaml::from_str::<T>(&w).unwrap(), v, "{w}");
+        }
+        back(PoseStreaming::PackedBroadcast);
+        back(PoseStreaming::Unicast);
+        back(LinkLostAction::Swarm);
+        back(MissionAction::Takeoff);
+        back(MissionAction::Consensus);
+        back(MissionStart::Operator);
+        back(DongleKind::Crazyradio2);
+        assert_eq!(word(&DongleKind::CrazyradioPa), "crazyradio-pa");
+        assert_eq!(word(&PoseStreaming::PackedBroadcast), "packed-broadcast");
+    }
 }

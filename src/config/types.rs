@@ -172,6 +172,9 @@ pub struct MocapConfig {
     pub source: MocapSource,
     /// A body is invalid after this many frames without it.
     pub stale_frames: u32,
+    /// The frame rate the stream is expected at (the Tracker's output rate), Hz: frame periods
+    /// for staleness and the rate alert.
+    pub rate_hz: u32,
     /// Positions outside are rejected (and trigger the failsafe).
     pub flight_volume: FlightVolume,
     /// Outlier gate: a jump implying more than this speed is rejected, m/s.
@@ -312,6 +315,8 @@ pub struct RecordingConfig {
     pub enabled: bool,
     /// Parent directory of run folders (relative to the working directory).
     pub out_dir: PathBuf,
+    /// Also write `run.mcap` (Foxglove-readable) into the run folder.
+    pub mcap: bool,
 }
 
 /// Simulated measurement noise.

@@ -90,6 +90,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
             .as_ref()
             .and_then(|r| r.enabled)
             .unwrap_or(true),
+        mcap: raw.recording.as_ref().and_then(|r| r.mcap).unwrap_or(false),
         out_dir: raw
             .recording
             .and_then(|r| r.out_dir)
@@ -388,6 +389,12 @@ fn mocap_section(m: raw::RawMocap, base_dir: &Path) -> Result<MocapConfig, Confi
         1,
         50,
     )?;
+    let rate_hz = int_range(
+        "mocap.rate_hz",
+        u64::from(m.rate_hz.unwrap_or(DEFAULT_MOCAP_RATE_HZ)),
+        1,
+        2000,
+    )?;
     let flight_volume = match m.flight_volume {
         None => FlightVolume {
             min_m: Vector3::from(DEFAULT_VOLUME_MIN_M),
@@ -409,6 +416,7 @@ fn mocap_section(m: raw::RawMocap, base_dir: &Path) -> Result<MocapConfig, Confi
     Ok(MocapConfig {
         source,
         stale_frames: u32::try_from(stale_frames).unwrap_or(DEFAULT_STALE_FRAMES),
+        rate_hz: u32::try_from(rate_hz).unwrap_or(DEFAULT_MOCAP_RATE_HZ),
         flight_volume,
         max_speed_mps: positive(
             "mocap.max_speed_mps",

@@ -59,6 +59,9 @@ pub fn word_of(cmd: OperatorCommand) -> &'static str {
         Op::Quit => "quit",
         Op::Reset => "reset",
         Op::Acknowledge => "ack",
+        Op::GoTo { .. } => "goto",
+        Op::LandUav { .. } => "land",
+        Op::SetOffset { .. } => "formation",
     }
 }
 

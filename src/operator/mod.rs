@@ -4,8 +4,11 @@
 //! Unix, mode 0600, connections from another user refused; and the `flockd ctl` client), and
 //! [`run`]: the tokio side (socket server, Ctrl-C / SIGTERM: first lands then exits, second kills,
 //! counted by [`interrupt`], which the terminal's Ctrl-C shares) around a running
-//! `runtime::DaemonHandle`, plus the `flockd run` entry point.
+//! `runtime::DaemonHandle`, plus the `flockd run` entry point; [`foxglove`]: the live Foxglove
+//! WebSocket view.
 
+pub mod api;
+pub mod foxglove;
 pub mod interrupt;
 pub mod keys;
 pub mod run;
@@ -49,4 +52,10 @@ pub enum OperatorError {
     /// The daemon replied with an error.
     #[error("daemon refused: {0}")]
     Refused(String),
+    /// The live view cannot start.
+    #[error(transparent)]
+    Live(#[from] foxglove::LiveError),
+    /// The live view asked for on a flight that is not recorded.
+    #[error("--foxglove needs the flight recorded (the live view is fed by the recorder thread): drop --no-record, or set recording.enabled: true")]
+    LiveNeedsRecording,
 }

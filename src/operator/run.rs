@@ -41,12 +41,15 @@ pub struct OperatorOptions {
     pub config_name: Option<String>,
     /// Fly unrecorded (`--no-record`): the operator's explicit choice, warned about.
     pub no_record: bool,
+    /// Serve the live Foxglove view on this address (`--foxglove`).
+    pub foxglove: Option<std::net::SocketAddr>,
 }
 
 /// Run the operator side around a running daemon until it should exit; then stop and join it.
 pub fn supervise(
     handle: DaemonHandle,
     opts: &OperatorOptions,
+    live: Option<super::foxglove::LiveView>,
 ) -> Result<DaemonReport, OperatorError> {
     let shared = Arc::new(handle.operator().clone());
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -58,6 +61,7 @@ pub fn supervise(
         let sock = ControlSocket::bind(&opts.socket)?;
         tracing::info!(socket = %sock.path().display(), "control socket ready (mode 0600)");
         let server = tokio::spawn(sock.serve(Arc::clone(&shared)));
+        let viewer = live.map(|v| tokio::spawn(v.serve()));
         let (sh, it) = (Arc::clone(&shared), Arc::clone(&ints));
         let signals = tokio::spawn(async move {
             let mut term =
@@ -94,13 +98,16 @@ pub fn supervise(
                 break;
             }
             if opts.headless && ticks % 100 == 0 {
-                for l in render(&shared.status()) {
+                for l in render(&shared.status(), super::view::LOG_WIDTH) {
                     tracing::info!("{l}");
                 }
             }
         }
         server.abort();
         signals.abort();
+        if let Some(v) = viewer {
+            v.abort();
+        }
         Ok(term)
     });
     let term = match res {
@@ -199,7 +206,23 @@ pub fn run_live_config(
         }
     };
     let run_dir = record_dir(&c, opts);
+    let live = match opts.foxglove {
+        None => None,
+        Some(_) if run_dir.is_none() => return Err(OperatorError::LiveNeedsRecording),
+        Some(addr) => {
+            let v = super::foxglove::LiveView::bind(addr)?;
+            if !v.addr().ip().is_loopback() {
+                tracing::warn!(addr = %v.addr(), "the live Foxglove view is reachable from the network (view only)");
+            }
+            tracing::info!(
+                "foxglove live view on ws://{} (Foxglove: Open connection -> Foxglove WebSocket)",
+                v.addr()
+            );
+            Some(v)
+        }
+    };
     let dopts = DaemonOptions {
+        live: live.as_ref().map(super::foxglove::LiveView::tx),
         script_trigger,
         trigger: if opts.mocap_trigger {
             Trigger::MocapOrDeadline
@@ -229,7 +252,7 @@ pub fn run_live_config(
         let mocap = mocap_source(&c, clock.clone())?;
         Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &dopts)?.spawn()?
     };
-    let mut report = supervise(handle, opts)?;
+    let mut report = supervise(handle, opts, live)?;
     report.run_dir = run_dir;
     Ok(report)
 }

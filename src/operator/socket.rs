@@ -104,17 +104,19 @@ fn lock_shared(m: &std::sync::Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared
     m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// Commands that are never rate limited (they stop or land the swarm).
+/// Commands that are never rate limited (they stop or land the swarm, or land one UAV:
+/// `land cf2`).
 fn is_safety_word(w: &str) -> bool {
-    matches!(
-        parse_word(w),
-        Some(
-            OperatorCommand::Kill
-                | OperatorCommand::Land
-                | OperatorCommand::EmergencyLand
-                | OperatorCommand::Quit
+    w.starts_with("land ")
+        || matches!(
+            parse_word(w),
+            Some(
+                OperatorCommand::Kill
+                    | OperatorCommand::Land
+                    | OperatorCommand::EmergencyLand
+                    | OperatorCommand::Quit
+            )
         )
-    )
 }
 
 /// Most control connections open at once; a new one beyond it closes the one idle longest.
@@ -410,9 +412,16 @@ async fn read_line_bounded<R: AsyncRead + Unpin>(
 pub fn reply(line: &str, shared: &OperatorPort) -> String {
     let w = line.trim();
     if w == "status" {
-        let mut s = render(&shared.status()).join("\n");
+        let mut s = render(&shared.status(), super::view::LOG_WIDTH).join("\n");
         s.push_str("\n.\n");
         return s;
+    }
+    if let Some(name) = w.strip_prefix("land ").map(str::trim) {
+        return match super::api::land_uav_command(name, &shared.status()) {
+            Ok(cmd) if shared.command(cmd) => format!("ok land {name}\n"),
+            Ok(_) => "err command queue full, land dropped\n".to_owned(),
+            Err(why) => format!("err {why}\n"),
+        };
     }
     match parse_word(w) {
         Some(cmd) => {
@@ -473,10 +482,21 @@ async fn handle(
         }
         let line = String::from_utf8_lossy(&buf).into_owned();
         let now_s = t0.elapsed().as_secs_f64();
+        // A JSON request (the versioned protocol, `super::api`) or a plain word.
+        let json_op = line
+            .trim_start()
+            .starts_with('{')
+            .then(|| super::api::op_of(&line).unwrap_or_default());
+        let (safety, read_only) = match &json_op {
+            Some(op) => (
+                super::api::is_safety_op(op),
+                matches!(op.as_str(), "status" | "hello" | "subscribe"),
+            ),
+            None => (is_safety_word(line.trim()), line.trim() == "status"),
+        };
         // `status` changes nothing: only the per-connection limit applies to it.
-        let allowed = is_safety_word(line.trim())
-            || (limit.allow(now_s)
-                && (line.trim() == "status" || lock_shared(&global).limit.allow(now_s)));
+        let allowed = safety
+            || (limit.allow(now_s) && (read_only || lock_shared(&global).limit.allow(now_s)));
         if !allowed {
             refused_in_a_row += 1;
             refused_total += 1;
@@ -501,7 +521,26 @@ async fn handle(
             continue;
         }
         refused_in_a_row = 0;
-        wr.write_all(reply(&line, &shared).as_bytes()).await?;
+        if json_op.is_none() {
+            wr.write_all(reply(&line, &shared).as_bytes()).await?;
+            continue;
+        }
+        let r = super::api::reply(&line, &shared);
+        wr.write_all(r.line.as_bytes()).await?;
+        if let Some(every_s) = r.subscribe_every_s {
+            // Status updates until the client sends anything or closes.
+            let period = std::time::Duration::from_secs_f64(every_s);
+            loop {
+                tokio::select! {
+                    _ = read_line_bounded(&mut rd, &mut buf) => return Ok(()),
+                    () = tokio::time::sleep(period) => {
+                        conn.touch();
+                        let line = super::api::status_event(&shared.status());
+                        wr.write_all(line.as_bytes()).await?;
+                    }
+                }
+            }
+        }
     }
     Ok(())
 }
@@ -609,7 +648,7 @@ mod tests {
 
     #[test]
     fn safety_words_are_never_limited() {
-        for w in ["kill", "land", "emergency-land", "quit"] {
+        for w in ["kill", "land", "emergency-land", "quit", "land cf2"] {
             assert!(is_safety_word(w), "{w}");
         }
         for w in ["takeoff", "consensus", "waypoint", "reset", "status"] {

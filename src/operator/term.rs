@@ -15,7 +15,7 @@ use crossterm::{cursor, queue, style, terminal};
 
 use super::interrupt::Interrupts;
 use super::keys::{action_for, Key, KeyAction, KEY_HELP};
-use super::view::render;
+use super::view::render_screen;
 use super::OperatorError;
 use crate::runtime::OperatorPort;
 
@@ -41,24 +41,20 @@ fn key_of(code: KeyCode, mods: KeyModifiers) -> Key {
     }
 }
 
-fn draw(out: &mut impl Write, lines: &[String], last_key: &str) -> std::io::Result<()> {
+fn draw(out: &mut impl Write, lines: &[String]) -> std::io::Result<()> {
     queue!(out, cursor::MoveTo(0, 0))?;
-    for l in lines {
+    let n = lines.len();
+    for (k, l) in lines.iter().enumerate() {
         queue!(
             out,
             style::Print(l),
-            terminal::Clear(terminal::ClearType::UntilNewLine),
-            style::Print("\r\n")
+            terminal::Clear(terminal::ClearType::UntilNewLine)
         )?;
+        if k + 1 < n {
+            queue!(out, style::Print("\r\n"))?;
+        }
     }
-    queue!(
-        out,
-        style::Print(KEY_HELP),
-        terminal::Clear(terminal::ClearType::UntilNewLine),
-        style::Print("\r\n"),
-        style::Print(last_key),
-        terminal::Clear(terminal::ClearType::FromCursorDown)
-    )?;
+    queue!(out, terminal::Clear(terminal::ClearType::FromCursorDown))?;
     out.flush()
 }
 
@@ -83,12 +79,21 @@ pub fn start(
         .name("flockd-term".into())
         .spawn(move || {
             let mut out = std::io::stdout();
-            let mut last_key = String::from("ready");
+            let mut last_key = String::from("last key: none yet");
             let mut next_draw = Instant::now();
             while !shared.stopping() {
                 let now = Instant::now();
                 if now >= next_draw {
-                    let _ = draw(&mut out, &render(&shared.status()), &last_key);
+                    // The layout follows the terminal's size at every redraw (80 columns and up).
+                    let (w, h) = terminal::size().unwrap_or((80, 24));
+                    let screen = render_screen(
+                        &shared.status(),
+                        usize::from(w),
+                        usize::from(h),
+                        KEY_HELP,
+                        &last_key,
+                    );
+                    let _ = draw(&mut out, &screen);
                     next_draw = now + REDRAW;
                 }
                 let wait = next_draw.saturating_duration_since(Instant::now());
@@ -101,11 +106,12 @@ pub fn start(
                             match action_for(key_of(k.code, k.modifiers)) {
                                 Some(KeyAction::Command(c)) => {
                                     shared.command(c);
-                                    last_key = format!("sent: {}", super::keys::word_of(c));
+                                    last_key =
+                                        format!("last key: sent {}", super::keys::word_of(c));
                                     tracing::info!(command = super::keys::word_of(c), "key");
                                 }
                                 Some(KeyAction::Interrupt) => {
-                                    last_key = ints.interrupt(&shared).to_owned();
+                                    last_key = format!("last key: {}", ints.interrupt(&shared));
                                 }
                                 None => {}
                             }

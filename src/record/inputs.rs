@@ -18,7 +18,7 @@
 //! radio gone, on the spare dongle),
 //! `f32` quality, `f32` RSSI, `f64` battery, `u16` supervisor, `u32` e-stops, `u8` CRTP protocol
 //! version, `u32` ms since it last answered, `u32` telemetry packets received, `u32` the last one's Crazyflie timestamp (ms) }, `u8` command count, commands ×
-//! `u8` code, `u64` kill epoch, `u32` control deadlines missed since the previous tick. "opt" is a `u8` flag then the value (0 if absent).
+//! `u8` code (9, a go-to: + `u16` UAV, 3 × `i32` target mm, `u32` ms; 10, one UAV lands: + `u16` UAV; 11, a formation offset: + `u16` UAV, 2 × `i32` mm), `u64` kill epoch, `u32` control deadlines missed since the previous tick. "opt" is a `u8` flag then the value (0 if absent).
 //! Floats are stored as their bits. `uplink.bin`: magic `FLOCKD-UPLINK\0`, `u32` version 2, then
 //! per tick `u32` byte count and the lanes' encoded batches (per lane: `u64` kill epoch, `u8`
 //! links, per link the setpoint, unicast pose and command frames each as `u8` length + bytes,
@@ -42,7 +42,7 @@ use flockd_core::pipeline::ScriptTrigger;
 /// Magic of `inputs.bin`.
 pub const MAGIC: &[u8; 14] = b"FLOCKD-INPUTS\0";
 /// Format version of `inputs.bin`; bump it when the layout changes (a test pins the layout).
-pub const VERSION: u32 = 5;
+pub const VERSION: u32 = 6;
 /// Magic of `uplink.bin`.
 pub const UPLINK_MAGIC: &[u8; 14] = b"FLOCKD-UPLINK\0";
 /// Format version of `uplink.bin`.
@@ -59,7 +59,66 @@ fn command_code(c: OperatorCommand) -> u8 {
         OperatorCommand::Quit => 6,
         OperatorCommand::Reset => 7,
         OperatorCommand::Acknowledge => 8,
+        OperatorCommand::GoTo { .. } => 9,
+        OperatorCommand::LandUav { .. } => 10,
+        OperatorCommand::SetOffset { .. } => 11,
     }
+}
+
+/// A command: its code, and for a go-to (code 9) `u16` UAV, 3 × `i32` target mm, `u32` ms; for
+/// a one-UAV landing (code 10) `u16` UAV; for a formation offset (code 11) `u16` UAV, 2 × `i32`
+/// mm.
+fn write_command(o: &mut Out, c: OperatorCommand) {
+    o.u8(command_code(c));
+    if let OperatorCommand::GoTo {
+        uav,
+        pos_mm,
+        duration_ms,
+    } = c
+    {
+        o.u16(uav);
+        for v in pos_mm {
+            o.u32(u32::from_le_bytes(v.to_le_bytes()));
+        }
+        o.u32(duration_ms);
+    }
+    if let OperatorCommand::LandUav { uav } = c {
+        o.u16(uav);
+    }
+    if let OperatorCommand::SetOffset { uav, offset_mm } = c {
+        o.u16(uav);
+        for v in offset_mm {
+            o.u32(u32::from_le_bytes(v.to_le_bytes()));
+        }
+    }
+}
+
+fn read_command<R: Read>(i: &mut In<R>) -> Result<Option<OperatorCommand>, InputsError> {
+    let code = i.u8()?;
+    if code == 10 {
+        return Ok(Some(OperatorCommand::LandUav { uav: i.u16()? }));
+    }
+    if code == 11 {
+        let uav = i.u16()?;
+        let mut offset_mm = [0i32; 2];
+        for v in &mut offset_mm {
+            *v = i32::from_le_bytes(i.u32()?.to_le_bytes());
+        }
+        return Ok(Some(OperatorCommand::SetOffset { uav, offset_mm }));
+    }
+    if code != 9 {
+        return Ok(command_of(code));
+    }
+    let uav = i.u16()?;
+    let mut pos_mm = [0i32; 3];
+    for v in &mut pos_mm {
+        *v = i32::from_le_bytes(i.u32()?.to_le_bytes());
+    }
+    Ok(Some(OperatorCommand::GoTo {
+        uav,
+        pos_mm,
+        duration_ms: i.u32()?,
+    }))
 }
 
 fn command_of(code: u8) -> Option<OperatorCommand> {
@@ -210,7 +269,7 @@ impl RunSetup {
         o.u16(u16::try_from(self.script.len()).unwrap_or(u16::MAX));
         for e in &self.script {
             o.f64(e.at_s);
-            o.u8(command_code(e.command));
+            write_command(o, e.command);
         }
         let s = &self.station;
         o.u8(u8::try_from(s.names.len()).unwrap_or(u8::MAX));
@@ -284,7 +343,7 @@ impl RunSetup {
         let mut script = Vec::with_capacity(entries);
         for _ in 0..entries {
             let at_s = i.f64()?;
-            let command = command_of(i.u8()?).ok_or(InputsError::BadHeader)?;
+            let command = read_command(i)?.ok_or(InputsError::BadHeader)?;
             script.push(ScriptEntry { at_s, command });
         }
         let n = usize::from(i.u8()?);
@@ -498,7 +557,7 @@ fn write_inputs(o: &mut Out, t: &StationInputs) {
     }
     o.u8(u8::try_from(t.commands.len()).unwrap_or(u8::MAX));
     for c in &t.commands {
-        o.u8(command_code(*c));
+        write_command(o, *c);
     }
     o.u64(t.kill_epoch);
     o.u32(t.missed_deadlines);
@@ -671,9 +730,9 @@ impl InputsReader {
         let nc = self.r.u8()?;
         out.commands.clear();
         for _ in 0..nc {
-            let c = self.r.u8()?;
+            let c = read_command(&mut self.r)?;
             out.commands
-                .push(command_of(c).ok_or(InputsError::Corrupt(self.r.tick))?);
+                .push(c.ok_or(InputsError::Corrupt(self.r.tick))?);
         }
         out.kill_epoch = self.r.u64()?;
         out.missed_deadlines = self.r.u32()?;
@@ -709,6 +768,18 @@ mod tests {
         ] {
             assert_eq!(command_of(command_code(c)), Some(c));
         }
+        let goto = OperatorCommand::GoTo {
+            uav: 2,
+            pos_mm: [-500, 250, 1000],
+            duration_ms: 2000,
+        };
+        let mut o = Out::default();
+        write_command(&mut o, goto);
+        let mut i = In {
+            r: o.0.as_slice(),
+            tick: 0,
+        };
+        assert_eq!(read_command(&mut i).unwrap(), Some(goto));
         assert_eq!(command_of(42), None);
     }
 }

@@ -4,8 +4,10 @@
 
 pub mod csv;
 pub mod inputs;
+pub mod mcap;
 pub mod outcome;
 pub mod plot;
+pub mod resolved;
 pub mod run;
 pub mod summary;
 

@@ -123,10 +123,18 @@ pub fn check(c: &Config, dir: &Path) -> Result<(), Shortfall> {
                     links_down.join(", ")
                 )
             });
+            let waited = (c.mission.start == crate::config::types::MissionStart::Operator
+                && !reached("preflight"))
+            .then(|| {
+                "the script waits for the operator's take-off (mission.start: operator) and \
+                 none came before the run ended (key t, or `flockd ctl takeoff`)"
+                    .to_owned()
+            });
             let why = last_refusal
                 .or_else(|| never_tracked(c, dir))
                 .or(links)
                 .or(last_failsafe)
+                .or(waited)
                 .unwrap_or_else(|| {
                     "no take-off was attempted (the links or the mocap never became ready, or \
                      the run ended first)"

@@ -34,6 +34,14 @@ pub struct RunMeta {
     /// Mission start: every time in the run folder is relative to it (the simulator's warm-up,
     /// before the mission starts, has negative times).
     pub t0: flocktime::Instant,
+    /// The leader's height (the slots' z), m.
+    pub leader_z_m: f64,
+    /// The flight volume's corners, m.
+    pub volume_m: [[f64; 3]; 2],
+    /// Also write `run.mcap` (`recording.mcap`).
+    pub mcap: bool,
+    /// Feed the live Foxglove view (`--foxglove`).
+    pub live: Option<super::mcap::LiveTx>,
 }
 
 /// Seconds from `t0` to `t` (negative before `t0`), exact to the microsecond.
@@ -77,6 +85,7 @@ pub struct RunRecorder {
     rows: u64,
     protos: Vec<Option<u8>>,
     link_state: Vec<LinkState>,
+    mcap: Option<super::mcap::McapRecorder>,
 }
 
 /// What the recorder remembers of one UAV's link between ticks.
@@ -137,16 +146,32 @@ impl RunRecorder {
             rows: 0,
             protos: vec![None; meta.names.len()],
             link_state: vec![LinkState::default(); meta.names.len()],
+            mcap: if meta.mcap || meta.live.is_some() {
+                let file = dir.join("run.mcap");
+                Some(super::mcap::McapRecorder::create(
+                    meta.mcap.then_some(file.as_path()),
+                    meta.live.clone(),
+                    super::mcap::Scene {
+                        names: meta.names.clone(),
+                        edges: meta.edges.clone(),
+                        offsets_xy_m: meta.offsets_xy_m.clone(),
+                        leader_m: [meta.leader_xy_m[0], meta.leader_xy_m[1], meta.leader_z_m],
+                        volume_m: meta.volume_m,
+                    },
+                )?)
+            } else {
+                None
+            },
             dir: dir.to_path_buf(),
             meta,
         })
     }
 
-    /// Write `config.resolved.txt`: the typed config after defaults and validation, as the run
+    /// Write `config.resolved.yaml`: the typed config after defaults and validation, as the run
     /// used it (`config.yaml` is the text as written).
-    pub fn write_resolved(&self, resolved: &str) -> Result<(), RecordError> {
-        let p = self.dir.join("config.resolved.txt");
-        std::fs::write(&p, resolved).map_err(|e| RecordError::io(&p, e))
+    pub fn write_resolved(&self, c: &crate::config::Config) -> Result<(), RecordError> {
+        let p = self.dir.join("config.resolved.yaml");
+        std::fs::write(&p, super::resolved::to_yaml(c)).map_err(|e| RecordError::io(&p, e))
     }
 
     /// The run folder.
@@ -172,7 +197,7 @@ impl RunRecorder {
                     label: format!("{}{who}", f.cause.name()),
                 });
             }
-            self.events.write(
+            self.emit(
                 t_s,
                 "failsafe",
                 json!({
@@ -190,6 +215,21 @@ impl RunRecorder {
         Ok(())
     }
 
+    /// One `events.jsonl` line, and its `/events` message in `run.mcap`.
+    fn emit(&mut self, t_s: f64, kind: &str, fields: serde_json::Value) -> Result<(), RecordError> {
+        if let Some(m) = self.mcap.as_mut() {
+            m.event(t_s, kind, &fields)?;
+        }
+        self.events.write(t_s, kind, fields)
+    }
+
+    /// The pose-quality counters so far (for `run.mcap`'s `/mocap`).
+    pub fn mocap_quality(&mut self, q: vicon::quality::QualityStats) {
+        if let Some(m) = self.mcap.as_mut() {
+            m.set_mocap(q);
+        }
+    }
+
     /// Record an event.
     pub fn event(
         &mut self,
@@ -197,7 +237,7 @@ impl RunRecorder {
         kind: &str,
         fields: serde_json::Value,
     ) -> Result<(), RecordError> {
-        self.events.write(t_s, kind, fields)
+        self.emit(t_s, kind, fields)
     }
 
     /// Record one control tick: the control core's inputs, its radio batches (`uplink`, as
@@ -214,6 +254,9 @@ impl RunRecorder {
     ) -> Result<(), RecordError> {
         let t_s = rel_s(rec.now, self.meta.t0);
         self.inputs.write_encoded(inputs, uplink)?;
+        if let Some(m) = self.mcap.as_mut() {
+            m.tick(t_s, inputs.frame_count(), rec, truth, links)?;
+        }
         for (i, l) in links.iter().enumerate() {
             self.link_events(t_s, i, l)?;
             let Some(known) = self.protos.get_mut(i) else {
@@ -224,8 +267,7 @@ impl RunRecorder {
                 *known = l.proto;
                 if let Some(v) = l.proto {
                     let uav = self.meta.names.get(i).map_or("?", String::as_str);
-                    self.events
-                        .write(t_s, "crazyflie", json!({"uav": uav, "crtp_protocol": v}))?;
+                    self.emit(t_s, "crazyflie", json!({"uav": uav, "crtp_protocol": v}))?;
                 }
             }
         }
@@ -252,8 +294,7 @@ impl RunRecorder {
                     label: l.to_owned(),
                 });
             }
-            self.events
-                .write(t_s, "state", json!({"from": from, "to": rec.state.name()}))?;
+            self.emit(t_s, "state", json!({"from": from, "to": rec.state.name()}))?;
             self.last_state = Some(rec.state);
         }
         for a in rec.actions.iter() {
@@ -264,9 +305,34 @@ impl RunRecorder {
                     "uav": why.uav().and_then(|i| self.meta.names.get(i)),
                     "message": why.describe(&self.meta.names),
                 }),
+                flockd_core::mission::Action::SetOffset { uav, offset_mm } => {
+                    // The slot errors and the scene follow the new formation from here.
+                    let off = offset_mm.map(|v| f64::from(v) / 1000.0);
+                    if let Some(o) = self.meta.offsets_xy_m.get_mut(usize::from(uav)) {
+                        *o = off;
+                    }
+                    if let Some(m) = self.mcap.as_mut() {
+                        m.set_offset(usize::from(uav), off);
+                    }
+                    json!({
+                        "action": a.name(),
+                        "uav": self.meta.names.get(usize::from(uav)),
+                        "offset_m": off,
+                    })
+                }
+                flockd_core::mission::Action::GoTo {
+                    uav,
+                    pos_mm,
+                    duration_ms,
+                } => json!({
+                    "action": a.name(),
+                    "uav": self.meta.names.get(usize::from(uav)),
+                    "target_m": pos_mm.map(|v| f64::from(v) / 1000.0),
+                    "duration_s": f64::from(duration_ms) / 1000.0,
+                }),
                 _ => json!({"action": a.name()}),
             };
-            self.events.write(t_s, "action", fields)?;
+            self.emit(t_s, "action", fields)?;
         }
         let plot = t_s - self.last_plot_s >= self.plot_every_s - 1e-9;
         if plot {
@@ -376,19 +442,25 @@ impl RunRecorder {
     /// thrust until it gets a zero-thrust setpoint again, so it falls even though the link is back
     /// (`crazyflie-firmware@2023.02:src/modules/src/commander.c` ~l.101-126; protocol notes §0.2).
     fn link_events(&mut self, t_s: f64, i: usize, l: &LinkStatus) -> Result<(), RecordError> {
-        let Some(state) = self.link_state.get_mut(i) else {
+        let Some(mut state) = self.link_state.get(i).copied() else {
             return Ok(());
         };
-        let uav = self.meta.names.get(i).map_or("?", String::as_str);
+        let uav = || {
+            self.meta
+                .names
+                .get(i)
+                .map_or("?", String::as_str)
+                .to_owned()
+        };
         match (state.ok, l.link_ok) {
             (true, false) => {
                 // The Crazyflie went silent `silent_ms` before the loss was declared.
                 let silent_s = f64::from(l.silent_ms) / 1000.0;
                 state.lost_at = Some(t_s - silent_s);
-                self.events.write(
+                self.emit(
                     t_s,
                     "link_lost",
-                    json!({"uav": uav, "quality": l.quality, "silent_s": silent_s}),
+                    json!({"uav": uav(), "quality": l.quality, "silent_s": silent_s}),
                 )?;
             }
             (false, true) if l.connected => {
@@ -396,18 +468,21 @@ impl RunRecorder {
                     let gone_s = t_s - lost;
                     let proto = self.protos.get(i).copied().flatten().or(l.proto);
                     let relocked = proto.is_some_and(|p| p <= 5) && gone_s >= 0.5;
-                    let mut v = json!({"uav": uav, "silent_for_s": gone_s});
+                    let mut v = json!({"uav": uav(), "silent_for_s": gone_s});
                     if relocked {
                         if let Some(m) = v.as_object_mut() {
                             m.insert("thrust_relocked".into(), json!("firmware <= 2023.02 re-engages its thrust lock after 500 ms without setpoints: it ignores thrust until a zero-thrust setpoint, so it falls"));
                         }
                     }
-                    self.events.write(t_s, "link_restored", v)?;
+                    self.emit(t_s, "link_restored", v)?;
                 }
             }
             _ => {}
         }
         state.ok = l.link_ok;
+        if let Some(s) = self.link_state.get_mut(i) {
+            *s = state;
+        }
         Ok(())
     }
 
@@ -431,6 +506,9 @@ impl RunRecorder {
         self.trust.finish()?;
         self.events.finish()?;
         self.inputs.finish()?;
+        if let Some(m) = self.mcap {
+            m.finish()?;
+        }
         let uavs = self.summary.finish();
         let followers = self.summary.followers_rms_after_push_m();
         let mut obj = match extra {

@@ -17,7 +17,7 @@ use flocktime::{Clock, Duration, Instant};
 
 use super::recorder::{RecordSink, TickView};
 use super::shell::{Shell, Wake};
-use super::stats::LoopStats;
+use super::stats::{micros, Histogram, LoopStats};
 use super::status::StatusBuilder;
 use super::wires::{ControlPorts, Doorbell};
 use crate::mission::{MissionState, OperatorCommand};
@@ -32,6 +32,9 @@ pub enum Trigger {
     /// deadline grid keeps running from `t0` either way.
     MocapOrDeadline,
 }
+
+/// Range of the mocap → radio latency histogram, µs (longer ones count as overflow).
+const LATENCY_RANGE_US: usize = 20_000;
 
 /// How often a stalled control thread looks again (fault injection only).
 const STALL_POLL: Duration = Duration::from_millis(1);
@@ -63,6 +66,8 @@ pub struct ControlShell {
     uav_of: Vec<Vec<usize>>,
     frame: vicon::MocapFrame,
     mocap_seen: u64,
+    /// Mocap frame received → this tick's batches handed to the radio threads, µs.
+    latency: Histogram,
     commands: Vec<OperatorCommand>,
     sink: Option<Box<dyn RecordSink>>,
 }
@@ -108,6 +113,7 @@ impl ControlShell {
             uav_of,
             frame: vicon::MocapFrame::default(),
             mocap_seen: 0,
+            latency: Histogram::new(LATENCY_RANGE_US),
             commands: Vec::with_capacity(MAX_COMMANDS_PER_TICK),
             sink: None,
             grid_t0: None,
@@ -127,6 +133,11 @@ impl ControlShell {
     /// A standing warning for the status view.
     pub fn add_notice(&mut self, notice: String) {
         self.status.add_notice(notice);
+    }
+
+    /// Where the run is recorded, for the status view (`None`: not recorded).
+    pub fn set_run_dir(&mut self, dir: Option<String>) {
+        self.status.set_run_dir(dir);
     }
 
     /// Record every tick into `sink`.
@@ -193,12 +204,14 @@ impl ControlShell {
     /// One control tick at `now`; `missed_deadlines`: the control deadlines missed since the
     /// previous tick (1 if this one started a whole period late, plus those skipped before it).
     pub fn tick(&mut self, now: Instant, missed_deadlines: u32) {
+        let mut rx_at = None;
         if self
             .ports
             .mocap
             .read_if_newer(&mut self.mocap_seen, &mut self.frame)
         {
             self.core.on_mocap_frame(&self.frame);
+            rx_at = Some(self.frame.rx_time);
         }
         self.read_links();
         self.commands.clear();
@@ -238,6 +251,10 @@ impl ControlShell {
         for ((slot, bell), b) in self.ports.batches.iter().zip(self.core.uplink().batches()) {
             slot.publish(b);
             bell.ring();
+        }
+        if let Some(rx) = rx_at {
+            let handed = self.clock.now().saturating_duration_since(rx);
+            self.latency.record(micros(handed));
         }
         if let Some(sink) = self.sink.as_mut() {
             let t_s = crate::record::run::rel_s(now, self.t0);
@@ -280,6 +297,7 @@ impl ControlShell {
                     .set_recording_error(why.unwrap_or_else(|| "unknown error".to_owned()));
             }
             self.status.set_records_unwritten(unwritten);
+            self.status.set_latency(self.latency.percentiles());
             if let Ok(g) = self.ports.counters.mocap_rx.try_lock() {
                 self.status.set_mocap_rx(*g);
             }
@@ -297,6 +315,7 @@ impl ControlShell {
     fn timed_tick(&mut self, deadline: Instant, start: Instant) {
         if self.ports.life.take_stats_reset() {
             self.stats.clear();
+            self.latency.clear();
         }
         let miss = self.stats.on_tick_start(deadline, start);
         let missed = u32::from(miss).saturating_add(std::mem::take(&mut self.skipped_pending));

@@ -64,6 +64,8 @@ pub struct DaemonOptions {
     /// What starts the mission script (default: the operator's take-off; the simulator and a
     /// `mission.start: auto` config start it when the swarm is ready).
     pub script_trigger: ScriptTrigger,
+    /// Feed the live Foxglove view from the recorder (needs `record_dir`).
+    pub live: Option<crate::record::mcap::LiveTx>,
 }
 
 impl Default for DaemonOptions {
@@ -78,6 +80,7 @@ impl Default for DaemonOptions {
             quality: None,
             script_start: None,
             script_trigger: ScriptTrigger::OnTakeOff,
+            live: None,
         }
     }
 }
@@ -85,7 +88,8 @@ impl Default for DaemonOptions {
 /// The pose-quality settings for a config (live: the default 200 Hz frame period, which the
 /// stream's own rate overrides when the source reports one; frozen-tracker detection on).
 pub fn quality_config(c: &Config) -> vicon::QualityConfig {
-    crate::ground::quality_config(c, vicon::QualityConfig::default().frame_period)
+    let rate_hz = f64::from(c.mocap.rate_hz.max(1));
+    crate::ground::quality_config(c, flocktime::Duration::from_secs_f64(1.0 / rate_hz))
 }
 
 /// The recorder's feed and its run folder, already created and writable.
@@ -164,6 +168,13 @@ fn run_meta(c: &Config, core: &ControlCore, title: &str, t0: Instant) -> RunMeta
         push: crate::record::summary::push_window(c),
         title: title.to_owned(),
         t0,
+        leader_z_m: leader.z,
+        volume_m: [
+            c.mocap.flight_volume.min_m.into(),
+            c.mocap.flight_volume.max_m.into(),
+        ],
+        mcap: c.recording.mcap,
+        live: None,
     }
 }
 
@@ -399,7 +410,8 @@ impl<B: UsbBackend> Daemon<B> {
             },
         };
         let core = build_core(c, &setup)?;
-        let meta = run_meta(c, &core, "live", now);
+        let mut meta = run_meta(c, &core, "live", now);
+        meta.live = opts.live.clone();
         let mut control = ControlShell::new(
             core,
             wiring.control(),
@@ -419,6 +431,7 @@ impl<B: UsbBackend> Daemon<B> {
                  process that can reach {bind} steers the UAVs"
             ));
         }
+        control.set_run_dir(opts.record_dir.as_ref().map(|d| d.display().to_string()));
         let recorder = match &opts.record_dir {
             Some(dir) => {
                 let probe = build_core(c, &setup)?;
@@ -432,6 +445,7 @@ impl<B: UsbBackend> Daemon<B> {
                 // the start with a clear error (nothing flies unrecorded by accident).
                 let mut rec = RunRecorder::create(dir, &text, meta.clone(), &setup)
                     .map_err(RuntimeError::Record)?;
+                rec.write_resolved(c).map_err(RuntimeError::Record)?;
                 rec.event(0.0, "run", serde_json::json!({ "mode": "live" }))
                     .map_err(RuntimeError::Record)?;
                 Some((rx, rec))

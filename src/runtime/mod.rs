@@ -81,7 +81,7 @@ pub enum RuntimeError {
     #[error("cannot record the flight (fix the folder, recording.out_dir or --record-dir, or pass --no-record to fly unrecorded)")]
     Record(#[source] crate::record::RecordError),
     /// A thread could not be started.
-    #[error("cannot start thread {0}: {1:?}")]
+    #[error("cannot start thread {0}: {1}")]
     Spawn(String, std::io::ErrorKind),
     /// A consistency check failed (a bug).
     #[error("internal: {0}")]

@@ -213,6 +213,7 @@ pub fn run_recorder_thread(
                 quality = f.quality;
                 bodies.clone_from(&f.bodies);
                 if summary.error.is_none() {
+                    rec.mocap_quality(f.quality);
                     let r = rec
                         .write_tick(&f.record, &f.station, &f.uplink, None, &f.links)
                         .and_then(|()| rec.failsafes(&f.failsafes));

@@ -1,23 +1,37 @@
-//! The operator's status view: [`StatusView`] (mission state, per-UAV data health, position,
-//! link and trust, loop timing, mocap rate, dropped records, refusals, panics), built by the
+//! The operator's status view: [`StatusView`] (mission state, per-UAV state, data health,
+//! position, slot error, commanded attitude and thrust, link and trust; loop timing, mocap rate,
+//! mocap → radio latency, dropped records, refusals, failsafes, panics, the run folder), built by the
 //! control thread from its core every few ticks ([`StatusBuilder`]) and read by the keyboard
 //! view and the control socket. Reuses its storage between updates.
 
+use flockd_core::control::command::Command;
+use flockd_core::mission::MissionState;
 use flockd_core::pipeline::ScriptStatus;
 use flockd_core::station::{ControlCore, LinkStatus};
 use flocktime::Instant;
 
-use super::stats::LoopSummary;
+use super::stats::{LoopSummary, Percentiles};
 
 /// One UAV's row of the status view.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct UavStatusRow {
     /// Robot name.
     pub name: String,
+    /// Its own state: the swarm's mission state, unless it left the formation (`killed`,
+    /// `onboard-land`: handed to its firmware for a landing, `held`: setpoints held back until
+    /// its telemetry catches up after a stall, `link-lost`: lost in flight).
+    pub state: &'static str,
     /// Data health (`fresh` / `stale` / `lost`).
     pub data: &'static str,
     /// Position the controller used, m.
     pub pos_m: [f64; 3],
+    /// Horizontal distance from its formation slot (leader + offset), m; `None` before its
+    /// first pose.
+    pub slot_err_m: Option<f64>,
+    /// The command the controller computed for it last tick (roll, pitch, thrust).
+    pub cmd: Command,
+    /// Its formation offset from the leader (x, y), m.
+    pub offset_m: [f64; 2],
     /// Link status.
     pub link: LinkStatus,
     /// Trust d_ij in each neighbour j: (j, d).
@@ -40,6 +54,17 @@ pub struct StatusView {
     pub loop_stats: LoopSummary,
     /// Mocap frames per second over the last status interval.
     pub mocap_rate_hz: f64,
+    /// Mocap frame received → the tick's radio batches handed to the radio threads, µs, over the
+    /// ticks that consumed a new frame since the loop statistics last restarted.
+    pub latency: Percentiles,
+    /// The run folder (`None`: this flight is not recorded).
+    pub run_dir: Option<String>,
+    /// When the last take-off refusal happened, s since the daemon started.
+    pub refused_at_s: Option<f64>,
+    /// The flight volume (corners, m), when the mocap has one: a go-to must stay inside.
+    pub volume_m: Option<[[f64; 3]; 2]>,
+    /// The leader (x, y), m: each slot is leader + offset.
+    pub leader_xy_m: [f64; 2],
     /// Set while the mocap rate (over the last second) is more than 10 % off the expected one
     /// (mocap.md §5): (measured, expected) Hz.
     pub mocap_rate_alert: Option<(f64, f64)>,
@@ -90,6 +115,7 @@ impl StatusBuilder {
             .enumerate()
             .map(|(i, name)| UavStatusRow {
                 name: name.clone(),
+                state: "idle",
                 data: "lost",
                 trust: edges
                     .iter()
@@ -116,6 +142,16 @@ impl StatusBuilder {
     /// A standing warning shown in every view.
     pub fn add_notice(&mut self, notice: String) {
         self.view.notices.push(notice);
+    }
+
+    /// Where this run is recorded (`None`: not recorded).
+    pub fn set_run_dir(&mut self, dir: Option<String>) {
+        self.view.run_dir = dir;
+    }
+
+    /// The mocap → radio latency so far.
+    pub fn set_latency(&mut self, p: Percentiles) {
+        self.view.latency = p;
     }
 
     /// The recorder failed in flight: keep its reason in the view.
@@ -189,19 +225,53 @@ impl StatusBuilder {
         self.check_rate(core, now, frames);
         let st = core.ground().state();
         let inputs = core.last_tick_inputs();
+        let out = core.ground().last_output();
+        let offsets = core.ground().tick_stage().offsets_m();
+        let leader = inputs.leader.pos_m;
+        let swarm = core.state();
         self.view.t_s = (now - self.t0).as_secs_f64();
-        self.view.state = core.state().name();
+        self.view.state = swarm.name();
+        self.view.volume_m = core
+            .ground()
+            .quality()
+            .config()
+            .volume
+            .map(|v| [v.min_m, v.max_m]);
         self.view.script = core.ground().script_status(now);
+        self.view.leader_xy_m = [leader.x, leader.y];
         for (i, row) in self.view.uavs.iter_mut().enumerate() {
+            if let Some(o) = offsets.get(i) {
+                row.offset_m = [o.x, o.y];
+            }
             if let Some(m) = inputs.mocap.get(i) {
                 row.data = if m.valid { "fresh" } else { "stale" };
                 if m.valid {
                     row.pos_m = [m.pos_m.x, m.pos_m.y, m.pos_m.z];
+                    let off = offsets.get(i).copied().unwrap_or_default();
+                    let e = [m.pos_m.x - leader.x - off.x, m.pos_m.y - leader.y - off.y];
+                    row.slot_err_m = Some(e[0].hypot(e[1]));
                 }
             }
             if let Some(l) = core.links().get(i) {
                 row.link = *l;
             }
+            if let Some(c) = out.commands.get(i) {
+                row.cmd = *c;
+            }
+            let goto = st.goto().get(i).is_some_and(Option::is_some);
+            row.state = if swarm == MissionState::Killed {
+                swarm.name()
+            } else if goto {
+                "goto"
+            } else if core.uplink().is_onboard(i) {
+                "onboard-land"
+            } else if core.uplink().is_held(i) {
+                "held"
+            } else if swarm.is_flying() && !row.link.link_ok {
+                "link-lost"
+            } else {
+                swarm.name()
+            };
             let mut k = 0;
             for (e, &(ei, _)) in self.edges.iter().enumerate() {
                 if ei == i {
@@ -217,6 +287,7 @@ impl StatusBuilder {
         self.view.records_dropped = records_dropped;
         if self.view.last_refusal != core.refusal() {
             self.view.last_refusal = core.refusal().to_vec();
+            self.view.refused_at_s = (!self.view.last_refusal.is_empty()).then_some(self.view.t_s);
         }
         let active = core.failsafes_active();
         let changed = active.len() != self.view.failsafes.len()

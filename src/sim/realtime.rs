@@ -53,6 +53,8 @@ pub fn live_config(c: &Config, cf_addrs: &[SocketAddr], vicon: SocketAddr) -> Co
         allowed_sender: Some(IpAddr::V4(Ipv4Addr::LOCALHOST)),
         allowed_port: None,
     };
+    // The daemon expects the simulated Vicon's rate.
+    live.mocap.rate_hz = c.scenario.as_ref().map_or(100, |s| s.mocap_rate_hz);
     // The simulator starts its script by itself (no operator at `flockd sim --realtime`).
     live.mission.start = crate::config::types::MissionStart::Auto;
     live

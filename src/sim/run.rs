@@ -116,6 +116,7 @@ impl RecordSink for SimSink {
         for b in v.batches {
             b.encode_into(&mut st.uplink);
         }
+        rec.mocap_quality(v.quality);
         let mut r = rec.write_tick(
             v.record,
             v.station,
@@ -178,7 +179,7 @@ pub fn run(
         ..daemon.meta().clone()
     };
     let mut rec = RunRecorder::create(&dir, config_text, meta, daemon.setup())?;
-    rec.write_resolved(&format!("{c:#?}\n"))?;
+    rec.write_resolved(c)?;
     rec.event(
         0.0,
         "run",

@@ -78,7 +78,7 @@ fn check_accepts_lab_and_sim_configs() {
 fn r11_check_reports_unicast_poses_on_a_pa_053() {
     let out = stdout_of("fixtures/config/ok/pa-053-unicast-poses.yaml");
     assert!(
-        out.contains("dongle 0: CrazyradioPa, firmware 0.53"),
+        out.contains("dongle 0: crazyradio-pa, firmware 0.53"),
         "{out}"
     );
     let budget = out
@@ -287,4 +287,53 @@ fn r14_check_lists_the_firmware_parameters_and_labels_uninformative_bounds() {
     );
     let e3 = stdout_of("config/experiment-3.yaml");
     assert!(!e3.contains("uninformative"), "{e3}");
+}
+
+/// Issue 14 item 3: a live `flockd run` whose script takes off, quit before any take-off, exits
+/// non-zero naming why; the same run with `--no-script` (operator-driven) exits 0.
+#[test]
+fn r14_a_live_run_that_never_takes_off_fails_with_the_reason() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("flockd-r14-live-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let live = |name: &str, extra: &[&str]| {
+        let sock = dir.join(format!("{name}.sock"));
+        let child = Command::new(env!("CARGO_BIN_EXE_flockd"))
+            .arg("run")
+            .arg(root.join("config/lab.yaml"))
+            .args(["--emulated", "--headless", "--socket"])
+            .arg(&sock)
+            .arg("--record-dir")
+            .arg(dir.join(name))
+            .args(extra)
+            .env("RUST_LOG", "warn")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Quit as soon as the daemon answers (long before the script's 3 s countdown could
+        // matter: it waits for an operator's take-off that never comes).
+        let t = std::time::Instant::now();
+        while flockd::operator::socket::ctl(&sock, "quit").is_err() {
+            assert!(
+                t.elapsed() < std::time::Duration::from_secs(20),
+                "no daemon"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        child.wait_with_output().unwrap()
+    };
+    let scripted = live("scripted", &[]);
+    let err = String::from_utf8_lossy(&scripted.stderr);
+    println!("{err}");
+    assert_eq!(scripted.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the swarm never took off")
+            && err.contains("waits for the operator's take-off"),
+        "{err}"
+    );
+    let manual = live("manual", &["--no-script"]);
+    let err = String::from_utf8_lossy(&manual.stderr);
+    assert!(manual.status.success(), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -365,6 +365,7 @@ fn scenario_radio_faults_are_refused_in_realtime_mode() {
         mocap_trigger: false,
         record_dir: None,
         no_record: false,
+        foxglove: None,
         config_name: None,
     };
     let e = flockd::sim::realtime::run(&c, None, 1, &opts).unwrap_err();

@@ -212,7 +212,7 @@ fn r12_disk_full_in_flight_keeps_flying_and_counts_what_was_not_written() {
     println!(
         "state {} with {unwritten} ticks unwritten; view: {:?}",
         status.state,
-        flockd::operator::view::render(&status)
+        flockd::operator::view::render(&status, flockd::operator::view::LOG_WIDTH)
             .iter()
             .find(|l| l.starts_with("RECORDING FAILED"))
     );

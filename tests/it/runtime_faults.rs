@@ -320,7 +320,10 @@ fn r13_accepting_any_mocap_sender_is_warned_in_the_status_view() {
     };
     let mut rig = Rig::new(&c, 1, |_| 0);
     rig.run_to(at(0.5));
-    let view = flockd::operator::view::render(&rig.ls.operator().status());
+    let view = flockd::operator::view::render(
+        &rig.ls.operator().status(),
+        flockd::operator::view::LOG_WIDTH,
+    );
     let w = view
         .iter()
         .find(|l| l.starts_with("WARNING mocap accepts datagrams from ANY sender"))

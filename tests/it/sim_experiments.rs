@@ -83,7 +83,7 @@ fn run_folder_has_every_file_and_the_pinned_headers() {
     sim("experiment-3.yaml", &d, None);
     for f in [
         "config.yaml",
-        "config.resolved.txt",
+        "config.resolved.yaml",
         "ticks.csv",
         "trust.csv",
         "events.jsonl",

@@ -219,13 +219,53 @@ pub struct TickState {
     land_z: Vec<f64>,
     /// Per UAV: consecutive landing ticks it has rested on the floor.
     resting: Vec<u32>,
+    /// Per UAV: its go-to, while one runs (out of the formation until the state changes).
+    goto: Vec<Option<GoToRamp>>,
     last_tick: Option<Instant>,
     link_lost: bool,
     battery_low: bool,
     stale: bool,
 }
 
+/// One UAV's go-to: a cosine ramp from where it was to the target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoToRamp {
+    /// Start, m.
+    pub from_m: Vector3<f64>,
+    /// Target, m.
+    pub to_m: Vector3<f64>,
+    /// Time flown so far, s.
+    pub elapsed_s: f64,
+    /// Ramp duration, s.
+    pub duration_s: f64,
+    /// The mission state it was started in (a change ends it).
+    pub state: MissionState,
+}
+
+impl GoToRamp {
+    /// The reference after `elapsed_s`: point (m), velocity (m/s), acceleration (m/s²) of the
+    /// cosine ramp s(x) = (1 − cos πx)/2, x = t/T (velocity and acceleration are fed forward).
+    pub fn reference(&self) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let d = self.to_m - self.from_m;
+        let t = self.duration_s;
+        if t <= 0.0 || self.elapsed_s >= t {
+            return (self.to_m, Vector3::zeros(), Vector3::zeros());
+        }
+        let x = (self.elapsed_s / t).clamp(0.0, 1.0);
+        let pi = std::f64::consts::PI;
+        let s = 0.5 - 0.5 * (pi * x).cos();
+        let ds = 0.5 * pi * (pi * x).sin() / t;
+        let dds = 0.5 * pi * pi * (pi * x).cos() / (t * t);
+        (self.from_m + d * s, d * ds, d * dds)
+    }
+}
+
 impl TickState {
+    /// Per UAV its go-to, while one runs.
+    pub fn goto(&self) -> &[Option<GoToRamp>] {
+        &self.goto
+    }
+
     /// Per UAV the ground level captured at its last take-off \[m\].
     pub fn ground_z(&self) -> &[f64] {
         &self.ground_z
@@ -245,6 +285,7 @@ impl TickState {
             ground_z: vec![0.0; n],
             land_z: vec![0.0; n],
             resting: vec![0; n],
+            goto: vec![None; n],
             last_tick: None,
             link_lost: false,
             battery_low: false,
@@ -348,6 +389,11 @@ impl Tick {
         }
     }
 
+    /// Per UAV the formation offset Δ_i from the leader \[m\] (its slot is leader + Δ_i).
+    pub fn offsets_m(&self) -> &[Vector2<f64>] {
+        &self.offsets_m
+    }
+
     /// The graph in CSR form (edge order of the record's per-edge fields).
     pub fn csr(&self) -> &Csr {
         &self.csr
@@ -389,6 +435,12 @@ impl Tick {
         self.update_health(now, inp.mocap, st);
         let actions = self.run_mission(now, inp, st);
         let state = st.mission.state();
+        // A go-to lasts until the swarm's state changes: the UAV then rejoins the formation.
+        for g in st.goto.iter_mut() {
+            if g.is_some_and(|g| g.state != state) {
+                *g = None;
+            }
+        }
         let t_in = (now - st.mission.entered_at()).as_secs_f64();
         match state {
             MissionState::Idle | MissionState::Preflight | MissionState::Killed => self.all_off(st),
@@ -532,6 +584,30 @@ impl Tick {
                     }
                 }
             }
+            Action::SetOffset { uav, offset_mm } => {
+                if let Some(o) = self.offsets_m.get_mut(usize::from(uav)) {
+                    let [x, y] = offset_mm.map(|v| f64::from(v) / 1000.0);
+                    *o = Vector2::new(x, y);
+                }
+            }
+            Action::GoTo {
+                uav,
+                pos_mm,
+                duration_ms,
+            } => {
+                let i = usize::from(uav);
+                let state = st.mission.state();
+                if let (Some(slot), Some(m)) = (st.goto.get_mut(i), st.last_meas.get(i)) {
+                    let [x, y, z] = pos_mm.map(|v| f64::from(v) / 1000.0);
+                    *slot = Some(GoToRamp {
+                        from_m: m.pos_m,
+                        to_m: Vector3::new(x, y, z),
+                        elapsed_s: 0.0,
+                        duration_s: f64::from(duration_ms) / 1000.0,
+                        state,
+                    });
+                }
+            }
             Action::HoldPosition | Action::StartLanding => {
                 for ((h, z), m) in st
                     .hold_xy
@@ -662,10 +738,28 @@ impl Tick {
             else {
                 continue;
             };
+            // A go-to: this UAV follows its ramp point (horizontally and in height).
+            let goto = match st.goto.get_mut(i) {
+                Some(Some(g)) if !landing => {
+                    g.elapsed_s += dt;
+                    Some(g.reference())
+                }
+                _ => None,
+            };
             // Horizontal: e, ė (18)/(19), r (25), u (46).
             let mut acc = ErrorAcc::default();
             let mut lead = *leader;
             match mode {
+                _ if goto.is_some() && mode != Horizontal::Level => {
+                    let (p, v, a) = goto.unwrap_or_default();
+                    let reference = Leader {
+                        pos_m: p.xy(),
+                        vel_mps: v.xy(),
+                        acc_mps2: a.xy(),
+                    };
+                    acc.add_leader(1.0, m.pos_m.xy(), v_i, &reference);
+                    lead = reference;
+                }
                 Horizontal::Level => {}
                 Horizontal::HoldPoint => {
                     let hold = Leader::fixed(st.hold_xy.get(i).copied().unwrap_or_default());
@@ -684,6 +778,10 @@ impl Tick {
                     };
                     let trust = self.cfg.trust.enabled;
                     for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
+                        // A neighbour on a go-to has left the formation: it is not followed.
+                        if st.goto.get(j).is_some_and(Option::is_some) {
+                            continue;
+                        }
                         if let (
                             Some(UavStatus::Fresh | UavStatus::Holding),
                             Some(&xa_j),
@@ -716,6 +814,8 @@ impl Tick {
                 let z0 = st.land_z.get(i).copied().unwrap_or(0.0);
                 let settle_m = (SETTLE_MPS * (t_in - hp.landing_ramp_s)).clamp(0.0, SETTLE_DEPTH_M);
                 cosine_ramp(t_in, 0.0, hp.landing_ramp_s, z0, ground) - settle_m
+            } else if let Some((p, _, _)) = goto.filter(|_| mode != Horizontal::Level) {
+                p.z
             } else if mode == Horizontal::Level {
                 let g = st.ground_z.get(i).copied().unwrap_or(0.0);
                 cosine_ramp(
@@ -732,7 +832,13 @@ impl Tick {
                 continue;
             };
             // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
-            let integrate = !landing && mode != Horizontal::Level;
+            let ramping = st
+                .goto
+                .get(i)
+                .copied()
+                .flatten()
+                .is_some_and(|g| g.elapsed_s < g.duration_s);
+            let integrate = !landing && mode != Horizontal::Level && !ramping;
             let a_z = alt.accel(hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
             let rests = landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M;
             let resting = match st.resting.get_mut(i) {

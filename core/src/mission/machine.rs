@@ -131,6 +131,33 @@ pub enum OperatorCommand {
     /// The operator has read the failsafe notes in the status view (clears them; no
     /// mission effect).
     Acknowledge,
+    /// Fly one UAV (index) to a point (mm, world frame) over `duration_ms`, on a smooth ramp,
+    /// out of the formation, until the swarm's state next changes (it then rejoins). Only while
+    /// hovering, tracking waypoints or in consensus; the daemon checks the point is inside the
+    /// flight volume before it is sent.
+    GoTo {
+        /// The UAV's index.
+        uav: u16,
+        /// Target, mm.
+        pos_mm: [i32; 3],
+        /// Ramp duration, ms.
+        duration_ms: u32,
+    },
+    /// Land one UAV (index): it is handed to its onboard high-level commander, which lands it
+    /// where it is; the others fly on. Only in flight; the station carries it out (no mission
+    /// state change).
+    LandUav {
+        /// The UAV's index.
+        uav: u16,
+    },
+    /// A new formation offset Δ_i for one UAV (mm, x–y): its slot becomes leader + Δ_i from the
+    /// next tick (the daemon checks the slots stay inside the flight volume and apart).
+    SetOffset {
+        /// The UAV's index.
+        uav: u16,
+        /// Offset, mm.
+        offset_mm: [i32; 2],
+    },
 }
 
 /// Why preflight failed.
@@ -142,8 +169,11 @@ pub enum PreflightFailure {
     NotTracked(usize),
     /// A UAV's battery is below threshold (index).
     BatteryLow(usize),
-    /// A UAV's supervisor reports it locked, crashed or unable to fly (index): it needs a reboot.
+    /// A UAV's supervisor reports it locked or crashed (index): it needs a reboot.
     Locked(usize),
+    /// A UAV's supervisor says it cannot fly yet (pre-flight checks not passed, not armed, or
+    /// between states; index): waiting and taking off again may do.
+    NotReady(usize),
     /// A UAV's CRTP protocol version is not known (index): it never answered the version
     /// request at connect, so the forms of its e-stop and commands cannot be chosen.
     UnknownProtocol(usize),
@@ -180,8 +210,14 @@ impl PreflightFailure {
                 )
             }
             PreflightFailure::Locked(i) => format!(
-                "{}: its supervisor reports it locked, crashed or unable to fly; it stays so until \
-                 rebooted (power-cycle it, then take off again)",
+                "{}: its supervisor reports it locked or crashed; it stays so until rebooted \
+                 (power-cycle it, then take off again)",
+                name(i)
+            ),
+            PreflightFailure::NotReady(i) => format!(
+                "{}: its supervisor says it cannot fly yet (pre-flight checks not passed or not \
+                 armed); wait a second and take off again (if it persists: its battery, sensors \
+                 or estimator)",
                 name(i)
             ),
             PreflightFailure::UnknownProtocol(i) => format!(
@@ -240,6 +276,7 @@ impl PreflightFailure {
             PreflightFailure::NotTracked(_) => "not_tracked",
             PreflightFailure::BatteryLow(_) => "battery_low",
             PreflightFailure::Locked(_) => "locked",
+            PreflightFailure::NotReady(_) => "not_ready",
             PreflightFailure::UnknownProtocol(_) => "unknown_protocol",
             PreflightFailure::RadioBudget => "radio_budget",
             PreflightFailure::Timeout => "timeout",
@@ -254,6 +291,7 @@ impl PreflightFailure {
             | PreflightFailure::NotTracked(i)
             | PreflightFailure::BatteryLow(i)
             | PreflightFailure::Locked(i)
+            | PreflightFailure::NotReady(i)
             | PreflightFailure::UnknownProtocol(i) => Some(*i),
             _ => None,
         }
@@ -273,6 +311,9 @@ impl OperatorCommand {
             OperatorCommand::Quit => "quit",
             OperatorCommand::Reset => "reset",
             OperatorCommand::Acknowledge => "ack",
+            OperatorCommand::GoTo { .. } => "goto",
+            OperatorCommand::LandUav { .. } => "land_uav",
+            OperatorCommand::SetOffset { .. } => "formation",
         }
     }
 }
@@ -311,6 +352,8 @@ impl Action {
             Action::EmergencyStop => "emergency_stop",
             Action::MotorsOff => "motors_off",
             Action::Exit => "exit",
+            Action::GoTo { .. } => "goto",
+            Action::SetOffset { .. } => "formation",
             Action::Ignored(e) => return Cow::Owned(format!("{}_ignored", e.name())),
         })
     }
@@ -341,6 +384,22 @@ pub enum Action {
     Exit,
     /// The event was ignored in this state (for the event log).
     Ignored(Event),
+    /// Change a UAV's formation offset ([`OperatorCommand::SetOffset`]).
+    SetOffset {
+        /// The UAV's index.
+        uav: u16,
+        /// Offset, mm.
+        offset_mm: [i32; 2],
+    },
+    /// Start a UAV's go-to ([`OperatorCommand::GoTo`]).
+    GoTo {
+        /// The UAV's index.
+        uav: u16,
+        /// Target, mm.
+        pos_mm: [i32; 3],
+        /// Ramp duration, ms.
+        duration_ms: u32,
+    },
 }
 
 /// Capacity of [`Actions`].
@@ -621,7 +680,8 @@ impl Mission {
         use MissionState as S;
         use OperatorCommand as Op;
         match event {
-            Event::Tick | Event::Operator(Op::Acknowledge) => {}
+            // The station carries out a one-UAV landing; the mission state is the swarm's.
+            Event::Tick | Event::Operator(Op::Acknowledge | Op::LandUav { .. }) => {}
             Event::Operator(Op::Kill) => {
                 if self.state == S::Killed {
                     // Repeat the stop: cheap, and a lost packet is possible.
@@ -660,6 +720,22 @@ impl Mission {
                     acts.push(Action::PreflightFailed(why));
                     self.go(now, S::Idle, &mut acts);
                 }
+                _ => acts.push(Action::Ignored(event)),
+            },
+            // In any state but Killed (handled above): the slots move with the next tick.
+            Event::Operator(Op::SetOffset { uav, offset_mm }) => {
+                acts.push(Action::SetOffset { uav, offset_mm })
+            }
+            Event::Operator(Op::GoTo {
+                uav,
+                pos_mm,
+                duration_ms,
+            }) => match self.state {
+                S::Hover | S::WaypointTracking | S::Consensus => acts.push(Action::GoTo {
+                    uav,
+                    pos_mm,
+                    duration_ms,
+                }),
                 _ => acts.push(Action::Ignored(event)),
             },
             Event::Operator(Op::SwitchTask(task)) => {

@@ -562,6 +562,8 @@ impl FailsafeWatch {
                 (Cause::LinkFailing, f64::from(silent_ms), Some(quality))
             }
             super::onboard::Why::MocapLost => (Cause::PosesLost, h.from_z_m, None),
+            // Not a failsafe: the station never hands these to the watch.
+            super::onboard::Why::Operator => return,
         };
         self.fire(
             at,

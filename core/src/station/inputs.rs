@@ -88,6 +88,11 @@ impl StationInputs {
         }
     }
 
+    /// Mocap frames ingested since the previous tick (recorded or not).
+    pub fn frame_count(&self) -> usize {
+        self.frames.len() + usize::try_from(self.frames_not_recorded).unwrap_or(usize::MAX)
+    }
+
     fn open(&mut self) {
         if self.sealed {
             self.sealed = false;

@@ -181,6 +181,9 @@ pub struct ControlCore {
     recheck_until: Instant,
     /// The previous tick's time (a stall's length is the gap).
     prev_tick_at: Option<Instant>,
+    /// Per UAV: landed alone on the operator's command this flight (its onboard landing is not
+    /// a failure: the swarm flies on).
+    operator_landed: Vec<bool>,
 }
 
 impl std::fmt::Debug for ControlCore {
@@ -219,6 +222,7 @@ impl ControlCore {
             recheck: vec![None; n],
             recheck_until: Instant::ZERO,
             prev_tick_at: None,
+            operator_landed: vec![false; n],
             cfg,
         })
     }
@@ -257,24 +261,8 @@ impl ControlCore {
             {
                 continue;
             }
-            let proto = l
-                .proto
-                .map_or(self.uplink.config().proto, crtp::intent::ProtocolVersion);
-            let ground = self
-                .ground
-                .state()
-                .ground_z()
-                .get(i)
-                .copied()
-                .unwrap_or(0.0);
+            let (proto, ground, group) = self.handover_target(i, &l);
             let rec = self.ground.last_output().record.uavs.get(i);
-            let ucfg = self.uplink.config();
-            let group = ucfg.routes.get(i).map_or(0, |r| {
-                uplink::group_bit(
-                    r.link,
-                    ucfg.links_per_lane.get(r.lane).copied().unwrap_or(0),
-                )
-            });
             let silence = self.cfg.onboard_silence_ms;
             if let Some(h) = onboard::check(now, i, flying, &l, rec, ground, proto, group, silence)
             {
@@ -287,8 +275,9 @@ impl ControlCore {
         }
         for (i, h) in self.health.iter_mut().enumerate() {
             let l = inp.links.get(i).copied().unwrap_or_default();
+            let by_operator = self.operator_landed.get(i).copied().unwrap_or(false);
             let failed = !l.link_ok
-                || self.uplink.is_onboard(i)
+                || (self.uplink.is_onboard(i) && !by_operator)
                 || (flying && failsafe::supervisor_fault(l.supervisor).is_some());
             let masked = failed && flying && self.cfg.link_lost_action == LinkLostAction::Uav;
             *h = UavHealth {
@@ -310,6 +299,7 @@ impl ControlCore {
             match cmd {
                 OperatorCommand::Kill => {} // carried by the kill epoch
                 OperatorCommand::Acknowledge => self.watch.acknowledge(),
+                OperatorCommand::LandUav { uav } => self.land_one(now, usize::from(uav), inp),
                 OperatorCommand::TakeOff if self.cfg.takeoff_refusal.is_some() => {
                     if let Some(why) = &self.cfg.takeoff_refusal {
                         tracing::warn!(reason = %why, "take-off refused");
@@ -395,6 +385,7 @@ impl ControlCore {
             for i in 0..self.cfg.names.len() {
                 self.uplink.set_onboard(i, None);
             }
+            self.operator_landed.fill(false);
             self.uplink.assign_groups();
         }
         for f in self.watch.fired() {
@@ -412,6 +403,8 @@ impl ControlCore {
             );
         }
         if actions.contains(Action::StartTakeoff) {
+            // A take-off that goes ahead ends the last refusal (it no longer applies).
+            self.refusal.clear();
             self.arm_until = Some(now + ARMING_WINDOW);
             self.next_arm = now;
         }
@@ -469,7 +462,7 @@ impl ControlCore {
                     tracing::warn!(reasons = %self.refusal.join("; "), "take-off refused by preflight");
                 }
                 Action::StartLanding | Action::StartEmergencyLand | Action::MotorsOff => {
-                    tracing::info!(action = ?a, state = state.name(), "mission action");
+                    tracing::info!(action = %a.name(), state = state.name(), "mission action");
                 }
                 _ => {}
             }
@@ -490,6 +483,62 @@ impl ControlCore {
             exit,
             state,
             failsafes: self.watch.fired(),
+        }
+    }
+
+    /// What UAV `i`'s onboard landing is built from: the wire form its firmware takes (by its
+    /// protocol version, the config's until it answered), its ground level, its HL group bit.
+    fn handover_target(
+        &self,
+        i: usize,
+        l: &LinkStatus,
+    ) -> (crtp::intent::ProtocolVersion, f64, u8) {
+        let proto = l
+            .proto
+            .map_or(self.uplink.config().proto, crtp::intent::ProtocolVersion);
+        let ground = self
+            .ground
+            .state()
+            .ground_z()
+            .get(i)
+            .copied()
+            .unwrap_or(0.0);
+        let ucfg = self.uplink.config();
+        let group = ucfg.routes.get(i).map_or(0, |r| {
+            uplink::group_bit(
+                r.link,
+                ucfg.links_per_lane.get(r.lane).copied().unwrap_or(0),
+            )
+        });
+        (proto, ground, group)
+    }
+
+    /// The operator's landing of UAV `i` alone: handed to its onboard high-level commander,
+    /// which lands it where it is, while the swarm flies on. Only in flight, once per flight.
+    fn land_one(&mut self, now: Instant, i: usize, inp: &TickIn<'_>) {
+        let name = self.cfg.names.get(i).map(String::as_str);
+        if !self.last_state.is_flying() || self.uplink.is_onboard(i) || name.is_none() {
+            tracing::info!(
+                uav = name,
+                "land one UAV: ignored (not flying, or already landing alone)"
+            );
+            return;
+        }
+        let l = inp.links.get(i).copied().unwrap_or_default();
+        let (proto, ground, group) = self.handover_target(i, &l);
+        let rec = self.ground.last_output().record.uavs.get(i);
+        let why = onboard::Why::Operator;
+        if let Some(h) = onboard::handover(now, i, why, rec, ground, proto, group) {
+            self.uplink.set_onboard(i, Some(h.landing));
+            if let Some(o) = self.operator_landed.get_mut(i) {
+                *o = true;
+            }
+            tracing::info!(
+                uav = name,
+                from_z_m = h.from_z_m,
+                duration_s = h.duration_s,
+                "landing alone on the operator's command (its onboard high-level commander)"
+            );
         }
     }
 

@@ -41,6 +41,8 @@ pub enum Why {
     },
     /// Its mocap poses are lost.
     MocapLost,
+    /// The operator landed it alone.
+    Operator,
 }
 
 /// A handover decided this tick.
@@ -84,6 +86,34 @@ pub fn land_frame(
     .ok()
 }
 
+/// UAV `i`'s handover (for `why`): an HL land from its last recorded height to below its ground
+/// level, unicast and, when it has a group bit, as a group broadcast. The failsafe
+/// ([`check`]) and the operator's one-UAV landing both build it here.
+pub fn handover(
+    now: Instant,
+    i: usize,
+    why: Why,
+    rec: Option<&UavRecord>,
+    ground_z_m: f64,
+    proto: ProtocolVersion,
+    group: u8,
+) -> Option<Handover> {
+    let from_z_m = rec.map_or(ground_z_m + 1.0, |r| r.pos_m.z);
+    let to_z_m = ground_z_m - BELOW_GROUND_M;
+    let duration_s = duration_s(from_z_m, to_z_m);
+    let land = land_frame(proto, 0, to_z_m, duration_s)?;
+    let group_land = (group != 0)
+        .then(|| land_frame(proto, group, to_z_m, duration_s))
+        .flatten();
+    Some(Handover {
+        uav: i,
+        why,
+        from_z_m,
+        duration_s,
+        landing: OnboardLanding::new(land, group_land, now),
+    })
+}
+
 /// Should UAV `i` be handed over now? `airborne`: the swarm flies; `rec`: its record of the last
 /// tick; `ground_z_m`: its ground level; `proto`: the wire form to use; `group`: its own HL
 /// group bit (0: none, no group broadcast); `silence_ms`: how long without an ack is failing.
@@ -113,20 +143,7 @@ pub fn check(
     } else {
         return None;
     };
-    let from_z_m = rec.map_or(ground_z_m + 1.0, |r| r.pos_m.z);
-    let to_z_m = ground_z_m - BELOW_GROUND_M;
-    let duration_s = duration_s(from_z_m, to_z_m);
-    let land = land_frame(proto, 0, to_z_m, duration_s)?;
-    let group_land = (group != 0)
-        .then(|| land_frame(proto, group, to_z_m, duration_s))
-        .flatten();
-    Some(Handover {
-        uav: i,
-        why,
-        from_z_m,
-        duration_s,
-        landing: OnboardLanding::new(land, group_land, now),
-    })
+    handover(now, i, why, rec, ground_z_m, proto, group)
 }
 
 #[cfg(test)]

@@ -399,3 +399,67 @@ fn r10_lost_mocap_descends_on_its_own_thrust() {
     // UAV 0 lands on its own 40000 ramp (a few percent below hover while descending).
     assert!((t[0] - 40000.0).abs() < 0.1 * 40000.0, "{t:?}");
 }
+
+/// Issue 15 item 4: a go-to flies one UAV to its point (horizontally and in height) on its ramp
+/// while the others keep the formation (they do not follow a neighbour on a go-to); a task
+/// switch ends it and the UAV rejoins its slot.
+#[test]
+fn r15_goto_flies_one_uav_there_and_a_task_switch_brings_it_back() {
+    let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
+    sim.fly_to_consensus();
+    sim.run_for(4.0);
+    let target = Vector3::new(0.2, 0.9, 1.1);
+    let s = sim.step(&[Event::Operator(OperatorCommand::GoTo {
+        uav: 1,
+        pos_mm: [200, 900, 1100],
+        duration_ms: 2000,
+    })]);
+    assert_eq!(s, MissionState::Consensus);
+    assert!(sim.st.goto()[1].is_some());
+    // The 2 s ramp (its velocity and acceleration fed forward), then 2 s to settle.
+    sim.run_for(4.0);
+    let p = sim.bodies[1].pos;
+    assert!(
+        (p - target).norm() < 0.05,
+        "UAV 1 at {p:?}, target {target:?}"
+    );
+    for i in [0, 2] {
+        assert!(sim.slot_error(i).norm() < 0.1, "UAV {i} keeps its slot");
+        assert!((sim.bodies[i].pos.z - 0.7).abs() < 0.05);
+    }
+    // Waypoint tracking: the go-to ends, UAV 1 flies back to its slot and height.
+    sim.step(&[Event::Operator(OperatorCommand::SwitchTask(Task::Waypoint))]);
+    assert!(sim.st.goto()[1].is_none());
+    sim.run_for(8.0);
+    assert!(sim.slot_error(1).norm() < 0.05, "{:?}", sim.slot_error(1));
+    assert!((sim.bodies[1].pos.z - 0.7).abs() < 0.05);
+    // Ignored on the ground.
+    let mut idle = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
+    idle.step(&[Event::Operator(OperatorCommand::GoTo {
+        uav: 0,
+        pos_mm: [0, 0, 1000],
+        duration_ms: 1000,
+    })]);
+    assert!(idle.st.goto()[0].is_none());
+}
+
+/// Issue 15 item 4: a new formation offset moves one UAV's slot; consensus flies it there.
+#[test]
+fn r15_a_new_offset_moves_the_slot_and_consensus_flies_there() {
+    let mut sim = Sim::new(exp3_graph(), AttitudeConvention::Crazyflie);
+    sim.fly_to_consensus();
+    sim.run_for(4.0);
+    sim.step(&[Event::Operator(OperatorCommand::SetOffset {
+        uav: 2,
+        offset_mm: [-500, -900],
+    })]);
+    sim.slots[2] = Vector2::new(-0.5, -0.9);
+    sim.run_for(12.0);
+    for i in 0..3 {
+        assert!(
+            sim.slot_error(i).norm() < 0.05,
+            "UAV {i}: {:?}",
+            sim.slot_error(i)
+        );
+    }
+}

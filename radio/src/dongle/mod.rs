@@ -117,6 +117,36 @@ pub enum InvalidSetting {
     RejectedByDongle,
 }
 
+impl std::fmt::Display for Feature {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Feature::Inline => "inline settings mode",
+            Feature::InlineRssi => "inline mode with RSSI",
+            Feature::LossSimulation => "packet-loss simulation",
+            Feature::Rate250K => "250 kbit/s",
+            Feature::Broadcast => "broadcast (no-ack) packets",
+        })
+    }
+}
+
+impl std::fmt::Display for InvalidSetting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            InvalidSetting::Channel { channel, max } => {
+                write!(f, "channel {channel} (this dongle's highest is {max})")
+            }
+            InvalidSetting::DataRate(r) => write!(f, "data rate {r}"),
+            InvalidSetting::Power(p) => write!(f, "power code {p} (0-3)"),
+            InvalidSetting::Arc(a) => write!(f, "retry count {a} (0-15)"),
+            InvalidSetting::Ard(a) => {
+                write!(f, "retry delay / ack size {a} (0-15 steps, 32 bytes)")
+            }
+            InvalidSetting::PayloadLength(n) => write!(f, "payload of {n} bytes (1-32)"),
+            InvalidSetting::RejectedByDongle => f.write_str("the dongle rejected the settings"),
+        }
+    }
+}
+
 /// Errors of the dongle module.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum Error {
@@ -138,7 +168,7 @@ pub enum Error {
     #[error("Crazyradio firmware {0} (bcdDevice {bcd:#06x}) is not supported", bcd = .0.bcd())]
     UnsupportedFirmware(FirmwareVersion),
     /// The dongle lacks a feature.
-    #[error("{feature:?} is not available on firmware {version}")]
+    #[error("{feature} is not available on firmware {version}")]
     Unsupported {
         /// What was asked for.
         feature: Feature,
@@ -148,7 +178,7 @@ pub enum Error {
     /// Crazyradio 2.0 inline mode cannot reach this data rate: the firmware (5.1-5.4) passes the
     /// header's rate code to `esb_set_bitrate`, so 1M goes out at 2M (protocol notes §0.5).
     #[error(
-        "Crazyradio 2.0 firmware {version} cannot send at {rate:?} in inline mode (it sets the wrong \
+        "Crazyradio 2.0 firmware {version} cannot send at {rate} in inline mode (it sets the wrong \
          data rate); use legacy mode for this dongle (DriverConfig::inline_fallback) or 2M"
     )]
     InlineRate {
@@ -158,7 +188,7 @@ pub enum Error {
         version: FirmwareVersion,
     },
     /// A setting is out of range for this dongle.
-    #[error("invalid radio setting: {0:?}")]
+    #[error("invalid radio setting: {0}")]
     InvalidSetting(InvalidSetting),
     /// The dongle's reply did not decode.
     #[error("bad reply from the dongle: {0}")]

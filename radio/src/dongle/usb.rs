@@ -83,6 +83,34 @@ pub enum UsbErrorKind {
     Io,
 }
 
+impl std::fmt::Display for UsbErrorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            UsbErrorKind::Timeout => "timed out",
+            UsbErrorKind::Disconnected => "the device is gone (unplugged or reset)",
+            UsbErrorKind::Stall => "the device refused the request (stall)",
+            UsbErrorKind::Unavailable => "no USB subsystem on this machine",
+            UsbErrorKind::Access => "permission denied (install the Crazyradio udev rule)",
+            UsbErrorKind::Busy => "the device is in use by another process",
+            UsbErrorKind::Overflow => "the device sent more than expected",
+            UsbErrorKind::Io => "I/O error",
+        })
+    }
+}
+
+impl std::fmt::Display for UsbOp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            UsbOp::Enumerate => "device listing",
+            UsbOp::Open => "open",
+            UsbOp::ControlOut => "control OUT transfer",
+            UsbOp::ControlIn => "control IN transfer",
+            UsbOp::BulkOut => "bulk OUT transfer",
+            UsbOp::BulkIn => "bulk IN transfer",
+        })
+    }
+}
+
 /// Which USB operation failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum UsbOp {
@@ -102,7 +130,7 @@ pub enum UsbOp {
 
 /// A USB failure: what was being done and what went wrong.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("USB {op:?} failed: {kind:?}")]
+#[error("USB {op} failed: {kind}")]
 pub struct UsbError {
     /// The operation that failed.
     pub op: UsbOp,

@@ -94,6 +94,17 @@ pub enum RateCode {
     Unknown(u8),
 }
 
+impl std::fmt::Display for RateCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RateCode::R250K => f.write_str("250K"),
+            RateCode::R1M => f.write_str("1M"),
+            RateCode::R2M => f.write_str("2M"),
+            RateCode::Unknown(c) => write!(f, "rate code {c}"),
+        }
+    }
+}
+
 impl RateCode {
     /// The code for a wire value.
     pub const fn from_code(code: u8) -> Self {

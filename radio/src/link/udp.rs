@@ -13,7 +13,7 @@ pub const MAX_UDP_FRAME: usize = 31;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum UdpError {
     /// A socket call failed.
-    #[error("UDP socket error: {0:?}")]
+    #[error("UDP socket error: {0}")]
     Io(std::io::ErrorKind),
     /// `host:port` did not resolve.
     #[error("cannot resolve the UDP peer address")]

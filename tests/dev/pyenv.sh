@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Creates target/pyenv (a venv) with tests/dev/requirements.txt, pinned, for the tests that check
+# flockd's output with independent Python readers. Idempotent; the tests skip (saying so) without it.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+ENV=${CARGO_TARGET_DIR:-target}/pyenv
+if [ ! -x "$ENV/bin/python" ]; then
+  python3 -m venv "$ENV"
+fi
+"$ENV/bin/pip" install -q --disable-pip-version-check -r tests/dev/requirements.txt
