@@ -35,6 +35,16 @@ robots:
 firmware_params:
   stabilizer.estimator: 2     # 2 = Kalman (fuses the mocap positions; set by default when absent)
 
+# Custom telemetry (as Crazyswarm2's firmware_logging; also under robot_types.<t> and robots.<r>,
+# merged per topic, the more specific replacing). Optional (default: none). Each topic is one log
+# block, checked against the Crazyflie's log TOC at connect and written to
+# firmware_log/<robot>.<topic>.csv and run.mcap. frequency: 100 Hz / a whole number; 1..9 vars;
+# all topics + 10/s of flockd's telemetry must fit in radio.setpoint_rate_hz.
+# firmware_logging:
+#   enabled: true
+#   custom_topics:
+#     height: { frequency: 50, vars: [stateEstimate.z, pm.vbat] }
+
 robot_types:
   cf21:
     mass_kg: 0.032            # simulator airframe only (default 0.032)

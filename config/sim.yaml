@@ -14,6 +14,15 @@ robots:
     initial_position_m: [-0.5, -0.5, 0.0]
     offset_m: [-0.5, -0.5, 0.0]
 
+# Custom telemetry (as Crazyswarm2's firmware_logging): named log blocks of firmware variables,
+# checked against each Crazyflie's log TOC at connect, written to the run folder
+# (firmware_log/<robot>.<topic>.csv) and run.mcap (/firmware_log).
+firmware_logging:
+  custom_topics:
+    height:
+      frequency: 50           # Hz: 100 / a whole number (10 ms periods)
+      vars: [stateEstimate.z, pm.vbat]
+
 mocap:
   kind: sim
 

@@ -118,6 +118,24 @@ fn robots(o: &mut String, c: &Config) -> std::fmt::Result {
             .collect();
         writeln!(o, "  sets on {} at connect: {}", r.name, p.join(", "))?;
     }
+    // The log blocks each Crazyflie is asked for (names checked against its TOC at connect).
+    for r in &c.robots {
+        if r.firmware_logging.is_empty() {
+            continue;
+        }
+        let t: Vec<String> = r
+            .firmware_logging
+            .iter()
+            .map(|b| format!("{} at {} Hz ({})", b.topic, b.rate_hz, b.vars.join(", ")))
+            .collect();
+        writeln!(
+            o,
+            "  logs from {} (firmware_logging, {:.0} log packets/s with flockd's telemetry): {}",
+            r.name,
+            crate::config::fwlog::downlink_rate_hz(&r.firmware_logging),
+            t.join("; ")
+        )?;
+    }
     writeln!(o)
 }
 

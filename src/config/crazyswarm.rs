@@ -1,14 +1,17 @@
 //! Reading a Crazyswarm2 `crazyflies.yaml` as the source of the robot list (`robots_from:`).
 //! Only the keys flockd uses are typed (`enabled`, `uri`, `initial_position`, `type`,
-//! `motion_capture`, `battery`, `firmware_params`); Crazyswarm2's other keys (`firmware_logging`,
-//! `broadcasts`, `role`, ...) are accepted and ignored because they belong to Crazyswarm2's schema.
+//! `motion_capture`, `battery`, `firmware_params`, `firmware_logging`'s `enabled` and
+//! `custom_topics`); Crazyswarm2's other keys (`firmware_logging.default_topics`, whose pose and
+//! status flockd records itself, `broadcasts`, `role`, ...) are accepted and ignored because they
+//! belong to Crazyswarm2's schema. `firmware_logging` layers (all, type, robot) are handed on
+//! as layers and merged per topic like flockd's own (`super::fwlog`).
 //! Precedence for `motion_capture` and `battery`: robot > type > `all`. `firmware_params`
 //! (`group: { name: number }`) are merged per parameter with the same precedence; values that are
 //! not numbers or booleans are ignored.
 
 use serde::Deserialize;
 
-use super::raw::{Finite, OrderedMap, RawRobot, Vec3};
+use super::raw::{Finite, OrderedMap, RawFwLogging, RawFwTopic, RawRobot, Vec3};
 
 /// The only `fileversion` accepted when the key is present.
 pub const SUPPORTED_FILEVERSION: u64 = 3;
@@ -38,6 +41,14 @@ struct CfSettings {
     motion_capture: Option<CfMocap>,
     battery: Option<CfBattery>,
     firmware_params: Option<OrderedMap<OrderedMap<serde_yaml::Value>>>,
+    firmware_logging: Option<CfLogging>,
+}
+
+/// Crazyswarm2's `firmware_logging` (its `default_topics` are not read).
+#[derive(Debug, Clone, Default, Deserialize)]
+struct CfLogging {
+    enabled: Option<bool>,
+    custom_topics: Option<OrderedMap<RawFwTopic>>,
 }
 
 /// `firmware_params` of `layers` (highest precedence first) as `group.name` → number.
@@ -95,6 +106,9 @@ pub struct ImportedRobot {
     pub battery_critical_v: Option<f64>,
     /// `battery.voltage_warning` (robot > type > all), if any.
     pub battery_warning_v: Option<f64>,
+    /// `firmware_logging` of `all`, the type and the robot (least specific first), each with
+    /// its key path in the file.
+    pub logging_layers: Vec<(String, RawFwLogging)>,
 }
 
 /// Why a `crazyflies.yaml` was refused (the caller adds the key path).
@@ -159,6 +173,26 @@ pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
         let marker = pick(&layers, |s| s.motion_capture.as_ref()?.marker.clone());
         let battery_critical_v = pick(&layers, |s| s.battery.as_ref()?.voltage_critical);
         let battery_warning_v = pick(&layers, |s| s.battery.as_ref()?.voltage_warning);
+        let keys = [
+            format!("robots.{name}"),
+            format!("robot_types.{}", robot.robot_type.as_deref().unwrap_or("")),
+            "all".to_owned(),
+        ];
+        let logging_layers = layers
+            .iter()
+            .zip(keys)
+            .rev()
+            .filter_map(|(s, key)| {
+                let l = s.and_then(|s| s.firmware_logging.clone())?;
+                Some((
+                    format!("{key}.firmware_logging"),
+                    RawFwLogging {
+                        enabled: l.enabled,
+                        custom_topics: l.custom_topics,
+                    },
+                ))
+            })
+            .collect();
         out.push(ImportedRobot {
             raw: RawRobot {
                 enabled: Some(robot.enabled),
@@ -168,12 +202,14 @@ pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
                 mocap_name: None,
                 firmware_params: firmware_params(&layers),
                 robot_type: robot.robot_type,
+                firmware_logging: None,
             },
             name,
             mocap_enabled,
             marker,
             battery_critical_v: battery_critical_v.map(|f| f.0),
             battery_warning_v: battery_warning_v.map(|f| f.0),
+            logging_layers,
         });
     }
     Ok(out)

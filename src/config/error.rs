@@ -307,6 +307,9 @@ pub enum Problem {
         /// The key as written.
         name: String,
     },
+    /// A `firmware_logging` topic the firmware cannot run.
+    #[error("{0}")]
+    FirmwareLogging(String),
     /// A crazyflies.yaml robot flockd cannot fly.
     #[error("robot {robot} has motion_capture.enabled: false in {file}; flockd needs motion capture for every enabled robot")]
     NoMotionCapture {

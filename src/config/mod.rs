@@ -9,6 +9,7 @@ mod defaults;
 pub mod dongle;
 pub mod error;
 mod fields;
+pub mod fwlog;
 pub mod graph;
 pub mod limits;
 mod mission;

@@ -169,6 +169,8 @@ pub struct RawConfig {
     pub scenario: Option<RawScenario>,
     /// Crazyflie parameters set at connect, `group.name` → number (every robot).
     pub firmware_params: Option<OrderedMap<Finite>>,
+    /// Log blocks streamed by every robot (Crazyswarm2's `all.firmware_logging`).
+    pub firmware_logging: Option<RawFwLogging>,
 }
 
 /// One robot.
@@ -184,6 +186,8 @@ pub struct RawRobot {
     pub robot_type: Option<String>,
     /// Crazyflie parameters set at connect for this robot (override the top-level ones).
     pub firmware_params: Option<OrderedMap<Finite>>,
+    /// Log blocks of this robot (merged over its type's and the top-level ones per topic).
+    pub firmware_logging: Option<RawFwLogging>,
 }
 
 /// One robot type.
@@ -192,6 +196,8 @@ pub struct RawRobot {
 pub struct RawRobotType {
     pub mass_kg: Option<Finite>,
     pub hover_thrust_pwm: Option<u16>,
+    /// Log blocks of robots of this type.
+    pub firmware_logging: Option<RawFwLogging>,
 }
 
 /// Which Crazyradio model a dongle is.
@@ -586,6 +592,26 @@ pub struct RawDisturbance {
     pub offset_m: Option<Vec3>,
     pub force_n: Option<Vec3>,
     pub duration_s: Option<Finite>,
+}
+
+/// A `firmware_logging` section as written (`super::fwlog` resolves it).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFwLogging {
+    /// Off switch for this layer and the layers below it.
+    pub enabled: Option<bool>,
+    /// Named blocks.
+    pub custom_topics: Option<OrderedMap<RawFwTopic>>,
+}
+
+/// One custom topic as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFwTopic {
+    /// Samples per second.
+    pub frequency: Finite,
+    /// Firmware log variables, `group.name`.
+    pub vars: Vec<String>,
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ use radio::uri::{DataRate, Uri};
 use super::crazyswarm::{self, ImportedRobot};
 use super::error::{ConfigError, Problem};
 use super::fields::{finite_range, firmware_params, vec3};
-use super::raw::{Finite, OrderedMap, PoseStreaming, RawRobot, RawRobotType};
+use super::raw::{Finite, OrderedMap, PoseStreaming, RawFwLogging, RawRobot, RawRobotType};
 use super::types::{RadioConfig, Robot, RobotType};
 
 /// Mass of a Crazyflie 2.1 with a marker deck when no robot type says otherwise, kg.
@@ -28,11 +28,13 @@ struct Candidate {
     battery_critical_v: Option<f64>,
     /// From a crazyflies.yaml: its types need not exist in flockd's `robot_types`.
     imported: bool,
+    /// Its crazyflies.yaml `firmware_logging` layers (all, type, robot), key paths in that file.
+    imported_logging: Vec<(String, RawFwLogging)>,
 }
 
 /// The enabled robots in order, and the names of the disabled ones.
 /// What a robot takes when its entry does not say.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(crate) struct RobotDefaults {
     /// `controller.hover_thrust_pwm`.
     pub hover_pwm: u16,
@@ -40,6 +42,8 @@ pub(crate) struct RobotDefaults {
     pub battery_v: f64,
     /// `graph.leader_m`: an omitted start is on the floor under leader + offset.
     pub leader_m: Vector3<f64>,
+    /// The top-level `firmware_logging` (every robot's least specific layer).
+    pub firmware_logging: Option<RawFwLogging>,
 }
 
 pub(crate) fn build(
@@ -64,6 +68,7 @@ pub(crate) fn build(
                     mocap_enabled: true,
                     battery_critical_v: None,
                     imported: false,
+                    imported_logging: Vec::new(),
                 })
                 .collect()
         }
@@ -166,6 +171,7 @@ fn imported(
                         r.raw.firmware_params,
                         o.firmware_params.as_ref(),
                     ),
+                    firmware_logging: o.firmware_logging.clone(),
                 },
             };
             Candidate {
@@ -175,6 +181,11 @@ fn imported(
                 mocap_enabled: r.mocap_enabled,
                 battery_critical_v: r.battery_critical_v,
                 imported: true,
+                imported_logging: r
+                    .logging_layers
+                    .into_iter()
+                    .map(|(k, l)| (format!("robots_from({file}).{k}"), l))
+                    .collect(),
             }
         })
         .collect())
@@ -229,6 +240,24 @@ fn robot(
 
     let firmware_params =
         firmware_params(&format!("{key}.firmware_params"), c.raw.firmware_params)?;
+    let type_logging = c
+        .raw
+        .robot_type
+        .as_ref()
+        .and_then(|t| Some((t, robot_types.get(t)?.firmware_logging.as_ref()?)));
+    let mut layers: Vec<(String, Option<&RawFwLogging>)> = vec![(
+        "firmware_logging".to_owned(),
+        defaults.firmware_logging.as_ref(),
+    )];
+    layers.extend(c.imported_logging.iter().map(|(k, l)| (k.clone(), Some(l))));
+    if let Some((t, l)) = type_logging {
+        layers.push((format!("robot_types.{t}.firmware_logging"), Some(l)));
+    }
+    layers.push((
+        format!("{key}.firmware_logging"),
+        c.raw.firmware_logging.as_ref(),
+    ));
+    let firmware_logging = super::fwlog::resolve(&layers)?;
     // A critical voltage imported from crazyflies.yaml gets the range failsafe.battery_low_v has.
     let battery_low_v = match c.battery_critical_v {
         Some(v) if !(2.8..=4.2).contains(&v) => {
@@ -246,6 +275,7 @@ fn robot(
     };
     Ok(Robot {
         firmware_params,
+        firmware_logging,
         mocap_name: c.raw.mocap_name.unwrap_or_else(|| c.name.clone()),
         // Not given: on the floor under its slot, leader + offset (distinct starts, since slots
         // are).

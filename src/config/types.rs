@@ -82,6 +82,8 @@ pub struct Robot {
     /// Crazyflie parameters set at connect (`group.name`, value): the top-level
     /// `firmware_params` overridden by the robot's own, in first-seen order.
     pub firmware_params: Vec<(String, f64)>,
+    /// Log blocks it streams (`firmware_logging`, merged per topic: top level, type, robot).
+    pub firmware_logging: Vec<super::fwlog::LogBlockSpec>,
 }
 
 /// Physical parameters of a robot type.

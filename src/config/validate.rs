@@ -43,6 +43,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
             hover_pwm,
             battery_v: failsafe.battery_low_v,
             leader_m: vec3(raw.graph.leader_m),
+            firmware_logging: raw.firmware_logging.clone(),
         },
     )?;
     for r in &robots {
@@ -73,6 +74,21 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         {
             r.firmware_params
                 .push(("stabilizer.estimator".to_owned(), 2.0));
+        }
+    }
+    // Each log packet rides on the ack of an uplink packet: a Crazyflie cannot send more of them
+    // than it is polled (its setpoints), or its TX queue fills and samples are lost.
+    let polled_hz = f64::from(radio.setpoint_rate_hz.get());
+    for r in &robots {
+        let need_hz = super::fwlog::downlink_rate_hz(&r.firmware_logging);
+        if !r.firmware_logging.is_empty() && need_hz > polled_hz {
+            return Err(ConfigError::invalid(
+                format!("robots.{}.firmware_logging", r.name),
+                Problem::FirmwareLogging(format!(
+                    "needs {need_hz:.0} log packets/s ({:.0} Hz of flockd's telemetry + the topics) but the Crazyflie is polled only {polled_hz:.0} times/s (radio.setpoint_rate_hz), and each log packet rides on one ack: lower the topics' frequency or merge topics",
+                    super::fwlog::TELEMETRY_RATE_HZ
+                )),
+            ));
         }
     }
     let names: Vec<&str> = robots.iter().map(|r| r.name.as_str()).collect();

@@ -13,7 +13,8 @@
 //! * `/links` and `/mocap` at 10 Hz: link quality, RSSI, battery, supervisor bits, protocol;
 //!   the pose-quality counters;
 //! * `/events`: every `events.jsonl` line; `/log` `foxglove.Log`: failsafes (WARNING) and
-//!   state changes (INFO).
+//!   state changes (INFO);
+//! * `/firmware_log`: each `firmware_logging` sample as it arrives (`crate::record::fwlog`).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -32,7 +33,7 @@ const SLOW_EVERY_S: f64 = 0.1;
 
 /// Every channel: topic, schema name, the schema's required properties. A channel's id is its
 /// index + 1 (in `run.mcap` and in the live view).
-pub const TOPICS: [(&str, &str, &[&str]); 10] = [
+pub const TOPICS: [(&str, &str, &[&str]); 11] = [
     ("/tf", "foxglove.FrameTransforms", &["transforms"]),
     ("/truth/tf", "foxglove.FrameTransforms", &["transforms"]),
     ("/scene", "foxglove.SceneUpdate", &["deletions", "entities"]),
@@ -46,6 +47,11 @@ pub const TOPICS: [(&str, &str, &[&str]); 10] = [
         "/log",
         "foxglove.Log",
         &["timestamp", "level", "message", "name", "file", "line"],
+    ),
+    (
+        "/firmware_log",
+        "flockd.FirmwareLog",
+        &["t_s", "uav", "topic", "fw_time_ms", "values"],
     ),
 ];
 
@@ -62,6 +68,7 @@ struct Channels {
     mocap: u16,
     events: u16,
     log: u16,
+    fwlog: u16,
 }
 
 const CH: Channels = Channels {
@@ -75,6 +82,7 @@ const CH: Channels = Channels {
     mocap: 8,
     events: 9,
     log: 10,
+    fwlog: 11,
 };
 
 /// One encoded message for the live view: channel id, log time (ns), JSON bytes.
@@ -423,6 +431,15 @@ impl McapRecorder {
             self.log(t_s, 3, &format!("FAILSAFE {m}"))?;
         }
         Ok(())
+    }
+
+    /// One `firmware_logging` sample (`crate::record::fwlog::FwLogWriter::json`); the
+    /// simulator's warm-up (negative times) is in the CSV files only.
+    pub fn firmware_log(&mut self, t_s: f64, v: &serde_json::Value) -> Result<(), RecordError> {
+        if t_s < 0.0 {
+            return Ok(());
+        }
+        self.put(self.ch.fwlog, t_s, v)
     }
 
     /// Write the summary and index and close the file.

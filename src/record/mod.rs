@@ -3,6 +3,7 @@
 //! The formats are documented in README.md ("Record format") and pinned by tests.
 
 pub mod csv;
+pub mod fwlog;
 pub mod inputs;
 pub mod mcap;
 pub mod outcome;

@@ -43,6 +43,15 @@ fn robot(r: &Robot) -> Value {
         .iter()
         .map(|(k, v)| (s(k.as_str()), f(*v)))
         .collect();
+    let topics: Mapping = r
+        .firmware_logging
+        .iter()
+        .map(|b| {
+            let vars = b.vars.iter().map(|v| s(v.as_str())).collect();
+            let t = map([("frequency", f(b.rate_hz)), ("vars", Value::Sequence(vars))]);
+            (s(b.topic.as_str()), t)
+        })
+        .collect();
     map([
         ("uri", s(r.uri.to_string())),
         ("initial_position_m", v3(&r.initial_position_m)),
@@ -61,6 +70,10 @@ fn robot(r: &Robot) -> Value {
         ),
         ("battery_low_v", f(r.battery_low_v)),
         ("firmware_params", Value::Mapping(params)),
+        (
+            "firmware_logging",
+            map([("custom_topics", Value::Mapping(topics))]),
+        ),
     ])
 }
 

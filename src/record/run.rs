@@ -86,6 +86,7 @@ pub struct RunRecorder {
     protos: Vec<Option<u8>>,
     link_state: Vec<LinkState>,
     mcap: Option<super::mcap::McapRecorder>,
+    fwlog: Option<super::fwlog::FwLogWriter>,
 }
 
 /// What the recorder remembers of one UAV's link between ticks.
@@ -162,6 +163,7 @@ impl RunRecorder {
             } else {
                 None
             },
+            fwlog: None,
             dir: dir.to_path_buf(),
             meta,
         })
@@ -169,9 +171,57 @@ impl RunRecorder {
 
     /// Write `config.resolved.yaml`: the typed config after defaults and validation, as the run
     /// used it (`config.yaml` is the text as written).
-    pub fn write_resolved(&self, c: &crate::config::Config) -> Result<(), RecordError> {
+    /// Also prepares the `firmware_log/` files of the robots' `firmware_logging` topics.
+    pub fn write_resolved(&mut self, c: &crate::config::Config) -> Result<(), RecordError> {
+        let w = super::fwlog::FwLogWriter::new(
+            &self.dir,
+            c.robots
+                .iter()
+                .map(|r| (r.name.clone(), r.firmware_logging.clone()))
+                .collect(),
+        );
+        self.fwlog = (!w.is_empty()).then_some(w);
         let p = self.dir.join("config.resolved.yaml");
         std::fs::write(&p, super::resolved::to_yaml(c)).map_err(|e| RecordError::io(&p, e))
+    }
+
+    /// One `firmware_logging` message from a radio thread: a sample into its CSV file and
+    /// `/firmware_log`; a start or refusal into `events.jsonl`.
+    pub fn firmware_log(&mut self, m: &super::fwlog::FwLogMsg) -> Result<(), RecordError> {
+        use super::fwlog::FwLogMsg;
+        let Some(w) = self.fwlog.as_mut() else {
+            return Ok(());
+        };
+        match m {
+            FwLogMsg::Sample(s) => {
+                let t_s = rel_s(s.at, self.meta.t0);
+                w.sample(t_s, s)?;
+                if let (Some(mc), Some(v)) = (self.mcap.as_mut(), w.json(t_s, s)) {
+                    mc.firmware_log(t_s, &v)?;
+                }
+                Ok(())
+            }
+            FwLogMsg::Started { uav, topic, at } => {
+                let Some((name, spec)) = w.topic(*uav, *topic) else {
+                    return Ok(());
+                };
+                let fields = json!({"uav": name, "topic": spec.topic, "rate_hz": spec.rate_hz, "vars": spec.vars});
+                self.event(rel_s(*at, self.meta.t0), "firmware_log_started", fields)
+            }
+            FwLogMsg::Refused {
+                uav,
+                topic,
+                why,
+                at,
+            } => {
+                let Some((name, spec)) = w.topic(*uav, *topic) else {
+                    return Ok(());
+                };
+                let message = super::fwlog::refusal_text(name, spec, *why);
+                let fields = json!({"uav": name, "topic": spec.topic, "message": message});
+                self.event(rel_s(*at, self.meta.t0), "firmware_log_refused", fields)
+            }
+        }
     }
 
     /// The run folder.
@@ -509,6 +559,13 @@ impl RunRecorder {
         if let Some(m) = self.mcap {
             m.finish()?;
         }
+        let fwlog_rows = match self.fwlog {
+            Some(mut w) => {
+                w.flush()?;
+                Some(w.rows())
+            }
+            None => None,
+        };
         let uavs = self.summary.finish();
         let followers = self.summary.followers_rms_after_push_m();
         let mut obj = match extra {
@@ -518,6 +575,9 @@ impl RunRecorder {
         obj.insert("uavs".into(), json!(uavs));
         obj.insert("push".into(), json!(self.meta.push));
         obj.insert("followers_rms_after_push_m".into(), json!(followers));
+        if let Some(rows) = fwlog_rows {
+            obj.insert("firmware_log_rows".into(), rows);
+        }
         write_json(
             &self.dir.join("summary.json"),
             &serde_json::Value::Object(obj),

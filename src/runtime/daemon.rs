@@ -308,6 +308,20 @@ impl<B: UsbBackend> Daemon<B> {
             })
             .collect()
         };
+        let logging = c.robots.iter().any(|r| !r.firmware_logging.is_empty());
+        type Blocks = (Vec<Vec<crate::config::fwlog::LogBlockSpec>>, Vec<u16>);
+        let logging_of = |uavs: &mut dyn Iterator<Item = usize>| -> Option<Blocks> {
+            logging.then(|| {
+                uavs.map(|u| {
+                    let b = c
+                        .robots
+                        .get(u)
+                        .map_or_else(Vec::new, |r| r.firmware_logging.clone());
+                    (b, u16::try_from(u).unwrap_or(u16::MAX))
+                })
+                .unzip()
+            })
+        };
         let mut radios = Vec::with_capacity(dongles.len());
         for (d, ((sel, radio, lane_clock), links)) in
             dongles.into_iter().zip(per_lane.iter()).enumerate()
@@ -337,12 +351,15 @@ impl<B: UsbBackend> Daemon<B> {
                 tracing::info!(dongle = %sel, spare = %spare_sel, "spare dongle standing by");
                 lane = lane.with_spare(spare);
             }
-            let core = RadioCore::new(d, lane, names_of(&mut links.iter().map(|l| l.0)))
+            let mut core = RadioCore::new(d, lane, names_of(&mut links.iter().map(|l| l.0)))
                 .map_err(|e| RuntimeError::Radio(e.to_string()))?
                 .with_services(
                     Arc::clone(&toc_cache),
                     params_of(&mut links.iter().map(|l| l.0)),
                 );
+            if let Some((blocks, ids)) = logging_of(&mut links.iter().map(|l| l.0)) {
+                core = core.with_firmware_logging(blocks, ids, wiring.fwlog_tx());
+            }
             let ports = wiring
                 .radio(d)
                 .ok_or(RuntimeError::Internal("radio ports"))?;
@@ -356,9 +373,12 @@ impl<B: UsbBackend> Daemon<B> {
                 udp_peers.into_iter().map(|p| p.1).collect(),
                 c.radio.link_lost_timeout,
             );
-            let core = RadioCore::new(udp_lane, lane, names_of(&mut uavs.iter().copied()))
+            let mut core = RadioCore::new(udp_lane, lane, names_of(&mut uavs.iter().copied()))
                 .map_err(|e| RuntimeError::Radio(e.to_string()))?
                 .with_services(Arc::clone(&toc_cache), params_of(&mut uavs.iter().copied()));
+            if let Some((blocks, ids)) = logging_of(&mut uavs.iter().copied()) {
+                core = core.with_firmware_logging(blocks, ids, wiring.fwlog_tx());
+            }
             let ports = wiring
                 .radio(udp_lane)
                 .ok_or(RuntimeError::Internal("udp ports"))?;
@@ -465,6 +485,11 @@ impl<B: UsbBackend> Daemon<B> {
         })
     }
 
+    /// Where the radio threads' `firmware_logging` messages arrive (the recorder's side).
+    pub fn fwlog_rx(&self) -> crossbeam::channel::Receiver<crate::runtime::fwlog::FwLogMsg> {
+        self.wiring.fwlog_rx()
+    }
+
     /// The operator's port (commands, kill, status).
     pub fn operator(&self) -> OperatorPort {
         self.wiring.operator()
@@ -569,12 +594,13 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
         }
         if let Some((rx, rec)) = self.recorder {
             let (lf, o) = (Arc::clone(&life), op.clone());
+            let fw_rx = self.wiring.fwlog_rx();
             let counters = self.wiring.counters();
             threads.push(spawn_named("flockd-recorder", move || {
                 guarded("flockd-recorder", &lf, &o, false, || {
                     // A recorder that fails in flight (disk full) never lands the swarm: it
                     // counts what it could not write and says so (status view, log, report).
-                    let s = run_recorder_thread(rx, rec, &counters);
+                    let s = run_recorder_thread(rx, rec, &counters, &fw_rx);
                     if s.unwritten > 0 {
                         tracing::error!(
                             dir = %s.dir.display(),

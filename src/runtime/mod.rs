@@ -22,6 +22,7 @@
 pub mod control;
 pub mod daemon;
 pub mod emulated;
+pub mod fwlog;
 pub mod lockstep;
 pub mod mocap;
 pub mod priority;

@@ -17,6 +17,7 @@ use radio::crtp::{dispatch::Downlink, CrtpPacket};
 use radio::link::scheduler::Class;
 use radio::link::{CrtpLink, Frame};
 
+use super::fwlog::{BlockState, CustomBlocks, FwLogMsg, FwLogTx};
 use super::services::LinkServices;
 pub use super::services::TELEMETRY_BLOCK_ID;
 use super::shell::{Shell, Wake};
@@ -81,6 +82,8 @@ pub struct RadioCore<L: CrtpLink> {
     services: Vec<LinkServices>,
     relink: Vec<bool>,
     was_ok: Vec<bool>,
+    /// Robot index of each link, and where `firmware_logging` samples go.
+    fwlog: Option<(Vec<u16>, FwLogTx)>,
 }
 
 impl<L: CrtpLink> std::fmt::Debug for RadioCore<L> {
@@ -116,6 +119,7 @@ impl<L: CrtpLink> RadioCore<L> {
             services: Vec::new(),
             relink: vec![false; n],
             was_ok: vec![false; n],
+            fwlog: None,
         })
     }
 
@@ -130,6 +134,48 @@ impl<L: CrtpLink> RadioCore<L> {
             .map(|(name, p)| LinkServices::new(name, p, Arc::clone(&cache)))
             .collect();
         self
+    }
+
+    /// Stream `blocks[k]` (`firmware_logging`) from link k, whose robot index is `uavs[k]`, and
+    /// hand the samples, starts and refusals to `tx`. Call after [`Self::with_services`].
+    pub fn with_firmware_logging(
+        mut self,
+        blocks: Vec<Vec<crate::config::fwlog::LogBlockSpec>>,
+        uavs: Vec<u16>,
+        tx: FwLogTx,
+    ) -> Self {
+        let services = std::mem::take(&mut self.services);
+        self.services = services
+            .into_iter()
+            .zip(blocks.into_iter().chain(std::iter::repeat(Vec::new())))
+            .map(|(s, b)| s.with_blocks(CustomBlocks::new(b)))
+            .collect();
+        self.fwlog = Some((uavs, tx));
+        self
+    }
+
+    /// Hand on the block starts and refusals of link `k`'s services.
+    fn block_changes(&mut self, k: usize, now: Instant) {
+        let (Some(s), Some((uavs, tx))) = (self.services.get_mut(k), self.fwlog.as_ref()) else {
+            return;
+        };
+        let uav = uavs.get(k).copied().unwrap_or(u16::MAX);
+        for (topic, st) in s.take_block_changes() {
+            match st {
+                BlockState::Started => tx.send(FwLogMsg::Started {
+                    uav,
+                    topic,
+                    at: now,
+                }),
+                BlockState::Refused(why) => tx.send(FwLogMsg::Refused {
+                    uav,
+                    topic,
+                    why,
+                    at: now,
+                }),
+                BlockState::Waiting => {}
+            }
+        }
     }
 
     /// The services of link `link`, if running.
@@ -224,11 +270,18 @@ impl<L: CrtpLink> RadioCore<L> {
     }
 
     fn pump_services(&mut self, now: Instant) {
-        for (k, s) in self.services.iter_mut().enumerate() {
+        for k in 0..self.services.len() {
+            let Some(s) = self.services.get_mut(k) else {
+                continue;
+            };
             if s.idle() {
                 continue;
             }
-            let Some(p) = s.poll(now) else { continue };
+            let polled = s.poll(now);
+            if self.fwlog.is_some() {
+                self.block_changes(k, now);
+            }
+            let Some(p) = polled else { continue };
             match p.to_frame() {
                 Ok(f) => {
                     if let Err(e) = self.lane.send(k, Class::Param, &f) {
@@ -275,18 +328,21 @@ impl<L: CrtpLink> RadioCore<L> {
             }
         }
         if let Some((link, frame)) = polled.downlink {
-            self.on_downlink(link, &frame);
+            self.on_downlink(link, &frame, now);
         }
         self.publish(ports, now, false);
         true
     }
 
-    fn on_downlink(&mut self, link: usize, frame: &Frame) {
+    fn on_downlink(&mut self, link: usize, frame: &Frame, now: Instant) {
         let Ok(d) = CrtpPacket::parse(frame.bytes()).and_then(|p| Downlink::decode(&p)) else {
             return;
         };
         if let Some(s) = self.services.get_mut(link) {
             s.on_downlink(&d);
+        }
+        if self.fwlog.is_some() {
+            self.block_changes(link, now);
         }
         match d {
             Downlink::Console(t) => {
@@ -304,9 +360,19 @@ impl<L: CrtpLink> RadioCore<L> {
                     buf.clear();
                 }
             }
-            Downlink::LogData(ld) => {
+            Downlink::LogData(ld) if ld.block_id == TELEMETRY_BLOCK_ID => {
                 if let Some(l) = self.local.get_mut(link) {
                     apply_telemetry(&ld, l);
+                }
+            }
+            Downlink::LogData(ld) => {
+                let (Some(s), Some((uavs, tx))) = (self.services.get(link), self.fwlog.as_ref())
+                else {
+                    return;
+                };
+                let uav = uavs.get(link).copied().unwrap_or(u16::MAX);
+                if let Some(sample) = s.blocks().decode(&ld, uav, now) {
+                    tx.send(FwLogMsg::Sample(sample));
                 }
             }
             _ => {}

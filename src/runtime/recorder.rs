@@ -198,6 +198,7 @@ pub fn run_recorder_thread(
     rx: RecordReceiver,
     mut rec: RunRecorder,
     counters: &Counters,
+    fwlog: &Receiver<super::fwlog::FwLogMsg>,
 ) -> RecorderSummary {
     let mut summary = RecorderSummary {
         dir: rec.dir().to_path_buf(),
@@ -206,7 +207,21 @@ pub fn run_recorder_thread(
     let mut last_t_s = 0.0;
     let mut quality = vicon::quality::QualityStats::default();
     let mut bodies: Vec<vicon::quality::BodyEstimate> = Vec::with_capacity(vicon::MAX_BODIES);
+    let mut fwlog_failed = false;
+    let mut drain_fwlog = |rec: &mut RunRecorder, failed: bool| {
+        for m in fwlog.try_iter() {
+            if failed || fwlog_failed {
+                counters.fwlog_dropped.fetch_add(1, Ordering::Relaxed);
+            } else if let Err(e) = rec.firmware_log(&m) {
+                // Custom telemetry is not the flight record: said once, then counted.
+                tracing::error!(error = %e, "firmware_log not written from here; the flight goes on");
+                counters.fwlog_dropped.fetch_add(1, Ordering::Relaxed);
+                fwlog_failed = true;
+            }
+        }
+    };
     loop {
+        drain_fwlog(&mut rec, summary.error.is_some());
         match rx.full.recv_timeout(Duration::from_millis(100)) {
             Ok(f) => {
                 last_t_s = rel_s(f.record.now, rec.meta().t0);
@@ -247,6 +262,7 @@ pub fn run_recorder_thread(
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
+    drain_fwlog(&mut rec, summary.error.is_some());
     if let Some(why) = &summary.error {
         let _ = rec.event(
             last_t_s,

@@ -4,7 +4,8 @@
 //! (when the config sets `firmware_params`) the param TOC the same way and one set-by-name per
 //! parameter with the TOC's type, then the telemetry log block
 //! ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` as float, `supervisor.info` as u16) created and started at
-//! [`TELEMETRY_PERIOD_MS`]. One request is outstanding at a time (TOC items: up to
+//! [`TELEMETRY_PERIOD_MS`], then each `firmware_logging` block created and started
+//! ([`super::fwlog`]; a refused block is reported and skipped, the others still run). One request is outstanding at a time (TOC items: up to
 //! [`TOC_WINDOW`], matched by index); [`LinkServices::poll`] hands out the next packet to queue as
 //! param/log traffic, or the same one again after [`SERVICE_RETRY`] without its reply (replies
 //! are lost when the link drops), and gives up after [`SERVICE_TRIES`] tries, saying so in the
@@ -22,6 +23,7 @@ use radio::crtp::text::NamePair;
 use radio::crtp::toc::{TocPort, TocReply, TocRequest};
 use radio::crtp::{CrtpError, CrtpPacket, FwStatus, Message, Payload};
 
+use super::fwlog::{BlockRefusal, BlockState, CustomBlocks};
 use super::toc_cache::{CachedToc, TocCache, TocEntry};
 
 /// Log block id the daemon uses for its telemetry block (`pm.vbat` as float, then
@@ -59,6 +61,10 @@ pub enum ServiceStep {
     CreateBlock,
     /// Starting it.
     StartBlock,
+    /// Creating `firmware_logging` block k.
+    CreateLog(u8),
+    /// Starting block k.
+    StartLog(u8),
     /// Telemetry is streaming.
     Done,
     /// Gave up (see the log).
@@ -161,6 +167,9 @@ pub struct LinkServices {
     log: Fetch,
     param: Fetch,
     counters: ServiceCounters,
+    blocks: CustomBlocks,
+    /// Block state changes not yet taken by [`LinkServices::take_block_changes`].
+    block_changes: Vec<(u8, BlockState)>,
 }
 
 fn packet<M: Message>(m: &M) -> Option<CrtpPacket> {
@@ -198,6 +207,44 @@ impl LinkServices {
             log: Fetch::default(),
             param: Fetch::default(),
             counters: ServiceCounters::default(),
+            blocks: CustomBlocks::default(),
+            block_changes: Vec::new(),
+        }
+    }
+
+    /// Also create and start these `firmware_logging` blocks after the telemetry block.
+    pub fn with_blocks(mut self, blocks: CustomBlocks) -> Self {
+        self.block_changes = Vec::with_capacity(blocks.len() * 2);
+        self.blocks = blocks;
+        self
+    }
+
+    /// The `firmware_logging` blocks.
+    pub fn blocks(&self) -> &CustomBlocks {
+        &self.blocks
+    }
+
+    /// Block state changes (started, refused) since the last call, in order.
+    pub fn take_block_changes(&mut self) -> std::vec::Drain<'_, (u8, BlockState)> {
+        self.block_changes.drain(..)
+    }
+
+    fn block_done(&mut self, k: u8, s: BlockState) {
+        self.blocks.set_state(usize::from(k), s);
+        self.block_changes.push((k, s));
+        if let (BlockState::Refused(why), Some((spec, _))) = (s, self.blocks.get(usize::from(k))) {
+            let text = super::fwlog::refusal_text(&self.name, spec, why);
+            tracing::warn!(cf = %self.name, topic = %spec.topic, "{text}");
+        }
+        self.advance(self.after_block(k));
+    }
+
+    fn after_block(&self, k: u8) -> ServiceStep {
+        let next = k.saturating_add(1);
+        if usize::from(next) < self.blocks.len() {
+            ServiceStep::CreateLog(next)
+        } else {
+            ServiceStep::Done
         }
     }
 
@@ -229,6 +276,7 @@ impl LinkServices {
         self.param_next = 0;
         self.log = Fetch::default();
         self.param = Fetch::default();
+        self.blocks.restart();
     }
 
     /// True once finished or given up (nothing more to send).
@@ -264,6 +312,10 @@ impl LinkServices {
             }
             Err(()) => {
                 let step = self.step;
+                if let ServiceStep::CreateLog(k) | ServiceStep::StartLog(k) = step {
+                    self.block_done(k, BlockState::Refused(BlockRefusal::NoReply));
+                    return None;
+                }
                 self.fail(&format!("no reply after {SERVICE_TRIES} tries in {step:?}"));
                 None
             }
@@ -306,7 +358,10 @@ impl LinkServices {
             ServiceStep::SetParams => FailedStep::SetParams,
             ServiceStep::CreateBlock => FailedStep::CreateBlock,
             ServiceStep::StartBlock => FailedStep::StartBlock,
-            ServiceStep::Done | ServiceStep::Failed(_) => return,
+            ServiceStep::CreateLog(_)
+            | ServiceStep::StartLog(_)
+            | ServiceStep::Done
+            | ServiceStep::Failed(_) => return,
         };
         tracing::warn!(cf = %self.name, step = ?s, "Crazyflie services gave up: {why}; no battery/supervisor telemetry on this link");
         self.step = ServiceStep::Failed(s);
@@ -347,6 +402,20 @@ impl LinkServices {
                         period_10ms: (TELEMETRY_PERIOD_MS / 10) as u8,
                     })
                 }
+                ServiceStep::CreateLog(k) => {
+                    let made = match self.log.toc.as_ref() {
+                        Some(toc) => self.blocks.create_packet(usize::from(k), toc),
+                        None => Err(BlockRefusal::NoReply),
+                    };
+                    match made {
+                        Ok(p) => return Some(p),
+                        Err(why) => self.block_done(k, BlockState::Refused(why)),
+                    }
+                }
+                ServiceStep::StartLog(k) => match self.blocks.start_packet(usize::from(k)) {
+                    Some(p) => return Some(p),
+                    None => self.block_done(k, BlockState::Refused(BlockRefusal::NoReply)),
+                },
                 ServiceStep::Done | ServiceStep::Failed(_) => return None,
             }
         }
@@ -519,10 +588,46 @@ impl LinkServices {
             {
                 if r.status == FwStatus::Ok {
                     tracing::info!(cf = %self.name, "telemetry log block started");
-                    self.advance(ServiceStep::Done);
+                    let next = if self.blocks.is_empty() {
+                        ServiceStep::Done
+                    } else {
+                        ServiceStep::CreateLog(0)
+                    };
+                    self.advance(next);
                 } else {
                     let why = format!("telemetry block not started: {:?}", r.status);
                     self.fail(&why);
+                }
+            }
+            (ServiceStep::CreateLog(k), Downlink::LogControl(r))
+                if r.command == LogCommand::CreateV2
+                    && r.block_id == super::fwlog::block_id(usize::from(k)) =>
+            {
+                if matches!(r.status, FwStatus::Ok | FwStatus::Exists) {
+                    self.advance(ServiceStep::StartLog(k));
+                } else {
+                    let why = BlockRefusal::Firmware {
+                        status: r.status,
+                        starting: false,
+                    };
+                    self.block_done(k, BlockState::Refused(why));
+                }
+            }
+            (ServiceStep::StartLog(k), Downlink::LogControl(r))
+                if r.command == LogCommand::Start
+                    && r.block_id == super::fwlog::block_id(usize::from(k)) =>
+            {
+                if r.status == FwStatus::Ok {
+                    if let Some((spec, _)) = self.blocks.get(usize::from(k)) {
+                        tracing::info!(cf = %self.name, topic = %spec.topic, rate_hz = spec.rate_hz, "firmware_logging block started");
+                    }
+                    self.block_done(k, BlockState::Started);
+                } else {
+                    let why = BlockRefusal::Firmware {
+                        status: r.status,
+                        starting: true,
+                    };
+                    self.block_done(k, BlockState::Refused(why));
                 }
             }
             _ => {}

@@ -14,6 +14,7 @@ use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 use flockd_core::station::{LinkStatus, RadioBatch};
 use flocktime::Duration;
 
+use super::fwlog::{fwlog_channel, FwLogMsg, FwLogTx};
 use super::status::StatusView;
 use crate::mission::OperatorCommand;
 
@@ -280,6 +281,8 @@ pub struct Counters {
     pub recording_error: Mutex<Option<String>>,
     /// The mocap receiver's own counters (published by the mocap thread about once a second).
     pub mocap_rx: Mutex<vicon::RxStats>,
+    /// `firmware_logging` messages dropped (recorder behind or absent).
+    pub fwlog_dropped: Arc<AtomicU64>,
 }
 
 /// The control thread's ports.
@@ -412,6 +415,7 @@ pub struct Wiring {
     status: Arc<LatestSlot<StatusView>>,
     life: Arc<Lifecycle>,
     counters: Arc<Counters>,
+    fwlog: (FwLogTx, Receiver<FwLogMsg>),
 }
 
 impl Wiring {
@@ -422,7 +426,9 @@ impl Wiring {
         let mut all_bells = radio_bells.clone();
         all_bells.push(control_bell.clone());
         let (cmd_tx, cmd_rx) = channel::bounded(COMMAND_QUEUE_LEN);
+        let counters = Arc::new(Counters::default());
         Wiring {
+            fwlog: fwlog_channel(Arc::clone(&counters.fwlog_dropped)),
             mocap: Arc::new(LatestSlot::new(vicon::MocapFrame::default())),
             links: links_per_lane
                 .iter()
@@ -446,8 +452,18 @@ impl Wiring {
                 bells: all_bells,
                 ..Lifecycle::default()
             }),
-            counters: Arc::new(Counters::default()),
+            counters,
         }
+    }
+
+    /// Where the radio threads send `firmware_logging` samples.
+    pub fn fwlog_tx(&self) -> FwLogTx {
+        self.fwlog.0.clone()
+    }
+
+    /// Where the recorder takes them.
+    pub fn fwlog_rx(&self) -> Receiver<FwLogMsg> {
+        self.fwlog.1.clone()
     }
 
     /// The control thread's ports.

@@ -99,6 +99,8 @@ struct SinkState {
     uplink: Vec<u8>,
     killed: bool,
     error: Option<RecordError>,
+    /// The radio shells' `firmware_logging` messages (drained every tick and at the end).
+    fwlog: crossbeam::channel::Receiver<crate::runtime::fwlog::FwLogMsg>,
 }
 
 impl RecordSink for SimSink {
@@ -117,6 +119,12 @@ impl RecordSink for SimSink {
             b.encode_into(&mut st.uplink);
         }
         rec.mocap_quality(v.quality);
+        for m in st.fwlog.try_iter() {
+            if let Err(e) = rec.firmware_log(&m) {
+                st.error = Some(e);
+                return;
+            }
+        }
         let mut r = rec.write_tick(
             v.record,
             v.station,
@@ -192,6 +200,7 @@ pub fn run(
         uplink: Vec::with_capacity(1024),
         killed: false,
         error: None,
+        fwlog: daemon.fwlog_rx(),
     }));
     daemon.control_mut().set_sink(Box::new(SimSink {
         state: Arc::clone(&state),
@@ -237,7 +246,18 @@ pub fn run(
         }
     };
     let (rec, error) = match state.lock() {
-        Ok(mut g) => (g.rec.take(), g.error.take()),
+        Ok(mut g) => {
+            let st = &mut *g;
+            if let Some(rec) = st.rec.as_mut().filter(|_| st.error.is_none()) {
+                for m in st.fwlog.try_iter() {
+                    if let Err(e) = rec.firmware_log(&m) {
+                        st.error = Some(e);
+                        break;
+                    }
+                }
+            }
+            (st.rec.take(), st.error.take())
+        }
         Err(_) => (None, None),
     };
     if let Some(e) = error {

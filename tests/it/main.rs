@@ -11,6 +11,7 @@ mod cli_check;
 mod config;
 mod config_keys;
 mod dev_python;
+mod firmware_logging;
 mod layout;
 mod live_foxglove;
 mod operator_socket;

@@ -62,6 +62,7 @@ fn r15_run_mcap_has_every_channel_with_the_right_counts() {
         ("/links", "flockd.Links"),
         ("/mocap", "flockd.MocapCounters"),
         ("/events", "flockd.Event"),
+        ("/firmware_log", "flockd.FirmwareLog"),
     ] {
         assert_eq!(ch[topic]["schema"], schema, "{topic}");
         assert_eq!(ch[topic]["encoding"], "json", "{topic}");
@@ -88,6 +89,27 @@ fn r15_run_mcap_has_every_channel_with_the_right_counts() {
     let states = count("/mission");
     assert!(states >= 4 && states <= v["state_events"].as_u64().unwrap());
     assert_eq!(count("/log"), states + failsafes);
+    // Issue 15 item 5: sim.yaml's `height` topic (stateEstimate.z, pm.vbat at 50 Hz) from each of
+    // the three Crazyflies: every CSV row from the mission start is a /firmware_log message.
+    let fw = count("/firmware_log");
+    assert_eq!(fw, v["firmware_log_rows_from_zero"].as_u64().unwrap());
+    let fw_span = &ch["/firmware_log"]["span_s"];
+    let fw_rate = fw as f64 / (fw_span[1].as_f64().unwrap() - fw_span[0].as_f64().unwrap()) / 3.0;
+    assert!((fw_rate - 50.0).abs() < 2.0, "{fw_rate} Hz per UAV");
+    let last = &v["last_firmware_log"];
+    assert_eq!(last["topic"], "height");
+    let z = last["values"]["stateEstimate"]["z"].as_f64().unwrap();
+    let vbat = last["values"]["pm"]["vbat"].as_f64().unwrap();
+    // The swarm landed after the Vicon stopped: on the floor at the end, near 0.7 m before.
+    assert!(z.abs() < 0.05 && (3.0..4.3).contains(&vbat), "{last}");
+    let csv = std::fs::read_to_string(run.join("firmware_log/cf1.height.csv")).unwrap();
+    assert!(csv.starts_with("t_s,fw_time_ms,stateEstimate.z,pm.vbat\n"));
+    let z_max = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(2)?.parse::<f64>().ok())
+        .fold(f64::MIN, f64::max);
+    assert!((z_max - 0.7).abs() < 0.1, "cf1 flew at {z_max} m");
     let span = v["span_s"].as_array().unwrap();
     assert!(span[0].as_f64().unwrap() >= 0.0 && span[1].as_f64().unwrap() > 11.0);
     let _ = std::fs::remove_dir_all(&dir);
