@@ -210,7 +210,7 @@ impl FwLogWriter {
             }
         }
         Some(serde_json::json!({
-            "t_s": t_s, "uav": name, "topic": spec.topic, "fw_time_ms": s.fw_time_ms,
+            "t_s": (t_s * 1e6).round() / 1e6, "uav": name, "topic": spec.topic, "fw_time_ms": s.fw_time_ms,
             "values": values,
         }))
     }

@@ -64,7 +64,15 @@ fn r15_a_foxglove_client_receives_poses_at_the_mocap_rate() {
     println!("{v}");
     assert_eq!(v["server"], "flockd");
     assert_eq!(v["schema"], "foxglove.FrameTransforms");
-    for t in ["/tf", "/scene", "/setpoints", "/trust", "/log", "/events"] {
+    for t in [
+        "/tf",
+        "/scene",
+        "/setpoints",
+        "/trust",
+        "/log",
+        "/events",
+        "/firmware_log",
+    ] {
         assert!(
             v["topics"].as_array().unwrap().iter().any(|x| x == t),
             "{t}"
@@ -76,6 +84,24 @@ fn r15_a_foxglove_client_receives_poses_at_the_mocap_rate() {
     assert!((80.0..=105.0).contains(&rate), "poses at {rate} Hz");
     assert!(v["messages"].as_u64().unwrap() >= 150);
     assert_eq!(v["last"]["transforms"].as_array().unwrap().len(), 3);
+    // sim.yaml's `height` firmware_logging topic, live: 3 Crazyflies at 50 Hz each.
+    let out = Command::new(&python)
+        .arg(root.join("tests/dev/foxglove_client.py"))
+        .args([&addr, "/firmware_log", "1"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["schema"], "flockd.FirmwareLog");
+    let rate = v["rate_hz_log_time"].as_f64().unwrap();
+    assert!((120.0..=165.0).contains(&rate), "firmware_log at {rate} Hz");
+    assert_eq!(v["last"]["topic"], "height");
+    assert!(v["last"]["values"]["stateEstimate"]["z"].as_f64().is_some());
     assert!(child.wait().unwrap().success());
     drain.join().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
