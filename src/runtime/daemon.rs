@@ -858,7 +858,7 @@ pub fn mocap_source(
                 },
             };
             let mut src = vicon::udp::source::UdpObjectSource::bind(cfg, clock)
-                .map_err(|e| RuntimeError::Mocap(format!("binding {bind}: {e}")))?;
+                .map_err(|e| RuntimeError::Mocap(bind_advice(*bind, &e)))?;
             // A frame split over several datagrams is complete once every UAV's body is in.
             let names: Vec<vicon::BodyName> = c
                 .robots
@@ -885,4 +885,25 @@ pub fn mocap_source(
             })?,
         )),
     }
+}
+
+/// Why the mocap socket could not be bound to `bind`, and what to do.
+fn bind_advice(bind: std::net::SocketAddr, e: &vicon::Error) -> String {
+    let advice = match e {
+        vicon::Error::Io(io) => match io.kind() {
+            std::io::ErrorKind::AddrInUse => format!(
+                ": another program (another flockd, `flockd world`, a Vicon tool) already receives on UDP port {}; stop it or change mocap.bind",
+                bind.port()
+            ),
+            std::io::ErrorKind::AddrNotAvailable => {
+                ": this machine has no such address; use one of its own (e.g. 0.0.0.0 with mocap.allowed_sender) in mocap.bind".to_owned()
+            }
+            std::io::ErrorKind::PermissionDenied => {
+                ": ports below 1024 need privileges; Tracker's default is 51001".to_owned()
+            }
+            _ => String::new(),
+        },
+        _ => String::new(),
+    };
+    format!("cannot receive on UDP {bind}: {e}{advice}")
 }
