@@ -45,6 +45,14 @@ firmware_params:
 #   custom_topics:
 #     height: { frequency: 50, vars: [stateEstimate.z, pm.vbat] }
 
+# Zenoh topics and command queries for other machines (README "Zenoh"; a flockd built with
+# `--features zenoh`). Optional (default: off). With no listen/connect entry no port is opened.
+# zenoh:
+#   listen: [tcp/0.0.0.0:7447]   # default none
+#   prefix: lab1                 # keys lab1/cf1/pose, lab1/all/land ... (default none)
+#   pose_rate_hz: 50             # default 50; status_rate_hz default 5
+#   commands: safety             # none | safety (land, emergency land, kill) | all (default safety)
+
 robot_types:
   cf21:
     mass_kg: 0.032            # simulator airframe only (default 0.032)

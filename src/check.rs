@@ -50,6 +50,7 @@ fn write_report(o: &mut String, c: &Config, source: &str) -> std::fmt::Result {
     trust(o, c)?;
     radio(o, c)?;
     mocap(o, c)?;
+    zenoh(o, c)?;
     failsafe(o, c)?;
     mission(o, c)?;
     scenario(o, c)?;
@@ -381,6 +382,42 @@ fn mocap(o: &mut String, c: &Config) -> std::fmt::Result {
         v3(&m.flight_volume.min_m),
         v3(&m.flight_volume.max_m),
         m.max_speed_mps
+    )
+}
+
+fn zenoh(o: &mut String, c: &Config) -> std::fmt::Result {
+    let Some(z) = &c.zenoh else { return Ok(()) };
+    let reach = if z.opens_nothing() {
+        "no endpoint: no port opened, nothing can reach it".to_owned()
+    } else {
+        format!(
+            "listen {:?}, connect {:?}, multicast scouting {}",
+            z.listen,
+            z.connect,
+            if z.multicast_scouting { "on" } else { "off" }
+        )
+    };
+    writeln!(
+        o,
+        "zenoh: {} ({reach}); publishes {} at {} Hz, {} and {} at {} Hz; commands: {} ({}){}",
+        crate::config::raw::word(&z.mode),
+        z.key("<uav>/pose"),
+        z.pose_rate_hz,
+        z.key("<uav>/status"),
+        z.key("all/status"),
+        z.status_rate_hz,
+        crate::config::raw::word(&z.commands),
+        match z.commands {
+            crate::config::zenoh::ZenohCommands::None => "queries: all/status only",
+            crate::config::zenoh::ZenohCommands::Safety =>
+                "all/land, all/emergency_land, all/kill, <uav>/land",
+            crate::config::zenoh::ZenohCommands::All => "every command query, take-off included",
+        },
+        if cfg!(feature = "zenoh") {
+            ""
+        } else {
+            "; this flockd was built without Zenoh: `cargo install --path . --features zenoh`"
+        }
     )
 }
 

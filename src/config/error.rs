@@ -307,6 +307,9 @@ pub enum Problem {
         /// The key as written.
         name: String,
     },
+    /// A `zenoh` setting that cannot work.
+    #[error("{0}")]
+    Zenoh(String),
     /// A `firmware_logging` topic the firmware cannot run.
     #[error("{0}")]
     FirmwareLogging(String),

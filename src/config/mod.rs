@@ -17,6 +17,7 @@ pub mod raw;
 mod robots;
 pub mod types;
 mod validate;
+pub mod zenoh;
 
 use std::path::Path;
 

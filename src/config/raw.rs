@@ -171,6 +171,8 @@ pub struct RawConfig {
     pub firmware_params: Option<OrderedMap<Finite>>,
     /// Log blocks streamed by every robot (Crazyswarm2's `all.firmware_logging`).
     pub firmware_logging: Option<RawFwLogging>,
+    /// Zenoh topics and command queries for other machines (off unless present).
+    pub zenoh: Option<RawZenoh>,
 }
 
 /// One robot.
@@ -612,6 +614,52 @@ pub struct RawFwTopic {
     pub frequency: Finite,
     /// Firmware log variables, `group.name`.
     pub vars: Vec<String>,
+}
+
+/// The `zenoh:` section as written (`super::zenoh` resolves it).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawZenoh {
+    /// Default true when the section is present.
+    pub enabled: Option<bool>,
+    /// `peer` (default) or `client`.
+    pub mode: Option<ZenohMode>,
+    /// TCP endpoints to listen on (default none: no port opened).
+    pub listen: Option<Vec<String>>,
+    /// TCP endpoints (peers or routers) to connect to.
+    pub connect: Option<Vec<String>>,
+    /// Key prefix (`lab1` → `lab1/cf1/pose`); default none.
+    pub prefix: Option<String>,
+    /// `<uav>/pose` per second (default 50).
+    pub pose_rate_hz: Option<Finite>,
+    /// `<uav>/status` and `all/status` per second (default 5).
+    pub status_rate_hz: Option<Finite>,
+    /// Which command queries are accepted (default `safety`).
+    pub commands: Option<ZenohCommands>,
+    /// Zenoh's UDP multicast scouting (default false: no discovery traffic).
+    pub multicast_scouting: Option<bool>,
+}
+
+/// Zenoh session mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZenohMode {
+    /// A peer (talks to peers directly, or through routers it connects to).
+    Peer,
+    /// A client of the routers in `connect`.
+    Client,
+}
+
+/// Which operator commands Zenoh queries may give.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZenohCommands {
+    /// None: publish only.
+    None,
+    /// Land, emergency land, kill, and landing one UAV (what makes a flight safer).
+    Safety,
+    /// Every command, take-off and consensus included (the same rules as the keys).
+    All,
 }
 
 #[cfg(test)]

@@ -60,6 +60,29 @@ pub struct Config {
     pub recording: RecordingConfig,
     /// Simulator scenario, if the file has one.
     pub scenario: Option<ScenarioConfig>,
+    /// Zenoh topics and command queries, if configured.
+    pub zenoh: Option<ZenohConfig>,
+}
+
+/// The `zenoh:` section, resolved (`super::zenoh`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZenohConfig {
+    /// Peer or client.
+    pub mode: super::raw::ZenohMode,
+    /// TCP endpoints it listens on (none: no port opened).
+    pub listen: Vec<String>,
+    /// TCP endpoints it connects to.
+    pub connect: Vec<String>,
+    /// Key prefix without slashes at the ends ("" = none).
+    pub prefix: String,
+    /// `<uav>/pose` publications per second.
+    pub pose_rate_hz: f64,
+    /// `<uav>/status` and `all/status` publications per second.
+    pub status_rate_hz: f64,
+    /// Which command queries are accepted.
+    pub commands: super::raw::ZenohCommands,
+    /// Zenoh's UDP multicast scouting on.
+    pub multicast_scouting: bool,
 }
 
 /// One enabled robot.

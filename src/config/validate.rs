@@ -113,6 +113,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
             .unwrap_or_else(|| DEFAULT_OUT_DIR.to_owned())
             .into(),
     };
+    let zenoh = super::zenoh::resolve(raw.zenoh)?;
     let scenario = raw
         .scenario
         .map(|s| super::mission::scenario_section(s, &names))
@@ -131,6 +132,7 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         mission,
         recording,
         scenario,
+        zenoh,
     })
 }
 

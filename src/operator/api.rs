@@ -366,28 +366,27 @@ pub fn status_event(s: &StatusView) -> String {
     line
 }
 
+/// One UAV's row of the status view as JSON.
+pub fn uav_json(u: &crate::runtime::status::UavStatusRow) -> Value {
+    json!({
+        "name": u.name,
+        "state": u.state,
+        "data": u.data,
+        "pos_m": u.pos_m,
+        "slot_err_m": u.slot_err_m,
+        "offset_m": u.offset_m,
+        "link_ok": u.link.link_ok,
+        "link_quality": u.link.quality,
+        "rssi_dbm": u.link.rssi_dbm,
+        "battery_v": u.link.battery_v,
+        "supervisor": super::view::supervisor_word(u.link.supervisor),
+        "cmd": {"roll_deg": u.cmd.roll_deg, "pitch_deg": u.cmd.pitch_deg, "thrust_pwm": u.cmd.thrust_pwm},
+    })
+}
+
 /// The status view as JSON.
 pub fn status_json(s: &StatusView) -> Value {
-    let uavs: Vec<Value> = s
-        .uavs
-        .iter()
-        .map(|u| {
-            json!({
-                "name": u.name,
-                "state": u.state,
-                "data": u.data,
-                "pos_m": u.pos_m,
-                "slot_err_m": u.slot_err_m,
-                "offset_m": u.offset_m,
-                "link_ok": u.link.link_ok,
-                "link_quality": u.link.quality,
-                "rssi_dbm": u.link.rssi_dbm,
-                "battery_v": u.link.battery_v,
-                "supervisor": super::view::supervisor_word(u.link.supervisor),
-                "cmd": {"roll_deg": u.cmd.roll_deg, "pitch_deg": u.cmd.pitch_deg, "thrust_pwm": u.cmd.thrust_pwm},
-            })
-        })
-        .collect();
+    let uavs: Vec<Value> = s.uavs.iter().map(uav_json).collect();
     json!({
         "t_s": s.t_s,
         "state": s.state,

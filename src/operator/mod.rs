@@ -15,6 +15,8 @@ pub mod run;
 pub mod socket;
 pub mod term;
 pub mod view;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_bridge;
 
 pub use run::{run_live, supervise, OperatorOptions};
 
@@ -58,4 +60,11 @@ pub enum OperatorError {
     /// The live view asked for on a flight that is not recorded.
     #[error("--foxglove needs the flight recorded (the live view is fed by the recorder thread): drop --no-record, or set recording.enabled: true")]
     LiveNeedsRecording,
+    /// A `zenoh:` section in a flockd built without Zenoh.
+    #[error("the config has a `zenoh:` section but this flockd was built without Zenoh: install it with `cargo install --path . --features zenoh` (or remove the section)")]
+    ZenohNotBuilt,
+    /// The Zenoh session could not start.
+    #[cfg(feature = "zenoh")]
+    #[error(transparent)]
+    Zenoh(#[from] self::zenoh_bridge::ZenohError),
 }

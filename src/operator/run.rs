@@ -205,6 +205,10 @@ pub fn run_live_config(
             ScriptTrigger::WhenReady
         }
     };
+    #[cfg(not(feature = "zenoh"))]
+    if c.zenoh.is_some() {
+        return Err(OperatorError::ZenohNotBuilt);
+    }
     let run_dir = record_dir(&c, opts);
     let live = match opts.foxglove {
         None => None,
@@ -251,6 +255,21 @@ pub fn run_live_config(
         let dongles = open_dongles(&c)?;
         let mocap = mocap_source(&c, clock.clone())?;
         Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &dopts)?.spawn()?
+    };
+    #[cfg(feature = "zenoh")]
+    let _zenoh = match &c.zenoh {
+        None => None,
+        Some(z) => {
+            let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
+            match super::zenoh_bridge::ZenohBridge::start(z, &names, handle.operator().clone()) {
+                Ok(b) => Some(b),
+                Err(e) => {
+                    // Nothing has taken off yet: stop the daemon and say why.
+                    let _ = handle.shutdown();
+                    return Err(e.into());
+                }
+            }
+        }
     };
     let mut report = supervise(handle, opts, live)?;
     report.run_dir = run_dir;

@@ -282,6 +282,23 @@ fn fault_kind(e: &FaultEffect) -> Value {
     }
 }
 
+fn zenoh(c: &Config) -> Value {
+    let Some(z) = &c.zenoh else {
+        return Value::Null;
+    };
+    let list = |v: &[String]| Value::Sequence(v.iter().map(|e| s(e.as_str())).collect());
+    map([
+        ("mode", s(crate::config::raw::word(&z.mode))),
+        ("listen", list(&z.listen)),
+        ("connect", list(&z.connect)),
+        ("prefix", s(z.prefix.as_str())),
+        ("pose_rate_hz", f(z.pose_rate_hz)),
+        ("status_rate_hz", f(z.status_rate_hz)),
+        ("commands", s(crate::config::raw::word(&z.commands))),
+        ("multicast_scouting", Value::from(z.multicast_scouting)),
+    ])
+}
+
 fn scenario(c: &Config) -> Value {
     let Some(sc) = &c.scenario else {
         return Value::Null;
@@ -368,6 +385,7 @@ pub fn to_yaml(c: &Config) -> String {
             ]),
         ),
         ("scenario", scenario(c)),
+        ("zenoh", zenoh(c)),
     ]);
     let mut body = String::new();
     emit(&mut body, &doc, 0);

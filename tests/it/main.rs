@@ -29,3 +29,5 @@ mod runtime_services;
 mod runtime_support;
 mod sim_experiments;
 mod sim_faults;
+#[cfg(feature = "zenoh")]
+mod zenoh_topics;
