@@ -163,12 +163,26 @@ impl FwLogWriter {
         let Some((name, spec)) = self.topic(s.uav, s.topic) else {
             return Ok(());
         };
-        let path = self.dir.join(format!("{name}.{}.csv", spec.topic));
-        let mut header = String::from("t_s,fw_time_ms");
-        for v in &spec.vars {
-            header.push(',');
-            header.push_str(v);
-        }
+        // Opened (and its header written) on the first sample only.
+        let opened = self
+            .files
+            .get(usize::from(s.uav))
+            .and_then(|f| f.get(usize::from(s.topic)))
+            .is_some_and(|(f, _)| f.is_some());
+        let new_file = if opened {
+            None
+        } else {
+            let path = self.dir.join(format!("{name}.{}.csv", spec.topic));
+            std::fs::create_dir_all(&self.dir).map_err(|e| super::RecordError::io(&self.dir, e))?;
+            let f = std::fs::File::create(&path).map_err(|e| super::RecordError::io(&path, e))?;
+            let mut w = std::io::BufWriter::new(f);
+            let header = std::iter::once("t_s,fw_time_ms")
+                .chain(spec.vars.iter().map(String::as_str))
+                .collect::<Vec<_>>()
+                .join(",");
+            writeln!(w, "{header}").map_err(|e| super::RecordError::io(&path, e))?;
+            Some(w)
+        };
         let Some((file, rows)) = self
             .files
             .get_mut(usize::from(s.uav))
@@ -176,11 +190,7 @@ impl FwLogWriter {
         else {
             return Ok(());
         };
-        if file.is_none() {
-            std::fs::create_dir_all(&self.dir).map_err(|e| super::RecordError::io(&self.dir, e))?;
-            let f = std::fs::File::create(&path).map_err(|e| super::RecordError::io(&path, e))?;
-            let mut w = std::io::BufWriter::new(f);
-            writeln!(w, "{header}").map_err(|e| super::RecordError::io(&path, e))?;
+        if let Some(w) = new_file {
             *file = Some(w);
         }
         let mut line = format!("{t_s:.6},{}", s.fw_time_ms);
@@ -189,7 +199,7 @@ impl FwLogWriter {
             num(&mut line, *v);
         }
         if let Some(w) = file.as_mut() {
-            writeln!(w, "{line}").map_err(|e| super::RecordError::io(&path, e))?;
+            writeln!(w, "{line}").map_err(|e| super::RecordError::io(&self.dir, e))?;
         }
         *rows += 1;
         Ok(())
