@@ -21,6 +21,18 @@ pub enum Command {
     Check {
         /// The flockd YAML config.
         config: PathBuf,
+        /// Propose dongles, channels and addresses that carry the swarm (radio budget), and
+        /// print them as a config fragment.
+        #[arg(long)]
+        plan: bool,
+        /// With --plan: the dongle kind (cr2-inline, cr2, pa-99.55, pa-0.53; default: the
+        /// config's first declared dongle, else cr2-inline).
+        #[arg(long, requires = "plan")]
+        kind: Option<String>,
+        /// With --plan: also write the whole config with the plan applied here (it is loaded
+        /// again, so what is written validates).
+        #[arg(long, requires = "plan")]
+        out: Option<PathBuf>,
     },
     /// Fly the config's swarm in the built-in simulator (lock-step simulated time) and write a
     /// run folder (ticks.csv, trust.csv, events.jsonl, summary.json, plots).

@@ -9,6 +9,7 @@ pub mod cmd;
 pub mod config;
 pub mod ground;
 pub mod operator;
+pub mod plan;
 pub mod record;
 pub mod replay;
 pub mod runtime;

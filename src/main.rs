@@ -62,7 +62,17 @@ fn chain_text(e: &anyhow::Error) -> String {
 fn dispatch(command: Command) -> anyhow::Result<()> {
     let out = &mut std::io::stdout();
     match command {
-        Command::Check { config } => cmd::check::run(&cmd::check::CheckArgs { config }, out)?,
+        Command::Check {
+            config,
+            plan: false,
+            ..
+        } => cmd::check::run(&cmd::check::CheckArgs { config }, out)?,
+        Command::Check {
+            config,
+            kind,
+            out: file,
+            ..
+        } => cmd::check::plan(&config, kind.as_deref(), file.as_deref(), out)?,
         Command::Sim {
             config,
             out: run_dir,

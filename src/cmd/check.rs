@@ -22,6 +22,76 @@ pub enum Error {
     /// The report could not be written.
     #[error("cannot write the report")]
     Output(#[from] std::io::Error),
+    /// No radio plan.
+    #[error("radio plan: {0}")]
+    Plan(String),
+}
+
+/// `flockd check CONFIG --plan`: the radio plan for the config's swarm on dongles of `kind`
+/// (`crate::plan`), its fragment to `out`, and with `file` the whole planned config, loaded again.
+pub fn plan(
+    config: &std::path::Path,
+    kind: Option<&str>,
+    file: Option<&std::path::Path>,
+    out: &mut dyn Write,
+) -> Result<(), Error> {
+    use radio::link::budget::DongleProtocol as P;
+    let (c, text) = crate::config::Config::load_for_plan(config).map_err(|e| {
+        Error::Config(InvalidConfig {
+            path: config.to_path_buf(),
+            source: e,
+        })
+    })?;
+    let kind = match kind {
+        None => c
+            .radio
+            .dongles
+            .first()
+            .map_or(P::Cr2Inline, |d| d.protocol()),
+        Some("cr2-inline") => P::Cr2Inline,
+        Some("cr2") => P::Cr2Legacy,
+        Some("pa-99.55") => P::PaMaster,
+        Some("pa-0.53") => P::PaRelease,
+        Some(other) => {
+            return Err(Error::Plan(format!(
+                "unknown dongle kind `{other}`: cr2-inline, cr2, pa-99.55 or pa-0.53"
+            )))
+        }
+    };
+    let p = crate::plan::plan(&c, kind).map_err(|e| Error::Plan(e.to_string()))?;
+    writeln!(out, "{}", p.summary(&c))?;
+    for d in &p.dongles {
+        writeln!(
+            out,
+            "  dongle {} on channel {}: {:.0}% busy, {}",
+            d.index,
+            d.channel,
+            d.utilisation * 100.0,
+            d.robots.join(" ")
+        )?;
+    }
+    writeln!(out)?;
+    out.write_all(p.fragment().as_bytes())?;
+    if let Some(f) = file {
+        let planned = p
+            .apply(&text)
+            .map_err(|e| Error::Plan(format!("cannot apply the plan: {e}")))?;
+        std::fs::write(f, planned)?;
+        // What is written must validate (budget included).
+        crate::config::Config::load(f).map_err(|e| {
+            Error::Plan(format!(
+                "the planned config {} does not validate: {e}",
+                f.display()
+            ))
+        })?;
+        writeln!(
+            out,
+            "\nwrote {} (it validates: flockd check {})",
+            f.display(),
+            f.display()
+        )?;
+    }
+    Ok(())
 }
 
 /// Validate `args.config` and write its report to `out`.

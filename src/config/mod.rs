@@ -31,6 +31,24 @@ impl Config {
     /// Read and validate a config file; relative paths inside are relative to its directory.
     pub fn load(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
         let path = path.as_ref();
+        let text = Config::read(path)?;
+        let base_dir = path.parent().unwrap_or_else(|| Path::new("."));
+        Config::from_yaml_str(&text, base_dir)
+    }
+
+    /// [`Config::load`] without the radio budget check (for `flockd check --plan`, which
+    /// proposes the dongles of a swarm that does not fit its current ones), and the text read.
+    pub fn load_for_plan(path: impl AsRef<Path>) -> Result<(Config, String), ConfigError> {
+        let path = path.as_ref();
+        let text = Config::read(path)?;
+        let base_dir = path.parent().unwrap_or_else(|| Path::new("."));
+        limits::check(&text, "the config text")?;
+        let raw: raw::RawConfig = serde_yaml::from_str(&text)?;
+        Ok((validate::validate(raw, base_dir, false)?, text))
+    }
+
+    /// A config file's text, read up to the size limit.
+    pub fn read(path: &Path) -> Result<String, ConfigError> {
         let io = |source| ConfigError::Io {
             path: path.to_path_buf(),
             source,
@@ -52,14 +70,13 @@ impl Config {
             &mut text,
         )
         .map_err(io)?;
-        let base_dir = path.parent().unwrap_or_else(|| Path::new("."));
-        Config::from_yaml_str(&text, base_dir)
+        Ok(text)
     }
 
     /// Parse and validate YAML text; relative paths are resolved against `base_dir`.
     pub fn from_yaml_str(text: &str, base_dir: impl AsRef<Path>) -> Result<Config, ConfigError> {
         limits::check(text, "the config text")?;
         let raw: raw::RawConfig = serde_yaml::from_str(text)?;
-        validate::validate(raw, base_dir.as_ref())
+        validate::validate(raw, base_dir.as_ref(), true)
     }
 }

@@ -18,8 +18,13 @@ use super::graph::{Graph, GraphViolation};
 use super::raw::{self, Finite, MocapKind, PoseStreaming, RawConfig};
 use super::types::*;
 
-/// Validate a raw config whose relative paths are relative to `base_dir`.
-pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, ConfigError> {
+/// Validate a raw config whose relative paths are relative to `base_dir`; the radio budget is
+/// checked when `check_budget` (always, except for `flockd check --plan`).
+pub(crate) fn validate(
+    raw: RawConfig,
+    base_dir: &Path,
+    check_budget: bool,
+) -> Result<Config, ConfigError> {
     let controller_raw = raw.controller;
     let control_rate = rate(
         "controller.rate_hz",
@@ -118,7 +123,9 @@ pub(crate) fn validate(raw: RawConfig, base_dir: &Path) -> Result<Config, Config
         .scenario
         .map(|s| super::mission::scenario_section(s, &names))
         .transpose()?;
-    super::analysis::check_radio_budget(&radio, &robots, control_rate.get())?;
+    if check_budget {
+        super::analysis::check_radio_budget(&radio, &robots, control_rate.get())?;
+    }
     Ok(Config {
         base_dir: base_dir.to_path_buf(),
         robots,
