@@ -48,7 +48,7 @@ firmware_params:
 # Zenoh topics and command queries for other machines (README "Zenoh"; a flockd built with
 # `--features zenoh`). Optional (default: off). With no listen/connect entry no port is opened.
 # zenoh:
-#   listen: [tcp/0.0.0.0:7447]   # default none
+#   listen: [tcp/127.0.0.1:7447] # default none; whoever reaches it can land/kill (commands: safety)
 #   prefix: lab1                 # keys lab1/cf1/pose, lab1/all/land ... (default none)
 #   pose_rate_hz: 50             # default 50; status_rate_hz default 5
 #   commands: safety             # none | safety (land, emergency land, kill) | all (default safety)

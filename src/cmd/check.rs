@@ -73,17 +73,44 @@ pub fn plan(
     writeln!(out)?;
     out.write_all(p.fragment().as_bytes())?;
     if let Some(f) = file {
+        if std::fs::canonicalize(f).ok() == std::fs::canonicalize(config).ok() {
+            return Err(Error::Plan(format!(
+                "--out {} is the config itself: write the planned config to a new file",
+                f.display()
+            )));
+        }
         let planned = p
             .apply(&text)
             .map_err(|e| Error::Plan(format!("cannot apply the plan: {e}")))?;
-        std::fs::write(f, planned)?;
-        // What is written must validate (budget included).
-        crate::config::Config::load(f).map_err(|e| {
+        // What is written must validate (budget included), with its relative paths read as the
+        // input's: checked before anything is written.
+        let dir_of = |p: &std::path::Path| {
+            p.parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or_else(|| std::path::Path::new("."))
+                .to_path_buf()
+        };
+        let base = dir_of(config);
+        crate::config::Config::from_yaml_str(&planned, &base).map_err(|e| {
             Error::Plan(format!(
-                "the planned config {} does not validate: {e}",
-                f.display()
+                "the planned config does not validate ({e}); nothing written"
             ))
         })?;
+        std::fs::write(f, planned)?;
+        if std::fs::canonicalize(dir_of(f)).ok() != std::fs::canonicalize(&base).ok() {
+            writeln!(
+                out,
+                "\nnote: {} is in another folder than {}: its relative paths (robots_from, replay files) are read from its own folder",
+                f.display(),
+                config.display()
+            )?;
+        }
+        if text.contains("spare_for") {
+            writeln!(
+                out,
+                "\nnote: radio.dongles was replaced: re-add your spare dongles (spare_for)"
+            )?;
+        }
         writeln!(
             out,
             "\nwrote {} (it validates: flockd check {})",

@@ -79,13 +79,27 @@ pub fn resolve(raw: Option<RawZenoh>) -> Result<Option<ZenohConfig>, ConfigError
             format!("`{prefix}`: use letters, digits, `_`, `-` and inner `/` only (e.g. lab1)"),
         ));
     }
+    let pose_rate_hz = rate("pose_rate_hz", z.pose_rate_hz.map(|f| f.0), 50.0, 200.0)?;
+    let status_rate_hz = rate("status_rate_hz", z.status_rate_hz.map(|f| f.0), 5.0, 50.0)?;
+    if pose_rate_hz < 1.0 {
+        return Err(bad(
+            "pose_rate_hz",
+            format!("{pose_rate_hz} Hz: at least 1 Hz (the publisher's period is also how long a stop waits)"),
+        ));
+    }
+    if status_rate_hz > pose_rate_hz {
+        return Err(bad(
+            "status_rate_hz",
+            format!("{status_rate_hz} Hz is above pose_rate_hz ({pose_rate_hz} Hz): statuses go out with every n-th pose"),
+        ));
+    }
     Ok(Some(ZenohConfig {
         mode,
         listen,
         connect,
         prefix,
-        pose_rate_hz: rate("pose_rate_hz", z.pose_rate_hz.map(|f| f.0), 50.0, 200.0)?,
-        status_rate_hz: rate("status_rate_hz", z.status_rate_hz.map(|f| f.0), 5.0, 50.0)?,
+        pose_rate_hz,
+        status_rate_hz,
         commands: z.commands.unwrap_or(ZenohCommands::Safety),
         multicast_scouting: z.multicast_scouting.unwrap_or(false),
     }))

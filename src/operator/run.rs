@@ -210,6 +210,9 @@ pub fn run_live_config(
         return Err(OperatorError::ZenohNotBuilt);
     }
     let run_dir = record_dir(&c, opts);
+    if run_dir.is_none() && c.robots.iter().any(|r| !r.firmware_logging.is_empty()) {
+        tracing::warn!("firmware_logging topics are streamed but not recorded: this flight is not recorded (--no-record or recording.enabled: false)");
+    }
     let live = match opts.foxglove {
         None => None,
         Some(_) if run_dir.is_none() => return Err(OperatorError::LiveNeedsRecording),

@@ -159,14 +159,25 @@ impl ZenohBridge {
             let (p, commands) = (port.clone(), z.commands);
             let q = session
                 .declare_queryable(key.clone())
-                .callback(move |query| {
-                    let payload = query
-                        .payload()
-                        .and_then(|b| b.try_to_string().ok().map(|s| s.into_owned()));
-                    let reply = answer(commands, op, uav.as_deref(), payload.as_deref(), &p);
-                    tracing::info!(key = %query.key_expr(), reply = %reply, "zenoh command query");
-                    if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
-                        tracing::warn!(error = %e, "zenoh reply not sent");
+                .callback({
+                    let key = key.clone();
+                    move |query| {
+                        // A wildcard query (`**`, `all/*`) reaches every queryable it matches: a
+                        // command runs only when its key is named exactly; `status` answers any.
+                        let reply = if op != "status" && query.key_expr().as_str() != key {
+                            json!({"v": super::api::PROTOCOL_VERSION, "id": "zenoh", "ok": false,
+                                   "error": format!("{key}: a command query must name its key exactly (no wildcards); not run")})
+                            .to_string()
+                        } else {
+                            let payload = query
+                                .payload()
+                                .and_then(|b| b.try_to_string().ok().map(|s| s.into_owned()));
+                            answer(commands, op, uav.as_deref(), payload.as_deref(), &p)
+                        };
+                        tracing::info!(key = %query.key_expr(), reply = %reply, "zenoh command query");
+                        if let Err(e) = query.reply(key.clone(), reply).wait() {
+                            tracing::warn!(error = %e, "zenoh reply not sent");
+                        }
                     }
                 })
                 .wait()
@@ -239,6 +250,7 @@ fn publish_loop(
     let status_every = (z.pose_rate_hz / z.status_rate_hz).round().max(1.0) as u64;
     let mut k = 0u64;
     let mut failures = 0u64;
+    let mut warned = 0u64;
     let mut next = std::time::Instant::now();
     while !stop.load(Ordering::Relaxed) && !port.stopping() {
         let st = port.status();
@@ -261,8 +273,9 @@ fn publish_loop(
                 failures += u64::from(p.put(v.to_string()).wait().is_err());
             }
         }
-        if failures > 0 && failures.is_power_of_two() {
+        if failures > warned && failures.is_power_of_two() {
             tracing::warn!(failures, "zenoh publications failed");
+            warned = failures;
         }
         k += 1;
         // On a schedule (not "period after the work"), so the rate is the configured one.

@@ -35,6 +35,8 @@ pub enum BlockRefusal {
     },
     /// No reply after the service retries.
     NoReply,
+    /// The connect services gave up before the log TOC was known.
+    ServicesFailed,
 }
 
 /// One decoded sample of a block.
@@ -108,6 +110,9 @@ pub fn refusal_text(robot: &str, spec: &LogBlockSpec, why: BlockRefusal) -> Stri
             if starting { "start" } else { "create" }
         ),
         BlockRefusal::NoReply => format!("{what} not started: the Crazyflie did not answer"),
+        BlockRefusal::ServicesFailed => format!(
+            "{what} not started: the connect services gave up before its log TOC was known (see the log; they start again on the next reconnect)"
+        ),
     }
 }
 

@@ -275,6 +275,7 @@ pub fn run_recorder_thread(
         "mode": "live",
         "ticks": summary.ticks,
         "ticks_unwritten": summary.unwritten,
+        "firmware_log_dropped": counters.fwlog_dropped.load(Ordering::Relaxed),
         "recording_error": summary.error,
         "mocap": crate::record::summary::mocap_counters(&quality, Some(&rx_stats), &bodies),
     });

@@ -364,8 +364,23 @@ impl LinkServices {
             | ServiceStep::Failed(_) => return,
         };
         tracing::warn!(cf = %self.name, step = ?s, "Crazyflie services gave up: {why}; no battery/supervisor telemetry on this link");
-        self.step = ServiceStep::Failed(s);
         self.pending = None;
+        if matches!(s, FailedStep::CreateBlock | FailedStep::StartBlock) && !self.blocks.is_empty()
+        {
+            // The log TOC is known: the firmware_logging blocks can still run.
+            self.step = ServiceStep::CreateLog(0);
+            return;
+        }
+        self.step = ServiceStep::Failed(s);
+        for k in 0..self.blocks.len() {
+            let st = BlockState::Refused(BlockRefusal::ServicesFailed);
+            self.blocks.set_state(k, st);
+            self.block_changes
+                .push((u8::try_from(k).unwrap_or(u8::MAX), st));
+        }
+        if !self.blocks.is_empty() {
+            tracing::warn!(cf = %self.name, topics = self.blocks.len(), "firmware_logging not started on this link: the services gave up before the log TOC was known");
+        }
     }
 
     /// Build the request of the current step (moving past steps that need none).

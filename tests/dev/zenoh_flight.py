@@ -66,6 +66,10 @@ def main(sock, endpoint, seconds):
         out["pose_cf1"] = json.loads(last["cf1/pose"][1]) if "cf1/pose" in last else None
         out["encoding"] = last["cf1/pose"][2] if "cf1/pose" in last else None
         out["takeoff_reply"] = query(session, "all/takeoff")
+        # A wildcard query reaches every queryable: only all/status answers it; no command runs.
+        out["wildcard_replies"] = query(session, "**")
+        time.sleep(0.5)
+        out["state_after_wildcard"] = query(session, "all/status")[0]["status"]["state"]
         t_land = time.monotonic()
         out["land_reply"] = query(session, "all/land")
         states = []

@@ -132,6 +132,20 @@ fn r15_zenoh_publishes_poses_and_a_land_query_lands_the_swarm() {
             .contains("takeoff over Zenoh is off (zenoh.commands: safety)"),
         "{t}"
     );
+    let wild = v["wildcard_replies"].as_array().unwrap();
+    assert!(wild.len() >= 7, "{wild:?}");
+    for r in wild {
+        let status = r.get("status").is_some();
+        assert!(
+            status
+                || r["error"]
+                    .as_str()
+                    .unwrap()
+                    .contains("must name its key exactly"),
+            "{r}"
+        );
+    }
+    assert_eq!(v["state_after_wildcard"], "consensus", "nothing ran");
     assert_eq!(v["land_reply"][0]["ok"], true, "{}", v["land_reply"]);
     assert_eq!(v["final"]["state"], "idle", "landed: {}", v["final"]);
     for u in v["final"]["uavs"].as_array().unwrap() {
