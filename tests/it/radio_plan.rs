@@ -140,3 +140,52 @@ fn r16_check_plan_proposes_dongles_channels_and_addresses_that_validate() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown dongle kind `cr3`"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 16's first acceptance point in the simulator (shortened to 12 s here; the full 35 s run
+/// and its wall time are in BENCHMARKS.md): config/grid-49.yaml, as `check --plan` wrote it.
+#[test]
+fn r16_the_planned_49_uav_grid_flies_in_the_simulator() {
+    let root = super::dev_python::root();
+    let Some(python) = super::dev_python::python() else {
+        return;
+    };
+    let dir: PathBuf = std::env::temp_dir().join(format!("flockd-r16-grid-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("config/grid-49.yaml"))
+        .unwrap()
+        .replace("duration_s: 35", "duration_s: 12");
+    assert!(text.contains("duration_s: 12"));
+    let cfg = dir.join("grid.yaml");
+    std::fs::write(&cfg, text).unwrap();
+    let run = dir.join("run");
+    let out = flockd(&[
+        "sim".as_ref(),
+        cfg.as_os_str(),
+        "--out".as_ref(),
+        run.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let check = Command::new(&python)
+        .arg(root.join("tests/dev/swarm_check.py"))
+        .arg(&run)
+        .arg("7")
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["took_off"], 49);
+    assert!(v["median_slot_err_m"].as_f64().unwrap() < 0.05, "{v}");
+    assert!(v["closest_pair_m"].as_f64().unwrap() > 0.25, "{v}");
+    assert!(v["mean_link_quality"].as_f64().unwrap() >= 0.9, "{v}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
