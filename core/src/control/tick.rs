@@ -701,6 +701,8 @@ impl Tick {
         }
         let cp = self.cfg.controller;
         let landing = st.mission.state() == MissionState::Landing;
+        // Per-edge go-to checks only when some UAV is on a go-to (rare): one scan per tick.
+        let any_goto = st.goto.iter().any(Option::is_some);
         for i in 0..self.len() {
             let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
             let (Some(cmd), Some(rec), Some(hp)) = (
@@ -710,12 +712,15 @@ impl Tick {
             ) else {
                 continue;
             };
-            let descend = Self::descend_cmd(hp);
             match status {
                 UavStatus::Holding => {
                     // Keep the thrust, but level out: a held tilt would keep accelerating the
                     // UAV blind for the whole hold timeout.
-                    let last = st.last_cmd.get(i).copied().unwrap_or(descend);
+                    let last = st
+                        .last_cmd
+                        .get(i)
+                        .copied()
+                        .unwrap_or_else(|| Self::descend_cmd(hp));
                     *cmd = Command {
                         roll_deg: 0.0,
                         pitch_deg: 0.0,
@@ -725,7 +730,7 @@ impl Tick {
                     continue;
                 }
                 UavStatus::Lost => {
-                    *cmd = descend;
+                    *cmd = Self::descend_cmd(hp);
                     rec.e_m = Vector2::zeros();
                     rec.r_mps = Vector2::zeros();
                     rec.u_mps2 = Vector2::zeros();
@@ -779,7 +784,7 @@ impl Tick {
                     let trust = self.cfg.trust.enabled;
                     for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
                         // A neighbour on a go-to has left the formation: it is not followed.
-                        if st.goto.get(j).is_some_and(Option::is_some) {
+                        if any_goto && st.goto.get(j).is_some_and(Option::is_some) {
                             continue;
                         }
                         if let (
