@@ -16,8 +16,8 @@
 //! (protocol notes §7.4). The daemon sends no setpoints on the ground, so each case connects,
 //! takes off (the fake Vicon raises the bodies to 0.7 m) and measures in flight; loop statistics
 //! restart 0.5 s after take-off. Run with
-//! `cargo bench -p flockd --bench latency` (env `RUN_S` seconds per case, default 8; `LATENCY=0`
-//! for the soak alone).
+//! `cargo bench -p flockd --bench latency` (env `RUN_S` seconds per case, default 8; `NS=3,10,49`
+//! the swarm sizes, default 3, 10, 30; `LATENCY=0` for the soak alone).
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -454,11 +454,17 @@ fn main() {
         "jitter p99/max us",
         "misses"
     );
+    // `NS=3,10,30,49`: the swarm sizes (default 3, 10, 30).
+    let sizes: Vec<usize> = std::env::var("NS")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .filter(|v: &Vec<usize>| !v.is_empty())
+        .unwrap_or_else(|| vec![3, 10, 30]);
     // `LATENCY=0` runs the soak only.
     let latency = std::env::var("LATENCY").map_or(true, |v| v != "0");
     for load in [false, true].into_iter().filter(|_| latency) {
         let mut kids = busy_load(load);
-        for n in [3usize, 10, 30] {
+        for &n in &sizes {
             let a = run_case(n, Trigger::MocapOrDeadline, secs);
             let b = run_case(n, Trigger::Deadline, secs);
             let (f, l) = (a.first.percentiles(), a.last.percentiles());
