@@ -789,6 +789,87 @@ mod tests {
     }
 
     #[test]
+    fn firmware_logging_blocks_still_start_when_the_telemetry_block_cannot_be_made() {
+        // A log TOC (cached) with pm.vbat and stateEstimate.z but no supervisor.info: the
+        // telemetry block cannot be built; the `height` block still is, and is reported.
+        let cache = Arc::new(TocCache::new(None));
+        let e = |index, type_byte, group: &str, name: &str| TocEntry {
+            index,
+            type_byte,
+            group: group.into(),
+            name: name.into(),
+        };
+        let toc = CachedToc::new(
+            TocPort::Log,
+            0x5151,
+            vec![e(0, 7, "pm", "vbat"), e(1, 7, "stateEstimate", "z")],
+        );
+        cache.store(&toc).unwrap();
+        let spec = crate::config::fwlog::LogBlockSpec {
+            topic: "height".into(),
+            rate_hz: 50.0,
+            period_10ms: 2,
+            vars: vec!["stateEstimate.z".into()],
+        };
+        let mut s =
+            LinkServices::new("cf", Vec::new(), cache).with_blocks(CustomBlocks::new(vec![spec]));
+        let t = Instant::from_millis(1);
+        answered(&mut s, t);
+        s.poll(t).unwrap();
+        s.on_downlink(&reset_reply());
+        s.poll(t).unwrap();
+        s.on_downlink(&Downlink::Toc(
+            TocPort::Log,
+            TocReply::Info(TocInfo {
+                count: 2,
+                crc32: 0x5151,
+                log_limits: None,
+            }),
+        ));
+        assert_eq!(s.step(), ServiceStep::CreateBlock);
+        assert!(s.poll(t).is_none(), "the telemetry block cannot be built");
+        assert_eq!(s.step(), ServiceStep::CreateLog(0));
+        let create = s.poll(t).unwrap();
+        assert_eq!(create.data(), &[0x06, 0x50, 0x77, 1, 0]);
+        s.on_downlink(&Downlink::LogControl(LogControlReply {
+            command: LogCommand::CreateV2,
+            block_id: 0x50,
+            status: FwStatus::Ok,
+        }));
+        assert_eq!(s.poll(t).unwrap().data(), &[0x03, 0x50, 2]);
+        s.on_downlink(&Downlink::LogControl(LogControlReply {
+            command: LogCommand::Start,
+            block_id: 0x50,
+            status: FwStatus::Ok,
+        }));
+        assert_eq!(s.step(), ServiceStep::Done);
+        let changes: Vec<_> = s.take_block_changes().collect();
+        assert_eq!(changes, [(0, BlockState::Started)]);
+    }
+
+    #[test]
+    fn services_that_give_up_before_the_toc_report_every_block_refused() {
+        let spec = crate::config::fwlog::LogBlockSpec {
+            topic: "height".into(),
+            rate_hz: 50.0,
+            period_10ms: 2,
+            vars: vec!["stateEstimate.z".into()],
+        };
+        let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)))
+            .with_blocks(CustomBlocks::new(vec![spec]));
+        let t0 = Instant::from_millis(10);
+        for k in 0..=SERVICE_TRIES {
+            let _ = s.poll(t0 + SERVICE_RETRY * k);
+        }
+        assert_eq!(s.step(), ServiceStep::Failed(FailedStep::Version));
+        let changes: Vec<_> = s.take_block_changes().collect();
+        assert_eq!(
+            changes,
+            [(0, BlockState::Refused(BlockRefusal::ServicesFailed))]
+        );
+    }
+
+    #[test]
     fn toc_items_are_fetched_in_a_window_and_matched_by_index() {
         let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
         let t = Instant::from_millis(1);
