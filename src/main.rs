@@ -226,6 +226,15 @@ fn main() -> ExitCode {
     }
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of stdout went away (`flockd check … | head`): nothing left to say.
+        Err(e)
+            if e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) =>
+        {
+            ExitCode::from(141)
+        }
         Err(e) => {
             eprintln!("error: {}", chain_text(&e));
             ExitCode::FAILURE
