@@ -699,6 +699,32 @@ mod tests {
         assert_eq!(s.step(), ServiceStep::LogReset);
     }
 
+    /// A sequence past its version, log reset and log TOC info (`count` items, `crc32`).
+    fn to_log_info(s: &mut LinkServices, t: Instant, count: u16, crc32: u32) {
+        answered(s, t);
+        s.poll(t).unwrap();
+        s.on_downlink(&reset_reply());
+        s.poll(t).unwrap();
+        s.on_downlink(&Downlink::Toc(
+            TocPort::Log,
+            TocReply::Info(TocInfo {
+                count,
+                crc32,
+                log_limits: None,
+            }),
+        ));
+    }
+
+    /// A `firmware_logging` topic: stateEstimate.z at 50 Hz.
+    fn height() -> crate::config::fwlog::LogBlockSpec {
+        crate::config::fwlog::LogBlockSpec {
+            topic: "height".into(),
+            rate_hz: 50.0,
+            period_10ms: 2,
+            vars: vec!["stateEstimate.z".into()],
+        }
+    }
+
     #[test]
     fn a_crazyflie_that_never_answers_the_version_request_is_given_up() {
         let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
@@ -805,27 +831,11 @@ mod tests {
             vec![e(0, 7, "pm", "vbat"), e(1, 7, "stateEstimate", "z")],
         );
         cache.store(&toc).unwrap();
-        let spec = crate::config::fwlog::LogBlockSpec {
-            topic: "height".into(),
-            rate_hz: 50.0,
-            period_10ms: 2,
-            vars: vec!["stateEstimate.z".into()],
-        };
+        let spec = height();
         let mut s =
             LinkServices::new("cf", Vec::new(), cache).with_blocks(CustomBlocks::new(vec![spec]));
         let t = Instant::from_millis(1);
-        answered(&mut s, t);
-        s.poll(t).unwrap();
-        s.on_downlink(&reset_reply());
-        s.poll(t).unwrap();
-        s.on_downlink(&Downlink::Toc(
-            TocPort::Log,
-            TocReply::Info(TocInfo {
-                count: 2,
-                crc32: 0x5151,
-                log_limits: None,
-            }),
-        ));
+        to_log_info(&mut s, t, 2, 0x5151);
         assert_eq!(s.step(), ServiceStep::CreateBlock);
         assert!(s.poll(t).is_none(), "the telemetry block cannot be built");
         assert_eq!(s.step(), ServiceStep::CreateLog(0));
@@ -849,12 +859,7 @@ mod tests {
 
     #[test]
     fn services_that_give_up_before_the_toc_report_every_block_refused() {
-        let spec = crate::config::fwlog::LogBlockSpec {
-            topic: "height".into(),
-            rate_hz: 50.0,
-            period_10ms: 2,
-            vars: vec!["stateEstimate.z".into()],
-        };
+        let spec = height();
         let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)))
             .with_blocks(CustomBlocks::new(vec![spec]));
         let t0 = Instant::from_millis(10);
@@ -873,18 +878,7 @@ mod tests {
     fn toc_items_are_fetched_in_a_window_and_matched_by_index() {
         let mut s = LinkServices::new("cf", Vec::new(), Arc::new(TocCache::new(None)));
         let t = Instant::from_millis(1);
-        answered(&mut s, t);
-        s.poll(t).unwrap();
-        s.on_downlink(&reset_reply());
-        s.poll(t).unwrap();
-        s.on_downlink(&Downlink::Toc(
-            TocPort::Log,
-            TocReply::Info(TocInfo {
-                count: 6,
-                crc32: 7,
-                log_limits: None,
-            }),
-        ));
+        to_log_info(&mut s, t, 6, 7);
         assert_eq!(s.step(), ServiceStep::LogItems);
         let idx = |p: CrtpPacket| match TocRequest::parse(p.data()).unwrap() {
             TocRequest::Item { index } => index,

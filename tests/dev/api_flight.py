@@ -13,27 +13,32 @@ import time
 import flockd
 
 
+def fly_to_consensus(swarm, out):
+    """From idle on the ground to consensus; take-off attempts (and refusals) into `out`."""
+    swarm.wait_for("idle", timeout_s=30)
+    # Every Crazyflie connected, tracked and ready to fly (the take-off's preflight needs it);
+    # a take-off refused in the moment a supervisor passes between states is tried again.
+    for attempt in range(1, 4):
+        swarm.wait_ready(timeout_s=20)
+        swarm.takeoff()
+        try:
+            swarm.wait_for("taking_off", timeout_s=2)
+            break
+        except flockd.FlockdError as e:
+            out.setdefault("takeoff_retries", []).append(str(e))
+            time.sleep(0.5)
+    out["takeoff_attempts"] = attempt
+    swarm.wait_for("hover", timeout_s=20)
+    swarm.consensus()
+    swarm.wait_for("consensus", timeout_s=5)
+
+
 def main(path):
     out = {}
     with flockd.Swarm(path, timeout_s=10) as swarm:
         out["server_version"] = swarm.server_version
         out["ops"] = swarm.ops
-        swarm.wait_for("idle", timeout_s=30)
-        # Every Crazyflie connected, tracked and ready to fly (the take-off's preflight needs it);
-        # a take-off refused in the moment a supervisor passes between states is tried again.
-        for attempt in range(1, 4):
-            swarm.wait_ready(timeout_s=20)
-            swarm.takeoff()
-            try:
-                swarm.wait_for("taking_off", timeout_s=2)
-                break
-            except flockd.FlockdError as e:
-                out.setdefault("takeoff_retries", []).append(str(e))
-                time.sleep(0.5)
-        out["takeoff_attempts"] = attempt
-        swarm.wait_for("hover", timeout_s=20)
-        swarm.consensus()
-        swarm.wait_for("consensus", timeout_s=5)
+        fly_to_consensus(swarm, out)
         errs = []
         t_end = time.monotonic() + 3.0
         for s in swarm.states(rate_hz=10):

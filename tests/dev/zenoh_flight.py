@@ -13,6 +13,7 @@ from collections import Counter
 
 import flockd
 import zenoh
+from api_flight import fly_to_consensus
 
 
 def query(session, key):
@@ -28,18 +29,7 @@ def query(session, key):
 def main(sock, endpoint, seconds):
     out = {}
     with flockd.Swarm(sock, timeout_s=10) as swarm:
-        swarm.wait_for("idle", timeout_s=30)
-        for attempt in range(1, 4):
-            swarm.wait_ready(timeout_s=20)
-            swarm.takeoff()
-            try:
-                swarm.wait_for("taking_off", timeout_s=2)
-                break
-            except flockd.FlockdError:
-                time.sleep(0.5)
-        swarm.wait_for("hover", timeout_s=20)
-        swarm.consensus()
-        swarm.wait_for("consensus", timeout_s=5)
+        fly_to_consensus(swarm, out)
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps("client"))
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))

@@ -50,18 +50,23 @@ fn r15_a_foxglove_client_receives_poses_at_the_mocap_rate() {
     };
     // Keep draining stderr so the daemon never blocks on a full pipe.
     let drain = std::thread::spawn(move || for _ in lines {});
-    let out = Command::new(&python)
-        .arg(root.join("tests/dev/foxglove_client.py"))
-        .args([&addr, "/tf", "2"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    println!("{v}");
+    // The independent client on `topic` for `secs` seconds: its JSON summary.
+    let client = |topic: &str, secs: &str| -> serde_json::Value {
+        let out = Command::new(&python)
+            .arg(root.join("tests/dev/foxglove_client.py"))
+            .args([addr.as_str(), topic, secs])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        println!("{v}");
+        v
+    };
+    let v = client("/tf", "2");
     assert_eq!(v["server"], "flockd");
     assert_eq!(v["schema"], "foxglove.FrameTransforms");
     for t in [
@@ -85,18 +90,7 @@ fn r15_a_foxglove_client_receives_poses_at_the_mocap_rate() {
     assert!(v["messages"].as_u64().unwrap() >= 150);
     assert_eq!(v["last"]["transforms"].as_array().unwrap().len(), 3);
     // sim.yaml's `height` firmware_logging topic, live: 3 Crazyflies at 50 Hz each.
-    let out = Command::new(&python)
-        .arg(root.join("tests/dev/foxglove_client.py"))
-        .args([&addr, "/firmware_log", "1"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    println!("{v}");
+    let v = client("/firmware_log", "1");
     assert_eq!(v["schema"], "flockd.FirmwareLog");
     let rate = v["rate_hz_log_time"].as_f64().unwrap();
     assert!((120.0..=165.0).contains(&rate), "firmware_log at {rate} Hz");

@@ -14,6 +14,7 @@ mod dev_python;
 mod firmware_logging;
 mod layout;
 mod live_foxglove;
+mod live_world;
 mod operator_socket;
 mod operator_tmux;
 mod python_api;

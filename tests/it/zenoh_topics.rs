@@ -6,8 +6,7 @@
 //! with an `all/land` query. Skipped, saying so, without that venv or its zenoh module.
 #![cfg(feature = "zenoh")]
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 #[test]
 fn r15_zenoh_publishes_poses_and_a_land_query_lands_the_swarm() {
@@ -23,44 +22,6 @@ fn r15_zenoh_publishes_poses_and_a_land_query_lands_the_swarm() {
         println!("skipped: no eclipse-zenoh in the venv (run tests/dev/pyenv.sh zenoh)");
         return;
     }
-    let dir = std::env::temp_dir().join(format!("flockd-r15-zenoh-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    // A port for the daemon's Vicon receiver: bound here (port 0), then released for it.
-    let vicon = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap();
-    let mut world = Command::new(env!("CARGO_BIN_EXE_flockd"))
-        .arg("world")
-        .arg(root.join("config/world.yaml"))
-        .args(["--port", "0", "--seconds", "150", "--vicon-dest"])
-        .arg(vicon.to_string())
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    // `cf1: udp://127.0.0.1:PORT` per Crazyflie, then the fake Vicon line.
-    let mut lines = BufReader::new(world.stdout.take().unwrap()).lines();
-    let mut text = std::fs::read_to_string(root.join("config/world.yaml")).unwrap();
-    loop {
-        let line = lines
-            .next()
-            .expect("the world prints its addresses")
-            .unwrap();
-        if line.starts_with("fake Vicon") {
-            break;
-        }
-        if let Some((name, uri)) = line.split_once(": udp://") {
-            let k: u16 = name.trim_start_matches("cf").parse().unwrap();
-            let fixed = format!("uri: udp://127.0.0.1:{}", 19849 + k);
-            text = text.replace(&fixed, &format!("uri: udp://{uri}"));
-        }
-    }
-    let drain = std::thread::spawn(move || for _ in lines {});
-    let text = text
-        .replace("bind: 127.0.0.1:51001", &format!("bind: {vicon}"))
-        .replace("out_dir: runs", &format!("out_dir: {}", dir.display()));
     // Zenoh on loopback only, a port bound here (port 0) and released for the daemon.
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -68,44 +29,20 @@ fn r15_zenoh_publishes_poses_and_a_land_query_lands_the_swarm() {
         .unwrap()
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let text = format!(
-        "{text}\nzenoh:\n  listen: [{endpoint}]\n  pose_rate_hz: 50\n  status_rate_hz: 5\n"
+    let mut live = super::live_world::start(
+        "r15-zenoh",
+        &format!("\nzenoh:\n  listen: [{endpoint}]\n  pose_rate_hz: 50\n  status_rate_hz: 5\n"),
     );
-    let cfg = dir.join("world.yaml");
-    std::fs::write(&cfg, text).unwrap();
-    let sock = dir.join("flockd.sock");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_flockd"))
-        .arg("run")
-        .arg(&cfg)
-        .args(["--headless", "--no-script", "--socket"])
-        .arg(&sock)
-        .arg("--record-dir")
-        .arg(dir.join("run"))
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let t = std::time::Instant::now();
-    while !sock.exists() {
-        assert!(
-            t.elapsed() < std::time::Duration::from_secs(20),
-            "no socket"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
     let out = Command::new(&python)
         .arg(root.join("tests/dev/zenoh_flight.py"))
-        .arg(&sock)
+        .arg(&live.sock)
         .arg(&endpoint)
         .arg("2")
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     if !out.status.success() {
-        let _ = child.kill();
-        let _ = world.kill();
-        panic!("{stderr}");
+        live.fail(&stderr);
     }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     println!("{v}");
@@ -154,12 +91,8 @@ fn r15_zenoh_publishes_poses_and_a_land_query_lands_the_swarm() {
     // Quit through the control socket (the script ended with the swarm down).
     let _ = Command::new(env!("CARGO_BIN_EXE_flockd"))
         .args(["ctl", "quit", "--socket"])
-        .arg(&sock)
+        .arg(&live.sock)
         .output();
-    let st = child.wait().unwrap();
+    let st = live.finish();
     assert!(st.success(), "{st:?}");
-    let _ = world.kill();
-    let _ = world.wait();
-    drain.join().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
 }
