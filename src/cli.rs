@@ -93,6 +93,10 @@ pub enum Command {
         /// (`t_s,vicon_frame_no,name,x_m,y_m,z_m`), to judge a live run from outside.
         #[arg(long)]
         truth: Option<PathBuf>,
+        /// Every this many seconds, write each Crazyflie's datagram counts so far (`stats t=…`
+        /// lines), to judge a client's traffic from outside.
+        #[arg(long, value_parser = parse_positive_seconds)]
+        stats_every: Option<f64>,
     },
     /// A fake Vicon: stream scripted bodies (circles) with seeded noise as the Tracker UDP object
     /// stream, or serve them as a DataStream server.
@@ -209,6 +213,16 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!("{v} s is not a duration (0..=1e9)"))
+    }
+}
+
+/// A period in seconds: 0.1..=1e6.
+fn parse_positive_seconds(s: &str) -> Result<f64, String> {
+    let v = parse_seconds(s)?;
+    if v >= 0.1 {
+        Ok(v)
+    } else {
+        Err(format!("{v} s is too short (at least 0.1)"))
     }
 }
 

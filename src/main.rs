@@ -105,6 +105,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             seconds,
             seed,
             truth,
+            stats_every,
         } => {
             let args = cmd::world::WorldArgs {
                 config,
@@ -113,6 +114,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 seconds,
                 seed,
                 truth,
+                stats_every,
             };
             cmd::world::run(&args, out)?;
         }

@@ -249,8 +249,12 @@ impl ControlShell {
             (out.kill, out.exit)
         };
         for ((slot, bell), b) in self.ports.batches.iter().zip(self.core.uplink().batches()) {
-            slot.publish(b);
-            bell.ring();
+            // A tick with nothing due for a lane (setpoints at 100 Hz on a 200 Hz loop) leaves
+            // its radio thread asleep: a wake-up costs more than the packets it sends.
+            if !b.is_empty() {
+                slot.publish(b);
+                bell.ring();
+            }
         }
         if let Some(rx) = rx_at {
             let handed = self.clock.now().saturating_duration_since(rx);

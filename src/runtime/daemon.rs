@@ -22,7 +22,7 @@ use radio::crtp::intent::ProtocolVersion;
 use radio::dongle::{Crazyradio, DriverConfig, RadioTarget, RateCode, RusbBackend, UsbBackend};
 use radio::link::budget::PoseMode;
 use radio::link::scheduler::{Scheduler, SchedulerConfig};
-use radio::link::udp::UdpLink;
+use radio::link::udp::UdpHub;
 use radio::link::udp_lane::UdpLane;
 use radio::link::{CrtpLink, DongleLane, LinkConfig, StatsConfig};
 use radio::uri::{DongleSelector, Uri};
@@ -231,7 +231,8 @@ impl<B: UsbBackend> Daemon<B> {
         // Per dongle lane: (uav, target, link config) of each link.
         let mut per_lane: Vec<Vec<(usize, RadioTarget, LinkConfig)>> =
             vec![Vec::new(); dongles.len()];
-        let mut udp_peers: Vec<(usize, UdpLink)> = Vec::new();
+        let mut udp_peers: Vec<usize> = Vec::new();
+        let mut udp_hub = UdpHub::new();
         let stats = StatsConfig {
             link_lost_after: c.radio.link_lost_timeout,
             arc: DriverConfig::default().arc,
@@ -270,14 +271,15 @@ impl<B: UsbBackend> Daemon<B> {
                     ));
                 }
                 Uri::Udp(u) => {
-                    let link = UdpLink::connect(&format!("{}:{}", u.host, u.port))
+                    udp_hub
+                        .add_peer(&format!("{}:{}", u.host, u.port))
                         .map_err(|e| RuntimeError::Udp(r.name.clone(), e))?;
                     routes.push(Route {
                         lane: udp_lane,
                         link: udp_peers.len(),
                         cf_id: 0,
                     });
-                    udp_peers.push((i, link));
+                    udp_peers.push(i);
                 }
                 other => {
                     return Err(RuntimeError::UnsupportedUri {
@@ -368,11 +370,8 @@ impl<B: UsbBackend> Daemon<B> {
         let udp = if udp_peers.is_empty() {
             None
         } else {
-            let uavs: Vec<usize> = udp_peers.iter().map(|p| p.0).collect();
-            let lane = UdpLane::new(
-                udp_peers.into_iter().map(|p| p.1).collect(),
-                c.radio.link_lost_timeout,
-            );
+            let uavs = udp_peers;
+            let lane = UdpLane::new(udp_hub, c.radio.link_lost_timeout);
             let mut core = RadioCore::new(udp_lane, lane, names_of(&mut uavs.iter().copied()))
                 .map_err(|e| RuntimeError::Radio(e.to_string()))?
                 .with_services(Arc::clone(&toc_cache), params_of(&mut uavs.iter().copied()));

@@ -208,6 +208,18 @@ impl<L: CrtpLink> RadioCore<L> {
         self.lane.alive()
     }
 
+    /// With nothing to do at `now`: how long to wait for the doorbell before servicing again.
+    /// [`IDLE_WAIT`] while a link's services at connect are under way (their replies must be
+    /// read promptly), else what the lane allows (its default: [`IDLE_WAIT`]). Link status is
+    /// published when it services, so an idle lane publishes that often (its link-lost
+    /// timeouts are hundreds of ms).
+    pub fn idle_wait(&self, now: Instant) -> Duration {
+        if self.services.iter().any(|s| !s.idle()) {
+            return IDLE_WAIT;
+        }
+        self.lane.idle_wait(now).unwrap_or(IDLE_WAIT)
+    }
+
     /// The link status last published, link `k`.
     pub fn link(&self, k: usize) -> Option<&LinkStatus> {
         self.local.get(k)
@@ -529,7 +541,7 @@ impl<L: CrtpLink> Shell for RadioShell<L> {
             return Wake::At(self.clock.now());
         }
         let wait = if self.core.alive() {
-            IDLE_WAIT
+            self.core.idle_wait(now)
         } else {
             DEAD_WAIT
         };

@@ -8,7 +8,7 @@
 //! small copies only.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
 use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 use flockd_core::station::{LinkStatus, RadioBatch};
@@ -72,11 +72,12 @@ impl<T: Clone> LatestSlot<T> {
     }
 }
 
-/// Wakes one waiting thread; rings coalesce (capacity 1).
+/// Wakes one waiting thread; rings coalesce (capacity 1). A flag under a mutex with a condition
+/// variable: a wait blocks in the kernel at once (a channel's receive spins and yields first,
+/// which cost an idle radio thread ~7 `sched_yield`s per 1 ms wait).
 #[derive(Debug, Clone)]
 pub struct Doorbell {
-    tx: Sender<()>,
-    rx: Receiver<()>,
+    inner: Arc<(Mutex<bool>, Condvar)>,
 }
 
 impl Default for Doorbell {
@@ -88,23 +89,34 @@ impl Default for Doorbell {
 impl Doorbell {
     /// A new doorbell.
     pub fn new() -> Self {
-        let (tx, rx) = channel::bounded(1);
-        Doorbell { tx, rx }
+        Doorbell {
+            inner: Arc::new((Mutex::new(false), Condvar::new())),
+        }
     }
 
-    /// Ring (never blocks).
+    /// Ring (never blocks beyond the flag's mutex, held only to flip it).
     pub fn ring(&self) {
-        let _ = self.tx.try_send(());
+        let (flag, cv) = &*self.inner;
+        let mut g = lock(flag);
+        if !*g {
+            *g = true;
+            cv.notify_one();
+        }
     }
 
-    /// Wait up to `timeout` for a ring; true if rung.
+    /// Wait up to `timeout` for a ring; true if rung (the ring is consumed).
     pub fn wait(&self, timeout: Duration) -> bool {
-        self.rx.recv_timeout(timeout).is_ok()
+        let (flag, cv) = &*self.inner;
+        let g = lock(flag);
+        let (mut g, _) = cv
+            .wait_timeout_while(g, timeout, |rung| !*rung)
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        std::mem::replace(&mut *g, false)
     }
 
     /// Consume a pending ring without waiting; true if there was one.
     pub fn take(&self) -> bool {
-        self.rx.try_recv().is_ok()
+        std::mem::replace(&mut *lock(&self.inner.0), false)
     }
 }
 

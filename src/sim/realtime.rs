@@ -100,9 +100,15 @@ pub fn run(
                 seed,
                 ..WorldOptions::default()
             };
-            serve(&world_cfg, &wopts, &world_stop, |addrs, _, _| {
-                let _ = tx.send(addrs.to_vec());
-            })
+            serve(
+                &world_cfg,
+                &wopts,
+                &world_stop,
+                |addrs, _, _| {
+                    let _ = tx.send(addrs.to_vec());
+                },
+                |_, _| {},
+            )
             .map_err(|e| e.to_string())
         })
         .map_err(|e| RealtimeError::World(e.to_string()))?;

@@ -27,6 +27,8 @@ pub struct WorldOptions {
     pub seed: u64,
     /// Write the true positions here (CSV, every 20 ms), for judging a live run from outside.
     pub truth: Option<std::path::PathBuf>,
+    /// Report the ports' counters this often (`serve`'s `on_stats`).
+    pub stats_every: Option<Duration>,
 }
 
 impl Default for WorldOptions {
@@ -38,6 +40,7 @@ impl Default for WorldOptions {
             duration: None,
             seed: 1,
             truth: None,
+            stats_every: None,
         }
     }
 }
@@ -70,7 +73,7 @@ pub enum ServeError {
 }
 
 /// What `serve` reports when it stops.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct ServeStats {
     /// Wall seconds served.
     pub seconds: f64,
@@ -78,6 +81,8 @@ pub struct ServeStats {
     pub vicon_sent: u64,
     /// Vicon datagrams that failed to send.
     pub vicon_errors: u64,
+    /// Each Crazyflie's UDP port counters, in config order.
+    pub ports: Vec<crate::sim::udp_server::UdpPortStats>,
 }
 
 /// Where the fake Vicon sends by default: the config's receiver address (a wildcard bind becomes
@@ -97,12 +102,14 @@ pub fn default_vicon_dest(c: &Config) -> SocketAddr {
 }
 
 /// Serve the world until `stop` is set (or the duration ends); `on_ready` gets the UDP addresses
-/// of the Crazyflies and the Vicon destination once the sockets are bound.
+/// of the Crazyflies and the Vicon destination once the sockets are bound, `on_stats` the
+/// seconds served and every port's counters each `opts.stats_every`.
 pub fn serve(
     c: &Config,
     opts: &WorldOptions,
     stop: &AtomicBool,
     on_ready: impl FnOnce(&[SocketAddr], SocketAddr, SocketAddr),
+    mut on_stats: impl FnMut(f64, &[crate::sim::udp_server::UdpPortStats]),
 ) -> Result<ServeStats, ServeError> {
     let mut world = World::standalone(c, opts.seed)?;
     let devices: Vec<UdpFacing> = world.crazyflies().iter().cloned().map(UdpFacing).collect();
@@ -130,8 +137,18 @@ pub fn serve(
     let clock = SystemClock::new();
     let mut stats = ServeStats::default();
     let mut datagrams = Vec::new();
+    let mut ports = Vec::new();
+    let mut next_stats = opts.stats_every.map(|d| clock.now() + d);
     while !stop.load(Ordering::Relaxed) {
         let now = clock.now();
+        if let (Some(at), Some(every)) = (next_stats, opts.stats_every) {
+            if now >= at {
+                ports.clear();
+                ports.extend((0..server.len()).filter_map(|i| server.stats(i)));
+                on_stats(now.as_secs_f64(), &ports);
+                next_stats = Some(at + every);
+            }
+        }
         if opts
             .duration
             .is_some_and(|d| now - flocktime::Instant::ZERO >= d)
@@ -154,6 +171,7 @@ pub fn serve(
         clock.sleep_until(now + Duration::from_millis(1));
     }
     stats.seconds = clock.now().as_secs_f64();
+    stats.ports = (0..server.len()).filter_map(|i| server.stats(i)).collect();
     if let Some(t) = truth.as_mut() {
         t.flush()?;
     }

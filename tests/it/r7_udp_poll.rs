@@ -18,7 +18,7 @@ use flockd_core::station::uplink::setpoint_frame;
 use flockd_core::station::RadioBatch;
 use flocktime::{Clock, Duration, Instant, SimClock};
 use radio::crtp::ProtocolVersion;
-use radio::link::udp::UdpLink;
+use radio::link::udp::UdpHub;
 use radio::link::udp_lane::UdpLane;
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex};
@@ -38,10 +38,11 @@ fn r7_udp_link_stays_up_under_a_200_hz_setpoint_stream() {
     )
     .unwrap();
     let addr = server.local_addrs()[0];
-    let link = UdpLink::connect(&addr.to_string()).unwrap();
+    let mut hub = UdpHub::new();
+    hub.add_peer(&addr.to_string()).unwrap();
     let wiring = Wiring::new(&[1]);
     let ports = wiring.radio(0).unwrap();
-    let lane = UdpLane::new(vec![link], Duration::from_millis(250));
+    let lane = UdpLane::new(hub, Duration::from_millis(250));
     let mut core = RadioCore::new(0, lane, vec!["cf1".into()]).unwrap();
     let clock = SimClock::new();
     let mut batch = RadioBatch::with_links(1);

@@ -245,7 +245,7 @@ fn udp_links_get_the_same_services() {
     use flockd::runtime::toc_cache::TocCache;
     use flockd::runtime::wires::Wiring;
     use flockd::sim::udp_server::{UdpCfServer, UdpServerConfig};
-    use radio::link::udp::UdpLink;
+    use radio::link::udp::UdpHub;
     use radio::link::udp_lane::UdpLane;
     use std::net::{IpAddr, Ipv4Addr};
 
@@ -263,8 +263,9 @@ fn udp_links_get_the_same_services() {
         vec![cf.clone()],
     )
     .unwrap();
-    let link = UdpLink::connect(&server.local_addrs()[0].to_string()).unwrap();
-    let lane = UdpLane::new(vec![link], flocktime::Duration::from_millis(250));
+    let mut hub = UdpHub::new();
+    hub.add_peer(&server.local_addrs()[0].to_string()).unwrap();
+    let lane = UdpLane::new(hub, flocktime::Duration::from_millis(250));
     let mut core = RadioCore::new(0, lane, vec!["cf1".into()])
         .unwrap()
         .with_services(

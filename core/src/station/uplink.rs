@@ -61,7 +61,7 @@ pub struct UplinkConfig {
 }
 
 /// What one radio lane gets from one control tick. Indices are link indices of that lane.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct RadioBatch {
     /// The control tick that built it (counts from 0).
     pub tick: u64,
@@ -78,6 +78,33 @@ pub struct RadioBatch {
     pub commands: Vec<Option<Frame>>,
     /// Pose broadcasts (packed streaming); empty when none are due.
     pub broadcasts: Vec<Frame>,
+}
+
+/// `clone_from` reuses the target's vectors: the control thread publishes and each radio thread
+/// reads a batch every tick through `clone_from`, which a derived `Clone` would turn into four
+/// allocations per copy.
+impl Clone for RadioBatch {
+    fn clone(&self) -> Self {
+        RadioBatch {
+            tick: self.tick,
+            created: self.created,
+            kill_epoch: self.kill_epoch,
+            setpoints: self.setpoints.clone(),
+            poses: self.poses.clone(),
+            commands: self.commands.clone(),
+            broadcasts: self.broadcasts.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.tick = source.tick;
+        self.created = source.created;
+        self.kill_epoch = source.kill_epoch;
+        self.setpoints.clone_from(&source.setpoints);
+        self.poses.clone_from(&source.poses);
+        self.commands.clone_from(&source.commands);
+        self.broadcasts.clone_from(&source.broadcasts);
+    }
 }
 
 impl RadioBatch {
@@ -607,6 +634,35 @@ mod tests {
             pos_m: Vector3::new(x, 0.25, 0.7),
             ..UavRecord::default()
         }
+    }
+
+    #[test]
+    fn a_batch_copied_with_clone_from_keeps_the_targets_buffers() {
+        // The radio threads read each tick's batch with clone_from: it must not allocate.
+        let f = Frame::new(&[0x3C, 1, 2]).unwrap();
+        let mut src = RadioBatch::with_links(3);
+        src.setpoints[1] = Some(f);
+        src.broadcasts.push(f);
+        src.tick = 7;
+        let mut dst = RadioBatch::with_links(3);
+        let ptrs = (
+            dst.setpoints.as_ptr(),
+            dst.poses.as_ptr(),
+            dst.commands.as_ptr(),
+            dst.broadcasts.as_ptr(),
+        );
+        dst.clone_from(&src);
+        assert_eq!(dst, src);
+        assert_eq!(
+            ptrs,
+            (
+                dst.setpoints.as_ptr(),
+                dst.poses.as_ptr(),
+                dst.commands.as_ptr(),
+                dst.broadcasts.as_ptr(),
+            )
+        );
+        assert_eq!(src.clone(), src);
     }
 
     #[test]

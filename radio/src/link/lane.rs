@@ -109,6 +109,13 @@ pub trait CrtpLink {
     fn failovers(&self) -> u32 {
         0
     }
+
+    /// With nothing to do at `now`, how long the lane may wait for new work (a batch or a kill
+    /// rings the thread's doorbell earlier) before it must be polled again: the downlink waits
+    /// that long at most. `None`: the radio core's default (1 ms).
+    fn idle_wait(&self, _now: Instant) -> Option<flocktime::Duration> {
+        None
+    }
 }
 
 /// A Crazyradio and its scheduler as a lane. Each poll carries out one USB transfer; the time a

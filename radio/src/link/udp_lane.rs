@@ -1,19 +1,33 @@
-//! `udp://` peers as a radio lane: [`UdpLane`] implements [`CrtpLink`] over
-//! [`super::udp::UdpLink`]s (cflib's SITL format, one CRTP packet per datagram). Sends go out at
-//! once (without acks there is nothing to schedule), a broadcast goes to every peer (UDP has no
-//! broadcast address), each poll sends the null packets that are due and takes at most one
-//! datagram, and a peer is lost after the link-lost timeout without a datagram from it.
+//! `udp://` peers as a radio lane: [`UdpLane`] implements [`CrtpLink`] over a
+//! [`super::udp::UdpHub`] (cflib's SITL format, one CRTP packet per datagram, every peer on one
+//! socket). Sends go out at once (without acks there is nothing to schedule), a broadcast goes
+//! to every peer (UDP has no broadcast address), each poll probes the peers that have been
+//! silent for [`UDP_POLL_PERIOD`] and takes at most one datagram (one read, whatever the number
+//! of peers), and a peer is lost after the link-lost timeout without a datagram from it.
 
 use flocktime::Duration;
 
 use super::lane::{CrtpLink, LaneError, LinkReport, Polled};
 use super::scheduler::Class;
-use super::udp::UdpLink;
+use super::udp::{HubRead, UdpHub};
 use super::{Frame, LinkError};
 
-/// How often a [`UdpLane`] sends each peer a null packet, so a peer that answers polls shows
-/// life (setpoints get no answer over UDP: there are no acks).
+/// How long a peer may be silent before a [`UdpLane`] sends it a null packet (then at most one
+/// per period), so a peer that answers probes shows life (setpoints get no answer over UDP:
+/// there are no acks): a fifth of the link-lost timeout, within
+/// [`UDP_POLL_PERIOD`]..=[`UDP_POLL_PERIOD_MAX`]. A peer that streams telemetry faster is never
+/// probed.
+pub fn probe_period(link_lost_after: Duration) -> Duration {
+    (link_lost_after / 5).clamp(UDP_POLL_PERIOD, UDP_POLL_PERIOD_MAX)
+}
+
+/// The shortest probe period.
 pub const UDP_POLL_PERIOD: Duration = Duration::from_millis(10);
+/// The longest probe period (at a link-lost timeout of 250 ms or more).
+pub const UDP_POLL_PERIOD_MAX: Duration = Duration::from_millis(50);
+
+/// The longest an idle [`UdpLane`] waits before it reads its socket again.
+pub const UDP_IDLE_WAIT_MAX: Duration = Duration::from_millis(20);
 
 /// How many times an emergency stop is sent to each peer (UDP has no acks).
 pub const UDP_ESTOP_REPEATS: usize = 3;
@@ -21,31 +35,33 @@ pub const UDP_ESTOP_REPEATS: usize = 3;
 /// `udp://` peers as a radio lane.
 #[derive(Debug)]
 pub struct UdpLane {
-    peers: Vec<UdpLink>,
+    hub: UdpHub,
     last_rx: Vec<Option<flocktime::Instant>>,
     last_poll: Vec<Option<flocktime::Instant>>,
-    next_rx: usize,
     link_lost_after: Duration,
+    probe_period: Duration,
     send_errors: u64,
+    dropped: u64,
 }
 
 impl UdpLane {
-    /// A lane over `peers`.
-    pub fn new(peers: Vec<UdpLink>, link_lost_after: Duration) -> Self {
-        let n = peers.len();
+    /// A lane over the hub's peers (link k is peer k).
+    pub fn new(hub: UdpHub, link_lost_after: Duration) -> Self {
+        let n = hub.peers().len();
         UdpLane {
-            peers,
+            hub,
             last_rx: vec![None; n],
             last_poll: vec![None; n],
-            next_rx: 0,
             link_lost_after,
+            probe_period: probe_period(link_lost_after),
             send_errors: 0,
+            dropped: 0,
         }
     }
 
     /// The peers.
-    pub fn peers(&self) -> &[UdpLink] {
-        &self.peers
+    pub fn hub(&self) -> &UdpHub {
+        &self.hub
     }
 
     /// Datagrams that could not be sent (they show up as a silent link).
@@ -53,9 +69,16 @@ impl UdpLane {
         self.send_errors
     }
 
+    /// Datagrams read and dropped: not a CRTP frame, or from an address that is no peer.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
     fn send_to(&mut self, link: usize, frame: &[u8]) -> Result<(), LinkError> {
-        let p = self.peers.get(link).ok_or(LinkError::NoSuchLink(link))?;
-        if p.send(frame).is_err() {
+        if link >= self.hub.peers().len() {
+            return Err(LinkError::NoSuchLink(link));
+        }
+        if self.hub.send(link, frame).is_err() {
             self.send_errors += 1;
         }
         Ok(())
@@ -64,7 +87,7 @@ impl UdpLane {
 
 impl CrtpLink for UdpLane {
     fn links(&self) -> usize {
-        self.peers.len()
+        self.hub.peers().len()
     }
 
     fn send(&mut self, link: usize, _class: Class, frame: &Frame) -> Result<(), LinkError> {
@@ -76,7 +99,7 @@ impl CrtpLink for UdpLane {
     }
 
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
-        for k in 0..self.peers.len() {
+        for k in 0..self.hub.peers().len() {
             for f in frames {
                 self.send_to(k, f.bytes())?;
             }
@@ -94,7 +117,7 @@ impl CrtpLink for UdpLane {
             return Err(LinkError::NoSuchLink(0));
         };
         for _ in 0..UDP_ESTOP_REPEATS {
-            for k in 0..self.peers.len() {
+            for k in 0..self.hub.peers().len() {
                 // Its own form, then the broadcast form (UDP has no broadcast address).
                 let own = unicast.get(k).copied().unwrap_or(first);
                 self.send_to(k, own.bytes())?;
@@ -111,41 +134,37 @@ impl CrtpLink for UdpLane {
 
     fn poll(&mut self, now: flocktime::Instant) -> Polled {
         let mut out = Polled::default();
-        for (k, p) in self.peers.iter().enumerate() {
-            let due = self
-                .last_poll
-                .get(k)
-                .copied()
-                .flatten()
-                .map_or(true, |t| now - t >= UDP_POLL_PERIOD);
-            if due {
-                if p.send(&[0xFF]).is_ok() {
-                    out.worked = true;
-                } else {
-                    self.send_errors += 1;
-                }
-                if let Some(t) = self.last_poll.get_mut(k) {
-                    *t = Some(now);
-                }
+        for k in 0..self.hub.peers().len() {
+            let period = self.probe_period;
+            let silent = |t: Option<&Option<flocktime::Instant>>| {
+                t.copied().flatten().map_or(true, |t| now - t >= period)
+            };
+            if !(silent(self.last_rx.get(k)) && silent(self.last_poll.get(k))) {
+                continue;
+            }
+            if self.hub.send(k, &[0xFF]).is_ok() {
+                out.worked = true;
+            } else {
+                self.send_errors += 1;
+            }
+            if let Some(t) = self.last_poll.get_mut(k) {
+                *t = Some(now);
             }
         }
-        let n = self.peers.len();
-        for step in 0..n {
-            let k = (self.next_rx + step) % n;
-            let Some(p) = self.peers.get(k) else { continue };
-            match p.recv(Duration::ZERO) {
-                Ok(Some(f)) => {
-                    if let Some(t) = self.last_rx.get_mut(k) {
-                        *t = Some(now);
-                    }
-                    self.next_rx = (k + 1) % n;
-                    out.worked = true;
-                    out.downlink = Some((k, f));
-                    return out;
+        match self.hub.recv() {
+            Ok(HubRead::Frame(k, f)) => {
+                if let Some(t) = self.last_rx.get_mut(k) {
+                    *t = Some(now);
                 }
-                Ok(None) => {}
-                Err(e) => out.error = Some(LaneError::Udp(e)),
+                out.worked = true;
+                out.downlink = Some((k, f));
             }
+            Ok(HubRead::Malformed | HubRead::Foreign) => {
+                self.dropped += 1;
+                out.worked = true;
+            }
+            Ok(HubRead::Empty) => {}
+            Err(e) => out.error = Some(LaneError::Udp(e)),
         }
         out
     }
@@ -165,5 +184,20 @@ impl CrtpLink for UdpLane {
 
     fn alive(&self) -> bool {
         true
+    }
+
+    /// Until the next probe is due, at most [`UDP_IDLE_WAIT_MAX`]: the peers push their
+    /// downlink, which waits in the socket until then (in flight every batch wakes the thread
+    /// sooner).
+    fn idle_wait(&self, now: flocktime::Instant) -> Option<Duration> {
+        let mut wait = UDP_IDLE_WAIT_MAX;
+        for (rx, poll) in self.last_rx.iter().zip(&self.last_poll) {
+            let Some(last) = rx.max(poll) else {
+                return Some(Duration::ZERO);
+            };
+            let due = *last + self.probe_period;
+            wait = wait.min(if due > now { due - now } else { Duration::ZERO });
+        }
+        Some(wait)
     }
 }

@@ -12,7 +12,7 @@
 use flocktime::{Clock, Instant, SimClock};
 use radio::dongle::*;
 use radio::link::scheduler::{Scheduler, SchedulerConfig};
-use radio::link::udp::UdpLink;
+use radio::link::udp::UdpHub;
 use radio::link::udp_lane::UdpLane;
 use radio::link::{CrtpLink, DongleLane, Frame, LinkConfig, LinkError};
 use std::sync::{Arc, Mutex};
@@ -133,8 +133,10 @@ fn r11_resyncs_reach_the_link_report() {
 #[test]
 fn udp_lanes_do_not_broadcast() {
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    let link = UdpLink::connect(&sock.local_addr().unwrap().to_string()).unwrap();
-    let lane = UdpLane::new(vec![link], flocktime::Duration::from_millis(250));
+    let mut hub = UdpHub::new();
+    hub.add_peer(&sock.local_addr().unwrap().to_string())
+        .unwrap();
+    let lane = UdpLane::new(hub, flocktime::Duration::from_millis(250));
     assert!(!lane.can_broadcast());
     assert_eq!(lane.health(0, Instant::ZERO).usb_resyncs, 0);
 }

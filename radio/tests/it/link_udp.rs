@@ -7,7 +7,7 @@
 )]
 
 use flocktime::Duration;
-use radio::link::udp::{UdpError, UdpLink};
+use radio::link::udp::{HubRead, UdpError, UdpHub, UdpLink};
 use std::net::UdpSocket;
 
 #[test]
@@ -37,4 +37,55 @@ fn one_crtp_packet_per_datagram() {
     assert_eq!(link.send(&[]), Err(UdpError::FrameLength(0)));
     assert!(link.send(&[0x3C; 31]).is_ok());
     assert!(UdpLink::connect("127.0.0.1").is_err(), "no port");
+}
+
+#[test]
+fn a_hub_serves_many_peers_on_one_socket_and_tells_them_apart_by_sender() {
+    let sims: Vec<UdpSocket> = (0..3)
+        .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
+        .collect();
+    let mut hub = UdpHub::new();
+    for (k, s) in sims.iter().enumerate() {
+        assert_eq!(
+            hub.add_peer(&s.local_addr().unwrap().to_string()).unwrap(),
+            k
+        );
+        s.set_read_timeout(Some(std::time::Duration::from_secs(2)))
+            .unwrap();
+    }
+    // Uplink: each peer gets its own datagrams, all from the hub's one local address.
+    hub.send(2, &[0x7C, 2]).unwrap();
+    hub.send(0, &[0x7C, 0]).unwrap();
+    let mut buf = [0u8; 64];
+    let (n, from2) = sims[2].recv_from(&mut buf).unwrap();
+    assert_eq!(&buf[..n], &[0x7C, 2]);
+    let (n, from0) = sims[0].recv_from(&mut buf).unwrap();
+    assert_eq!(&buf[..n], &[0x7C, 0]);
+    assert_eq!(from0, from2);
+    assert_eq!(from0.port(), hub.local_addr(0).unwrap().port());
+    // Downlink: the sender says which peer; empty and oversized datagrams and strangers are
+    // dropped, and an empty socket reads as Empty (non-blocking, no wait).
+    sims[1].send_to(&[0x00, b'h'], from0).unwrap();
+    sims[0].send_to(&[], from0).unwrap();
+    sims[2].send_to(&[0x3C; 40], from0).unwrap();
+    let stranger = UdpSocket::bind("127.0.0.1:0").unwrap();
+    stranger.send_to(&[0x00, b'x'], from0).unwrap();
+    let mut reads = Vec::new();
+    let t0 = std::time::Instant::now();
+    while reads.len() < 4 && t0.elapsed() < std::time::Duration::from_secs(2) {
+        match hub.recv().unwrap() {
+            HubRead::Empty => std::thread::yield_now(),
+            r => reads.push(r),
+        }
+    }
+    assert_eq!(reads.len(), 4, "{reads:?}");
+    assert!(matches!(reads[0], HubRead::Frame(1, f) if f.bytes() == [0x00, b'h']));
+    assert_eq!(reads[1], HubRead::Malformed);
+    assert_eq!(reads[2], HubRead::Malformed);
+    assert_eq!(reads[3], HubRead::Foreign);
+    assert_eq!(hub.recv().unwrap(), HubRead::Empty);
+    // Frame limits as for one link; an unknown peer index is refused.
+    assert_eq!(hub.send(0, &[0; 32]), Err(UdpError::FrameLength(32)));
+    assert!(hub.send(3, &[0xFF]).is_err());
+    assert!(hub.add_peer("127.0.0.1").is_err(), "no port");
 }
