@@ -18,6 +18,17 @@
 //! restart 0.5 s after take-off. Run with
 //! `cargo bench -p flockd --bench latency` (env `RUN_S` seconds per case, default 8; `NS=3,10,49`
 //! the swarm sizes, default 3, 10, 30; `LATENCY=0` for the soak alone).
+//!
+//! `PACE=1` gives each emulated dongle its timing model in real time (issue 16): a transfer
+//! returns no earlier than the dongle could have finished it (`EmulatedCrazyradio::
+//! last_transfer`, the profile's modelled USB + air time, queued behind the one before), so the
+//! radio threads wait as on real hardware. Then the bench also reports mocap datagram → last
+//! setpoint *on air* (its OUT transfer's modelled end), and the daemon's CPU: the CPU time of
+//! its `flockd-*` threads over the case (/proc schedstat) less the time spent inside the
+//! emulated dongles and the Crazyflie emulation behind them (wall time inside the emulated
+//! calls, which do not block), as % of one core, and the bench process's RSS. The pacing sleeps
+//! overshoot by the host's wake-up latency (tens of µs per transfer), which the on-air figure
+//! keeps: it is an upper bound.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -53,6 +64,10 @@ struct Probe {
     emu_us: u64,
     first_net: Option<Histogram>,
     last_net: Option<Histogram>,
+    /// Frame received → the last setpoint's OUT transfer done on air (modelled; `PACE=1`).
+    last_air: Option<Histogram>,
+    /// Wall time inside the emulated dongles since the bench started counting, µs.
+    emu_total_us: u64,
 }
 
 type SharedProbe = Arc<Mutex<Probe>>;
@@ -60,19 +75,36 @@ type SharedProbe = Arc<Mutex<Probe>>;
 struct Timed {
     inner: EmulatedCrazyradio,
     probe: SharedProbe,
+    /// Pace transfers to the timing model (`PACE=1`).
+    pace: bool,
+    /// When the dongle finishes the transfers handed to it so far (modelled).
+    free_at: Option<Instant>,
 }
 
 impl Timed {
-    /// Run `f` on the emulated dongle, charging its duration to the probe's emulator time.
-    fn emu<R>(&mut self, f: impl FnOnce(&mut EmulatedCrazyradio) -> R) -> R {
+    /// Run `f` on the emulated dongle, charging its duration to the probe's emulator time;
+    /// when pacing, return no earlier than the modelled end of the transfer, which is returned.
+    fn emu<R>(&mut self, f: impl FnOnce(&mut EmulatedCrazyradio) -> R) -> (R, Instant) {
         let t = Instant::now();
         let r = f(&mut self.inner);
         let us = t.elapsed().as_micros() as u64;
-        let mut p = self.probe.lock().unwrap();
-        if p.rx.is_some() {
-            p.emu_us += us;
+        {
+            let mut p = self.probe.lock().unwrap();
+            if p.rx.is_some() {
+                p.emu_us += us;
+            }
+            p.emu_total_us += us;
         }
-        r
+        if !self.pace {
+            return (r, Instant::now());
+        }
+        let start = self.free_at.map_or(t, |f| f.max(t));
+        let done = start + self.inner.last_transfer();
+        self.free_at = Some(done);
+        if let Some(w) = done.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+        (r, done)
     }
 }
 
@@ -88,7 +120,7 @@ impl UsbBackend for Timed {
         d: &[u8],
         t: Duration,
     ) -> Result<(), UsbError> {
-        self.emu(|e| e.control_out(r, v, i, d, t))
+        self.emu(|e| e.control_out(r, v, i, d, t)).0
     }
     fn control_in(
         &mut self,
@@ -98,11 +130,12 @@ impl UsbBackend for Timed {
         b: &mut [u8],
         t: Duration,
     ) -> Result<usize, UsbError> {
-        self.emu(|e| e.control_in(r, v, i, b, t))
+        self.emu(|e| e.control_in(r, v, i, b, t)).0
     }
     fn bulk_out(&mut self, data: &[u8], t: Duration) -> Result<usize, UsbError> {
         let now = Instant::now();
         // Inline mode: 8-byte header, then the CRTP frame; port 3 = legacy RPYT setpoint.
+        let mut last_of_frame = None;
         if data
             .get(INLINE_OUT_HEADER_LEN)
             .is_some_and(|h| h >> 4 == 3 && data.len() == INLINE_OUT_HEADER_LEN + 15)
@@ -120,13 +153,25 @@ impl UsbBackend for Timed {
                     p.last.as_mut().unwrap().record(us);
                     p.last_net.as_mut().unwrap().record(net);
                     p.rx = None;
+                    last_of_frame = Some(rx);
                 }
             }
         }
-        self.emu(|e| e.bulk_out(data, t))
+        let (r, done) = self.emu(|e| e.bulk_out(data, t));
+        if let (Some(rx), true) = (last_of_frame, self.pace) {
+            let us = done.saturating_duration_since(rx).as_micros() as u64;
+            self.probe
+                .lock()
+                .unwrap()
+                .last_air
+                .as_mut()
+                .unwrap()
+                .record(us);
+        }
+        r
     }
     fn bulk_in(&mut self, b: &mut [u8], t: Duration) -> Result<usize, UsbError> {
-        self.emu(|e| e.bulk_in(b, t))
+        self.emu(|e| e.bulk_in(b, t)).0
     }
 }
 
@@ -202,6 +247,10 @@ struct CaseResult {
     last: Histogram,
     first_net: Histogram,
     last_net: Histogram,
+    last_air: Histogram,
+    /// The daemon threads' CPU less the emulation's, % of one core, and the process RSS, MB.
+    cpu_pct: f64,
+    rss_mb: f64,
     jitter_p99_us: u64,
     jitter_max_us: u64,
     misses: u64,
@@ -209,7 +258,27 @@ struct CaseResult {
     state: &'static str,
 }
 
-fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
+/// CPU time of this process's `flockd-*` threads (the daemon's), ns.
+fn daemon_threads_cpu_ns() -> u64 {
+    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+        return 0;
+    };
+    dir.flatten()
+        .filter(|t| {
+            std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.starts_with("flockd-"))
+        })
+        .filter_map(|t| {
+            std::fs::read_to_string(t.path().join("schedstat"))
+                .ok()?
+                .split_whitespace()
+                .next()?
+                .parse::<u64>()
+                .ok()
+        })
+        .sum()
+}
+
+fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
     let c = config(n);
     let probe: SharedProbe = Arc::new(Mutex::new(Probe {
         n,
@@ -217,6 +286,7 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
         last: Some(Histogram::new(20_000)),
         first_net: Some(Histogram::new(20_000)),
         last_net: Some(Histogram::new(20_000)),
+        last_air: Some(Histogram::new(50_000)),
         ..Probe::default()
     }));
     // The `flockd run --emulated` dongles (cfsim Crazyflies: the connect handshake, TOCs and
@@ -227,6 +297,8 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
             let timed = Timed {
                 inner: emu,
                 probe: Arc::clone(&probe),
+                pace,
+                free_at: None,
             };
             (
                 sel,
@@ -327,7 +399,14 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
     // connect phase, with TOC downloads and thread start-up, is not what the goal is about).
     std::thread::sleep(Duration::from_millis(500));
     handle.operator().life().request_stats_reset();
+    let cpu0 = daemon_threads_cpu_ns();
+    let emu0 = probe.lock().unwrap().emu_total_us;
+    let t_cpu = Instant::now();
     std::thread::sleep(Duration::from_secs(secs));
+    let cpu_ns = daemon_threads_cpu_ns().saturating_sub(cpu0);
+    let emu_ns = (probe.lock().unwrap().emu_total_us - emu0) * 1000;
+    let cpu_pct = cpu_ns.saturating_sub(emu_ns) as f64 / t_cpu.elapsed().as_nanos() as f64 * 100.0;
+    let rss_mb = proc_rss_kb(std::process::id()).unwrap_or(0) as f64 / 1024.0;
     let view = handle.operator().status();
     let state = view.state;
     if !view.last_refusal.is_empty() {
@@ -347,6 +426,9 @@ fn run_case(n: usize, trigger: Trigger, secs: u64) -> CaseResult {
         last: p.last.take().unwrap(),
         first_net: p.first_net.take().unwrap(),
         last_net: p.last_net.take().unwrap(),
+        last_air: p.last_air.take().unwrap(),
+        cpu_pct,
+        rss_mb,
         jitter_p99_us: l.jitter.p99_us,
         jitter_max_us: l.jitter.max_us,
         misses: l.deadline_misses,
@@ -462,11 +544,12 @@ fn main() {
         .unwrap_or_else(|| vec![3, 10, 30]);
     // `LATENCY=0` runs the soak only.
     let latency = std::env::var("LATENCY").map_or(true, |v| v != "0");
+    let pace = std::env::var("PACE").is_ok_and(|v| v == "1");
     for load in [false, true].into_iter().filter(|_| latency) {
         let mut kids = busy_load(load);
         for &n in &sizes {
-            let a = run_case(n, Trigger::MocapOrDeadline, secs);
-            let b = run_case(n, Trigger::Deadline, secs);
+            let a = run_case(n, Trigger::MocapOrDeadline, secs, pace);
+            let b = run_case(n, Trigger::Deadline, secs, pace);
             let (f, l) = (a.first.percentiles(), a.last.percentiles());
             let (fnet, lnet) = (a.first_net.percentiles(), a.last_net.percentiles());
             println!(
@@ -498,6 +581,21 @@ fn main() {
                 lnet.p99_us,
                 lnet.p999_us
             );
+            if pace {
+                let air = a.last_air.percentiles();
+                println!(
+                    "{:<5} {:>3} | paced: rx→last setpoint on air {:>6}/{:>6}/{:>6} (n={:>4}); daemon CPU net of emulation {:.1} / {:.1} % of one core (mocap-triggered / deadline), bench RSS {:.1} MB",
+                    "",
+                    "",
+                    air.p50_us,
+                    air.p99_us,
+                    air.p999_us,
+                    air.count,
+                    a.cpu_pct,
+                    b.cpu_pct,
+                    a.rss_mb.max(b.rss_mb)
+                );
+            }
         }
         for k in &mut kids {
             let _ = k.kill();

@@ -602,21 +602,20 @@ impl Scheduler {
         if self.estop_bcast.is_some() {
             return self.take_broadcast(Class::EmergencyStop);
         }
-        for class in [
-            Class::EmergencyStop,
-            Class::Setpoint,
-            Class::Pose,
-            Class::Param,
-            Class::Poll,
-        ] {
-            if class == Class::Pose && !self.pose_bcast.is_empty() {
-                return self.take_broadcast(Class::Pose);
-            }
-            if let Some(i) = self.pick_link(class, now) {
-                return self.unicast(i, class, now);
-            }
+        // The most urgent class any link wants (one pass), then the next link in that class's
+        // round robin; pose broadcasts go after setpoints and before unicast poses.
+        let poll = self.cfg.poll;
+        let best = self
+            .slots
+            .iter()
+            .filter_map(|s| Self::want(s, now, poll))
+            .min();
+        if best.map_or(true, |c| c >= Class::Pose) && !self.pose_bcast.is_empty() {
+            return self.take_broadcast(Class::Pose);
         }
-        None
+        let class = best?;
+        let i = self.pick_link(class, now)?;
+        self.unicast(i, class, now)
     }
 
     /// Report the outcome of the transfer last returned by [`Self::next`]. For broadcasts pass

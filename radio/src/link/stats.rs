@@ -106,6 +106,43 @@ pub struct LinkStats {
     consecutive_failures: u32,
     total_sent: u64,
     total_acked: u64,
+    /// Running sums over the window, so [`Self::health`] costs O(1) (it is read for every link
+    /// every few ms): acked samples, their retries, their score units (`arc + 1 - retries`,
+    /// at least 0), and the RSSI readings.
+    sums: WindowSums,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct WindowSums {
+    acked: u32,
+    retries: u32,
+    score_units: u32,
+    rssi_dbm: i32,
+    rssi_n: u32,
+}
+
+impl WindowSums {
+    fn apply(&mut self, s: &Sample, full_units: u32, add: bool) {
+        let op = |x: &mut u32, v: u32| {
+            *x = if add {
+                x.saturating_add(v)
+            } else {
+                x.saturating_sub(v)
+            }
+        };
+        if s.acked {
+            op(&mut self.acked, 1);
+            op(&mut self.retries, u32::from(s.retries));
+            op(
+                &mut self.score_units,
+                full_units.saturating_sub(u32::from(s.retries)),
+            );
+        }
+        if let Some(r) = s.rssi_dbm {
+            self.rssi_dbm += if add { i32::from(r) } else { -i32::from(r) };
+            op(&mut self.rssi_n, 1);
+        }
+    }
 }
 
 impl LinkStats {
@@ -123,7 +160,12 @@ impl LinkStats {
             consecutive_failures: 0,
             total_sent: 0,
             total_acked: 0,
+            sums: WindowSums::default(),
         }
+    }
+
+    fn full_units(&self) -> u32 {
+        u32::from(self.cfg.arc) + 1
     }
 
     fn bucket_us(&self) -> u64 {
@@ -138,8 +180,14 @@ impl LinkStats {
             retries: t.retries,
             rssi_dbm: t.rssi_dbm,
         };
+        let full = self.full_units();
         if let Some(slot) = self.samples.get_mut(self.head) {
+            if self.len == self.cfg.window {
+                // The window is full: the oldest sample (this slot) leaves it.
+                self.sums.apply(slot, full, false);
+            }
             *slot = s;
+            self.sums.apply(&s, full, true);
         }
         self.head = (self.head + 1) % self.cfg.window;
         self.len = (self.len + 1).min(self.cfg.window);
@@ -195,20 +243,15 @@ impl LinkStats {
 
     /// The statistics at `now`.
     pub fn health(&self, now: Instant) -> LinkHealth {
-        let (mut acked, mut retries, mut score) = (0u32, 0u32, 0f32);
-        let (mut rssi_sum, mut rssi_n) = (0i32, 0u32);
-        let full = f32::from(self.cfg.arc) + 1.0;
-        for s in self.samples.iter().take(self.len) {
-            if s.acked {
-                acked += 1;
-                retries += u32::from(s.retries);
-                score += (1.0 - f32::from(s.retries) / full).max(0.0);
-            }
-            if let Some(r) = s.rssi_dbm {
-                rssi_sum += i32::from(r);
-                rssi_n += 1;
-            }
-        }
+        let WindowSums {
+            acked,
+            retries,
+            score_units,
+            rssi_dbm: rssi_sum,
+            rssi_n,
+        } = self.sums;
+        // Each acked sample scores 1 - retries / (arc + 1), at least 0.
+        let score = score_units as f32 / self.full_units() as f32;
         let n = self.len as f32;
         let lost = self.is_lost(now);
         let epoch = now.as_micros() / self.bucket_us();

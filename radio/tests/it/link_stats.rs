@@ -97,3 +97,61 @@ fn rates_over_a_one_second_window() {
     assert_eq!(h.uplink_rate_hz, 0.0);
     assert!(h.lost && h.quality == 0.0);
 }
+
+#[test]
+fn the_running_window_sums_match_a_recount_over_a_long_seeded_sequence() {
+    // health() keeps running sums instead of re-reading the window: over 5,000 transactions
+    // (wrapping a 37-slot window many times) it must equal a plain recount of the last 37.
+    let cfg = StatsConfig {
+        window: 37,
+        ..StatsConfig::default()
+    };
+    let full = f32::from(cfg.arc) + 1.0;
+    let mut s = LinkStats::new(cfg, Instant::ZERO);
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let mut all: Vec<Transaction> = Vec::new();
+    for k in 0..5_000u64 {
+        let r = next();
+        let tr = Transaction {
+            acked: r % 5 != 0,
+            retries: (r >> 8) as u8 % 6, // beyond arc + 1 too: the score clamps at 0
+            rssi_dbm: ((r >> 16) % 3 != 0).then_some(-(((r >> 20) % 90) as i16)),
+            uplink_data: true,
+            downlink_data: false,
+        };
+        all.push(tr);
+        let now = Instant::ZERO + Duration::from_millis(k);
+        s.record(now, tr);
+        let win = &all[all.len().saturating_sub(37)..];
+        let acked: Vec<&Transaction> = win.iter().filter(|t| t.acked).collect();
+        let score: f32 = acked
+            .iter()
+            .map(|t| (1.0 - f32::from(t.retries) / full).max(0.0))
+            .sum();
+        let rssi: Vec<f32> = win
+            .iter()
+            .filter_map(|t| t.rssi_dbm)
+            .map(f32::from)
+            .collect();
+        let h = s.health(now);
+        assert!((h.ack_ratio - acked.len() as f32 / win.len() as f32).abs() < 1e-6);
+        let q = score / win.len() as f32;
+        assert!((h.quality - q).abs() < 1e-5, "k={k}: {} vs {q}", h.quality);
+        let mr = if acked.is_empty() {
+            0.0
+        } else {
+            acked.iter().map(|t| f32::from(t.retries)).sum::<f32>() / acked.len() as f32
+        };
+        assert!((h.mean_retries - mr).abs() < 1e-5);
+        match h.rssi_dbm {
+            Some(v) => assert!((v - rssi.iter().sum::<f32>() / rssi.len() as f32).abs() < 1e-3),
+            None => assert!(rssi.is_empty()),
+        }
+    }
+}
