@@ -1,6 +1,7 @@
 //! The per-Crazyflie link layer and the radio scheduler: safelink sequencing ([`safelink`]),
 //! link statistics and the link-quality figure ([`stats`]), the connection state machine with
-//! resend-on-no-ack and downlink polling ([`connection`]), the `udp://` link ([`udp`]), the
+//! resend-on-no-ack and downlink polling ([`connection`]), the `udp://` link ([`udp`]), lanes
+//! served by a radio node on another machine ([`remote`], wire format [`node_wire`]), the
 //! many-Crazyflies-per-dongle scheduler ([`scheduler`]) and the radio budget ([`budget`]).
 //!
 //! Everything here except `udp` is pure: it takes `now` and never reads a clock or touches USB.
@@ -9,6 +10,8 @@
 pub mod budget;
 pub mod connection;
 pub mod lane;
+pub mod node_wire;
+pub mod remote;
 pub mod safelink;
 pub mod scheduler;
 pub mod stats;

@@ -11,6 +11,7 @@ mod dongle_driver;
 mod dongle_fixtures;
 mod dongle_profiles;
 mod link_lane;
+mod link_remote;
 mod link_safelink;
 mod link_scheduler;
 mod link_stats;

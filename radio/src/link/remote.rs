@@ -1,0 +1,596 @@
+//! A lane served by a `flockd radio-node` on another machine (issue 16). The central daemon's
+//! radio core drives a [`RemoteLane`] like any [`CrtpLink`]: its frames are gathered and sent
+//! to the node as one message per poll ([`super::node_wire`]), the node's reports bring back
+//! each link's state, the downlink and the e-stops it sent. A node that stops reporting for
+//! the link-lost timeout makes every link of the lane lost, so the failsafes act as for a
+//! Crazyflie out of range. [`NodeServer`] is the node's side: it applies the messages to its
+//! local lane (a Crazyradio, or `udp://` peers), polls it, and reports. Both speak through a
+//! [`NodeTransport`] (Zenoh in the daemon; [`ChannelTransport`] in-process, for tests).
+
+use std::collections::VecDeque;
+
+use flocktime::{Duration, Instant};
+
+use super::lane::{CrtpLink, LinkReport, Polled};
+use super::node_wire::{
+    decode_report, decode_uplink, encode_estop, encode_report, FramesWriter, Item, ReportHead,
+    ReportItem, UplinkKind, MAX_MESSAGE, MOTORS_OFF_LINK,
+};
+use super::scheduler::Class;
+use super::{Frame, LinkError};
+
+/// How a central daemon and a radio node exchange messages (one per lane and direction).
+pub trait NodeTransport: Send {
+    /// Hand one message to the other side; false if it could not be sent (counted).
+    fn send(&mut self, msg: &[u8]) -> bool;
+    /// The next message from the other side, copied into `buf`; its length.
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize>;
+}
+
+/// An in-process transport: two bounded channels (tests, and a node in the same process).
+#[derive(Debug)]
+pub struct ChannelTransport {
+    tx: std::sync::mpsc::SyncSender<Vec<u8>>,
+    rx: std::sync::mpsc::Receiver<Vec<u8>>,
+}
+
+impl ChannelTransport {
+    /// Two connected ends (each holds `capacity` messages at most).
+    pub fn pair(capacity: usize) -> (Self, Self) {
+        let (a_tx, a_rx) = std::sync::mpsc::sync_channel(capacity);
+        let (b_tx, b_rx) = std::sync::mpsc::sync_channel(capacity);
+        (
+            ChannelTransport { tx: a_tx, rx: b_rx },
+            ChannelTransport { tx: b_tx, rx: a_rx },
+        )
+    }
+}
+
+impl NodeTransport for ChannelTransport {
+    fn send(&mut self, msg: &[u8]) -> bool {
+        self.tx.try_send(msg.to_vec()).is_ok()
+    }
+
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
+        let m = self.rx.try_recv().ok()?;
+        let dst = buf.get_mut(..m.len())?;
+        dst.copy_from_slice(&m);
+        Some(m.len())
+    }
+}
+
+/// Counters of a [`RemoteLane`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RemoteCounters {
+    /// Messages sent to the node.
+    pub sent: u64,
+    /// Messages that could not be sent.
+    pub send_failures: u64,
+    /// Reports received.
+    pub reports: u64,
+    /// Reports missing by their sequence numbers.
+    pub reports_missed: u64,
+    /// Messages from the node that did not decode.
+    pub malformed: u64,
+    /// Downlink packets dropped because the queue was full.
+    pub downlink_dropped: u64,
+    /// Failed transfers the node reported.
+    pub node_errors: u64,
+}
+
+/// Frames a lane queues between two polls, at most (setpoint, pose and a few params per link).
+const PENDING_PER_LINK: usize = 8;
+/// Downlink packets held for the radio core, at most.
+const DOWNLINK_QUEUE: usize = 512;
+
+/// A lane whose links a radio node serves.
+pub struct RemoteLane<T: NodeTransport> {
+    transport: T,
+    links: usize,
+    can_broadcast: bool,
+    node_timeout: Duration,
+    pending: Vec<Item>,
+    buf: Box<[u8]>,
+    seq_out: u32,
+    seq_in: Option<u32>,
+    reports: Vec<LinkReport>,
+    last_report: Option<Instant>,
+    node_alive: bool,
+    failovers: u32,
+    downlink: VecDeque<(usize, Frame)>,
+    estops: VecDeque<usize>,
+    counters: RemoteCounters,
+}
+
+impl<T: NodeTransport> std::fmt::Debug for RemoteLane<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteLane")
+            .field("links", &self.links)
+            .field("counters", &self.counters)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: NodeTransport> RemoteLane<T> {
+    /// A lane of `links` links served over `transport`; the node's dongle can broadcast
+    /// (`can_broadcast`, from the dongle kind the config declares); its links are lost once the
+    /// node has not reported for `node_timeout` (the link-lost timeout).
+    pub fn new(transport: T, links: usize, can_broadcast: bool, node_timeout: Duration) -> Self {
+        RemoteLane {
+            transport,
+            links,
+            can_broadcast,
+            node_timeout,
+            pending: Vec::with_capacity(links * PENDING_PER_LINK + 4),
+            buf: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
+            seq_out: 0,
+            seq_in: None,
+            reports: vec![LinkReport::default(); links],
+            last_report: None,
+            node_alive: true,
+            failovers: 0,
+            downlink: VecDeque::with_capacity(DOWNLINK_QUEUE),
+            estops: VecDeque::with_capacity(links.max(1)),
+            counters: RemoteCounters::default(),
+        }
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> RemoteCounters {
+        self.counters
+    }
+
+    /// When the node last reported.
+    pub fn last_report(&self) -> Option<Instant> {
+        self.last_report
+    }
+
+    fn flush(&mut self) -> bool {
+        if self.pending.is_empty() {
+            return false;
+        }
+        self.seq_out = self.seq_out.wrapping_add(1);
+        let mut w = FramesWriter::new(&mut self.buf, self.seq_out);
+        for it in &self.pending {
+            w.item(it);
+        }
+        self.pending.clear();
+        match w.finish() {
+            Ok(n) => self.ship(n),
+            Err(_) => self.counters.send_failures += 1,
+        }
+        true
+    }
+
+    fn ship(&mut self, n: usize) {
+        let ok = self.buf.get(..n).is_some_and(|m| self.transport.send(m));
+        if ok {
+            self.counters.sent += 1;
+        } else {
+            self.counters.send_failures += 1;
+        }
+    }
+
+    fn take_reports(&mut self, now: Instant) -> bool {
+        let mut any = false;
+        let mut msg = [0u8; MAX_MESSAGE];
+        while let Some(n) = self.transport.recv(&mut msg) {
+            any = true;
+            let Some(m) = msg.get(..n) else { continue };
+            // Decode once without acting, so half a message never applies.
+            if decode_report(m, |_| {}).is_err() {
+                self.counters.malformed += 1;
+                continue;
+            }
+            let (reports, downlink, estops, links) = (
+                &mut self.reports,
+                &mut self.downlink,
+                &mut self.estops,
+                self.links,
+            );
+            let mut dropped = 0;
+            let head = decode_report(m, |it| match it {
+                ReportItem::Link(k, r) => {
+                    if let Some(slot) = reports.get_mut(usize::from(k)) {
+                        *slot = r;
+                    }
+                }
+                ReportItem::EstopSent(k) if usize::from(k) < links => {
+                    estops.push_back(usize::from(k));
+                }
+                ReportItem::Downlink(k, f) if usize::from(k) < links => {
+                    if downlink.len() < DOWNLINK_QUEUE {
+                        downlink.push_back((usize::from(k), f));
+                    } else {
+                        dropped += 1;
+                    }
+                }
+                _ => {}
+            });
+            let Ok(head) = head else { continue };
+            self.counters.downlink_dropped += dropped;
+            self.counters.reports += 1;
+            if let Some(prev) = self.seq_in {
+                let gap = head.seq.wrapping_sub(prev).wrapping_sub(1);
+                if gap < u32::MAX / 2 {
+                    self.counters.reports_missed += u64::from(gap);
+                }
+            }
+            self.seq_in = Some(head.seq);
+            self.node_alive = head.alive;
+            self.failovers = head.failovers;
+            self.counters.node_errors += u64::from(head.errors);
+            self.last_report = Some(now);
+        }
+        any
+    }
+
+    fn node_silent(&self, now: Instant) -> Option<Duration> {
+        self.last_report.map(|t| now - t)
+    }
+}
+
+impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
+    fn links(&self) -> usize {
+        self.links
+    }
+
+    fn send(&mut self, link: usize, class: Class, frame: &Frame) -> Result<(), LinkError> {
+        let l = u8::try_from(link)
+            .ok()
+            .filter(|_| link < self.links)
+            .ok_or(LinkError::NoSuchLink(link))?;
+        // Setpoints and poses are latest-value: a newer one replaces an unsent one.
+        if matches!(class, Class::Setpoint | Class::Pose) {
+            if let Some(it) = self.pending.iter_mut().find(
+                |it| matches!(it, Item::Unicast { link, class: c, .. } if *link == l && *c == class),
+            ) {
+                *it = Item::Unicast {
+                    link: l,
+                    class,
+                    frame: *frame,
+                };
+                return Ok(());
+            }
+        }
+        if self.pending.len() >= self.pending.capacity() {
+            return Err(LinkError::QueueFull {
+                capacity: self.pending.capacity(),
+            });
+        }
+        self.pending.push(Item::Unicast {
+            link: l,
+            class,
+            frame: *frame,
+        });
+        Ok(())
+    }
+
+    fn can_broadcast(&self) -> bool {
+        self.can_broadcast
+    }
+
+    fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
+        if !self.can_broadcast {
+            return Err(LinkError::BroadcastUnsupported);
+        }
+        self.pending.retain(|it| !matches!(it, Item::Broadcast(_)));
+        for f in frames {
+            if self.pending.len() >= self.pending.capacity() {
+                return Err(LinkError::QueueFull {
+                    capacity: self.pending.capacity(),
+                });
+            }
+            self.pending.push(Item::Broadcast(*f));
+        }
+        Ok(())
+    }
+
+    fn emergency_stop(
+        &mut self,
+        unicast: &[Frame],
+        broadcast: &Frame,
+        motors_off: Option<&Frame>,
+    ) -> Result<(), LinkError> {
+        let Some(&first) = unicast.first() else {
+            return Err(LinkError::NoSuchLink(0));
+        };
+        // Queued traffic is dropped; every link gets its own form (the first for the rest).
+        self.pending.clear();
+        let mut forms = [first; 255];
+        for (k, f) in forms.iter_mut().enumerate().take(self.links) {
+            *f = unicast.get(k).copied().unwrap_or(first);
+        }
+        self.seq_out = self.seq_out.wrapping_add(1);
+        let forms = forms.get(..self.links.min(255)).unwrap_or(&[]);
+        match encode_estop(&mut self.buf, self.seq_out, forms, broadcast, motors_off) {
+            Ok(n) => self.ship(n),
+            Err(_) => self.counters.send_failures += 1,
+        }
+        Ok(())
+    }
+
+    fn poll(&mut self, now: Instant) -> Polled {
+        let mut out = Polled {
+            worked: self.flush(),
+            ..Polled::default()
+        };
+        out.worked |= self.take_reports(now);
+        if let Some(d) = self.downlink.pop_front() {
+            out.downlink = Some(d);
+            out.worked = true;
+        }
+        if let Some(k) = self.estops.pop_front() {
+            out.estop_sent = Some(k);
+            out.worked = true;
+        }
+        out
+    }
+
+    fn health(&self, link: usize, now: Instant) -> LinkReport {
+        let r = self.reports.get(link).copied().unwrap_or_default();
+        match self.node_silent(now) {
+            // Never heard from the node: not up.
+            None => LinkReport {
+                up: false,
+                lost: true,
+                quality: 0.0,
+                ..r
+            },
+            Some(silent) if silent >= self.node_timeout => LinkReport {
+                lost: true,
+                quality: 0.0,
+                silent: r.silent + silent,
+                ..r
+            },
+            Some(silent) => LinkReport {
+                silent: r.silent + silent,
+                ..r
+            },
+        }
+    }
+
+    fn alive(&self) -> bool {
+        self.node_alive
+    }
+
+    fn failovers(&self) -> u32 {
+        self.failovers
+    }
+}
+
+/// Counters of a [`NodeServer`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct NodeCounters {
+    /// Messages applied.
+    pub applied: u64,
+    /// Messages that did not decode (dropped whole).
+    pub malformed: u64,
+    /// Messages missing by their sequence numbers.
+    pub missed: u64,
+    /// Frames the local lane refused.
+    pub refused: u64,
+    /// Reports sent.
+    pub reports: u64,
+    /// Reports that could not be sent.
+    pub report_failures: u64,
+}
+
+/// How often a node reports with nothing new (its heartbeat).
+pub const REPORT_PERIOD: Duration = Duration::from_millis(5);
+/// Broadcast frames one message carries to the lane at most (packed poses and group landings).
+const MAX_BROADCASTS: usize = 32;
+/// Downlink packets one report carries at most (the rest go in the next).
+const REPORT_DOWNLINKS: usize = 64;
+
+/// The node's side of one lane: applies the central daemon's messages to `lane`, polls it, and
+/// reports its links' state, downlink and e-stops.
+pub struct NodeServer<L: CrtpLink, T: NodeTransport> {
+    lane: L,
+    transport: T,
+    seq_in: Option<u32>,
+    seq_out: u32,
+    last_report: Option<Instant>,
+    downlinks: Vec<(u8, Frame)>,
+    estops: Vec<u8>,
+    errors: u16,
+    health: Vec<LinkReport>,
+    msg: Box<[u8]>,
+    out: Box<[u8]>,
+    counters: NodeCounters,
+}
+
+impl<L: CrtpLink, T: NodeTransport> std::fmt::Debug for NodeServer<L, T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NodeServer")
+            .field("counters", &self.counters)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
+    /// Serve `lane` over `transport`.
+    pub fn new(lane: L, transport: T) -> Self {
+        let n = lane.links();
+        NodeServer {
+            lane,
+            transport,
+            seq_in: None,
+            seq_out: 0,
+            last_report: None,
+            downlinks: Vec::with_capacity(REPORT_DOWNLINKS),
+            estops: Vec::with_capacity(n.max(1)),
+            errors: 0,
+            health: vec![LinkReport::default(); n],
+            msg: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
+            out: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
+            counters: NodeCounters::default(),
+        }
+    }
+
+    /// The lane.
+    pub fn lane(&self) -> &L {
+        &self.lane
+    }
+
+    /// The lane, mutably.
+    pub fn lane_mut(&mut self) -> &mut L {
+        &mut self.lane
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> NodeCounters {
+        self.counters
+    }
+
+    fn apply(&mut self, n: usize) {
+        let Some(m) = self.msg.get(..n) else { return };
+        if decode_uplink(m, |_| {}).is_err() {
+            self.counters.malformed += 1;
+            return;
+        }
+        let mut bcast: [Option<Frame>; MAX_BROADCASTS] = [None; MAX_BROADCASTS];
+        let mut nb = 0;
+        let mut estop_forms: Vec<Frame> = Vec::new();
+        let (mut estop_bcast, mut motors_off) = (None, None);
+        let mut refused = 0;
+        let lane = &mut self.lane;
+        let kind = decode_uplink(m, |it| match it {
+            Item::Unicast {
+                link,
+                class: Class::EmergencyStop,
+                frame,
+            } if link == MOTORS_OFF_LINK => motors_off = Some(frame),
+            Item::Unicast { link, class, frame } => {
+                if class == Class::EmergencyStop {
+                    estop_forms.push(frame);
+                } else if lane.send(usize::from(link), class, &frame).is_err() {
+                    refused += 1;
+                }
+            }
+            Item::Broadcast(f) => {
+                estop_bcast = Some(f);
+                if let Some(slot) = bcast.get_mut(nb) {
+                    *slot = Some(f);
+                    nb += 1;
+                }
+            }
+        });
+        let Ok((kind, seq)) = kind else { return };
+        match kind {
+            UplinkKind::Estop => {
+                if let Some(b) = estop_bcast {
+                    if self
+                        .lane
+                        .emergency_stop(&estop_forms, &b, motors_off.as_ref())
+                        .is_err()
+                    {
+                        refused += 1;
+                    }
+                }
+            }
+            UplinkKind::Frames if nb > 0 => {
+                let mut frames = [Frame::default(); MAX_BROADCASTS];
+                for (d, s) in frames.iter_mut().zip(bcast.iter().flatten()) {
+                    *d = *s;
+                }
+                if self
+                    .lane
+                    .broadcast(frames.get(..nb).unwrap_or(&[]))
+                    .is_err()
+                {
+                    refused += 1;
+                }
+            }
+            UplinkKind::Frames => {}
+        }
+        self.counters.refused += refused;
+        self.counters.applied += 1;
+        if let Some(prev) = self.seq_in {
+            let gap = seq.wrapping_sub(prev).wrapping_sub(1);
+            if gap < u32::MAX / 2 {
+                self.counters.missed += u64::from(gap);
+            }
+        }
+        self.seq_in = Some(seq);
+    }
+
+    fn report(&mut self, now: Instant) {
+        for (k, h) in self.health.iter_mut().enumerate() {
+            *h = self.lane.health(k, now);
+        }
+        self.seq_out = self.seq_out.wrapping_add(1);
+        let head = ReportHead {
+            seq: self.seq_out,
+            alive: self.lane.alive(),
+            failovers: self.lane.failovers(),
+            errors: self.errors,
+        };
+        let r = encode_report(
+            &mut self.out,
+            &head,
+            &self.health,
+            &self.estops,
+            &self.downlinks,
+        );
+        let sent = r.is_ok_and(|n| self.out.get(..n).is_some_and(|m| self.transport.send(m)));
+        if sent {
+            self.counters.reports += 1;
+        } else {
+            self.counters.report_failures += 1;
+        }
+        self.downlinks.clear();
+        self.estops.clear();
+        self.errors = 0;
+        self.last_report = Some(now);
+    }
+
+    /// One step at `now`: apply what the central daemon sent, carry out one poll of the lane
+    /// (one transfer on a dongle), and report when there is downlink, an e-stop went out, or
+    /// [`REPORT_PERIOD`] has passed. Returns true if the lane transferred something.
+    pub fn step(&mut self, now: Instant) -> bool {
+        let mut msg = std::mem::take(&mut self.msg);
+        while let Some(n) = self.transport.recv(&mut msg) {
+            self.msg = msg;
+            self.apply(n);
+            msg = std::mem::take(&mut self.msg);
+        }
+        self.msg = msg;
+        let polled = self.lane.poll(now);
+        if let Some((k, f)) = polled.downlink {
+            if let Ok(k) = u8::try_from(k) {
+                self.downlinks.push((k, f));
+            }
+        }
+        if let Some(k) = polled.estop_sent.and_then(|k| u8::try_from(k).ok()) {
+            self.estops.push(k);
+        }
+        if polled.error.is_some() {
+            self.errors = self.errors.saturating_add(1);
+        }
+        let due = self.last_report.map_or(true, |t| now - t >= REPORT_PERIOD);
+        if due
+            || !self.estops.is_empty()
+            || self.downlinks.len() >= REPORT_DOWNLINKS
+            || (!self.downlinks.is_empty()
+                && self
+                    .last_report
+                    .is_some_and(|t| now - t >= Duration::from_millis(1)))
+        {
+            self.report(now);
+        }
+        polled.worked
+    }
+
+    /// How long the node may wait before its next step (the lane's idle wait, at most until
+    /// the next report is due).
+    pub fn idle_wait(&self, now: Instant) -> Duration {
+        let report_in = self.last_report.map_or(Duration::ZERO, |t| {
+            (t + REPORT_PERIOD).saturating_duration_since(now)
+        });
+        self.lane
+            .idle_wait(now)
+            .unwrap_or(Duration::from_millis(1))
+            .min(report_in)
+    }
+}

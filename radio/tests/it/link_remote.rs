@@ -1,0 +1,339 @@
+//! Radio-node lanes (issue 16): the wire format byte for byte against `fixtures/radio-node/`,
+//! and a `RemoteLane` driving a `NodeServer` over the in-process transport: frames, broadcasts
+//! and e-stops reach the node's lane, its downlink and link state come back, and a node that
+//! stops reporting makes its links lost after the timeout. Simulated time throughout.
+
+use flocktime::{Duration, Instant};
+use radio::link::lane::{CrtpLink, LinkReport, Polled};
+use radio::link::node_wire::{
+    decode_report, decode_uplink, encode_estop, encode_report, FramesWriter, Item, ReportHead,
+    ReportItem, UplinkKind, WireError, MOTORS_OFF_LINK,
+};
+use radio::link::remote::{ChannelTransport, NodeServer, RemoteLane};
+use radio::link::scheduler::Class;
+use radio::link::{Frame, LinkError};
+
+fn fixture(name: &str) -> Vec<u8> {
+    let p = format!(
+        "{}/../fixtures/radio-node/{name}.hex",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&p).unwrap();
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .flat_map(|l| l.split_whitespace())
+        .map(|h| u8::from_str_radix(h, 16).unwrap())
+        .collect()
+}
+
+fn f(b: &[u8]) -> Frame {
+    Frame::new(b).unwrap()
+}
+
+fn every_truncation_is_an_error(bytes: &[u8]) {
+    for n in 0..bytes.len() {
+        let cut = &bytes[..n];
+        assert!(decode_uplink(cut, |_| {}).is_err() || decode_report(cut, |_| {}).is_err());
+        assert!(decode_report(cut, |_| {}).is_err(), "report cut at {n}");
+        if bytes.get(2) != Some(&0x81) {
+            assert!(decode_uplink(cut, |_| {}).is_err(), "uplink cut at {n}");
+        }
+    }
+    let mut longer = bytes.to_vec();
+    longer.push(0);
+    assert!(matches!(
+        decode_uplink(&longer, |_| {})
+            .err()
+            .or(decode_report(&longer, |_| {}).err()),
+        Some(WireError::Trailing(1) | WireError::Kind(_))
+    ));
+}
+
+#[test]
+fn the_wire_format_matches_the_fixtures_byte_for_byte() {
+    // Frames.
+    let mut buf = [0u8; 256];
+    let mut w = FramesWriter::new(&mut buf, 0x0102_0304);
+    w.item(&Item::Unicast {
+        link: 1,
+        class: Class::Setpoint,
+        frame: f(&[0x30, 0xAA, 0xBB]),
+    });
+    w.item(&Item::Broadcast(f(&[0x60, 0x01])));
+    w.item(&Item::Unicast {
+        link: 0,
+        class: Class::Param,
+        frame: f(&[0x2C, 0x02]),
+    });
+    let n = w.finish().unwrap();
+    let want = fixture("frames");
+    assert_eq!(&buf[..n], &want[..]);
+    let mut items = Vec::new();
+    let (kind, seq) = decode_uplink(&want, |it| items.push(it)).unwrap();
+    assert_eq!((kind, seq), (UplinkKind::Frames, 0x0102_0304));
+    assert_eq!(items.len(), 3);
+    assert_eq!(items[1], Item::Broadcast(f(&[0x60, 0x01])));
+    every_truncation_is_an_error(&want);
+    // E-stop.
+    let n = encode_estop(
+        &mut buf,
+        7,
+        &[f(&[0x6C, 0x03]), f(&[0x9C, 0x03])],
+        &f(&[0x6C, 0x03]),
+        Some(&f(&[0x3C, 0, 0])),
+    )
+    .unwrap();
+    let want = fixture("estop");
+    assert_eq!(&buf[..n], &want[..]);
+    let mut items = Vec::new();
+    assert_eq!(
+        decode_uplink(&want, |it| items.push(it)).unwrap(),
+        (UplinkKind::Estop, 7)
+    );
+    assert_eq!(
+        items.last(),
+        Some(&Item::Unicast {
+            link: MOTORS_OFF_LINK,
+            class: Class::EmergencyStop,
+            frame: f(&[0x3C, 0, 0])
+        })
+    );
+    every_truncation_is_an_error(&want);
+    // Report.
+    let links = [
+        LinkReport {
+            up: true,
+            lost: false,
+            quality: 0.75,
+            rssi_dbm: Some(-50.5),
+            silent: Duration::from_micros(1500),
+            usb_resyncs: 2,
+        },
+        LinkReport {
+            up: false,
+            lost: true,
+            quality: 0.0,
+            rssi_dbm: None,
+            silent: Duration::from_millis(250),
+            usb_resyncs: 2,
+        },
+    ];
+    let head = ReportHead {
+        seq: 9,
+        alive: true,
+        failovers: 0,
+        errors: 3,
+    };
+    let n = encode_report(
+        &mut buf,
+        &head,
+        &links,
+        &[1],
+        &[(0, f(&[0x00, 0x68, 0x69]))],
+    )
+    .unwrap();
+    let want = fixture("report");
+    assert_eq!(&buf[..n], &want[..]);
+    let mut items = Vec::new();
+    assert_eq!(decode_report(&want, |it| items.push(it)).unwrap(), head);
+    assert_eq!(
+        items,
+        vec![
+            ReportItem::Link(0, links[0]),
+            ReportItem::Link(1, links[1]),
+            ReportItem::EstopSent(1),
+            ReportItem::Downlink(0, f(&[0x00, 0x68, 0x69])),
+        ]
+    );
+    every_truncation_is_an_error(&want);
+    // Not ours: refused by its first bytes; a small buffer is an overflow, not a panic.
+    assert_eq!(
+        decode_report(&[0x4E, 0x02, 0x81], |_| {}),
+        Err(WireError::Header(0x4E, 0x02))
+    );
+    let mut tiny = [0u8; 5];
+    assert_eq!(
+        FramesWriter::new(&mut tiny, 1).finish(),
+        Err(WireError::Overflow)
+    );
+}
+
+/// A node-side lane that records what it was given and answers from a script.
+#[derive(Default)]
+struct FakeLane {
+    sent: Vec<(usize, Class, Frame)>,
+    broadcasts: Vec<Vec<Frame>>,
+    estops: Vec<(Vec<Frame>, Frame, Option<Frame>)>,
+    downlink: Vec<(usize, Frame)>,
+    estop_acks: Vec<usize>,
+    quality: f32,
+}
+
+impl CrtpLink for FakeLane {
+    fn links(&self) -> usize {
+        2
+    }
+    fn send(&mut self, link: usize, class: Class, frame: &Frame) -> Result<(), LinkError> {
+        if link >= 2 {
+            return Err(LinkError::NoSuchLink(link));
+        }
+        self.sent.push((link, class, *frame));
+        Ok(())
+    }
+    fn can_broadcast(&self) -> bool {
+        true
+    }
+    fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
+        self.broadcasts.push(frames.to_vec());
+        Ok(())
+    }
+    fn emergency_stop(
+        &mut self,
+        unicast: &[Frame],
+        broadcast: &Frame,
+        motors_off: Option<&Frame>,
+    ) -> Result<(), LinkError> {
+        self.estops
+            .push((unicast.to_vec(), *broadcast, motors_off.copied()));
+        self.estop_acks.extend([0, 1]);
+        Ok(())
+    }
+    fn poll(&mut self, _now: Instant) -> Polled {
+        Polled {
+            worked: true,
+            downlink: (!self.downlink.is_empty()).then(|| self.downlink.remove(0)),
+            estop_sent: (!self.estop_acks.is_empty()).then(|| self.estop_acks.remove(0)),
+            ..Polled::default()
+        }
+    }
+    fn health(&self, link: usize, _now: Instant) -> LinkReport {
+        LinkReport {
+            up: true,
+            lost: false,
+            quality: self.quality - 0.1 * link as f32,
+            rssi_dbm: Some(-40.0),
+            silent: Duration::from_millis(2),
+            usb_resyncs: 0,
+        }
+    }
+    fn alive(&self) -> bool {
+        true
+    }
+}
+
+#[test]
+fn a_remote_lane_drives_the_nodes_lane_and_loses_its_links_when_the_node_goes_quiet() {
+    let (central_end, node_end) = ChannelTransport::pair(64);
+    let timeout = Duration::from_millis(250);
+    let mut central = RemoteLane::new(central_end, 2, true, timeout);
+    let mut node = NodeServer::new(
+        FakeLane {
+            quality: 0.9,
+            ..FakeLane::default()
+        },
+        node_end,
+    );
+    let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
+    // Before the node's first report the links are not up.
+    assert!(!central.health(0, t(0)).up && central.health(0, t(0)).lost);
+    // A batch: setpoints are latest-value, a newer one replaces the unsent one.
+    central.send(0, Class::Setpoint, &f(&[0x30, 1])).unwrap();
+    central.send(0, Class::Setpoint, &f(&[0x30, 2])).unwrap();
+    central.send(1, Class::Pose, &f(&[0x60, 9])).unwrap();
+    central.broadcast(&[f(&[0x60, 7])]).unwrap();
+    assert_eq!(
+        central.send(2, Class::Setpoint, &f(&[0x30])),
+        Err(LinkError::NoSuchLink(2))
+    );
+    assert!(
+        central.poll(t(1)).worked,
+        "the batch goes out as one message"
+    );
+    node.lane_mut().downlink.push((1, f(&[0x00, b'o', b'k'])));
+    node.step(t(1));
+    assert_eq!(
+        node.lane().sent,
+        vec![
+            (0, Class::Setpoint, f(&[0x30, 2])),
+            (1, Class::Pose, f(&[0x60, 9]))
+        ]
+    );
+    assert_eq!(node.lane().broadcasts, vec![vec![f(&[0x60, 7])]]);
+    // Its report brings the downlink and the link state.
+    let p = central.poll(t(2));
+    assert_eq!(p.downlink, Some((1, f(&[0x00, b'o', b'k']))));
+    let h = central.health(1, t(2));
+    assert!(h.up && !h.lost);
+    assert!((h.quality - 0.8).abs() < 1e-6);
+    assert_eq!(h.rssi_dbm, Some(-40.0));
+    // A kill: queued traffic dropped, each link's own form, the broadcast form, motors off.
+    central.send(0, Class::Setpoint, &f(&[0x30, 3])).unwrap();
+    central
+        .emergency_stop(
+            &[f(&[0x6C, 0x03]), f(&[0x9C, 0x03])],
+            &f(&[0x6C, 0x03]),
+            Some(&f(&[0x3C, 0, 0])),
+        )
+        .unwrap();
+    node.step(t(3));
+    node.step(t(4));
+    assert_eq!(
+        node.lane().sent.len(),
+        2,
+        "the setpoint queued before the kill is dropped"
+    );
+    assert_eq!(
+        node.lane().estops,
+        vec![(
+            vec![f(&[0x6C, 0x03]), f(&[0x9C, 0x03])],
+            f(&[0x6C, 0x03]),
+            Some(f(&[0x3C, 0, 0]))
+        )]
+    );
+    let mut acked = Vec::new();
+    for ms in 5..8 {
+        if let Some(k) = central.poll(t(ms)).estop_sent {
+            acked.push(k);
+        }
+    }
+    assert_eq!(acked, vec![0, 1], "the node says when each e-stop went out");
+    // Heartbeats every 5 ms keep the links up; then the node stops.
+    for ms in 8..200 {
+        node.step(t(ms));
+        central.poll(t(ms));
+    }
+    assert!(!central.health(0, t(200)).lost);
+    let last = central.last_report().unwrap();
+    assert!(!central.health(0, last + Duration::from_millis(249)).lost);
+    let h = central.health(0, last + timeout);
+    assert!(
+        h.lost && h.quality == 0.0,
+        "silent node: its links are lost"
+    );
+    let c = central.counters();
+    assert_eq!((c.malformed, c.reports_missed, c.send_failures), (0, 0, 0));
+    assert!(c.reports >= 35, "{c:?}");
+    assert_eq!(node.counters().missed, 0);
+}
+
+#[test]
+fn a_node_drops_a_malformed_message_whole() {
+    let (mut central_end, node_end) = ChannelTransport::pair(8);
+    let mut node = NodeServer::new(FakeLane::default(), node_end);
+    let mut buf = [0u8; 64];
+    let mut w = FramesWriter::new(&mut buf, 1);
+    w.item(&Item::Unicast {
+        link: 0,
+        class: Class::Setpoint,
+        frame: f(&[0x30, 1]),
+    });
+    let n = w.finish().unwrap();
+    // Cut off inside its only item, and with a count that promises more.
+    use radio::link::remote::NodeTransport;
+    assert!(central_end.send(&buf[..n - 1]));
+    buf[7] = 2;
+    assert!(central_end.send(&buf[..n]));
+    node.step(Instant::ZERO);
+    assert!(node.lane().sent.is_empty());
+    assert_eq!(node.counters().malformed, 2);
+}
