@@ -203,6 +203,8 @@ pub fn parse(text: &str) -> Result<Vec<ImportedRobot>, CrazyswarmError> {
                 firmware_params: firmware_params(&layers),
                 robot_type: robot.robot_type,
                 firmware_logging: None,
+                // Set by the flockd config's overlay (crazyflies.yaml has no radio nodes).
+                node: None,
             },
             name,
             mocap_enabled,

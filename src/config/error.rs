@@ -310,6 +310,9 @@ pub enum Problem {
     /// A `zenoh` setting that cannot work.
     #[error("{0}")]
     Zenoh(String),
+    /// A radio-node setting that cannot work.
+    #[error("{0}")]
+    Node(String),
     /// A `firmware_logging` topic the firmware cannot run.
     #[error("{0}")]
     FirmwareLogging(String),

@@ -190,6 +190,8 @@ pub struct RawRobot {
     pub firmware_params: Option<OrderedMap<Finite>>,
     /// Log blocks of this robot (merged over its type's and the top-level ones per topic).
     pub firmware_logging: Option<RawFwLogging>,
+    /// The radio node that serves its link (`flockd radio-node --node NAME`).
+    pub node: Option<String>,
 }
 
 /// One robot type.

@@ -172,6 +172,7 @@ fn imported(
                         o.firmware_params.as_ref(),
                     ),
                     firmware_logging: o.firmware_logging.clone(),
+                    node: o.node.clone().or(r.raw.node),
                 },
             };
             Candidate {
@@ -273,7 +274,19 @@ fn robot(
         Some(v) => v,
         None => default_battery_v,
     };
+    let node = match c.raw.node {
+        Some(n) if !valid_node_name(&n) => {
+            return Err(ConfigError::invalid(
+                format!("{key}.node"),
+                Problem::Node(format!(
+                    "`{n}` is not a radio-node name (1-32 letters, digits, `_` or `-`)"
+                )),
+            ))
+        }
+        n => n,
+    };
     Ok(Robot {
+        node,
         firmware_params,
         firmware_logging,
         mocap_name: c.raw.mocap_name.unwrap_or_else(|| c.name.clone()),
@@ -399,4 +412,11 @@ fn check_unique(robots: &[Robot], radio: &RadioConfig) -> Result<(), ConfigError
         }
     }
     Ok(())
+}
+
+/// A radio node's name: 1-32 ASCII letters, digits, `_` or `-` (it is part of Zenoh keys).
+pub fn valid_node_name(n: &str) -> bool {
+    (1..=32).contains(&n.len())
+        && n.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
 }

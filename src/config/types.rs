@@ -107,6 +107,9 @@ pub struct Robot {
     pub firmware_params: Vec<(String, f64)>,
     /// Log blocks it streams (`firmware_logging`, merged per topic: top level, type, robot).
     pub firmware_logging: Vec<super::fwlog::LogBlockSpec>,
+    /// The radio node that serves its link (`flockd radio-node CONFIG --node NAME` on the
+    /// machine its dongle is plugged into, over Zenoh); `None`: this machine.
+    pub node: Option<String>,
 }
 
 /// Physical parameters of a robot type.

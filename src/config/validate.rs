@@ -119,6 +119,7 @@ pub(crate) fn validate(
             .into(),
     };
     let zenoh = super::zenoh::resolve(raw.zenoh)?;
+    nodes_check(&robots, zenoh.as_ref())?;
     let scenario = raw
         .scenario
         .map(|s| super::mission::scenario_section(s, &names))
@@ -951,6 +952,48 @@ fn check_spares(dongles: &[DongleInfo]) -> Result<(), ConfigError> {
         }
         if dongles.iter().take(k).any(|x| x.spare_for == Some(p)) {
             return bad(format!("dongle {p} already has a spare"));
+        }
+    }
+    Ok(())
+}
+
+/// Radio nodes: every robot on one dongle is served by the same node (or none), and robots on
+/// nodes need the `zenoh:` section (the central daemon listens there; each node connects).
+fn nodes_check(robots: &[Robot], zenoh: Option<&ZenohConfig>) -> Result<(), ConfigError> {
+    let mut by_dongle: std::collections::HashMap<String, (&str, Option<&str>)> =
+        std::collections::HashMap::new();
+    for r in robots {
+        let node = r.node.as_deref();
+        if node.is_some() && zenoh.map_or(true, |z| z.listen.is_empty() && z.connect.is_empty()) {
+            return Err(ConfigError::invalid(
+                format!("robots.{}.node", r.name),
+                Problem::Node(
+                    "robots on a radio node need a `zenoh:` section with `listen` (the central \
+                     daemon listens there; `flockd radio-node` connects to it)"
+                        .to_owned(),
+                ),
+            ));
+        }
+        let radio::uri::Uri::Radio(u) = &r.uri else {
+            continue;
+        };
+        let dongle = u.dongle.to_string();
+        match by_dongle.get(&dongle) {
+            Some((other, n)) if *n != node => {
+                return Err(ConfigError::invalid(
+                    format!("robots.{}.node", r.name),
+                    Problem::Node(format!(
+                        "{} and {other} share dongle {dongle} but not the node ({} vs {}): a dongle is plugged into one machine",
+                        r.name,
+                        node.unwrap_or("this machine"),
+                        n.unwrap_or("this machine"),
+                    )),
+                ));
+            }
+            Some(_) => {}
+            None => {
+                by_dongle.insert(dongle, (r.name.as_str(), node));
+            }
         }
     }
     Ok(())

@@ -17,6 +17,8 @@ pub mod term;
 pub mod view;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_bridge;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_node;
 
 pub use run::{run_live, supervise, OperatorOptions};
 

@@ -228,7 +228,23 @@ pub fn run_live_config(
             Some(v)
         }
     };
+    // Robots on radio nodes: their lanes ride the config's Zenoh session, opened first.
+    #[cfg(feature = "zenoh")]
+    let session = match &c.zenoh {
+        Some(z) => Some(super::zenoh_bridge::open_session(z)?),
+        None => None,
+    };
+    #[cfg(feature = "zenoh")]
+    let nodes = match (&session, &c.zenoh) {
+        (Some(s), Some(z)) if c.robots.iter().any(|r| r.node.is_some()) => Some(
+            super::zenoh_node::connector(s.clone(), z.clone(), super::zenoh_node::Side::Central),
+        ),
+        _ => None,
+    };
+    #[cfg(not(feature = "zenoh"))]
+    let nodes = None;
     let dopts = DaemonOptions {
+        nodes,
         live: live.as_ref().map(super::foxglove::LiveView::tx),
         script_trigger,
         trigger: if opts.mocap_trigger {
@@ -260,11 +276,15 @@ pub fn run_live_config(
         Daemon::build(&c, Arc::new(clock), dongles, Some(mocap), &dopts)?.spawn()?
     };
     #[cfg(feature = "zenoh")]
-    let _zenoh = match &c.zenoh {
-        None => None,
-        Some(z) => {
+    let _zenoh = match (&c.zenoh, session) {
+        (Some(z), Some(session)) => {
             let names: Vec<String> = c.robots.iter().map(|r| r.name.clone()).collect();
-            match super::zenoh_bridge::ZenohBridge::start(z, &names, handle.operator().clone()) {
+            match super::zenoh_bridge::ZenohBridge::start_on(
+                session,
+                z,
+                &names,
+                handle.operator().clone(),
+            ) {
                 Ok(b) => Some(b),
                 Err(e) => {
                     // Nothing has taken off yet: stop the daemon and say why.
@@ -273,6 +293,7 @@ pub fn run_live_config(
                 }
             }
         }
+        _ => None,
     };
     let mut report = supervise(handle, opts, live)?;
     report.run_dir = run_dir;

@@ -97,6 +97,13 @@ fn pose_json(t_s: f64, p: &[f64; 3], fresh: bool) -> Value {
     })
 }
 
+/// Open a session with exactly `z`'s endpoints.
+pub fn open_session(z: &ZenohConfig) -> Result<zenoh::Session, ZenohError> {
+    zenoh::open(session_config(z)?)
+        .wait()
+        .map_err(|e| ZenohError(format!("cannot open the session: {e}")))
+}
+
 fn session_config(z: &ZenohConfig) -> Result<zenoh::Config, ZenohError> {
     let mut c = zenoh::Config::default();
     let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".to_owned());
@@ -143,9 +150,16 @@ impl ZenohBridge {
         names: &[String],
         port: OperatorPort,
     ) -> Result<Self, ZenohError> {
-        let session = zenoh::open(session_config(z)?)
-            .wait()
-            .map_err(|e| ZenohError(format!("cannot open the session: {e}")))?;
+        Self::start_on(open_session(z)?, z, names, port)
+    }
+
+    /// The same on an open session (shared with the radio-node lanes).
+    pub fn start_on(
+        session: zenoh::Session,
+        z: &ZenohConfig,
+        names: &[String],
+        port: OperatorPort,
+    ) -> Result<Self, ZenohError> {
         let mut queryables = Vec::new();
         let mut keys: Vec<(String, &'static str, Option<String>)> = SWARM_QUERIES
             .iter()

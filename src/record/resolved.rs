@@ -69,6 +69,7 @@ fn robot(r: &Robot) -> Value {
             ]),
         ),
         ("battery_low_v", f(r.battery_low_v)),
+        ("node", opt(r.node.as_deref(), s)),
         ("firmware_params", Value::Mapping(params)),
         (
             "firmware_logging",

@@ -21,9 +21,12 @@ use flocktime::{Clock, Instant};
 use radio::crtp::intent::ProtocolVersion;
 use radio::dongle::{Crazyradio, DriverConfig, RadioTarget, RateCode, RusbBackend, UsbBackend};
 use radio::link::budget::PoseMode;
+use radio::link::remote::RemoteLane;
 use radio::link::scheduler::{Scheduler, SchedulerConfig};
 use radio::link::udp::UdpHub;
 use radio::link::udp_lane::UdpLane;
+
+use super::nodes::{BoxTransport, RemotePlan};
 use radio::link::{CrtpLink, DongleLane, LinkConfig, StatsConfig};
 use radio::uri::{DongleSelector, Uri};
 
@@ -66,6 +69,9 @@ pub struct DaemonOptions {
     pub script_trigger: ScriptTrigger,
     /// Feed the live Foxglove view from the recorder (needs `record_dir`).
     pub live: Option<crate::record::mcap::LiveTx>,
+    /// Opens the lanes of robots a radio node serves (`robots.<name>.node`; `None`: such a
+    /// config is refused).
+    pub nodes: Option<super::nodes::NodeConnector>,
 }
 
 impl Default for DaemonOptions {
@@ -81,6 +87,7 @@ impl Default for DaemonOptions {
             script_start: None,
             script_trigger: ScriptTrigger::OnTakeOff,
             live: None,
+            nodes: None,
         }
     }
 }
@@ -105,6 +112,7 @@ pub struct Daemon<B: UsbBackend> {
     pub(crate) control: ControlShell,
     pub(crate) radios: Vec<RadioShell<DongleLane<B>>>,
     pub(crate) udp: Option<RadioShell<UdpLane>>,
+    pub(crate) remote: Vec<RadioShell<RemoteLane<BoxTransport>>>,
     pub(crate) mocap: Option<Box<dyn vicon::MocapSource + Send>>,
     pub(crate) recorder: Option<RecorderParts>,
     pub(crate) clock: Arc<dyn Clock>,
@@ -117,6 +125,7 @@ impl<B: UsbBackend> std::fmt::Debug for Daemon<B> {
         f.debug_struct("Daemon")
             .field("radios", &self.radios.len())
             .field("udp", &self.udp.is_some())
+            .field("remote", &self.remote.len())
             .finish()
     }
 }
@@ -137,6 +146,12 @@ fn budget_refusal<B: UsbBackend>(c: &Config, dongles: &[DongleInput<B>]) -> Opti
             spare_for: c.radio.dongle(sel).and_then(|d| d.spare_for),
         })
         .collect();
+    // Dongles on radio nodes are not here: they count as the config declares them.
+    for d in &c.radio.dongles {
+        if !radio_cfg.dongles.iter().any(|l| l.selector == d.selector) {
+            radio_cfg.dongles.push(*d);
+        }
+    }
     let reports =
         crate::config::analysis::radio_budget(&radio_cfg, &c.robots, c.controller.rate_hz.get());
     let bad: Vec<String> = reports
@@ -150,6 +165,61 @@ fn budget_refusal<B: UsbBackend>(c: &Config, dongles: &[DongleInput<B>]) -> Opti
         })
         .collect();
     (!bad.is_empty()).then(|| bad.join("; "))
+}
+
+/// The radio target and link settings of a `radio://` robot.
+pub(crate) fn radio_link(
+    u: &radio::uri::RadioUri,
+    stats: StatsConfig,
+) -> (RadioTarget, LinkConfig) {
+    (
+        RadioTarget {
+            channel: u.channel.get(),
+            rate: RateCode::from(u.rate),
+            address: u.address.bytes(),
+        },
+        LinkConfig {
+            safelink: u.safelink,
+            stats,
+            ..LinkConfig::default()
+        },
+    )
+}
+
+/// The link statistics settings of `c`'s radio links.
+pub(crate) fn link_stats(c: &Config) -> StatsConfig {
+    StatsConfig {
+        link_lost_after: c.radio.link_lost_timeout,
+        arc: DriverConfig::default().arc,
+        ..StatsConfig::default()
+    }
+}
+
+/// A dongle lane for `links` (robot index, target, settings) on `radio`: its scheduler as the
+/// config says, each link added at `lane_clock`'s now.
+pub(crate) fn dongle_lane<B: UsbBackend>(
+    c: &Config,
+    radio: Crazyradio<B>,
+    links: &[(usize, RadioTarget, LinkConfig)],
+    lane_clock: Arc<dyn Clock>,
+) -> Result<DongleLane<B>, RuntimeError> {
+    let first = links.first().map(|l| l.1);
+    let mut sched = Scheduler::new(SchedulerConfig {
+        max_links: links.len().max(1),
+        broadcast_repeats: c.radio.broadcast_repeats,
+        // Poses arrive packed by the core's uplink; the scheduler only sends them.
+        pose_mode: PoseMode::PackedPose,
+        broadcast_channel: first.map_or(80, |t| t.channel),
+        broadcast_rate: first.map_or(RateCode::R2M, |t| t.rate),
+        pair_broadcasts: radio.pairs_in_one_transfer(),
+        ..SchedulerConfig::default()
+    });
+    for (_, target, cfg) in links {
+        sched
+            .add_link(*target, *cfg, lane_clock.now())
+            .map_err(|e| RuntimeError::Radio(e.to_string()))?;
+    }
+    Ok(DongleLane::new(radio, sched, lane_clock))
 }
 
 /// The run folder's metadata for `c`.
@@ -233,12 +303,23 @@ impl<B: UsbBackend> Daemon<B> {
             vec![Vec::new(); dongles.len()];
         let mut udp_peers: Vec<usize> = Vec::new();
         let mut udp_hub = UdpHub::new();
-        let stats = StatsConfig {
-            link_lost_after: c.radio.link_lost_timeout,
-            arc: DriverConfig::default().arc,
-            ..StatsConfig::default()
-        };
+        // Robots a radio node serves: their lanes come after the dongles' and the udp:// one.
+        let plan = RemotePlan::of(c);
+        let mut remote_routes: Vec<(usize, usize)> = Vec::new();
+        let stats = link_stats(c);
         for (i, r) in c.robots.iter().enumerate() {
+            if let Some((g, link)) = plan.route_of(i) {
+                remote_routes.push((routes.len(), g));
+                routes.push(Route {
+                    lane: usize::MAX,
+                    link,
+                    cf_id: match &r.uri {
+                        Uri::Radio(u) => u.address.cf_id(),
+                        _ => 0,
+                    },
+                });
+                continue;
+            }
             match &r.uri {
                 Uri::Radio(u) => {
                     let d = dongles
@@ -256,19 +337,8 @@ impl<B: UsbBackend> Daemon<B> {
                         link: links.len(),
                         cf_id: u.address.cf_id(),
                     });
-                    links.push((
-                        i,
-                        RadioTarget {
-                            channel: u.channel.get(),
-                            rate: RateCode::from(u.rate),
-                            address: u.address.bytes(),
-                        },
-                        LinkConfig {
-                            safelink: u.safelink,
-                            stats,
-                            ..LinkConfig::default()
-                        },
-                    ));
+                    let (target, cfg) = radio_link(u, stats);
+                    links.push((i, target, cfg));
                 }
                 Uri::Udp(u) => {
                     udp_hub
@@ -292,6 +362,13 @@ impl<B: UsbBackend> Daemon<B> {
         let mut links_per_lane: Vec<usize> = per_lane.iter().map(Vec::len).collect();
         if !udp_peers.is_empty() {
             links_per_lane.push(udp_peers.len());
+        }
+        let remote_base = links_per_lane.len();
+        links_per_lane.extend(plan.groups.iter().map(|g| g.uavs.len()));
+        for (r, g) in remote_routes {
+            if let Some(route) = routes.get_mut(r) {
+                route.lane = remote_base + g;
+            }
         }
         let wiring = Wiring::new(&links_per_lane);
         let names_of = |uavs: &mut dyn Iterator<Item = usize>| -> Vec<String> {
@@ -328,23 +405,7 @@ impl<B: UsbBackend> Daemon<B> {
         for (d, ((sel, radio, lane_clock), links)) in
             dongles.into_iter().zip(per_lane.iter()).enumerate()
         {
-            let first = links.first().map(|l| l.1);
-            let mut sched = Scheduler::new(SchedulerConfig {
-                max_links: links.len().max(1),
-                broadcast_repeats: c.radio.broadcast_repeats,
-                // Poses arrive packed by the core's uplink; the scheduler only sends them.
-                pose_mode: PoseMode::PackedPose,
-                broadcast_channel: first.map_or(80, |t| t.channel),
-                broadcast_rate: first.map_or(RateCode::R2M, |t| t.rate),
-                pair_broadcasts: radio.pairs_in_one_transfer(),
-                ..SchedulerConfig::default()
-            });
-            for (_, target, cfg) in links {
-                sched
-                    .add_link(*target, *cfg, lane_clock.now())
-                    .map_err(|e| RuntimeError::Radio(e.to_string()))?;
-            }
-            let mut lane = DongleLane::new(radio, sched, Arc::clone(&lane_clock));
+            let mut lane = dongle_lane(c, radio, links, Arc::clone(&lane_clock))?;
             if let Some(k) = spares
                 .iter()
                 .position(|(s, _, _)| c.radio.dongle(s).and_then(|i| i.spare_for) == Some(sel))
@@ -383,6 +444,39 @@ impl<B: UsbBackend> Daemon<B> {
                 .ok_or(RuntimeError::Internal("udp ports"))?;
             Some(RadioShell::new(core, ports, Arc::clone(&clock)))
         };
+        let mut remote = Vec::with_capacity(plan.groups.len());
+        for (g, group) in plan.groups.iter().enumerate() {
+            let lane_ix = remote_base + g;
+            let connect = opts.nodes.as_ref().ok_or_else(|| RuntimeError::NoNodes {
+                node: group.node.clone(),
+            })?;
+            let ports = wiring
+                .radio(lane_ix)
+                .ok_or(RuntimeError::Internal("node lane ports"))?;
+            let bell = ports.bell.clone();
+            let transport = connect
+                .connect(&group.node, &group.lane, Box::new(move || bell.ring()))
+                .map_err(|why| RuntimeError::NodeTransport {
+                    node: group.node.clone(),
+                    why,
+                })?;
+            let lane = RemoteLane::new(
+                transport,
+                group.uavs.len(),
+                group.can_broadcast,
+                c.radio.link_lost_timeout,
+            );
+            let mut core = RadioCore::new(lane_ix, lane, names_of(&mut group.uavs.iter().copied()))
+                .map_err(|e| RuntimeError::Radio(e.to_string()))?
+                .with_services(
+                    Arc::clone(&toc_cache),
+                    params_of(&mut group.uavs.iter().copied()),
+                );
+            if let Some((blocks, ids)) = logging_of(&mut group.uavs.iter().copied()) {
+                core = core.with_firmware_logging(blocks, ids, wiring.fwlog_tx());
+            }
+            remote.push(RadioShell::new(core, ports, Arc::clone(&clock)));
+        }
         let rate = u64::from(c.controller.rate_hz.get());
         let div = |hz: u32| rate.checked_div(u64::from(hz)).unwrap_or(1).max(1);
         // What each lane can broadcast, as its dongle's firmware says (udp:// cannot).
@@ -393,6 +487,7 @@ impl<B: UsbBackend> Daemon<B> {
         if udp.is_some() {
             lane_broadcast.push(false);
         }
+        lane_broadcast.extend(plan.groups.iter().map(|g| g.can_broadcast));
         let setup = RunSetup {
             t_zero: now,
             pipeline_start: now,
@@ -476,6 +571,7 @@ impl<B: UsbBackend> Daemon<B> {
             control,
             radios,
             udp,
+            remote,
             mocap,
             recorder,
             clock,
@@ -581,6 +677,19 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
                 })
             })?);
         }
+        for (k, mut shell) in self.remote.into_iter().enumerate() {
+            let (lf, o) = (Arc::clone(&life), op.clone());
+            let name = format!("flockd-node-{k}");
+            let n2 = name.clone();
+            threads.push(spawn_named(&name, move || {
+                super::priority::raise_current(super::priority::RtThread::Radio);
+                guarded(&n2, &lf, &o, false, || {
+                    let ck = Arc::clone(shell.clock());
+                    run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
+                    shell.flush();
+                })
+            })?);
+        }
         if let Some(src) = self.mocap {
             let (lf, o) = (Arc::clone(&life), op.clone());
             let ports = self.wiring.mocap();
@@ -682,7 +791,11 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
         vt: &Arc<super::vtime::VirtualTime>,
         lane_clocks: Vec<flocktime::SimClock>,
     ) -> Result<VirtualRun<B>, RuntimeError> {
-        if self.udp.is_some() || self.mocap.is_some() || self.recorder.is_some() {
+        if self.udp.is_some()
+            || !self.remote.is_empty()
+            || self.mocap.is_some()
+            || self.recorder.is_some()
+        {
             return Err(RuntimeError::Internal(
                 "virtual time runs dongle lanes only (no udp:// links, mocap source or recorder thread)",
             ));
@@ -796,7 +909,8 @@ pub fn open_dongles(
     c: &Config,
 ) -> Result<Vec<(DongleSelector, Crazyradio<RusbBackend>)>, RuntimeError> {
     let mut sels: Vec<DongleSelector> = Vec::new();
-    for r in &c.robots {
+    // A radio node's robots have their dongles on that node.
+    for r in c.robots.iter().filter(|r| r.node.is_none()) {
         if let Uri::Radio(u) = &r.uri {
             if !sels.contains(&u.dongle) {
                 sels.push(u.dongle);

@@ -36,7 +36,8 @@ pub fn emulated_dongles(
 /// The same dongles, not yet opened (a bench wraps them to timestamp USB transfers).
 pub fn emulated_radios(c: &Config, seed: u64) -> Vec<(DongleSelector, EmulatedCrazyradio)> {
     let mut out: Vec<(DongleSelector, EmulatedCrazyradio)> = Vec::new();
-    for r in &c.robots {
+    // A radio node's robots have their dongles on that node.
+    for r in c.robots.iter().filter(|r| r.node.is_none()) {
         let Uri::Radio(u) = &r.uri else { continue };
         let k = match out.iter().position(|(s, _)| *s == u.dongle) {
             Some(k) => k,

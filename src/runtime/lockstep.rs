@@ -77,7 +77,7 @@ impl<B: UsbBackend> LockStep<B> {
         clock: SimClock,
         lane_clocks: Vec<SimClock>,
     ) -> Result<Self, RuntimeError> {
-        if d.udp.is_some() || d.mocap.is_some() || d.recorder.is_some() {
+        if d.udp.is_some() || !d.remote.is_empty() || d.mocap.is_some() || d.recorder.is_some() {
             return Err(RuntimeError::Internal(
                 "lock-step runs dongle lanes only (no udp:// links, mocap source or recorder thread)",
             ));

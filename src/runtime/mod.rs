@@ -25,6 +25,8 @@ pub mod emulated;
 pub mod fwlog;
 pub mod lockstep;
 pub mod mocap;
+pub mod node_serve;
+pub mod nodes;
 pub mod priority;
 pub mod radio;
 pub mod recorder;
@@ -50,6 +52,20 @@ pub enum RuntimeError {
     /// A dongle could not be opened.
     #[error("dongle {0}: {1}{advice}", advice = if .1.is_permission_denied() { format!(" — {}", ::radio::dongle::PERMISSION_ADVICE) } else { String::new() })]
     Dongle(String, ::radio::dongle::Error),
+    /// Robots name a radio node, but this daemon has no way to reach nodes.
+    #[error("robots on radio node {node}: this daemon cannot reach radio nodes (they need the `zenoh` feature: cargo build --features zenoh, and a `zenoh:` section)")]
+    NoNodes {
+        /// The node.
+        node: String,
+    },
+    /// A radio node's lane could not be opened.
+    #[error("radio node {node}: {why}")]
+    NodeTransport {
+        /// The node.
+        node: String,
+        /// Why.
+        why: String,
+    },
     /// A robot's URI names a dongle that was not opened.
     #[error("robot {robot}: no open dongle {dongle}")]
     NoDongleFor {

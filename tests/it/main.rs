@@ -23,6 +23,7 @@ mod r11_matrix;
 mod r12_arming;
 mod r12_failsafes;
 mod r7_udp_poll;
+mod radio_node;
 mod radio_plan;
 mod record_mcap;
 mod recorder_bounds;

@@ -27,11 +27,33 @@ pub trait NodeTransport: Send {
     fn recv(&mut self, buf: &mut [u8]) -> Option<usize>;
 }
 
+impl<T: NodeTransport + ?Sized> NodeTransport for Box<T> {
+    fn send(&mut self, msg: &[u8]) -> bool {
+        (**self).send(msg)
+    }
+
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
+        (**self).recv(buf)
+    }
+}
+
+/// Called when a message arrives for a lane (wakes its thread).
+pub type WakeFn = Box<dyn Fn() + Send + Sync>;
+
+type WakeSlot = std::sync::Arc<std::sync::Mutex<Option<WakeFn>>>;
+
 /// An in-process transport: two bounded channels (tests, and a node in the same process).
-#[derive(Debug)]
 pub struct ChannelTransport {
     tx: std::sync::mpsc::SyncSender<Vec<u8>>,
     rx: std::sync::mpsc::Receiver<Vec<u8>>,
+    own_wake: WakeSlot,
+    peer_wake: WakeSlot,
+}
+
+impl std::fmt::Debug for ChannelTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChannelTransport").finish_non_exhaustive()
+    }
 }
 
 impl ChannelTransport {
@@ -39,16 +61,40 @@ impl ChannelTransport {
     pub fn pair(capacity: usize) -> (Self, Self) {
         let (a_tx, a_rx) = std::sync::mpsc::sync_channel(capacity);
         let (b_tx, b_rx) = std::sync::mpsc::sync_channel(capacity);
+        let (wa, wb): (WakeSlot, WakeSlot) = (Default::default(), Default::default());
         (
-            ChannelTransport { tx: a_tx, rx: b_rx },
-            ChannelTransport { tx: b_tx, rx: a_rx },
+            ChannelTransport {
+                tx: a_tx,
+                rx: b_rx,
+                own_wake: std::sync::Arc::clone(&wa),
+                peer_wake: std::sync::Arc::clone(&wb),
+            },
+            ChannelTransport {
+                tx: b_tx,
+                rx: a_rx,
+                own_wake: wb,
+                peer_wake: wa,
+            },
         )
+    }
+
+    /// Call `wake` whenever the other end sends this end a message.
+    pub fn set_wake(&self, wake: WakeFn) {
+        if let Ok(mut w) = self.own_wake.lock() {
+            *w = Some(wake);
+        }
     }
 }
 
 impl NodeTransport for ChannelTransport {
     fn send(&mut self, msg: &[u8]) -> bool {
-        self.tx.try_send(msg.to_vec()).is_ok()
+        let ok = self.tx.try_send(msg.to_vec()).is_ok();
+        if let Ok(w) = self.peer_wake.lock() {
+            if let Some(w) = w.as_ref() {
+                w();
+            }
+        }
+        ok
     }
 
     fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
