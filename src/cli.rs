@@ -71,6 +71,23 @@ pub enum Command {
         /// The run folder (from `flockd sim` or `flockd run`).
         run_dir: PathBuf,
     },
+    /// Serve this machine's dongles (or udp:// peers) to a central `flockd run` over Zenoh: the
+    /// robots whose `node` is NAME in the same config (needs a build with `--features zenoh`).
+    /// Stopping it in flight is a link loss for its Crazyflies: the central daemon lands them
+    /// per its link-lost policy.
+    RadioNode {
+        /// The flockd YAML config (the central daemon's).
+        config: PathBuf,
+        /// The node's name (`robots.<name>.node`).
+        #[arg(long)]
+        node: String,
+        /// Emulated dongles (no hardware; the Crazyflies do not fly).
+        #[arg(long)]
+        emulated: bool,
+        /// Zenoh endpoint to connect to (repeatable; default: the config's zenoh.listen).
+        #[arg(long)]
+        connect: Vec<String>,
+    },
     /// Serve the simulated world alone, paced to the wall clock: each emulated Crazyflie on
     /// udp://127.0.0.1:<port>+i (cflib's SITL format) and the fake Vicon streaming to the config's
     /// mocap address. Fly it with `flockd run` from another process, or cflib.

@@ -98,6 +98,20 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             cmd::sim::run(&args, out)?;
         }
         Command::Replay { run_dir } => cmd::replay::run(&cmd::replay::ReplayArgs { run_dir }, out)?,
+        Command::RadioNode {
+            config,
+            node,
+            emulated,
+            connect,
+        } => {
+            let args = cmd::radio_node::RadioNodeArgs {
+                config,
+                node,
+                emulated,
+                connect,
+            };
+            cmd::radio_node::run(&args, out)?;
+        }
         Command::World {
             config,
             port,

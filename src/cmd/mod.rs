@@ -12,6 +12,7 @@ pub mod capture;
 pub mod check;
 pub mod ctl;
 pub mod fake_vicon;
+pub mod radio_node;
 pub mod replay;
 pub mod run;
 pub mod scan;

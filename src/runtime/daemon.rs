@@ -465,7 +465,8 @@ impl<B: UsbBackend> Daemon<B> {
                 group.uavs.len(),
                 group.can_broadcast,
                 c.radio.link_lost_timeout,
-            );
+            )
+            .with_stamp(Box::new(super::nodes::wall_us));
             let mut core = RadioCore::new(lane_ix, lane, names_of(&mut group.uavs.iter().copied()))
                 .map_err(|e| RuntimeError::Radio(e.to_string()))?
                 .with_services(

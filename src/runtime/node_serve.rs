@@ -28,11 +28,49 @@ pub struct NodeShell<L: CrtpLink> {
     server: NodeServer<L, BoxTransport>,
     clock: Arc<dyn Clock>,
     bell: Doorbell,
+    lane: String,
+    next_log: Option<flocktime::Instant>,
+}
+
+/// How often a lane logs its transport delay.
+const DELAY_LOG_PERIOD: flocktime::Duration = flocktime::Duration::from_secs(5);
+
+impl<L: CrtpLink> NodeShell<L> {
+    fn log_delay(&self) {
+        if let Some((n, p50, p99, max)) = self.server.delay_percentiles() {
+            let c = self.server.counters();
+            tracing::info!(
+                lane = %self.lane,
+                messages = n,
+                p50_us = p50,
+                p99_us = p99,
+                max_us = max,
+                missed = c.missed,
+                malformed = c.malformed,
+                refused = c.refused,
+                "radio-node transport delay (central daemon -> this node, last 8192 messages)"
+            );
+        }
+    }
+}
+
+impl<L: CrtpLink> Drop for NodeShell<L> {
+    fn drop(&mut self) {
+        self.log_delay();
+    }
 }
 
 impl<L: CrtpLink> Shell for NodeShell<L> {
     fn step(&mut self, _rung: bool) -> Wake {
         let now = self.clock.now();
+        match self.next_log {
+            Some(t) if now >= t => {
+                self.log_delay();
+                self.next_log = Some(now + DELAY_LOG_PERIOD);
+            }
+            None => self.next_log = Some(now + DELAY_LOG_PERIOD),
+            Some(_) => {}
+        }
         if self.server.step(now) {
             return Wake::At(self.clock.now());
         }
@@ -89,6 +127,7 @@ impl NodeRun {
 
 fn spawn_lane<L: CrtpLink + Send + 'static>(
     name: String,
+    lane: String,
     server: NodeServer<L, BoxTransport>,
     bell: Doorbell,
     clock: Arc<dyn Clock>,
@@ -101,9 +140,11 @@ fn spawn_lane<L: CrtpLink + Send + 'static>(
         .spawn(move || {
             super::priority::raise_current(super::priority::RtThread::Radio);
             let mut shell = NodeShell {
-                server,
+                server: server.with_stamp(Box::new(super::nodes::wall_us)),
                 clock: Arc::clone(&clock),
                 bell,
+                lane,
+                next_log: None,
             };
             run_thread(&mut shell, &mut RealPacer::new(clock.as_ref(), &lf));
             tracing::info!(thread = %n2, "radio-node lane stopped");
@@ -169,7 +210,14 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
                     .collect();
                 let lane = dongle_lane(c, slot.1, &links, Arc::clone(&clock))?;
                 let server = NodeServer::new(lane, transport);
-                threads.push(spawn_lane(name, server, bell, Arc::clone(&clock), &life)?);
+                threads.push(spawn_lane(
+                    name,
+                    g.lane.clone(),
+                    server,
+                    bell,
+                    Arc::clone(&clock),
+                    &life,
+                )?);
             }
             _ => {
                 let mut hub = UdpHub::new();
@@ -181,7 +229,14 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
                 }
                 let lane = UdpLane::new(hub, c.radio.link_lost_timeout);
                 let server = NodeServer::new(lane, transport);
-                threads.push(spawn_lane(name, server, bell, Arc::clone(&clock), &life)?);
+                threads.push(spawn_lane(
+                    name,
+                    g.lane.clone(),
+                    server,
+                    bell,
+                    Arc::clone(&clock),
+                    &life,
+                )?);
             }
         }
         tracing::info!(node, lane = %g.lane, robots = g.uavs.len(), "radio-node lane serving");

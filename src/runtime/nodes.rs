@@ -110,3 +110,11 @@ impl RemotePlan {
         self.groups.iter().filter(move |g| g.node == node)
     }
 }
+
+/// The wall clock, µs since the UNIX epoch: the stamp on radio-node messages (the processes of
+/// one machine share it, so the transport's delay is measurable on loopback).
+pub fn wall_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
+}

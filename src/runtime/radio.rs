@@ -416,9 +416,10 @@ impl<L: CrtpLink> RadioCore<L> {
             }
             if l.link_ok && !*was_ok {
                 // Back after a loss (the Crazyflie may have rebooted), or first contact after the
-                // services gave up: set it up again.
+                // services gave up or spent tries unanswered (on a link that was not there yet,
+                // e.g. a radio node that started after the daemon): set it up again.
                 if let Some(s) = self.services.get_mut(k) {
-                    if *relink || s.idle() {
+                    if *relink || s.idle() || s.unanswered() {
                         s.restart();
                     }
                 }

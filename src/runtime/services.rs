@@ -279,6 +279,12 @@ impl LinkServices {
         self.blocks.restart();
     }
 
+    /// True while still asking for the protocol version, the first step, after retries: the
+    /// Crazyflie has not answered at all (its link may not have been there yet).
+    pub fn unanswered(&self) -> bool {
+        matches!(self.step, ServiceStep::Version) && self.counters.retries > 0
+    }
+
     /// True once finished or given up (nothing more to send).
     pub fn idle(&self) -> bool {
         matches!(self.step, ServiceStep::Done | ServiceStep::Failed(_))

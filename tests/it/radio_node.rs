@@ -4,7 +4,9 @@
 //! a radio node (`robots.cf3.node: b`), the node's lane joined to the daemon's by the
 //! in-process channel transport. Every Crazyflie connects (the services at connect run
 //! through the node), takes off and hovers; then the node stops, and the daemon declares cf3's
-//! link lost and acts per its link-lost policy. Real time on the wall clock, bounded waits.
+//! link lost and acts per its link-lost policy. The node starts 1.5 s after the daemon, so
+//! cf3's services at connect have given up by then and must run again on first contact. Real
+//! time on the wall clock, bounded waits.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -126,6 +128,9 @@ fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
         Ok(Box::new(end) as BoxTransport)
     }));
     assert_eq!(node_config(&live, "b").robots.len(), 1);
+    // The node starts late: cf3's services spend their tries on a lane nobody serves yet, and
+    // must start again once the node answers.
+    std::thread::sleep(Duration::from_millis(1500));
     let node_dongles: Vec<(DongleSelector, Crazyradio<EmulatedCrazyradio>)> = Vec::new();
     let node = start_node(&live, "b", node_dongles, &node_side, Arc::new(clock)).unwrap();
     assert_eq!(node.lanes(), ["udp"]);

@@ -3,12 +3,14 @@
 //! reports back ([`Report`]: every link's state, the downlink packets, e-stops sent). Pure,
 //! allocation-free: encoders write into a caller's buffer, decoders read borrowed bytes and
 //! hand items to a callback. Little-endian; every message starts with [`MAGIC`] and
-//! [`VERSION`], then a kind byte and a sequence number (u32, wrapping) for loss counting.
+//! [`VERSION`], then a kind byte, a sequence number (u32, wrapping) for loss counting and the
+//! sender's wall clock when it sent the message (µs since the UNIX epoch, 0 = not stamped), so
+//! the transport's delay can be measured between processes of one machine.
 //!
 //! ```text
-//! frames:  4E 01 01 seq:u32 count:u16 { link:u8 (FF = broadcast) class:u8 len:u8 bytes }*
-//! estop:   4E 01 02 seq:u32 n:u8 { len:u8 bytes }* bcast:{len:u8 bytes} off:u8 [len:u8 bytes]
-//! report:  4E 01 81 seq:u32 alive:u8 failovers:u32 links:u8
+//! frames:  4E 01 01 seq:u32 sent_us:u64 count:u16 { link:u8 (FF = broadcast) class:u8 len:u8 bytes }*
+//! estop:   4E 01 02 seq:u32 sent_us:u64 n:u8 { len:u8 bytes }* bcast:{len:u8 bytes} off:u8 [len:u8 bytes]
+//! report:  4E 01 81 seq:u32 sent_us:u64 alive:u8 failovers:u32 links:u8
 //!          { flags:u8 (1 up, 2 lost, 4 rssi) quality:f32 rssi_dbm:f32 silent_us:u32 resyncs:u32 }*
 //!          estops:u8 { link:u8 }* errors:u16 downlinks:u16 { link:u8 len:u8 bytes }*
 //! ```
@@ -71,7 +73,18 @@ pub enum Item {
     Broadcast(Frame),
 }
 
-/// A decoded central → node message.
+/// A decoded central → node message's header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UplinkHead {
+    /// What it is.
+    pub kind: UplinkKind,
+    /// Its sequence number.
+    pub seq: u32,
+    /// The sender's wall clock when sent, µs since the UNIX epoch (0: not stamped).
+    pub sent_us: u64,
+}
+
+/// What a central → node message is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum UplinkKind {
     /// Queued frames (the items went to the callback).
@@ -173,11 +186,12 @@ pub struct FramesWriter<'a> {
 }
 
 impl<'a> FramesWriter<'a> {
-    /// Start a frames message with sequence number `seq` in `buf`.
-    pub fn new(buf: &'a mut [u8], seq: u32) -> Self {
+    /// Start a frames message with sequence number `seq`, sent at `sent_us`, in `buf`.
+    pub fn new(buf: &'a mut [u8], seq: u32, sent_us: u64) -> Self {
         let mut w = Writer::new(buf);
         w.put(&[MAGIC, VERSION, KIND_FRAMES]);
         w.put(&seq.to_le_bytes());
+        w.put(&sent_us.to_le_bytes());
         let count_at = w.position();
         w.put(&[0, 0]);
         FramesWriter {
@@ -229,6 +243,7 @@ impl<'a> FramesWriter<'a> {
 pub fn encode_estop(
     buf: &mut [u8],
     seq: u32,
+    sent_us: u64,
     unicast: &[Frame],
     broadcast: &Frame,
     motors_off: Option<&Frame>,
@@ -236,6 +251,7 @@ pub fn encode_estop(
     let mut w = Writer::new(buf);
     w.put(&[MAGIC, VERSION, KIND_ESTOP]);
     w.put(&seq.to_le_bytes());
+    w.put(&sent_us.to_le_bytes());
     w.u8(u8::try_from(unicast.len()).map_err(|_| WireError::Overflow)?);
     for f in unicast {
         w.frame(f);
@@ -288,6 +304,10 @@ impl<'a> Reader<'a> {
         Ok(u32::from_le_bytes(self.arr()?))
     }
 
+    fn u64(&mut self) -> Result<u64, WireError> {
+        Ok(u64::from_le_bytes(self.arr()?))
+    }
+
     fn f32(&mut self) -> Result<f32, WireError> {
         Ok(f32::from_le_bytes(self.arr()?))
     }
@@ -298,13 +318,13 @@ impl<'a> Reader<'a> {
         Frame::new(self.take(n)?).map_err(|_| WireError::Frame(at))
     }
 
-    fn header(&mut self) -> Result<(u8, u32), WireError> {
+    fn header(&mut self) -> Result<(u8, u32, u64), WireError> {
         let (m, v) = (self.u8()?, self.u8()?);
         if m != MAGIC || v != VERSION {
             return Err(WireError::Header(m, v));
         }
         let kind = self.u8()?;
-        Ok((kind, self.u32()?))
+        Ok((kind, self.u32()?, self.u64()?))
     }
 
     fn end(&self) -> Result<(), WireError> {
@@ -319,9 +339,9 @@ impl<'a> Reader<'a> {
 /// e-stop's items); returns its kind and sequence number. Items before a decoding error have
 /// been handed on already: a caller that must not act on half a message decodes it twice
 /// (first with a no-op callback).
-pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<(UplinkKind, u32), WireError> {
+pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<UplinkHead, WireError> {
     let mut r = Reader { b, at: 0 };
-    let (kind, seq) = r.header()?;
+    let (kind, seq, sent_us) = r.header()?;
     let kind = match kind {
         KIND_FRAMES => {
             let n = r.u16()?;
@@ -361,7 +381,7 @@ pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<(UplinkKind
         k => return Err(WireError::Kind(k)),
     };
     r.end()?;
-    Ok((kind, seq))
+    Ok(UplinkHead { kind, seq, sent_us })
 }
 
 /// The fixed part of a node's report.
@@ -369,6 +389,8 @@ pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<(UplinkKind
 pub struct ReportHead {
     /// Sequence number.
     pub seq: u32,
+    /// The node's wall clock when sent, µs since the UNIX epoch (0: not stamped).
+    pub sent_us: u64,
     /// The node's transport (dongle) still answers.
     pub alive: bool,
     /// Times the lane moved to a spare dongle.
@@ -394,6 +416,7 @@ pub fn encode_report(
     let mut w = Writer::new(buf);
     w.put(&[MAGIC, VERSION, KIND_REPORT]);
     w.put(&head.seq.to_le_bytes());
+    w.put(&head.sent_us.to_le_bytes());
     w.u8(u8::from(head.alive));
     w.put(&head.failovers.to_le_bytes());
     w.u8(u8::try_from(links.len()).map_err(|_| WireError::Overflow)?);
@@ -439,7 +462,7 @@ pub enum ReportItem {
 /// Decode a node's report, handing its items to `each`.
 pub fn decode_report(b: &[u8], mut each: impl FnMut(ReportItem)) -> Result<ReportHead, WireError> {
     let mut r = Reader { b, at: 0 };
-    let (kind, seq) = r.header()?;
+    let (kind, seq, sent_us) = r.header()?;
     if kind != KIND_REPORT {
         return Err(WireError::Kind(kind));
     }
@@ -481,6 +504,7 @@ pub fn decode_report(b: &[u8], mut each: impl FnMut(ReportItem)) -> Result<Repor
     r.end()?;
     Ok(ReportHead {
         seq,
+        sent_us,
         alive,
         failovers,
         errors,

@@ -40,6 +40,10 @@ impl<T: NodeTransport + ?Sized> NodeTransport for Box<T> {
 /// Called when a message arrives for a lane (wakes its thread).
 pub type WakeFn = Box<dyn Fn() + Send + Sync>;
 
+/// Reads the wall clock, µs since the UNIX epoch, to stamp messages (the processes of one
+/// machine can compare them; 0: not stamped).
+pub type StampFn = Box<dyn Fn() -> u64 + Send>;
+
 type WakeSlot = std::sync::Arc<std::sync::Mutex<Option<WakeFn>>>;
 
 /// An in-process transport: two bounded channels (tests, and a node in the same process).
@@ -146,6 +150,7 @@ pub struct RemoteLane<T: NodeTransport> {
     downlink: VecDeque<(usize, Frame)>,
     estops: VecDeque<usize>,
     counters: RemoteCounters,
+    stamp: Option<StampFn>,
 }
 
 impl<T: NodeTransport> std::fmt::Debug for RemoteLane<T> {
@@ -178,7 +183,18 @@ impl<T: NodeTransport> RemoteLane<T> {
             downlink: VecDeque::with_capacity(DOWNLINK_QUEUE),
             estops: VecDeque::with_capacity(links.max(1)),
             counters: RemoteCounters::default(),
+            stamp: None,
         }
+    }
+
+    /// Stamp every message with `stamp`'s wall clock (the node measures the transport's delay).
+    pub fn with_stamp(mut self, stamp: StampFn) -> Self {
+        self.stamp = Some(stamp);
+        self
+    }
+
+    fn now_us(&self) -> u64 {
+        self.stamp.as_ref().map_or(0, |f| f())
     }
 
     /// Counters.
@@ -196,7 +212,8 @@ impl<T: NodeTransport> RemoteLane<T> {
             return false;
         }
         self.seq_out = self.seq_out.wrapping_add(1);
-        let mut w = FramesWriter::new(&mut self.buf, self.seq_out);
+        let sent_us = self.now_us();
+        let mut w = FramesWriter::new(&mut self.buf, self.seq_out, sent_us);
         for it in &self.pending {
             w.item(it);
         }
@@ -349,7 +366,15 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
         }
         self.seq_out = self.seq_out.wrapping_add(1);
         let forms = forms.get(..self.links.min(255)).unwrap_or(&[]);
-        match encode_estop(&mut self.buf, self.seq_out, forms, broadcast, motors_off) {
+        let sent_us = self.now_us();
+        match encode_estop(
+            &mut self.buf,
+            self.seq_out,
+            sent_us,
+            forms,
+            broadcast,
+            motors_off,
+        ) {
             Ok(n) => self.ship(n),
             Err(_) => self.counters.send_failures += 1,
         }
@@ -444,7 +469,14 @@ pub struct NodeServer<L: CrtpLink, T: NodeTransport> {
     msg: Box<[u8]>,
     out: Box<[u8]>,
     counters: NodeCounters,
+    stamp: Option<StampFn>,
+    /// The last [`DELAYS`] transport delays (sender's stamp → applied here), µs.
+    delays_us: Box<[u32]>,
+    delays_n: usize,
 }
+
+/// Transport delays a node keeps for [`NodeServer::delay_percentiles`].
+pub const DELAYS: usize = 8192;
 
 impl<L: CrtpLink, T: NodeTransport> std::fmt::Debug for NodeServer<L, T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -471,7 +503,34 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             msg: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
             out: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
             counters: NodeCounters::default(),
+            stamp: None,
+            delays_us: vec![0u32; DELAYS].into_boxed_slice(),
+            delays_n: 0,
         }
+    }
+
+    /// Stamp reports with `stamp`'s wall clock and measure each frames message's transport
+    /// delay against it.
+    pub fn with_stamp(mut self, stamp: StampFn) -> Self {
+        self.stamp = Some(stamp);
+        self
+    }
+
+    /// Transport delay of the frames messages (their sender's stamp → applied here) over the
+    /// last [`DELAYS`]: (count, p50 µs, p99 µs, max µs); `None` before the first stamped one.
+    /// Sorts a copy: call it for a summary, not per message.
+    pub fn delay_percentiles(&self) -> Option<(usize, u32, u32, u32)> {
+        let n = self.delays_n.min(DELAYS);
+        let mut v: Vec<u32> = self.delays_us.get(..n)?.to_vec();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_unstable();
+        let at = |q: f64| {
+            let i = ((v.len() - 1) as f64 * q).round() as usize;
+            v.get(i).copied().unwrap_or(0)
+        };
+        Some((self.delays_n, at(0.5), at(0.99), at(1.0)))
     }
 
     /// The lane.
@@ -522,7 +581,17 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
                 }
             }
         });
-        let Ok((kind, seq)) = kind else { return };
+        let Ok(head) = kind else { return };
+        let (kind, seq) = (head.kind, head.seq);
+        if let (Some(f), true) = (self.stamp.as_ref(), head.sent_us > 0) {
+            if kind == UplinkKind::Frames {
+                let d = f().saturating_sub(head.sent_us);
+                if let Some(slot) = self.delays_us.get_mut(self.delays_n % DELAYS) {
+                    *slot = u32::try_from(d).unwrap_or(u32::MAX);
+                }
+                self.delays_n += 1;
+            }
+        }
         match kind {
             UplinkKind::Estop => {
                 if let Some(b) = estop_bcast {
@@ -568,6 +637,7 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
         self.seq_out = self.seq_out.wrapping_add(1);
         let head = ReportHead {
             seq: self.seq_out,
+            sent_us: self.stamp.as_ref().map_or(0, |f| f()),
             alive: self.lane.alive(),
             failovers: self.lane.failovers(),
             errors: self.errors,

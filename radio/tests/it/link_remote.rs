@@ -53,7 +53,7 @@ fn every_truncation_is_an_error(bytes: &[u8]) {
 fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     // Frames.
     let mut buf = [0u8; 256];
-    let mut w = FramesWriter::new(&mut buf, 0x0102_0304);
+    let mut w = FramesWriter::new(&mut buf, 0x0102_0304, 0x0011_2233_4455_6677);
     w.item(&Item::Unicast {
         link: 1,
         class: Class::Setpoint,
@@ -69,8 +69,11 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     let want = fixture("frames");
     assert_eq!(&buf[..n], &want[..]);
     let mut items = Vec::new();
-    let (kind, seq) = decode_uplink(&want, |it| items.push(it)).unwrap();
-    assert_eq!((kind, seq), (UplinkKind::Frames, 0x0102_0304));
+    let head = decode_uplink(&want, |it| items.push(it)).unwrap();
+    assert_eq!(
+        (head.kind, head.seq, head.sent_us),
+        (UplinkKind::Frames, 0x0102_0304, 0x0011_2233_4455_6677)
+    );
     assert_eq!(items.len(), 3);
     assert_eq!(items[1], Item::Broadcast(f(&[0x60, 0x01])));
     every_truncation_is_an_error(&want);
@@ -78,6 +81,7 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     let n = encode_estop(
         &mut buf,
         7,
+        0,
         &[f(&[0x6C, 0x03]), f(&[0x9C, 0x03])],
         &f(&[0x6C, 0x03]),
         Some(&f(&[0x3C, 0, 0])),
@@ -86,9 +90,10 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     let want = fixture("estop");
     assert_eq!(&buf[..n], &want[..]);
     let mut items = Vec::new();
+    let head = decode_uplink(&want, |it| items.push(it)).unwrap();
     assert_eq!(
-        decode_uplink(&want, |it| items.push(it)).unwrap(),
-        (UplinkKind::Estop, 7)
+        (head.kind, head.seq, head.sent_us),
+        (UplinkKind::Estop, 7, 0)
     );
     assert_eq!(
         items.last(),
@@ -120,6 +125,7 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     ];
     let head = ReportHead {
         seq: 9,
+        sent_us: 1_797_000_000_123_456,
         alive: true,
         failovers: 0,
         errors: 3,
@@ -153,7 +159,7 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     );
     let mut tiny = [0u8; 5];
     assert_eq!(
-        FramesWriter::new(&mut tiny, 1).finish(),
+        FramesWriter::new(&mut tiny, 1, 0).finish(),
         Err(WireError::Overflow)
     );
 }
@@ -321,7 +327,7 @@ fn a_node_drops_a_malformed_message_whole() {
     let (mut central_end, node_end) = ChannelTransport::pair(8);
     let mut node = NodeServer::new(FakeLane::default(), node_end);
     let mut buf = [0u8; 64];
-    let mut w = FramesWriter::new(&mut buf, 1);
+    let mut w = FramesWriter::new(&mut buf, 1, 0);
     w.item(&Item::Unicast {
         link: 0,
         class: Class::Setpoint,
@@ -331,9 +337,32 @@ fn a_node_drops_a_malformed_message_whole() {
     // Cut off inside its only item, and with a count that promises more.
     use radio::link::remote::NodeTransport;
     assert!(central_end.send(&buf[..n - 1]));
-    buf[7] = 2;
+    buf[15] = 2;
     assert!(central_end.send(&buf[..n]));
     node.step(Instant::ZERO);
     assert!(node.lane().sent.is_empty());
     assert_eq!(node.counters().malformed, 2);
+}
+
+#[test]
+fn a_node_measures_the_transport_delay_from_the_senders_stamp() {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Arc;
+    let wall = Arc::new(AtomicU64::new(1_000_000));
+    let (w1, w2) = (Arc::clone(&wall), Arc::clone(&wall));
+    let (central_end, node_end) = ChannelTransport::pair(8);
+    let mut central = RemoteLane::new(central_end, 2, true, Duration::from_millis(250))
+        .with_stamp(Box::new(move || w1.load(Ordering::Relaxed)));
+    let mut node = NodeServer::new(FakeLane::default(), node_end)
+        .with_stamp(Box::new(move || w2.load(Ordering::Relaxed)));
+    assert_eq!(node.delay_percentiles(), None);
+    for (k, delay_us) in [350u64, 120, 900].into_iter().enumerate() {
+        central
+            .send(0, Class::Setpoint, &f(&[0x30, k as u8]))
+            .unwrap();
+        central.poll(Instant::ZERO);
+        wall.fetch_add(delay_us, Ordering::Relaxed);
+        node.step(Instant::ZERO);
+    }
+    assert_eq!(node.delay_percentiles(), Some((3, 350, 900, 900)));
 }
