@@ -5,6 +5,7 @@
 
 use nalgebra::Vector2;
 
+use super::exact::{cos_taylor, rem_euclid_tau, round_u16, COS_TAYLOR_REL_TOL};
 use super::params::{AttitudeConvention, HoldParams, GRAVITY_MPS2};
 
 /// One legacy RPYT setpoint for one Crazyflie, in the **firmware's meaning**:
@@ -85,21 +86,40 @@ pub fn attitude_from_accel(
 /// Thrust for a desired vertical acceleration (§7):
 /// clip(hover_pwm·(g + a_z)/(g cosφ cosθ), min_pwm, max_pwm), with |a_z| ≤ g/2. `hold` is the
 /// UAV's own (its airframe's `hover_pwm`, see [`Tick::hold`](super::tick::Tick::hold)).
+///
+/// The result is an integer, so the two libm cosines are needed only when the thrust lies within
+/// rounding distance of a half-integer (or a clip): a Taylor cosine brackets the tilt factor
+/// cosφ cosθ to ±[`COS_TAYLOR_REL_TOL`], and when both ends of the bracket give the same command
+/// (the map tilt → command is monotone) that command is the one libm's cosines give.
 #[inline]
 pub fn thrust_pwm(hold: &HoldParams, a_z_mps2: f64, roll_deg: f64, pitch_deg: f64) -> u16 {
     let a_z = clip(a_z_mps2, GRAVITY_MPS2 / 2.0);
+    let (roll_rad, pitch_rad) = (roll_deg.to_radians(), pitch_deg.to_radians());
+    if let (Some(cr), Some(cp)) = (cos_taylor(roll_rad), cos_taylor(pitch_rad)) {
+        let tilt = cr * cp;
+        let low = thrust_for_tilt(hold, a_z, tilt * (1.0 + COS_TAYLOR_REL_TOL));
+        if low == thrust_for_tilt(hold, a_z, tilt * (1.0 - COS_TAYLOR_REL_TOL)) {
+            return low;
+        }
+    }
+    thrust_for_tilt(hold, a_z, roll_rad.cos() * pitch_rad.cos())
+}
+
+/// The thrust of (§7) for the tilt factor cosφ cosθ; monotone (non-increasing for a positive
+/// hover thrust) in a finite `tilt`.
+#[inline]
+fn thrust_for_tilt(hold: &HoldParams, a_z_mps2: f64, tilt: f64) -> u16 {
     // Tilts are clipped to ≤ 45° by validation, so the cosines are ≥ 0.7.
-    let tilt = roll_deg.to_radians().cos() * pitch_deg.to_radians().cos();
     let tilt = if tilt.is_finite() { tilt.max(0.5) } else { 1.0 };
-    let pwm = hold.hover_pwm * (GRAVITY_MPS2 + a_z) / (GRAVITY_MPS2 * tilt);
+    let pwm = hold.hover_pwm * (GRAVITY_MPS2 + a_z_mps2) / (GRAVITY_MPS2 * tilt);
     let pwm = if pwm.is_finite() { pwm } else { hold.hover_pwm };
-    pwm.clamp(hold.min_pwm, hold.max_pwm).round() as u16
+    round_u16(pwm.clamp(hold.min_pwm, hold.max_pwm))
 }
 
 /// Wraps an angle to (−π, π].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
+    let w = rem_euclid_tau(a);
     if w > std::f64::consts::PI {
         w - std::f64::consts::TAU
     } else {
@@ -229,6 +249,55 @@ mod tests {
         let heavy = h.with_thrust(UavThrust::from_hover(52000.0));
         assert_eq!(thrust_pwm(&heavy, 0.0, 0.0, 0.0), 52000);
         assert_eq!(thrust_pwm(&heavy, 0.1 * G, 0.0, 0.0), 57200);
+    }
+
+    #[test]
+    fn thrust_equals_the_libm_cosine_thrust() {
+        // The reference: the thrust map with libm's cosines, as it was before the bracket.
+        fn reference(hold: &HoldParams, a_z: f64, roll_deg: f64, pitch_deg: f64) -> u16 {
+            let a_z = clip(a_z, G / 2.0);
+            let tilt = roll_deg.to_radians().cos() * pitch_deg.to_radians().cos();
+            let tilt = if tilt.is_finite() { tilt.max(0.5) } else { 1.0 };
+            let pwm = hold.hover_pwm * (G + a_z) / (G * tilt);
+            let pwm = if pwm.is_finite() { pwm } else { hold.hover_pwm };
+            pwm.clamp(hold.min_pwm, hold.max_pwm).round() as u16
+        }
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let h = HoldParams::default();
+        let heavy = h.with_thrust(UavThrust::from_hover(52_345.6));
+        let mut near_half = 0;
+        for k in 0..300_000 {
+            let hold = if k % 2 == 0 { &h } else { &heavy };
+            let (roll, pitch) = (100.0 * next(), 100.0 * next());
+            let (roll, pitch) = if k % 3 == 0 {
+                (roll.clamp(-45.0, 45.0), pitch.clamp(-45.0, 45.0))
+            } else {
+                (roll, pitch)
+            };
+            let mut a_z = 12.0 * next();
+            if k % 5 == 0 {
+                // Aim at a thrust of n + 0.5 ± a few ulp, where the bracket must defer to libm.
+                let tilt = roll.to_radians().cos() * pitch.to_radians().cos();
+                let target = (40_000.0 + 1000.0 * next()).trunc() + 0.5;
+                a_z = target * G * tilt.max(0.5) / hold.hover_pwm - G;
+                for _ in 0..(k % 7) {
+                    a_z = a_z.next_up();
+                }
+                near_half += 1;
+            }
+            assert_eq!(
+                thrust_pwm(hold, a_z, roll, pitch),
+                reference(hold, a_z, roll, pitch),
+                "a_z {a_z} roll {roll} pitch {pitch}"
+            );
+        }
+        assert!(near_half > 50_000);
     }
 
     #[test]

@@ -1,11 +1,12 @@
 //! The paper's controller as pure stages: parameters ([`params`]), the graph in CSR form
 //! ([`graph`]), the per-agent equations and trust ([`law`]), the command mapping and holds
-//! ([`command`]), the offline bound and gain design ([`bound`]) and the whole per-tick pipeline,
+//! ([`command`]) with its libm shortcuts that return the same bits ([`exact`]), the offline bound and gain design ([`bound`]) and the whole per-tick pipeline,
 //! Steps 2–4 for all UAVs ([`tick`]). Nothing here reads a clock, does I/O or allocates per tick.
 //! The YAML config, the radio encoding and the threads live elsewhere.
 
 pub mod bound;
 pub mod command;
+pub mod exact;
 pub mod graph;
 pub mod law;
 pub mod params;

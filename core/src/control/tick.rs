@@ -34,6 +34,7 @@ use nalgebra::{Vector2, Vector3};
 use super::command::{
     attitude_from_accel, cosine_ramp, thrust_pwm, yaw_rate_dps, AltitudeHold, Command,
 };
+use super::exact::round_u16;
 use super::graph::{Csr, GraphSpec};
 use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
@@ -640,7 +641,7 @@ impl Tick {
             roll_deg: 0.0,
             pitch_deg: 0.0,
             yaw_rate_dps: 0.0,
-            thrust_pwm: hold.descent_pwm.round() as u16,
+            thrust_pwm: round_u16(hold.descent_pwm),
         }
     }
 
