@@ -89,16 +89,59 @@ pub fn control(
 /// Trust (59): τ_ij = θ_ij / (‖xa_j − m_i‖ + θ_ij), m_i the mean alias of i and its neighbours.
 #[inline]
 pub fn trust_tau(theta_m: f64, xa_j: Vector2<f64>, mean_i: Vector2<f64>) -> f64 {
-    theta_m / ((xa_j - mean_i).norm() + theta_m)
+    trust_tau_sq(theta_m, (xa_j - mean_i).norm_squared())
+}
+
+/// [`trust_tau`] from the squared distance ‖xa_j − m_i‖² \[m²\] (the same bits: nalgebra's
+/// `norm` is `norm_squared().sqrt()`). Branch-free, so a loop over edges vectorises.
+#[inline]
+pub fn trust_tau_sq(theta_m: f64, dist_sq_m2: f64) -> f64 {
+    theta_m / (dist_sq_m2.sqrt() + theta_m)
+}
+
+/// One step of (60), ḋ_ij = η (τ_ij − d_ij), over a tick interval, with the per-tick factor
+/// (η dt, or e^{−η dt}) computed once for all edges.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrustStep {
+    /// d ← d + η dt (τ − d).
+    ForwardEuler {
+        /// η dt (dimensionless).
+        eta_dt: f64,
+    },
+    /// d ← τ + (d − τ) e^{−η dt}.
+    ExactZoh {
+        /// e^{−η dt} (dimensionless).
+        decay: f64,
+    },
+}
+
+impl TrustStep {
+    /// The step over `dt_s` at rate `eta_per_s` with `disc`.
+    pub fn new(eta_per_s: f64, dt_s: f64, disc: TrustDiscretisation) -> Self {
+        match disc {
+            TrustDiscretisation::ForwardEuler => TrustStep::ForwardEuler {
+                eta_dt: dt_s * eta_per_s,
+            },
+            TrustDiscretisation::ExactZoh => TrustStep::ExactZoh {
+                decay: (-eta_per_s * dt_s).exp(),
+            },
+        }
+    }
+
+    /// d_ij after the step towards `tau`.
+    #[inline]
+    pub fn apply(self, d: f64, tau: f64) -> f64 {
+        match self {
+            TrustStep::ForwardEuler { eta_dt } => d + eta_dt * (tau - d),
+            TrustStep::ExactZoh { decay } => tau + (d - tau) * decay,
+        }
+    }
 }
 
 /// One step of (60), ḋ_ij = η (τ_ij − d_ij), over `dt_s`.
 #[inline]
 pub fn trust_update(d: f64, tau: f64, eta_per_s: f64, dt_s: f64, disc: TrustDiscretisation) -> f64 {
-    match disc {
-        TrustDiscretisation::ForwardEuler => d + dt_s * eta_per_s * (tau - d),
-        TrustDiscretisation::ExactZoh => tau + (d - tau) * (-eta_per_s * dt_s).exp(),
-    }
+    TrustStep::new(eta_per_s, dt_s, disc).apply(d, tau)
 }
 
 #[cfg(test)]

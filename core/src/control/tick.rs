@@ -36,8 +36,9 @@ use super::command::{
 };
 use super::exact::round_u16;
 use super::graph::{Csr, GraphSpec};
-use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
+use super::law::{control, sliding, ErrorAcc, Leader, TrustStep};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
+use super::trust::{EdgeTrust, TrustPass};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
 /// A landing UAV that stays within this height of its ground level… \[m\]
@@ -308,6 +309,8 @@ pub struct Tick {
     vel: Vec<Vector2<f64>>,
     status: Vec<UavStatus>,
     commands: Vec<Command>,
+    /// Per-edge scratch of the trust update.
+    trust: TrustPass,
     record: TickRecord,
 }
 
@@ -360,6 +363,7 @@ impl Tick {
             vel: vec![Vector2::zeros(); n],
             status: vec![UavStatus::Lost; n],
             commands: vec![Command::OFF; n],
+            trust: TrustPass::new(m),
             record: TickRecord {
                 now: Instant::ZERO,
                 state: MissionState::Idle,
@@ -443,6 +447,11 @@ impl Tick {
             }
         }
         let t_in = (now - st.mission.entered_at()).as_secs_f64();
+        // Trust runs in Consensus only; it also writes the record's τ and d (else copied below).
+        let trust_now = state == MissionState::Consensus && self.cfg.trust.enabled;
+        if trust_now {
+            self.update_trust(dt, st);
+        }
         match state {
             MissionState::Idle | MissionState::Preflight | MissionState::Killed => self.all_off(st),
             MissionState::EmergencyLand => self.all_descend(st),
@@ -467,8 +476,10 @@ impl Tick {
         self.record.now = now;
         self.record.state = state;
         self.record.actions = actions;
-        self.record.edge_tau.copy_from_slice(&st.tau);
-        self.record.edge_d.copy_from_slice(&st.d);
+        if !trust_now {
+            self.record.edge_tau.copy_from_slice(&st.tau);
+            self.record.edge_d.copy_from_slice(&st.d);
+        }
         TickOutput {
             commands: &self.commands,
             record: &self.record,
@@ -656,50 +667,29 @@ impl Tick {
         }
     }
 
-    /// Trust (Step 3): τ_ij from the neighbourhood means, then d_ij (Consensus only).
+    /// Trust (Step 3): τ_ij from the neighbourhood means, then d_ij (Consensus only), also into
+    /// the record.
     fn update_trust(&mut self, dt: f64, st: &mut TickState) {
         let tp = &self.cfg.trust;
-        for i in 0..self.len() {
-            if self.status.get(i) == Some(&UavStatus::Lost) {
-                continue;
-            }
-            let row = self.csr.row(i);
-            let (Some(cols), Some(thetas)) = (
-                self.csr.col.get(row.clone()),
-                self.csr.theta_m.get(row.clone()),
-            ) else {
-                continue;
-            };
-            let mut sum = self.xa.get(i).copied().unwrap_or_default();
-            let mut count = 1.0;
-            for &j in cols {
-                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(x)) =
-                    (self.status.get(j), self.xa.get(j))
-                {
-                    sum += x;
-                    count += 1.0;
-                }
-            }
-            let mean = sum / count;
-            let (Some(taus), Some(ds)) = (st.tau.get_mut(row.clone()), st.d.get_mut(row)) else {
-                continue;
-            };
-            for (((&j, &th), tau), d) in cols.iter().zip(thetas).zip(taus).zip(ds) {
-                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(&x)) =
-                    (self.status.get(j), self.xa.get(j))
-                {
-                    *tau = trust_tau(th, x, mean);
-                    *d = trust_update(*d, *tau, tp.eta_per_s, dt, tp.discretisation);
-                }
-            }
-        }
+        let step = TrustStep::new(tp.eta_per_s, dt, tp.discretisation);
+        let status = &self.status;
+        // Fresh or Holding (not Lost, and in range).
+        let usable =
+            |j: usize| matches!(status.get(j), Some(UavStatus::Fresh | UavStatus::Holding));
+        self.trust.measure(&self.csr, &self.xa, usable);
+        let state = EdgeTrust {
+            tau: &mut st.tau,
+            d: &mut st.d,
+        };
+        let record = EdgeTrust {
+            tau: &mut self.record.edge_tau,
+            d: &mut self.record.edge_d,
+        };
+        self.trust.apply(&self.csr, step, state, record);
     }
 
     /// Step 4 for the flying states.
     fn fly(&mut self, mode: Horizontal, t_in: f64, dt: f64, leader: &Leader, st: &mut TickState) {
-        if mode == Horizontal::Consensus && self.cfg.trust.enabled {
-            self.update_trust(dt, st);
-        }
         let cp = self.cfg.controller;
         let landing = st.mission.state() == MissionState::Landing;
         // Per-edge go-to checks only when some UAV is on a go-to (rare): one scan per tick.
