@@ -5,7 +5,7 @@
 
 use nalgebra::Vector2;
 
-use super::exact::{cos_taylor, rem_euclid_tau, round_u16, COS_TAYLOR_REL_TOL};
+use super::exact::{cos_taylor_pair, rem_euclid_tau, round_u16, COS_TAYLOR_REL_TOL};
 use super::params::{AttitudeConvention, HoldParams, GRAVITY_MPS2};
 
 /// One legacy RPYT setpoint for one Crazyflie, in the **firmware's meaning**:
@@ -87,32 +87,46 @@ pub fn attitude_from_accel(
 /// clip(hover_pwm·(g + a_z)/(g cosφ cosθ), min_pwm, max_pwm), with |a_z| ≤ g/2. `hold` is the
 /// UAV's own (its airframe's `hover_pwm`, see [`Tick::hold`](super::tick::Tick::hold)).
 ///
-/// The result is an integer, so the two libm cosines are needed only when the thrust lies within
-/// rounding distance of a half-integer (or a clip): a Taylor cosine brackets the tilt factor
-/// cosφ cosθ to ±[`COS_TAYLOR_REL_TOL`], and when both ends of the bracket give the same command
-/// (the map tilt → command is monotone) that command is the one libm's cosines give.
+/// The result is an integer, so libm's two cosines are needed only when the thrust lies within
+/// rounding distance of a half-integer or a clip: with Taylor cosines the thrust is within
+/// [`COS_TAYLOR_REL_TOL`] (relative) of the libm one (the cosines are within < 3e-15, the five
+/// roundings after them add < 6e-16), and when that whole interval clips and rounds to one
+/// command (a monotone map) that command is the one libm's cosines give.
 #[inline]
 pub fn thrust_pwm(hold: &HoldParams, a_z_mps2: f64, roll_deg: f64, pitch_deg: f64) -> u16 {
     let a_z = clip(a_z_mps2, GRAVITY_MPS2 / 2.0);
     let (roll_rad, pitch_rad) = (roll_deg.to_radians(), pitch_deg.to_radians());
-    if let (Some(cr), Some(cp)) = (cos_taylor(roll_rad), cos_taylor(pitch_rad)) {
-        let tilt = cr * cp;
-        let low = thrust_for_tilt(hold, a_z, tilt * (1.0 + COS_TAYLOR_REL_TOL));
-        if low == thrust_for_tilt(hold, a_z, tilt * (1.0 - COS_TAYLOR_REL_TOL)) {
-            return low;
+    if let Some((cos_roll, cos_pitch)) = cos_taylor_pair(roll_rad, pitch_rad) {
+        let pwm = raw_thrust(hold, a_z, cos_roll * cos_pitch);
+        if pwm.is_finite() {
+            let low = clip_round(hold, pwm * (1.0 - COS_TAYLOR_REL_TOL));
+            if low == clip_round(hold, pwm * (1.0 + COS_TAYLOR_REL_TOL)) {
+                return low;
+            }
         }
     }
-    thrust_for_tilt(hold, a_z, roll_rad.cos() * pitch_rad.cos())
+    clip_round(
+        hold,
+        raw_thrust(hold, a_z, roll_rad.cos() * pitch_rad.cos()),
+    )
 }
 
-/// The thrust of (§7) for the tilt factor cosφ cosθ; monotone (non-increasing for a positive
-/// hover thrust) in a finite `tilt`.
+/// The thrust of (§7) before the clip, for the tilt factor cosφ cosθ.
 #[inline]
-fn thrust_for_tilt(hold: &HoldParams, a_z_mps2: f64, tilt: f64) -> u16 {
+fn raw_thrust(hold: &HoldParams, a_z_mps2: f64, tilt: f64) -> f64 {
     // Tilts are clipped to ≤ 45° by validation, so the cosines are ≥ 0.7.
     let tilt = if tilt.is_finite() { tilt.max(0.5) } else { 1.0 };
     let pwm = hold.hover_pwm * (GRAVITY_MPS2 + a_z_mps2) / (GRAVITY_MPS2 * tilt);
-    let pwm = if pwm.is_finite() { pwm } else { hold.hover_pwm };
+    if pwm.is_finite() {
+        pwm
+    } else {
+        hold.hover_pwm
+    }
+}
+
+/// The clip to `[min_pwm, max_pwm]` and the rounding to a command (monotone in `pwm`).
+#[inline]
+fn clip_round(hold: &HoldParams, pwm: f64) -> u16 {
     round_u16(pwm.clamp(hold.min_pwm, hold.max_pwm))
 }
 

@@ -14,8 +14,9 @@ pub const COS_TAYLOR_MAX_RAD: f64 = 0.8;
 /// `cos` is within 1 ulp (glibc) of the true value; 1e-12 leaves a margin of > 500×.
 pub const COS_TAYLOR_REL_TOL: f64 = 1e-12;
 
-/// 1/(2k)! for k = 1..=8, alternating signs: the Taylor coefficients of cos in x².
-const COS_COEFFS: [f64; 8] = [
+/// (−1)ᵏ/(2k)! for k = 0..=8: the Taylor coefficients of cos in x².
+const COS_COEFFS: [f64; 9] = [
+    1.0,
     -1.0 / 2.0,
     1.0 / 24.0,
     -1.0 / 720.0,
@@ -26,14 +27,23 @@ const COS_COEFFS: [f64; 8] = [
     1.0 / 20_922_789_888_000.0,
 ];
 
-/// cos x to within [`COS_TAYLOR_REL_TOL`] (relative) for |x| ≤ [`COS_TAYLOR_MAX_RAD`]; `None`
-/// outside that range (and for NaN). Not bit-equal to libm: only for brackets.
+/// (cos a, cos b) to within [`COS_TAYLOR_REL_TOL`] (relative) when both |a|, |b| ≤
+/// [`COS_TAYLOR_MAX_RAD`]; `None` otherwise (and for NaN). Not bit-equal to libm: only for
+/// brackets. The pair is evaluated side by side (the compiler packs the two lanes) by Estrin's
+/// scheme (a short dependency chain).
 #[inline]
-pub fn cos_taylor(x: f64) -> Option<f64> {
-    (x.abs() <= COS_TAYLOR_MAX_RAD).then(|| {
-        let z = x * x;
-        let poly = COS_COEFFS.iter().rev().fold(0.0, |acc, &c| c + z * acc);
-        1.0 + z * poly
+pub fn cos_taylor_pair(a: f64, b: f64) -> Option<(f64, f64)> {
+    let [c0, c1, c2, c3, c4, c5, c6, c7, c8] = COS_COEFFS;
+    let in_range = a.abs() <= COS_TAYLOR_MAX_RAD && b.abs() <= COS_TAYLOR_MAX_RAD;
+    in_range.then(|| {
+        let z = [a * a, b * b];
+        let [p0, p1] = z.map(|z| {
+            let (z2, z4) = (z * z, z * z * (z * z));
+            let low = (c0 + c1 * z) + z2 * (c2 + c3 * z);
+            let high = (c4 + c5 * z) + z2 * (c6 + c7 * z);
+            low + z4 * (high + z4 * c8)
+        });
+        (p0, p1)
     })
 }
 
@@ -41,12 +51,18 @@ pub fn cos_taylor(x: f64) -> Option<f64> {
 /// negatives give 0, ≥ 65535 gives 65535) without the libm `round` call.
 #[inline]
 pub fn round_u16(x: f64) -> u16 {
-    // For 0 ≤ x < 2⁵³ the cast truncates exactly and x − t is exact (t ≤ x < t + 1), so the
-    // fraction decides the half-away rounding; larger x are integers (fraction 0). NaN and
-    // negative x cast to 0 and have a fraction < 0.5 (or NaN): 0, as `round() as u16` gives.
-    let t = x as u64;
-    let up = x - t as f64 >= 0.5;
-    u16::try_from(t.saturating_add(u64::from(up))).unwrap_or(u16::MAX)
+    if x.is_nan() || x <= 0.0 {
+        // NaN, negatives (−0.5 rounds to −1, which the cast saturates to 0) and zeros.
+        return 0;
+    }
+    if x >= 65_535.0 {
+        return u16::MAX;
+    }
+    // 0 < x < 65535: the cast truncates exactly and x − t is exact (t ≤ x < t + 1), so the
+    // fraction decides the half-away rounding.
+    let t = x as u32;
+    let up = x - f64::from(t) >= 0.5;
+    u16::try_from(t + u32::from(up)).unwrap_or(u16::MAX)
 }
 
 /// Exactly `a.rem_euclid(TAU)`; for −τ < a < τ (where `fmod` returns a unchanged) without the
@@ -79,25 +95,35 @@ mod tests {
     fn cos_taylor_within_tolerance() {
         let mut s = 1;
         for k in 0..200_000 {
-            let x = if k < 1000 {
-                COS_TAYLOR_MAX_RAD * f64::from(k) / 1000.0
+            let (a, b) = if k < 1000 {
+                let x = COS_TAYLOR_MAX_RAD * f64::from(k) / 1000.0;
+                (x, -x)
             } else {
-                2.0 * COS_TAYLOR_MAX_RAD * lcg(&mut s)
+                (
+                    2.0 * COS_TAYLOR_MAX_RAD * lcg(&mut s),
+                    2.0 * COS_TAYLOR_MAX_RAD * lcg(&mut s),
+                )
             };
-            let (Some(a), b) = (cos_taylor(x), x.cos()) else {
-                panic!("no value at {x}");
+            let Some((ca, cb)) = cos_taylor_pair(a, b) else {
+                panic!("no value at {a}, {b}");
             };
-            assert!((a - b).abs() <= 1e-14 * b, "x = {x}: {a} vs {b}");
+            for (x, c) in [(a, ca), (b, cb)] {
+                assert!((c - x.cos()).abs() <= 1e-14 * x.cos(), "x = {x}: {c}");
+            }
         }
-        assert_eq!(cos_taylor(0.81), None);
-        assert_eq!(cos_taylor(-0.81), None);
-        assert_eq!(cos_taylor(f64::NAN), None);
-        assert_eq!(cos_taylor(0.0), Some(1.0));
+        assert_eq!(cos_taylor_pair(0.81, 0.0), None);
+        assert_eq!(cos_taylor_pair(0.0, -0.81), None);
+        assert_eq!(cos_taylor_pair(f64::NAN, 0.0), None);
+        assert_eq!(cos_taylor_pair(0.0, 0.0), Some((1.0, 1.0)));
     }
 
     #[test]
     fn round_u16_is_round_as_u16() {
         let special = [
+            65534.49999999999,
+            65534.99999999999,
+            1e-320,
+            -1e-320,
             0.0,
             -0.0,
             0.5,
