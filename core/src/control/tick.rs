@@ -16,9 +16,9 @@
 //! the ramps).
 //!
 //! **Per-UAV thrust.** Every thrust a UAV gets (take-off, holds, consensus, landing, the open-loop
-//! descents) scales from its own [`UavThrust`] (`TickConfig::uav_thrust`), resolved once in
-//! [`Tick::new`] into one [`HoldParams`] per UAV: a mixed swarm's airframes need different hover
-//! thrusts.
+//! descents) scales from its own [`UavThrust`] (`TickConfig::uav_thrust`, resolved once in
+//! [`Tick::new`]; its [`HoldParams`] are the swarm's with that thrust, see [`Tick::hold`]): a mixed
+//! swarm's airframes need different hover thrusts.
 //!
 //! **Invalid measurements.** A UAV whose measurement is flagged invalid or is not finite is
 //! never used as valid. For up to `hold_timeout` after its last valid sample it is *Holding*: it
@@ -223,6 +223,8 @@ pub struct TickState {
     resting: Vec<u32>,
     /// Per UAV: its go-to, while one runs (out of the formation until the state changes).
     goto: Vec<Option<GoToRamp>>,
+    /// Some `goto` entry is set (kept exact, so the per-tick scans run only while one is).
+    any_goto: bool,
     last_tick: Option<Instant>,
     link_lost: bool,
     battery_low: bool,
@@ -288,6 +290,7 @@ impl TickState {
             land_z: vec![0.0; n],
             resting: vec![0; n],
             goto: vec![None; n],
+            any_goto: false,
             last_tick: None,
             link_lost: false,
             battery_low: false,
@@ -300,8 +303,8 @@ impl TickState {
 #[derive(Debug, Clone)]
 pub struct Tick {
     cfg: TickConfig,
-    /// Per UAV: `cfg.hold` with that UAV's own hover and descent thrust.
-    holds: Vec<HoldParams>,
+    /// Per UAV its own hover and descent thrust (its holds: `cfg.hold` with these).
+    thrusts: Vec<UavThrust>,
     csr: Csr,
     pinning: Vec<f64>,
     offsets_m: Vec<Vector2<f64>>,
@@ -337,13 +340,9 @@ impl Tick {
     pub fn new(graph: &GraphSpec, cfg: TickConfig) -> Result<Self, ParamError> {
         let cfg = cfg.validate()?;
         let n = graph.len();
-        let holds = match cfg.uav_thrust.len() {
-            0 => vec![cfg.hold; n],
-            len if len == n => cfg
-                .uav_thrust
-                .iter()
-                .map(|&t| cfg.hold.with_thrust(t))
-                .collect(),
+        let thrusts = match cfg.uav_thrust.len() {
+            0 => vec![cfg.hold.thrust(); n],
+            len if len == n => cfg.uav_thrust.clone(),
             got => {
                 return Err(ParamError::DimensionMismatch {
                     field: "uav_thrust",
@@ -355,7 +354,7 @@ impl Tick {
         let csr = Csr::new(graph, cfg.trust.theta_m, &cfg.trust.theta_overrides);
         let m = csr.edge_count();
         Ok(Tick {
-            holds,
+            thrusts,
             csr,
             pinning: graph.pinning().to_vec(),
             offsets_m: graph.offsets_m().to_vec(),
@@ -410,8 +409,8 @@ impl Tick {
     }
 
     /// UAV `i`'s holds: the configured ones with its own hover and descent thrust.
-    pub fn hold(&self, i: usize) -> Option<&HoldParams> {
-        self.holds.get(i)
+    pub fn hold(&self, i: usize) -> Option<HoldParams> {
+        self.thrusts.get(i).map(|&t| self.cfg.hold.with_thrust(t))
     }
 
     /// Number of UAVs.
@@ -441,10 +440,15 @@ impl Tick {
         let actions = self.run_mission(now, inp, st);
         let state = st.mission.state();
         // A go-to lasts until the swarm's state changes: the UAV then rejoins the formation.
-        for g in st.goto.iter_mut() {
-            if g.is_some_and(|g| g.state != state) {
-                *g = None;
+        if st.any_goto {
+            let mut any = false;
+            for g in st.goto.iter_mut() {
+                if g.is_some_and(|g| g.state != state) {
+                    *g = None;
+                }
+                any |= g.is_some();
             }
+            st.any_goto = any;
         }
         let t_in = (now - st.mission.entered_at()).as_secs_f64();
         // Trust runs in Consensus only; it also writes the record's τ and d (else copied below).
@@ -618,6 +622,7 @@ impl Tick {
                         duration_s: f64::from(duration_ms) / 1000.0,
                         state,
                     });
+                    st.any_goto = true;
                 }
             }
             Action::HoldPosition | Action::StartLanding => {
@@ -657,8 +662,8 @@ impl Tick {
     }
 
     fn all_descend(&mut self, _st: &mut TickState) {
-        for (c, hold) in self.commands.iter_mut().zip(&self.holds) {
-            *c = Self::descend_cmd(hold);
+        for (c, &thrust) in self.commands.iter_mut().zip(&self.thrusts) {
+            *c = Self::descend_cmd(&self.cfg.hold.with_thrust(thrust));
         }
         for rec in self.record.uavs.iter_mut() {
             rec.e_m = Vector2::zeros();
@@ -692,17 +697,18 @@ impl Tick {
     fn fly(&mut self, mode: Horizontal, t_in: f64, dt: f64, leader: &Leader, st: &mut TickState) {
         let cp = self.cfg.controller;
         let landing = st.mission.state() == MissionState::Landing;
-        // Per-edge go-to checks only when some UAV is on a go-to (rare): one scan per tick.
-        let any_goto = st.goto.iter().any(Option::is_some);
+        // Go-to checks only when some UAV is on a go-to (rare).
+        let any_goto = st.any_goto;
         for i in 0..self.len() {
             let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
-            let (Some(cmd), Some(rec), Some(hp)) = (
+            let (Some(cmd), Some(rec), Some(&thrust)) = (
                 self.commands.get_mut(i),
                 self.record.uavs.get_mut(i),
-                self.holds.get(i),
+                self.thrusts.get(i),
             ) else {
                 continue;
             };
+            let hp = &self.cfg.hold.with_thrust(thrust);
             match status {
                 UavStatus::Holding => {
                     // Keep the thrust, but level out: a held tilt would keep accelerating the
@@ -735,7 +741,7 @@ impl Tick {
                 continue;
             };
             // A go-to: this UAV follows its ramp point (horizontally and in height).
-            let goto = match st.goto.get_mut(i) {
+            let goto = match st.goto.get_mut(i).filter(|_| any_goto) {
                 Some(Some(g)) if !landing => {
                     g.elapsed_s += dt;
                     Some(g.reference())
@@ -828,12 +834,13 @@ impl Tick {
                 continue;
             };
             // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
-            let ramping = st
-                .goto
-                .get(i)
-                .copied()
-                .flatten()
-                .is_some_and(|g| g.elapsed_s < g.duration_s);
+            let ramping = any_goto
+                && st
+                    .goto
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|g| g.elapsed_s < g.duration_s);
             let integrate = !landing && mode != Horizontal::Level && !ramping;
             let a_z = alt.accel(hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
             let rests = landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M;
