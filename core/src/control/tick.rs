@@ -468,14 +468,15 @@ impl Tick {
             }
             MissionState::Consensus => self.fly(Horizontal::Consensus, t_in, dt, &inp.leader, st),
         }
-        for ((c, last), rec) in self
-            .commands
-            .iter()
-            .zip(st.last_cmd.iter_mut())
-            .zip(self.record.uavs.iter_mut())
-        {
+        // The record's per-UAV health, measurement and command in one pass.
+        let uavs = self.status.iter().zip(st.last_meas.iter());
+        let records = self.record.uavs.iter_mut().zip(st.last_cmd.iter_mut());
+        for ((c, (status, meas)), (rec, last)) in self.commands.iter().zip(uavs).zip(records) {
             *last = *c;
             rec.cmd = *c;
+            rec.status = *status;
+            rec.pos_m = meas.pos_m;
+            rec.vel_mps = meas.vel_mps;
         }
         self.record.now = now;
         self.record.state = state;
@@ -493,13 +494,12 @@ impl Tick {
     /// Step 2 (part): per-UAV data health, aliases and velocities used this tick.
     fn update_health(&mut self, now: Instant, mocap: &[UavMeasurement], st: &mut TickState) {
         let hold = self.cfg.hold_timeout;
-        for (i, ((((status, xa), vel), off), rec)) in self
+        for (i, (((status, xa), vel), off)) in self
             .status
             .iter_mut()
             .zip(self.xa.iter_mut())
             .zip(self.vel.iter_mut())
             .zip(self.offsets_m.iter())
-            .zip(self.record.uavs.iter_mut())
             .enumerate()
         {
             let (Some(last), Some(valid_at)) =
@@ -522,9 +522,6 @@ impl Tick {
             }
             *xa = last.pos_m.xy() - off;
             *vel = last.vel_mps.xy();
-            rec.status = *status;
-            rec.pos_m = last.pos_m;
-            rec.vel_mps = last.vel_mps;
         }
     }
 
