@@ -71,11 +71,12 @@ pub fn attitude_from_accel(
     convention: AttitudeConvention,
     tilt_limit_deg: f64,
 ) -> (f64, f64) {
-    let a = to_heading_frame(a_world_mps2, yaw_rad);
-    let pitch = -a.x / GRAVITY_MPS2;
+    // Both components divided at once; −(x/g) is (−x)/g bit for bit (rounding is symmetric).
+    let a_g = to_heading_frame(a_world_mps2, yaw_rad) / GRAVITY_MPS2;
+    let pitch = -a_g.x;
     let roll = match convention {
-        AttitudeConvention::Crazyflie => -a.y / GRAVITY_MPS2,
-        AttitudeConvention::Paper => a.y / GRAVITY_MPS2,
+        AttitudeConvention::Crazyflie => -a_g.y,
+        AttitudeConvention::Paper => a_g.y,
     };
     (
         clip(roll.to_degrees(), tilt_limit_deg),
