@@ -312,6 +312,9 @@ pub struct Tick {
     vel: Vec<Vector2<f64>>,
     status: Vec<UavStatus>,
     commands: Vec<Command>,
+    /// Per UAV its consensus sums e_i, ė_i this tick (`None`: not computed), scratch of
+    /// [`Tick::fly`].
+    consensus_acc: Vec<Option<ErrorAcc>>,
     /// Per-edge scratch of the trust update.
     trust: TrustPass,
     record: TickRecord,
@@ -362,6 +365,7 @@ impl Tick {
             vel: vec![Vector2::zeros(); n],
             status: vec![UavStatus::Lost; n],
             commands: vec![Command::OFF; n],
+            consensus_acc: vec![None; n],
             trust: TrustPass::new(m),
             record: TickRecord {
                 now: Instant::ZERO,
@@ -690,12 +694,59 @@ impl Tick {
         self.trust.apply(&self.csr, step, state, record);
     }
 
+    /// The consensus law's sums (18)/(19) for every Fresh UAV: w_ij = d_ij a_ij (a_ij without
+    /// trust) over its usable neighbours that are not on a go-to, plus the leader term.
+    fn consensus_sums(&mut self, leader: &Leader, st: &TickState) {
+        let trust = self.cfg.trust.enabled;
+        for (i, slot) in self.consensus_acc.iter_mut().enumerate() {
+            *slot = None;
+            let (Some(UavStatus::Fresh), Some(&xa_i), Some(&v_i)) =
+                (self.status.get(i), self.xa.get(i), self.vel.get(i))
+            else {
+                continue;
+            };
+            let row = self.csr.row(i);
+            let (Some(cols), Some(ws), Some(ds)) = (
+                self.csr.col.get(row.clone()),
+                self.csr.weight.get(row.clone()),
+                st.d.get(row),
+            ) else {
+                continue;
+            };
+            let mut acc = ErrorAcc::default();
+            for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
+                // A neighbour on a go-to has left the formation: it is not followed.
+                if st.any_goto && st.goto.get(j).is_some_and(Option::is_some) {
+                    continue;
+                }
+                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(&xa_j), Some(&v_j)) =
+                    (self.status.get(j), self.xa.get(j), self.vel.get(j))
+                {
+                    let w = if trust { d * a } else { a };
+                    acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
+                }
+            }
+            acc.add_leader(
+                self.pinning.get(i).copied().unwrap_or(0.0),
+                xa_i,
+                v_i,
+                leader,
+            );
+            *slot = Some(acc);
+        }
+    }
+
     /// Step 4 for the flying states.
     fn fly(&mut self, mode: Horizontal, t_in: f64, dt: f64, leader: &Leader, st: &mut TickState) {
         let cp = self.cfg.controller;
         let landing = st.mission.state() == MissionState::Landing;
         // Go-to checks only when some UAV is on a go-to (rare).
         let any_goto = st.any_goto;
+        if mode == Horizontal::Consensus {
+            // The neighbour sums first, for all UAVs: a loop of gathers, apart from the long
+            // per-UAV chain below.
+            self.consensus_sums(leader, st);
+        }
         for i in 0..self.len() {
             let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
             let (Some(cmd), Some(rec), Some(&thrust)) = (
@@ -766,38 +817,10 @@ impl Tick {
                     lead = hold;
                 }
                 Horizontal::Waypoint => acc.add_leader(1.0, xa_i, v_i, leader),
-                Horizontal::Consensus => {
-                    let row = self.csr.row(i);
-                    let (Some(cols), Some(ws), Some(ds)) = (
-                        self.csr.col.get(row.clone()),
-                        self.csr.weight.get(row.clone()),
-                        st.d.get(row),
-                    ) else {
-                        continue;
-                    };
-                    let trust = self.cfg.trust.enabled;
-                    for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
-                        // A neighbour on a go-to has left the formation: it is not followed.
-                        if any_goto && st.goto.get(j).is_some_and(Option::is_some) {
-                            continue;
-                        }
-                        if let (
-                            Some(UavStatus::Fresh | UavStatus::Holding),
-                            Some(&xa_j),
-                            Some(&v_j),
-                        ) = (self.status.get(j), self.xa.get(j), self.vel.get(j))
-                        {
-                            let w = if trust { d * a } else { a };
-                            acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
-                        }
-                    }
-                    acc.add_leader(
-                        self.pinning.get(i).copied().unwrap_or(0.0),
-                        xa_i,
-                        v_i,
-                        leader,
-                    );
-                }
+                Horizontal::Consensus => match self.consensus_acc.get(i) {
+                    Some(&Some(sums)) => acc = sums,
+                    _ => continue,
+                },
             }
             let (r, u) = if mode == Horizontal::Level {
                 (Vector2::zeros(), Vector2::zeros())
