@@ -16,9 +16,9 @@
 //! the ramps).
 //!
 //! **Per-UAV thrust.** Every thrust a UAV gets (take-off, holds, consensus, landing, the open-loop
-//! descents) scales from its own [`UavThrust`] (`TickConfig::uav_thrust`), resolved once in
-//! [`Tick::new`] into one [`HoldParams`] per UAV: a mixed swarm's airframes need different hover
-//! thrusts.
+//! descents) scales from its own [`UavThrust`] (`TickConfig::uav_thrust`, resolved once in
+//! [`Tick::new`]; its [`HoldParams`] are the swarm's with that thrust, see [`Tick::hold`]): a mixed
+//! swarm's airframes need different hover thrusts.
 //!
 //! **Invalid measurements.** A UAV whose measurement is flagged invalid or is not finite is
 //! never used as valid. For up to `hold_timeout` after its last valid sample it is *Holding*: it
@@ -34,9 +34,11 @@ use nalgebra::{Vector2, Vector3};
 use super::command::{
     attitude_from_accel, cosine_ramp, thrust_pwm, yaw_rate_dps, AltitudeHold, Command,
 };
+use super::exact::round_u16;
 use super::graph::{Csr, GraphSpec};
-use super::law::{control, sliding, trust_tau, trust_update, ErrorAcc, Leader};
+use super::law::{control, sliding, ErrorAcc, Leader, TrustStep};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
+use super::trust::{EdgeTrust, TrustPass};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
 /// A landing UAV that stays within this height of its ground level… \[m\]
@@ -221,6 +223,8 @@ pub struct TickState {
     resting: Vec<u32>,
     /// Per UAV: its go-to, while one runs (out of the formation until the state changes).
     goto: Vec<Option<GoToRamp>>,
+    /// Some `goto` entry is set (kept exact, so the per-tick scans run only while one is).
+    any_goto: bool,
     last_tick: Option<Instant>,
     link_lost: bool,
     battery_low: bool,
@@ -286,6 +290,7 @@ impl TickState {
             land_z: vec![0.0; n],
             resting: vec![0; n],
             goto: vec![None; n],
+            any_goto: false,
             last_tick: None,
             link_lost: false,
             battery_low: false,
@@ -298,8 +303,8 @@ impl TickState {
 #[derive(Debug, Clone)]
 pub struct Tick {
     cfg: TickConfig,
-    /// Per UAV: `cfg.hold` with that UAV's own hover and descent thrust.
-    holds: Vec<HoldParams>,
+    /// Per UAV its own hover and descent thrust (its holds: `cfg.hold` with these).
+    thrusts: Vec<UavThrust>,
     csr: Csr,
     pinning: Vec<f64>,
     offsets_m: Vec<Vector2<f64>>,
@@ -307,6 +312,11 @@ pub struct Tick {
     vel: Vec<Vector2<f64>>,
     status: Vec<UavStatus>,
     commands: Vec<Command>,
+    /// Per UAV its consensus sums e_i, ė_i this tick (`None`: not computed), scratch of
+    /// [`Tick::fly`].
+    consensus_acc: Vec<Option<ErrorAcc>>,
+    /// Per-edge scratch of the trust update.
+    trust: TrustPass,
     record: TickRecord,
 }
 
@@ -333,13 +343,9 @@ impl Tick {
     pub fn new(graph: &GraphSpec, cfg: TickConfig) -> Result<Self, ParamError> {
         let cfg = cfg.validate()?;
         let n = graph.len();
-        let holds = match cfg.uav_thrust.len() {
-            0 => vec![cfg.hold; n],
-            len if len == n => cfg
-                .uav_thrust
-                .iter()
-                .map(|&t| cfg.hold.with_thrust(t))
-                .collect(),
+        let thrusts = match cfg.uav_thrust.len() {
+            0 => vec![cfg.hold.thrust(); n],
+            len if len == n => cfg.uav_thrust.clone(),
             got => {
                 return Err(ParamError::DimensionMismatch {
                     field: "uav_thrust",
@@ -351,7 +357,7 @@ impl Tick {
         let csr = Csr::new(graph, cfg.trust.theta_m, &cfg.trust.theta_overrides);
         let m = csr.edge_count();
         Ok(Tick {
-            holds,
+            thrusts,
             csr,
             pinning: graph.pinning().to_vec(),
             offsets_m: graph.offsets_m().to_vec(),
@@ -359,6 +365,8 @@ impl Tick {
             vel: vec![Vector2::zeros(); n],
             status: vec![UavStatus::Lost; n],
             commands: vec![Command::OFF; n],
+            consensus_acc: vec![None; n],
+            trust: TrustPass::new(m),
             record: TickRecord {
                 now: Instant::ZERO,
                 state: MissionState::Idle,
@@ -405,8 +413,8 @@ impl Tick {
     }
 
     /// UAV `i`'s holds: the configured ones with its own hover and descent thrust.
-    pub fn hold(&self, i: usize) -> Option<&HoldParams> {
-        self.holds.get(i)
+    pub fn hold(&self, i: usize) -> Option<HoldParams> {
+        self.thrusts.get(i).map(|&t| self.cfg.hold.with_thrust(t))
     }
 
     /// Number of UAVs.
@@ -436,12 +444,22 @@ impl Tick {
         let actions = self.run_mission(now, inp, st);
         let state = st.mission.state();
         // A go-to lasts until the swarm's state changes: the UAV then rejoins the formation.
-        for g in st.goto.iter_mut() {
-            if g.is_some_and(|g| g.state != state) {
-                *g = None;
+        if st.any_goto {
+            let mut any = false;
+            for g in st.goto.iter_mut() {
+                if g.is_some_and(|g| g.state != state) {
+                    *g = None;
+                }
+                any |= g.is_some();
             }
+            st.any_goto = any;
         }
         let t_in = (now - st.mission.entered_at()).as_secs_f64();
+        // Trust runs in Consensus only; it also writes the record's τ and d (else copied below).
+        let trust_now = state == MissionState::Consensus && self.cfg.trust.enabled;
+        if trust_now {
+            self.update_trust(dt, st);
+        }
         match state {
             MissionState::Idle | MissionState::Preflight | MissionState::Killed => self.all_off(st),
             MissionState::EmergencyLand => self.all_descend(st),
@@ -454,20 +472,23 @@ impl Tick {
             }
             MissionState::Consensus => self.fly(Horizontal::Consensus, t_in, dt, &inp.leader, st),
         }
-        for ((c, last), rec) in self
-            .commands
-            .iter()
-            .zip(st.last_cmd.iter_mut())
-            .zip(self.record.uavs.iter_mut())
-        {
+        // The record's per-UAV health, measurement and command in one pass.
+        let uavs = self.status.iter().zip(st.last_meas.iter());
+        let records = self.record.uavs.iter_mut().zip(st.last_cmd.iter_mut());
+        for ((c, (status, meas)), (rec, last)) in self.commands.iter().zip(uavs).zip(records) {
             *last = *c;
             rec.cmd = *c;
+            rec.status = *status;
+            rec.pos_m = meas.pos_m;
+            rec.vel_mps = meas.vel_mps;
         }
         self.record.now = now;
         self.record.state = state;
         self.record.actions = actions;
-        self.record.edge_tau.copy_from_slice(&st.tau);
-        self.record.edge_d.copy_from_slice(&st.d);
+        if !trust_now {
+            self.record.edge_tau.copy_from_slice(&st.tau);
+            self.record.edge_d.copy_from_slice(&st.d);
+        }
         TickOutput {
             commands: &self.commands,
             record: &self.record,
@@ -477,13 +498,12 @@ impl Tick {
     /// Step 2 (part): per-UAV data health, aliases and velocities used this tick.
     fn update_health(&mut self, now: Instant, mocap: &[UavMeasurement], st: &mut TickState) {
         let hold = self.cfg.hold_timeout;
-        for (i, ((((status, xa), vel), off), rec)) in self
+        for (i, (((status, xa), vel), off)) in self
             .status
             .iter_mut()
             .zip(self.xa.iter_mut())
             .zip(self.vel.iter_mut())
             .zip(self.offsets_m.iter())
-            .zip(self.record.uavs.iter_mut())
             .enumerate()
         {
             let (Some(last), Some(valid_at)) =
@@ -506,9 +526,6 @@ impl Tick {
             }
             *xa = last.pos_m.xy() - off;
             *vel = last.vel_mps.xy();
-            rec.status = *status;
-            rec.pos_m = last.pos_m;
-            rec.vel_mps = last.vel_mps;
         }
     }
 
@@ -606,6 +623,7 @@ impl Tick {
                         duration_s: f64::from(duration_ms) / 1000.0,
                         state,
                     });
+                    st.any_goto = true;
                 }
             }
             Action::HoldPosition | Action::StartLanding => {
@@ -640,13 +658,13 @@ impl Tick {
             roll_deg: 0.0,
             pitch_deg: 0.0,
             yaw_rate_dps: 0.0,
-            thrust_pwm: hold.descent_pwm.round() as u16,
+            thrust_pwm: round_u16(hold.descent_pwm),
         }
     }
 
     fn all_descend(&mut self, _st: &mut TickState) {
-        for (c, hold) in self.commands.iter_mut().zip(&self.holds) {
-            *c = Self::descend_cmd(hold);
+        for (c, &thrust) in self.commands.iter_mut().zip(&self.thrusts) {
+            *c = Self::descend_cmd(&self.cfg.hold.with_thrust(thrust));
         }
         for rec in self.record.uavs.iter_mut() {
             rec.e_m = Vector2::zeros();
@@ -655,63 +673,90 @@ impl Tick {
         }
     }
 
-    /// Trust (Step 3): τ_ij from the neighbourhood means, then d_ij (Consensus only).
+    /// Trust (Step 3): τ_ij from the neighbourhood means, then d_ij (Consensus only), also into
+    /// the record.
     fn update_trust(&mut self, dt: f64, st: &mut TickState) {
         let tp = &self.cfg.trust;
-        for i in 0..self.len() {
-            if self.status.get(i) == Some(&UavStatus::Lost) {
+        let step = TrustStep::new(tp.eta_per_s, dt, tp.discretisation);
+        let status = &self.status;
+        // Fresh or Holding (not Lost, and in range).
+        let usable =
+            |j: usize| matches!(status.get(j), Some(UavStatus::Fresh | UavStatus::Holding));
+        self.trust.measure(&self.csr, &self.xa, usable);
+        let state = EdgeTrust {
+            tau: &mut st.tau,
+            d: &mut st.d,
+        };
+        let record = EdgeTrust {
+            tau: &mut self.record.edge_tau,
+            d: &mut self.record.edge_d,
+        };
+        self.trust.apply(&self.csr, step, state, record);
+    }
+
+    /// The consensus law's sums (18)/(19) for every Fresh UAV: w_ij = d_ij a_ij (a_ij without
+    /// trust) over its usable neighbours that are not on a go-to, plus the leader term.
+    fn consensus_sums(&mut self, leader: &Leader, st: &TickState) {
+        let trust = self.cfg.trust.enabled;
+        for (i, slot) in self.consensus_acc.iter_mut().enumerate() {
+            *slot = None;
+            let (Some(UavStatus::Fresh), Some(&xa_i), Some(&v_i)) =
+                (self.status.get(i), self.xa.get(i), self.vel.get(i))
+            else {
                 continue;
-            }
+            };
             let row = self.csr.row(i);
-            let (Some(cols), Some(thetas)) = (
+            let (Some(cols), Some(ws), Some(ds)) = (
                 self.csr.col.get(row.clone()),
-                self.csr.theta_m.get(row.clone()),
+                self.csr.weight.get(row.clone()),
+                st.d.get(row),
             ) else {
                 continue;
             };
-            let mut sum = self.xa.get(i).copied().unwrap_or_default();
-            let mut count = 1.0;
-            for &j in cols {
-                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(x)) =
-                    (self.status.get(j), self.xa.get(j))
+            let mut acc = ErrorAcc::default();
+            for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
+                // A neighbour on a go-to has left the formation: it is not followed.
+                if st.any_goto && st.goto.get(j).is_some_and(Option::is_some) {
+                    continue;
+                }
+                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(&xa_j), Some(&v_j)) =
+                    (self.status.get(j), self.xa.get(j), self.vel.get(j))
                 {
-                    sum += x;
-                    count += 1.0;
+                    let w = if trust { d * a } else { a };
+                    acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
                 }
             }
-            let mean = sum / count;
-            let (Some(taus), Some(ds)) = (st.tau.get_mut(row.clone()), st.d.get_mut(row)) else {
-                continue;
-            };
-            for (((&j, &th), tau), d) in cols.iter().zip(thetas).zip(taus).zip(ds) {
-                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(&x)) =
-                    (self.status.get(j), self.xa.get(j))
-                {
-                    *tau = trust_tau(th, x, mean);
-                    *d = trust_update(*d, *tau, tp.eta_per_s, dt, tp.discretisation);
-                }
-            }
+            acc.add_leader(
+                self.pinning.get(i).copied().unwrap_or(0.0),
+                xa_i,
+                v_i,
+                leader,
+            );
+            *slot = Some(acc);
         }
     }
 
     /// Step 4 for the flying states.
     fn fly(&mut self, mode: Horizontal, t_in: f64, dt: f64, leader: &Leader, st: &mut TickState) {
-        if mode == Horizontal::Consensus && self.cfg.trust.enabled {
-            self.update_trust(dt, st);
-        }
         let cp = self.cfg.controller;
         let landing = st.mission.state() == MissionState::Landing;
-        // Per-edge go-to checks only when some UAV is on a go-to (rare): one scan per tick.
-        let any_goto = st.goto.iter().any(Option::is_some);
+        // Go-to checks only when some UAV is on a go-to (rare).
+        let any_goto = st.any_goto;
+        if mode == Horizontal::Consensus {
+            // The neighbour sums first, for all UAVs: a loop of gathers, apart from the long
+            // per-UAV chain below.
+            self.consensus_sums(leader, st);
+        }
         for i in 0..self.len() {
             let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
-            let (Some(cmd), Some(rec), Some(hp)) = (
+            let (Some(cmd), Some(rec), Some(&thrust)) = (
                 self.commands.get_mut(i),
                 self.record.uavs.get_mut(i),
-                self.holds.get(i),
+                self.thrusts.get(i),
             ) else {
                 continue;
             };
+            let hp = &self.cfg.hold.with_thrust(thrust);
             match status {
                 UavStatus::Holding => {
                     // Keep the thrust, but level out: a held tilt would keep accelerating the
@@ -744,7 +789,7 @@ impl Tick {
                 continue;
             };
             // A go-to: this UAV follows its ramp point (horizontally and in height).
-            let goto = match st.goto.get_mut(i) {
+            let goto = match st.goto.get_mut(i).filter(|_| any_goto) {
                 Some(Some(g)) if !landing => {
                     g.elapsed_s += dt;
                     Some(g.reference())
@@ -772,38 +817,10 @@ impl Tick {
                     lead = hold;
                 }
                 Horizontal::Waypoint => acc.add_leader(1.0, xa_i, v_i, leader),
-                Horizontal::Consensus => {
-                    let row = self.csr.row(i);
-                    let (Some(cols), Some(ws), Some(ds)) = (
-                        self.csr.col.get(row.clone()),
-                        self.csr.weight.get(row.clone()),
-                        st.d.get(row),
-                    ) else {
-                        continue;
-                    };
-                    let trust = self.cfg.trust.enabled;
-                    for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
-                        // A neighbour on a go-to has left the formation: it is not followed.
-                        if any_goto && st.goto.get(j).is_some_and(Option::is_some) {
-                            continue;
-                        }
-                        if let (
-                            Some(UavStatus::Fresh | UavStatus::Holding),
-                            Some(&xa_j),
-                            Some(&v_j),
-                        ) = (self.status.get(j), self.xa.get(j), self.vel.get(j))
-                        {
-                            let w = if trust { d * a } else { a };
-                            acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
-                        }
-                    }
-                    acc.add_leader(
-                        self.pinning.get(i).copied().unwrap_or(0.0),
-                        xa_i,
-                        v_i,
-                        leader,
-                    );
-                }
+                Horizontal::Consensus => match self.consensus_acc.get(i) {
+                    Some(&Some(sums)) => acc = sums,
+                    _ => continue,
+                },
             }
             let (r, u) = if mode == Horizontal::Level {
                 (Vector2::zeros(), Vector2::zeros())
@@ -837,12 +854,13 @@ impl Tick {
                 continue;
             };
             // Integrate only while holding altitude (not during the ramps, where the lag would wind it up).
-            let ramping = st
-                .goto
-                .get(i)
-                .copied()
-                .flatten()
-                .is_some_and(|g| g.elapsed_s < g.duration_s);
+            let ramping = any_goto
+                && st
+                    .goto
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|g| g.elapsed_s < g.duration_s);
             let integrate = !landing && mode != Horizontal::Level && !ramping;
             let a_z = alt.accel(hp, z_ref, m.pos_m.z, m.vel_mps.z, dt, integrate);
             let rests = landing && t_in >= hp.landing_ramp_s && m.pos_m.z <= ground + TOUCHDOWN_M;
