@@ -7,7 +7,7 @@
 # reads flockd's CPU time (/proc schedstat: the udp:// link thread, and the whole process) and
 # the world's datagram counts per Crazyflie (`--stats-every 1`), and divides.
 # Usage: tests/dev/cflib_cost.sh [BIN]   (default target/release/flockd; needs target/pyenv
-# with cflib: target/pyenv/bin/pip install cflib)
+# with cflib: bash tests/dev/pyenv.sh cflib)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 BIN=${1:-target/release/flockd}
@@ -50,6 +50,8 @@ at 25; read -r u1 a1 < <(cpu)
 wait "$CPID" || true
 wait "$WPID" || true
 "$BIN" ctl --socket "$W/sock" quit > /dev/null 2>&1 || true
+# Let the daemon land and exit (its ports free) before reporting.
+for _ in $(seq 150); do kill -0 "$FPID" 2>/dev/null || break; sleep 0.1; done
 python3 - "$W/world.log" "$W/cflib.log" "$u0" "$u1" "$a0" "$a1" <<'PYEOF'
 import re, sys
 wlog, clog = sys.argv[1], sys.argv[2]
