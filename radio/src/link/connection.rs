@@ -116,6 +116,12 @@ impl Link {
         matches!(self.state, LinkState::Handshaking { .. }) || self.inflight.is_some()
     }
 
+    /// True when the next transmit sends an unacked frame again (not the handshake).
+    pub fn resending(&self) -> bool {
+        matches!(self.state, LinkState::Up { .. })
+            && matches!(self.inflight, Some(Inflight::Data(_) | Inflight::Poll(_)))
+    }
+
     /// True when the link can take a new data packet (up, nothing in flight).
     pub fn accepts_data(&self) -> bool {
         matches!(self.state, LinkState::Up { .. }) && self.inflight.is_none()
@@ -132,6 +138,21 @@ impl Link {
         }
         self.last_tx
             .map_or(true, |t| now >= t + self.cfg.poll_backoff_period)
+    }
+
+    /// Replace the unacked data frame with `data` (header + data), stamped with the same
+    /// safelink sequence bits, so the resend carries it instead: for latest-value traffic
+    /// (setpoints), where a newer value makes the lost one worthless. If the Crazyflie did get
+    /// the old frame (only the ack was lost), safelink drops the new one as a repeat and it keeps
+    /// the old value until the next one, as it would have without the swap. `None` (nothing
+    /// replaced) unless a data frame is in flight.
+    pub fn refresh_inflight(&mut self, data: &[u8]) -> Result<Option<Frame>, LinkError> {
+        if !matches!(self.inflight, Some(Inflight::Data(_))) {
+            return Ok(None);
+        }
+        let f = self.stamp(Frame::new(data)?);
+        self.inflight = Some(Inflight::Data(f));
+        Ok(Some(f))
     }
 
     fn stamp(&self, mut f: Frame) -> Frame {

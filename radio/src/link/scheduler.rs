@@ -130,6 +130,11 @@ pub struct SchedulerCounters {
     pub setpoints_replaced: u64,
     /// Unsent pose broadcasts replaced by newer ones.
     pub poses_replaced: u64,
+    /// Transfers that sent an unacked frame again (the cost of loss, against the budget).
+    pub retries: u64,
+    /// Of those, setpoint retries that carried the newer setpoint waiting behind the lost one
+    /// instead of the lost one again.
+    pub retries_refreshed: u64,
 }
 
 /// A fixed-capacity FIFO of frames.
@@ -499,6 +504,18 @@ impl Scheduler {
     fn unicast(&mut self, i: usize, class: Class, now: Instant) -> Option<Transfer> {
         let s = self.slots.get_mut(i)?;
         let forced = s.link.has_pending();
+        let resend = s.link.resending();
+        if resend && class == Class::Setpoint && s.inflight_class == Class::Setpoint {
+            // A lost setpoint with a newer one waiting: the retry carries the newer one.
+            if let Some(sp) = s.setpoint {
+                if let Ok(Some(frame)) = s.link.refresh_inflight(sp.bytes()) {
+                    s.setpoint = None;
+                    self.counters.retries += 1;
+                    self.counters.retries_refreshed += 1;
+                    return Some(self.issue(i, class, frame));
+                }
+            }
+        }
         let data = if forced {
             None
         } else {
@@ -530,18 +547,26 @@ impl Scheduler {
                 Class::Poll.min(class)
             };
         }
-        let target = s.target;
+        self.counters.retries += u64::from(resend);
+        Some(self.issue(i, class, frame))
+    }
+
+    fn issue(&mut self, i: usize, class: Class, frame: Frame) -> Transfer {
+        let target = self.slots.get(i).map_or_else(
+            || RadioTarget::broadcast(self.cfg.broadcast_channel, self.cfg.broadcast_rate),
+            |s| s.target,
+        );
         self.pending = Pending::Unicast(i);
         if let Some(c) = self.counters.unicast.get_mut(class_index(class)) {
             *c += 1;
         }
         self.counters.transfers += 1;
-        Some(Transfer::Unicast {
+        Transfer::Unicast {
             link: i,
             target,
             frame,
             class,
-        })
+        }
     }
 
     fn take_broadcast(&mut self, class: Class) -> Option<Transfer> {

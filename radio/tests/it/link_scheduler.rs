@@ -228,28 +228,74 @@ fn bounded_queues() {
 }
 
 #[test]
-fn unacked_setpoint_is_resent_before_a_newer_one() {
-    let now = Instant::ZERO;
-    let mut s = Scheduler::new(SchedulerConfig::default());
-    s.add_link(target(1), no_safelink(), now).unwrap();
-    s.submit_setpoint(0, &[0x7C, 1]).unwrap();
-    let Some(Transfer::Unicast { frame, .. }) = s.next(now) else {
-        panic!()
-    };
-    assert_eq!(frame.bytes(), &[0x7C, 1]);
-    s.complete(now, Ok(Some(&Ack::lost(3))));
-    s.submit_setpoint(0, &[0x7C, 2]).unwrap();
-    let Some(Transfer::Unicast { frame, class, .. }) = s.next(now) else {
-        panic!()
-    };
-    assert_eq!(
-        (frame.bytes(), class),
-        (&[0x7C, 1][..], Class::Setpoint),
-        "same bytes again"
-    );
-    s.complete(now, Ok(Some(&ack())));
-    let Some(Transfer::Unicast { frame, .. }) = s.next(now) else {
-        panic!()
-    };
-    assert_eq!(frame.bytes(), &[0x7C, 2]);
+fn a_lost_setpoint_is_resent_unless_a_newer_one_waits_then_the_retry_carries_that() {
+    for safelink in [false, true] {
+        let now = Instant::ZERO;
+        let mut s = Scheduler::new(SchedulerConfig::default());
+        let cfg = LinkConfig {
+            safelink,
+            ..LinkConfig::default()
+        };
+        s.add_link(target(1), cfg, now).unwrap();
+        if safelink {
+            // The handshake: the Crazyflie echoes the enable packet.
+            let Some(Transfer::Unicast { frame, .. }) = s.next(now) else {
+                panic!()
+            };
+            let echo = Ack::new(
+                AckStatus {
+                    acked: true,
+                    ..Default::default()
+                },
+                None,
+                frame.bytes(),
+            );
+            s.complete(now, Ok(Some(&echo)));
+        }
+        let body = |f: &radio::link::Frame| f.bytes()[1..].to_vec();
+        let header = |f: &radio::link::Frame| f.bytes()[0];
+        // Lost, nothing newer: the same frame again.
+        s.submit_setpoint(0, &[0x3C, 1]).unwrap();
+        let Some(Transfer::Unicast { frame: f1, .. }) = s.next(now) else {
+            panic!()
+        };
+        s.complete(now, Ok(Some(&Ack::lost(3))));
+        let Some(Transfer::Unicast {
+            frame: f1b, class, ..
+        }) = s.next(now)
+        else {
+            panic!()
+        };
+        assert_eq!((f1b, class), (f1, Class::Setpoint), "same frame again");
+        // Lost again, and a newer setpoint waits: the retry carries it, with the lost frame's
+        // safelink bits, and it is not sent a second time afterwards.
+        s.complete(now, Ok(Some(&Ack::lost(3))));
+        s.submit_setpoint(0, &[0x3C, 2]).unwrap();
+        let Some(Transfer::Unicast {
+            frame: f2, class, ..
+        }) = s.next(now)
+        else {
+            panic!()
+        };
+        assert_eq!(class, Class::Setpoint);
+        assert_eq!(body(&f2), vec![2], "safelink {safelink}");
+        assert_eq!(
+            header(&f2),
+            header(&f1),
+            "same sequence bits (safelink {safelink})"
+        );
+        s.complete(now, Ok(Some(&ack())));
+        assert!(
+            !matches!(
+                s.next(now),
+                Some(Transfer::Unicast {
+                    class: Class::Setpoint,
+                    ..
+                })
+            ),
+            "nothing left to send but polls"
+        );
+        let c = s.counters();
+        assert_eq!((c.retries, c.retries_refreshed), (2, 1), "{c:?}");
+    }
 }
