@@ -137,6 +137,23 @@ fn robots(o: &mut String, c: &Config) -> std::fmt::Result {
             t.join("; ")
         )?;
     }
+    // Robots served by radio nodes (`flockd radio-node CONFIG --node NAME` on their machine).
+    for g in &crate::runtime::nodes::RemotePlan::of(c).groups {
+        let names: Vec<&str> = g
+            .uavs
+            .iter()
+            .filter_map(|&i| c.robots.get(i).map(|r| r.name.as_str()))
+            .collect();
+        writeln!(
+            o,
+            "  radio node {} serves {} on its lane {}: {} (run `flockd radio-node CONFIG --node {}` there)",
+            g.node,
+            names.len(),
+            g.lane,
+            names.join(", "),
+            g.node
+        )?;
+    }
     writeln!(o)
 }
 

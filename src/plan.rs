@@ -34,7 +34,7 @@ pub enum PlanError {
     #[error("{0} UAVs: packed poses address Crazyflies by the last address byte, 1..=254")]
     Ids(usize),
     /// A robot that is not on a Crazyradio.
-    #[error("{0} is not on a radio:// link; the plan covers Crazyradio swarms")]
+    #[error("{0} is not on a radio:// link; the plan covers Crazyradio swarms: give every robot a radio:// URI (any channel and address: the plan replaces them), or disable it (enabled: false) for the plan")]
     NotRadio(String),
 }
 
