@@ -124,8 +124,15 @@ fn serve(
         zc.connect
     )?;
     out.flush()?;
-    run.join();
-    Ok(())
+    let panicked = run.join();
+    if panicked.is_empty() {
+        Ok(())
+    } else {
+        Err(fail(format!(
+            "lane thread {} panicked; the node stopped (its Crazyflies' links are lost for the central daemon)",
+            panicked.join(", ")
+        )))
+    }
 }
 
 #[cfg(not(feature = "zenoh"))]

@@ -24,7 +24,7 @@ use std::path::Path;
 pub use defaults::*;
 pub use error::{ConfigError, Problem};
 pub use graph::Graph;
-pub use robots::{DEFAULT_MASS_KG, MIN_SLOT_SEPARATION_M};
+pub use robots::{node_lane_key, valid_node_name, DEFAULT_MASS_KG, MIN_SLOT_SEPARATION_M};
 pub use types::*;
 
 impl Config {

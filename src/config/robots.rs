@@ -420,3 +420,12 @@ pub fn valid_node_name(n: &str) -> bool {
         && n.bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
 }
+
+/// The key of the radio-node lane a robot with `uri` is on: `radio-<dongle>`, or `udp` for the
+/// node's other links.
+pub fn node_lane_key(uri: &radio::uri::Uri) -> String {
+    match uri {
+        radio::uri::Uri::Radio(u) => format!("radio-{}", u.dongle),
+        _ => "udp".to_owned(),
+    }
+}

@@ -962,7 +962,24 @@ fn check_spares(dongles: &[DongleInfo]) -> Result<(), ConfigError> {
 fn nodes_check(robots: &[Robot], zenoh: Option<&ZenohConfig>) -> Result<(), ConfigError> {
     let mut by_dongle: std::collections::HashMap<String, (&str, Option<&str>)> =
         std::collections::HashMap::new();
+    let mut per_lane: std::collections::HashMap<(String, String), usize> =
+        std::collections::HashMap::new();
     for r in robots {
+        if let Some(n) = r.node.as_deref() {
+            let k = per_lane
+                .entry((n.to_owned(), super::robots::node_lane_key(&r.uri)))
+                .or_insert(0);
+            *k += 1;
+            if *k > radio::link::node_wire::MAX_LANE_LINKS {
+                return Err(ConfigError::invalid(
+                    format!("robots.{}.node", r.name),
+                    Problem::Node(format!(
+                        "more than {} robots on one lane of radio node {n}",
+                        radio::link::node_wire::MAX_LANE_LINKS
+                    )),
+                ));
+            }
+        }
         let node = r.node.as_deref();
         if node.is_some() && zenoh.map_or(true, |z| z.listen.is_empty() && z.connect.is_empty()) {
             return Err(ConfigError::invalid(

@@ -465,6 +465,7 @@ impl<B: UsbBackend> Daemon<B> {
                 group.uavs.len(),
                 group.can_broadcast,
                 c.radio.link_lost_timeout,
+                group.lane_id,
             )
             .with_stamp(Box::new(super::nodes::wall_us));
             let mut core = RadioCore::new(lane_ix, lane, names_of(&mut group.uavs.iter().copied()))

@@ -117,11 +117,12 @@ impl NodeRun {
         }
     }
 
-    /// Wait for the threads (they run until stopped).
-    pub fn join(self) {
-        for (_, h) in self.threads {
-            let _ = h.join();
-        }
+    /// Wait for the threads (they run until stopped); the names of those that panicked.
+    pub fn join(self) -> Vec<String> {
+        self.threads
+            .into_iter()
+            .filter_map(|(name, h)| h.join().is_err().then_some(name))
+            .collect()
     }
 }
 
@@ -146,7 +147,16 @@ fn spawn_lane<L: CrtpLink + Send + 'static>(
                 lane,
                 next_log: None,
             };
-            run_thread(&mut shell, &mut RealPacer::new(clock.as_ref(), &lf));
+            // A lane that panics stops the whole node (its links go quiet, so the central daemon
+            // sees them lost), and `NodeRun::join` says so: a supervisor can restart the node.
+            let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                run_thread(&mut shell, &mut RealPacer::new(clock.as_ref(), &lf));
+            }));
+            if ran.is_err() {
+                tracing::error!(thread = %n2, "radio-node lane panicked: stopping the node");
+                lf.request_stop();
+                std::panic::resume_unwind(Box::new(format!("{n2} panicked")));
+            }
             tracing::info!(thread = %n2, "radio-node lane stopped");
         })
         .map(|h| (name.clone(), h))
@@ -209,7 +219,7 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
                     })
                     .collect();
                 let lane = dongle_lane(c, slot.1, &links, Arc::clone(&clock))?;
-                let server = NodeServer::new(lane, transport);
+                let server = NodeServer::new(lane, transport, g.lane_id);
                 threads.push(spawn_lane(
                     name,
                     g.lane.clone(),
@@ -228,7 +238,7 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
                     }
                 }
                 let lane = UdpLane::new(hub, c.radio.link_lost_timeout);
-                let server = NodeServer::new(lane, transport);
+                let server = NodeServer::new(lane, transport, g.lane_id);
                 threads.push(spawn_lane(
                     name,
                     g.lane.clone(),

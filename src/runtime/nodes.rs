@@ -50,6 +50,8 @@ pub struct RemoteGroup {
     /// The dongle can broadcast, as the config declares it (an undeclared dongle is assumed
     /// unable, the unkind case); `udp://` never.
     pub can_broadcast: bool,
+    /// The lane's fingerprint (its robots' names and URIs in link order): both ends must agree.
+    pub lane_id: u32,
 }
 
 /// Every remote lane of a config.
@@ -61,10 +63,7 @@ pub struct RemotePlan {
 
 /// The lane key of `uri` on a node.
 pub fn lane_key(uri: &Uri) -> String {
-    match uri {
-        Uri::Radio(u) => format!("radio-{}", u.dongle),
-        _ => "udp".to_owned(),
-    }
+    crate::config::node_lane_key(uri)
 }
 
 impl RemotePlan {
@@ -92,7 +91,19 @@ impl RemotePlan {
                 lane,
                 uavs: vec![i],
                 can_broadcast,
+                lane_id: 0,
             });
+        }
+        for g in &mut groups {
+            let links: Vec<(String, String)> = g
+                .uavs
+                .iter()
+                .filter_map(|&i| c.robots.get(i))
+                .map(|r| (r.name.clone(), r.uri.to_string()))
+                .collect();
+            g.lane_id = radio::link::node_wire::lane_id(
+                links.iter().map(|(n, u)| (n.as_str(), u.as_str())),
+            );
         }
         RemotePlan { groups }
     }

@@ -231,17 +231,19 @@ impl<L: CrtpLink> RadioCore<L> {
         }
         self.kill_seen = epoch;
         self.counters.kills += 1;
-        if let Err(e) =
-            self.lane
-                .emergency_stop(&self.estops, &self.estop_legacy, Some(&self.motors_off))
+        match self
+            .lane
+            .emergency_stop(&self.estops, &self.estop_legacy, Some(&self.motors_off))
         {
-            tracing::error!(radio = self.index, error = %e, "emergency stop not queued");
+            Err(e) => {
+                tracing::error!(radio = self.index, epoch, error = %e, "emergency stop not queued (a radio node's lane sends it again until confirmed)")
+            }
+            Ok(()) => tracing::warn!(
+                radio = self.index,
+                epoch,
+                "emergency stop sent to every Crazyflie"
+            ),
         }
-        tracing::warn!(
-            radio = self.index,
-            epoch,
-            "emergency stop sent to every Crazyflie"
-        );
     }
 
     fn take_batch(&mut self, ports: &RadioPorts) {

@@ -143,13 +143,18 @@ impl Link {
     /// Replace the unacked data frame with `data` (header + data), stamped with the same
     /// safelink sequence bits, so the resend carries it instead: for latest-value traffic
     /// (setpoints), where a newer value makes the lost one worthless. If the Crazyflie did get
-    /// the old frame (only the ack was lost), safelink drops the new one as a repeat and it keeps
-    /// the old value until the next one, as it would have without the swap. `None` (nothing
-    /// replaced) unless a data frame is in flight.
-    pub fn refresh_inflight(&mut self, data: &[u8]) -> Result<Option<Frame>, LinkError> {
+    /// the old frame (only the ack was lost), safelink drops the new one as a repeat: the caller
+    /// must send `data` once more after the ack (the scheduler keeps it queued). `None`
+    /// (nothing replaced) unless a data frame is in flight.
+    pub fn refresh_inflight(
+        &mut self,
+        now: Instant,
+        data: &[u8],
+    ) -> Result<Option<Frame>, LinkError> {
         if !matches!(self.inflight, Some(Inflight::Data(_))) {
             return Ok(None);
         }
+        self.last_tx = Some(now);
         let f = self.stamp(Frame::new(data)?);
         self.inflight = Some(Inflight::Data(f));
         Ok(Some(f))

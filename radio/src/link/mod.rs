@@ -38,6 +38,9 @@ pub enum LinkError {
     /// No link with this index.
     #[error("no link {0}")]
     NoSuchLink(usize),
+    /// The radio node of a remote lane could not be sent the message.
+    #[error("the radio node could not be reached")]
+    NodeUnreachable,
     /// The lane's dongle cannot send broadcasts (a Crazyradio PA before firmware 99.55): send
     /// poses unicast ([`CrtpLink::can_broadcast`]).
     #[error("this dongle cannot broadcast (Crazyradio PA firmware before 99.55): send unicast")]

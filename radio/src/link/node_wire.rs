@@ -3,14 +3,16 @@
 //! reports back ([`Report`]: every link's state, the downlink packets, e-stops sent). Pure,
 //! allocation-free: encoders write into a caller's buffer, decoders read borrowed bytes and
 //! hand items to a callback. Little-endian; every message starts with [`MAGIC`] and
-//! [`VERSION`], then a kind byte, a sequence number (u32, wrapping) for loss counting and the
+//! [`VERSION`], then a kind byte, a sequence number (u32, wrapping) for loss counting, the
 //! sender's wall clock when it sent the message (µs since the UNIX epoch, 0 = not stamped), so
-//! the transport's delay can be measured between processes of one machine.
+//! the transport's delay can be measured between processes of one machine, and the lane's
+//! fingerprint ([`lane_id`]: both ends must mean the same robots by the same link numbers).
 //!
 //! ```text
-//! frames:  4E 01 01 seq:u32 sent_us:u64 count:u16 { link:u8 (FF = broadcast) class:u8 len:u8 bytes }*
-//! estop:   4E 01 02 seq:u32 sent_us:u64 n:u8 { len:u8 bytes }* bcast:{len:u8 bytes} off:u8 [len:u8 bytes]
-//! report:  4E 01 81 seq:u32 sent_us:u64 alive:u8 failovers:u32 links:u8
+//! header:  4E 02 kind:u8 seq:u32 sent_us:u64 lane:u32
+//! frames:  header(01) count:u16 { link:u8 (FF = broadcast) class:u8 len:u8 bytes }*
+//! estop:   header(02) n:u8 { len:u8 bytes }* bcast:{len:u8 bytes} off:u8 [len:u8 bytes]
+//! report:  header(81) alive:u8 can_broadcast:u8 uplink_silent_us:u32 estop_seq:u32 failovers:u32 links:u8
 //!          { flags:u8 (1 up, 2 lost, 4 rssi) quality:f32 rssi_dbm:f32 silent_us:u32 resyncs:u32 }*
 //!          estops:u8 { link:u8 }* errors:u16 downlinks:u16 { link:u8 len:u8 bytes }*
 //! ```
@@ -22,7 +24,7 @@ use super::Frame;
 /// First byte of every message.
 pub const MAGIC: u8 = 0x4E;
 /// The format version this build speaks.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// Kind byte: queued frames.
 pub const KIND_FRAMES: u8 = 0x01;
 /// Kind byte: an emergency stop.
@@ -31,8 +33,33 @@ pub const KIND_ESTOP: u8 = 0x02;
 pub const KIND_REPORT: u8 = 0x81;
 /// The link byte of a broadcast.
 pub const BROADCAST_LINK: u8 = 0xFF;
-/// Largest message an encoder writes (a node lane holds at most 255 links).
+/// Largest message an encoder writes.
 pub const MAX_MESSAGE: usize = 16 * 1024;
+/// Most links a node lane may have (254 and 255 are taken by the e-stop's motors-off frame and
+/// the broadcast marker).
+pub const MAX_LANE_LINKS: usize = 254;
+
+/// The fingerprint of a lane: FNV-1a over each link's `name` and `uri` in link order, and the
+/// link count. Both ends compute it from their config; a message whose fingerprint differs
+/// comes from an end that numbers the links otherwise (another config) and is refused.
+pub fn lane_id<'a>(links: impl IntoIterator<Item = (&'a str, &'a str)>) -> u32 {
+    let mut h: u32 = 0x811c_9dc5;
+    let mut eat = |b: u8| {
+        h ^= u32::from(b);
+        h = h.wrapping_mul(0x0100_0193);
+    };
+    let mut n: u32 = 0;
+    for (name, uri) in links {
+        for b in name.bytes().chain([0]).chain(uri.bytes()).chain([0]) {
+            eat(b);
+        }
+        n = n.wrapping_add(1);
+    }
+    for b in n.to_le_bytes() {
+        eat(b);
+    }
+    h
+}
 
 /// Why a message does not decode or encode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -82,6 +109,8 @@ pub struct UplinkHead {
     pub seq: u32,
     /// The sender's wall clock when sent, µs since the UNIX epoch (0: not stamped).
     pub sent_us: u64,
+    /// The lane's fingerprint ([`lane_id`]).
+    pub lane: u32,
 }
 
 /// What a central → node message is.
@@ -186,12 +215,14 @@ pub struct FramesWriter<'a> {
 }
 
 impl<'a> FramesWriter<'a> {
-    /// Start a frames message with sequence number `seq`, sent at `sent_us`, in `buf`.
-    pub fn new(buf: &'a mut [u8], seq: u32, sent_us: u64) -> Self {
+    /// Start a frames message with sequence number `seq`, sent at `sent_us`, for lane `lane`
+    /// ([`lane_id`]), in `buf`.
+    pub fn new(buf: &'a mut [u8], seq: u32, sent_us: u64, lane: u32) -> Self {
         let mut w = Writer::new(buf);
         w.put(&[MAGIC, VERSION, KIND_FRAMES]);
         w.put(&seq.to_le_bytes());
         w.put(&sent_us.to_le_bytes());
+        w.put(&lane.to_le_bytes());
         let count_at = w.position();
         w.put(&[0, 0]);
         FramesWriter {
@@ -244,6 +275,7 @@ pub fn encode_estop(
     buf: &mut [u8],
     seq: u32,
     sent_us: u64,
+    lane: u32,
     unicast: &[Frame],
     broadcast: &Frame,
     motors_off: Option<&Frame>,
@@ -252,6 +284,7 @@ pub fn encode_estop(
     w.put(&[MAGIC, VERSION, KIND_ESTOP]);
     w.put(&seq.to_le_bytes());
     w.put(&sent_us.to_le_bytes());
+    w.put(&lane.to_le_bytes());
     w.u8(u8::try_from(unicast.len()).map_err(|_| WireError::Overflow)?);
     for f in unicast {
         w.frame(f);
@@ -318,13 +351,13 @@ impl<'a> Reader<'a> {
         Frame::new(self.take(n)?).map_err(|_| WireError::Frame(at))
     }
 
-    fn header(&mut self) -> Result<(u8, u32, u64), WireError> {
+    fn header(&mut self) -> Result<(u8, u32, u64, u32), WireError> {
         let (m, v) = (self.u8()?, self.u8()?);
         if m != MAGIC || v != VERSION {
             return Err(WireError::Header(m, v));
         }
         let kind = self.u8()?;
-        Ok((kind, self.u32()?, self.u64()?))
+        Ok((kind, self.u32()?, self.u64()?, self.u32()?))
     }
 
     fn end(&self) -> Result<(), WireError> {
@@ -341,7 +374,7 @@ impl<'a> Reader<'a> {
 /// (first with a no-op callback).
 pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<UplinkHead, WireError> {
     let mut r = Reader { b, at: 0 };
-    let (kind, seq, sent_us) = r.header()?;
+    let (kind, seq, sent_us, lane) = r.header()?;
     let kind = match kind {
         KIND_FRAMES => {
             let n = r.u16()?;
@@ -381,7 +414,12 @@ pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<UplinkHead,
         k => return Err(WireError::Kind(k)),
     };
     r.end()?;
-    Ok(UplinkHead { kind, seq, sent_us })
+    Ok(UplinkHead {
+        kind,
+        seq,
+        sent_us,
+        lane,
+    })
 }
 
 /// The fixed part of a node's report.
@@ -391,6 +429,15 @@ pub struct ReportHead {
     pub seq: u32,
     /// The node's wall clock when sent, µs since the UNIX epoch (0: not stamped).
     pub sent_us: u64,
+    /// The lane's fingerprint ([`lane_id`]).
+    pub lane: u32,
+    /// The node's dongle can broadcast (what it detected).
+    pub can_broadcast: bool,
+    /// Time since the node last received a message from the central daemon, µs
+    /// (`u32::MAX`: never, or longer).
+    pub uplink_silent_us: u32,
+    /// Sequence number of the last e-stop message the node applied (0: none).
+    pub estop_seq: u32,
     /// The node's transport (dongle) still answers.
     pub alive: bool,
     /// Times the lane moved to a spare dongle.
@@ -417,7 +464,11 @@ pub fn encode_report(
     w.put(&[MAGIC, VERSION, KIND_REPORT]);
     w.put(&head.seq.to_le_bytes());
     w.put(&head.sent_us.to_le_bytes());
+    w.put(&head.lane.to_le_bytes());
     w.u8(u8::from(head.alive));
+    w.u8(u8::from(head.can_broadcast));
+    w.put(&head.uplink_silent_us.to_le_bytes());
+    w.put(&head.estop_seq.to_le_bytes());
     w.put(&head.failovers.to_le_bytes());
     w.u8(u8::try_from(links.len()).map_err(|_| WireError::Overflow)?);
     for l in links {
@@ -462,11 +513,14 @@ pub enum ReportItem {
 /// Decode a node's report, handing its items to `each`.
 pub fn decode_report(b: &[u8], mut each: impl FnMut(ReportItem)) -> Result<ReportHead, WireError> {
     let mut r = Reader { b, at: 0 };
-    let (kind, seq, sent_us) = r.header()?;
+    let (kind, seq, sent_us, lane) = r.header()?;
     if kind != KIND_REPORT {
         return Err(WireError::Kind(kind));
     }
     let alive = r.u8()? != 0;
+    let can_broadcast = r.u8()? != 0;
+    let uplink_silent_us = r.u32()?;
+    let estop_seq = r.u32()?;
     let failovers = r.u32()?;
     let n = r.u8()?;
     for k in 0..n {
@@ -505,6 +559,10 @@ pub fn decode_report(b: &[u8], mut each: impl FnMut(ReportItem)) -> Result<Repor
     Ok(ReportHead {
         seq,
         sent_us,
+        lane,
+        can_broadcast,
+        uplink_silent_us,
+        estop_seq,
         alive,
         failovers,
         errors,

@@ -14,7 +14,7 @@ use flocktime::{Duration, Instant};
 use super::lane::{CrtpLink, LinkReport, Polled};
 use super::node_wire::{
     decode_report, decode_uplink, encode_estop, encode_report, FramesWriter, Item, ReportHead,
-    ReportItem, UplinkKind, MAX_MESSAGE, MOTORS_OFF_LINK,
+    ReportItem, UplinkKind, MAX_LANE_LINKS, MAX_MESSAGE, MOTORS_OFF_LINK,
 };
 use super::scheduler::Class;
 use super::{Frame, LinkError};
@@ -112,7 +112,7 @@ impl NodeTransport for ChannelTransport {
 /// Counters of a [`RemoteLane`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RemoteCounters {
-    /// Messages sent to the node.
+    /// Messages sent to the node (heartbeats and e-stop resends included).
     pub sent: u64,
     /// Messages that could not be sent.
     pub send_failures: u64,
@@ -122,16 +122,38 @@ pub struct RemoteCounters {
     pub reports_missed: u64,
     /// Messages from the node that did not decode.
     pub malformed: u64,
+    /// Reports for another lane fingerprint (the node numbers its links from another config).
+    pub foreign: u64,
     /// Downlink packets dropped because the queue was full.
     pub downlink_dropped: u64,
     /// Failed transfers the node reported.
     pub node_errors: u64,
+    /// E-stop messages sent again because the node had not confirmed every link yet.
+    pub estop_resends: u64,
 }
 
 /// Frames a lane queues between two polls, at most (setpoint, pose and a few params per link).
 const PENDING_PER_LINK: usize = 8;
 /// Downlink packets held for the radio core, at most.
 const DOWNLINK_QUEUE: usize = 512;
+/// The longest the central daemon stays silent towards a node (an empty frames message then
+/// tells the node it is alive, and the node's report says how long it has not heard from it).
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(5);
+/// How often an unconfirmed e-stop is sent to the node again.
+pub const ESTOP_RESEND_PERIOD: Duration = Duration::from_millis(5);
+/// How long an e-stop is sent again while the node does not confirm it.
+pub const ESTOP_RESEND_FOR: Duration = Duration::from_secs(2);
+/// How often a lane logs its counters when something went wrong.
+const LOG_PERIOD: Duration = Duration::from_secs(10);
+
+/// An e-stop the node has not confirmed yet (its report names the last e-stop it applied).
+struct EstopOwed {
+    msg: Box<[u8]>,
+    len: usize,
+    seq: u32,
+    first: Option<Instant>,
+    last: Option<Instant>,
+}
 
 /// A lane whose links a radio node serves.
 pub struct RemoteLane<T: NodeTransport> {
@@ -139,17 +161,25 @@ pub struct RemoteLane<T: NodeTransport> {
     links: usize,
     can_broadcast: bool,
     node_timeout: Duration,
+    lane_id: u32,
     pending: Vec<Item>,
     buf: Box<[u8]>,
+    inbuf: Box<[u8]>,
     seq_out: u32,
     seq_in: Option<u32>,
+    last_sent: Option<Instant>,
     reports: Vec<LinkReport>,
     last_report: Option<Instant>,
     node_alive: bool,
+    node_can_broadcast: bool,
+    uplink_silent: Duration,
     failovers: u32,
     downlink: VecDeque<(usize, Frame)>,
     estops: VecDeque<usize>,
+    estop: Option<EstopOwed>,
     counters: RemoteCounters,
+    logged: RemoteCounters,
+    next_log: Option<Instant>,
     stamp: Option<StampFn>,
 }
 
@@ -163,26 +193,43 @@ impl<T: NodeTransport> std::fmt::Debug for RemoteLane<T> {
 }
 
 impl<T: NodeTransport> RemoteLane<T> {
-    /// A lane of `links` links served over `transport`; the node's dongle can broadcast
-    /// (`can_broadcast`, from the dongle kind the config declares); its links are lost once the
-    /// node has not reported for `node_timeout` (the link-lost timeout).
-    pub fn new(transport: T, links: usize, can_broadcast: bool, node_timeout: Duration) -> Self {
+    /// A lane of `links` links (at most [`MAX_LANE_LINKS`]) with fingerprint `lane_id`
+    /// ([`super::node_wire::lane_id`]) served over `transport`; the node's dongle can broadcast
+    /// (`can_broadcast`, from the dongle kind the config declares: a node whose dongle cannot
+    /// makes its links lost); its links are lost once the node has not reported, or has not
+    /// heard from this side, for `node_timeout` (the link-lost timeout).
+    pub fn new(
+        transport: T,
+        links: usize,
+        can_broadcast: bool,
+        node_timeout: Duration,
+        lane_id: u32,
+    ) -> Self {
+        let links = links.min(MAX_LANE_LINKS);
         RemoteLane {
             transport,
             links,
             can_broadcast,
             node_timeout,
+            lane_id,
             pending: Vec::with_capacity(links * PENDING_PER_LINK + 4),
             buf: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
+            inbuf: vec![0u8; MAX_MESSAGE].into_boxed_slice(),
             seq_out: 0,
             seq_in: None,
+            last_sent: None,
             reports: vec![LinkReport::default(); links],
             last_report: None,
             node_alive: true,
+            node_can_broadcast: true,
+            uplink_silent: Duration::ZERO,
             failovers: 0,
             downlink: VecDeque::with_capacity(DOWNLINK_QUEUE),
             estops: VecDeque::with_capacity(links.max(1)),
+            estop: None,
             counters: RemoteCounters::default(),
+            logged: RemoteCounters::default(),
+            next_log: None,
             stamp: None,
         }
     }
@@ -207,42 +254,88 @@ impl<T: NodeTransport> RemoteLane<T> {
         self.last_report
     }
 
-    fn flush(&mut self) -> bool {
-        if self.pending.is_empty() {
+    /// True while an e-stop waits for the node's confirmation.
+    pub fn estop_unconfirmed(&self) -> bool {
+        self.estop.is_some()
+    }
+
+    /// Send the queued frames, or a heartbeat when nothing was sent for [`HEARTBEAT_PERIOD`].
+    fn flush(&mut self, now: Instant) -> bool {
+        let quiet = self.last_sent.map_or(true, |t| now - t >= HEARTBEAT_PERIOD);
+        if self.pending.is_empty() && !quiet {
             return false;
         }
         self.seq_out = self.seq_out.wrapping_add(1);
         let sent_us = self.now_us();
-        let mut w = FramesWriter::new(&mut self.buf, self.seq_out, sent_us);
+        let mut w = FramesWriter::new(&mut self.buf, self.seq_out, sent_us, self.lane_id);
         for it in &self.pending {
             w.item(it);
         }
         self.pending.clear();
         match w.finish() {
-            Ok(n) => self.ship(n),
+            Ok(n) => {
+                self.ship(n);
+            }
             Err(_) => self.counters.send_failures += 1,
         }
+        self.last_sent = Some(now);
         true
     }
 
-    fn ship(&mut self, n: usize) {
+    fn ship(&mut self, n: usize) -> bool {
         let ok = self.buf.get(..n).is_some_and(|m| self.transport.send(m));
         if ok {
             self.counters.sent += 1;
         } else {
             self.counters.send_failures += 1;
         }
+        ok
+    }
+
+    /// Send an unconfirmed e-stop again every [`ESTOP_RESEND_PERIOD`], for [`ESTOP_RESEND_FOR`].
+    fn resend_estop(&mut self, now: Instant) -> bool {
+        let Some(e) = self.estop.as_mut() else {
+            return false;
+        };
+        let first = *e.first.get_or_insert(now);
+        if now - first >= ESTOP_RESEND_FOR {
+            tracing::error!(
+                links = self.links,
+                "the radio node never confirmed the emergency stop (unreachable?): its Crazyflies may still fly"
+            );
+            self.estop = None;
+            return false;
+        }
+        if e.last.is_some_and(|t| now - t < ESTOP_RESEND_PERIOD) {
+            return false;
+        }
+        e.last = Some(now);
+        let ok = e.msg.get(..e.len).is_some_and(|m| self.transport.send(m));
+        self.counters.estop_resends += 1;
+        if ok {
+            self.counters.sent += 1;
+        } else {
+            self.counters.send_failures += 1;
+        }
+        true
     }
 
     fn take_reports(&mut self, now: Instant) -> bool {
         let mut any = false;
-        let mut msg = [0u8; MAX_MESSAGE];
+        let mut msg = std::mem::take(&mut self.inbuf);
         while let Some(n) = self.transport.recv(&mut msg) {
             any = true;
             let Some(m) = msg.get(..n) else { continue };
             // Decode once without acting, so half a message never applies.
-            if decode_report(m, |_| {}).is_err() {
-                self.counters.malformed += 1;
+            let head = match decode_report(m, |_| {}) {
+                Ok(h) => h,
+                Err(_) => {
+                    self.counters.malformed += 1;
+                    continue;
+                }
+            };
+            if head.lane != self.lane_id {
+                self.counters.foreign += 1;
                 continue;
             }
             let (reports, downlink, estops, links) = (
@@ -252,7 +345,7 @@ impl<T: NodeTransport> RemoteLane<T> {
                 self.links,
             );
             let mut dropped = 0;
-            let head = decode_report(m, |it| match it {
+            let _ = decode_report(m, |it| match it {
                 ReportItem::Link(k, r) => {
                     if let Some(slot) = reports.get_mut(usize::from(k)) {
                         *slot = r;
@@ -270,7 +363,6 @@ impl<T: NodeTransport> RemoteLane<T> {
                 }
                 _ => {}
             });
-            let Ok(head) = head else { continue };
             self.counters.downlink_dropped += dropped;
             self.counters.reports += 1;
             if let Some(prev) = self.seq_in {
@@ -280,16 +372,62 @@ impl<T: NodeTransport> RemoteLane<T> {
                 }
             }
             self.seq_in = Some(head.seq);
+            if self.estop.as_ref().is_some_and(|e| e.seq == head.estop_seq) {
+                self.estop = None;
+            }
             self.node_alive = head.alive;
+            self.node_can_broadcast = head.can_broadcast;
+            self.uplink_silent = Duration::from_micros(u64::from(head.uplink_silent_us));
             self.failovers = head.failovers;
             self.counters.node_errors += u64::from(head.errors);
             self.last_report = Some(now);
         }
+        self.inbuf = msg;
         any
     }
 
     fn node_silent(&self, now: Instant) -> Option<Duration> {
         self.last_report.map(|t| now - t)
+    }
+
+    /// Why the node's links cannot be trusted now, if they cannot.
+    fn node_fault(&self, now: Instant) -> Option<&'static str> {
+        match self.node_silent(now) {
+            None => Some("no report from the radio node yet"),
+            Some(s) if s >= self.node_timeout => Some("the radio node stopped reporting"),
+            Some(_) if self.uplink_silent >= self.node_timeout => {
+                Some("the radio node does not hear the daemon")
+            }
+            Some(_) if !self.node_alive => Some("the radio node's dongle is gone"),
+            Some(_) if self.can_broadcast && !self.node_can_broadcast => Some(
+                "the radio node's dongle cannot broadcast but the config declares one that can",
+            ),
+            Some(_) => None,
+        }
+    }
+
+    fn log_counters(&mut self, now: Instant) {
+        if self.next_log.is_some_and(|t| now < t) {
+            return;
+        }
+        self.next_log = Some(now + LOG_PERIOD);
+        let c = self.counters;
+        let l = self.logged;
+        let bad = c.send_failures > l.send_failures
+            || c.reports_missed > l.reports_missed
+            || c.malformed > l.malformed
+            || c.foreign > l.foreign
+            || c.downlink_dropped > l.downlink_dropped
+            || c.node_errors > l.node_errors;
+        if bad {
+            tracing::warn!(counters = ?c, fault = ?self.node_fault(now), "radio-node lane: losses or errors since the last report");
+        }
+        if c.foreign > l.foreign {
+            tracing::error!(
+                "radio node reports for another lane fingerprint: it numbers its links from another config (run it with the daemon's config file)"
+            );
+        }
+        self.logged = c;
     }
 }
 
@@ -349,6 +487,8 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
         Ok(())
     }
 
+    /// Sent at once, then again every [`ESTOP_RESEND_PERIOD`] (from the polls) until the node
+    /// reports it sent each link's e-stop, for up to [`ESTOP_RESEND_FOR`].
     fn emergency_stop(
         &mut self,
         unicast: &[Frame],
@@ -360,32 +500,50 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
         };
         // Queued traffic is dropped; every link gets its own form (the first for the rest).
         self.pending.clear();
-        let mut forms = [first; 255];
+        let mut forms = [first; MAX_LANE_LINKS];
         for (k, f) in forms.iter_mut().enumerate().take(self.links) {
             *f = unicast.get(k).copied().unwrap_or(first);
         }
         self.seq_out = self.seq_out.wrapping_add(1);
-        let forms = forms.get(..self.links.min(255)).unwrap_or(&[]);
+        let forms = forms.get(..self.links).unwrap_or(&[]);
         let sent_us = self.now_us();
-        match encode_estop(
-            &mut self.buf,
+        let mut msg = vec![0u8; MAX_MESSAGE].into_boxed_slice();
+        let n = encode_estop(
+            &mut msg,
             self.seq_out,
             sent_us,
+            self.lane_id,
             forms,
             broadcast,
             motors_off,
-        ) {
-            Ok(n) => self.ship(n),
-            Err(_) => self.counters.send_failures += 1,
+        )
+        .map_err(|_| LinkError::NodeUnreachable)?;
+        let ok = msg.get(..n).is_some_and(|m| self.transport.send(m));
+        if ok {
+            self.counters.sent += 1;
+        } else {
+            self.counters.send_failures += 1;
         }
-        Ok(())
+        self.estop = Some(EstopOwed {
+            msg,
+            len: n,
+            seq: self.seq_out,
+            first: None,
+            last: None,
+        });
+        if ok {
+            Ok(())
+        } else {
+            Err(LinkError::NodeUnreachable)
+        }
     }
 
     fn poll(&mut self, now: Instant) -> Polled {
         let mut out = Polled {
-            worked: self.flush(),
+            worked: self.resend_estop(now),
             ..Polled::default()
         };
+        out.worked |= self.flush(now);
         out.worked |= self.take_reports(now);
         if let Some(d) = self.downlink.pop_front() {
             out.downlink = Some(d);
@@ -395,38 +553,46 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
             out.estop_sent = Some(k);
             out.worked = true;
         }
+        self.log_counters(now);
         out
     }
 
     fn health(&self, link: usize, now: Instant) -> LinkReport {
         let r = self.reports.get(link).copied().unwrap_or_default();
-        match self.node_silent(now) {
+        let silent = self.node_silent(now).unwrap_or(Duration::ZERO);
+        match self.node_fault(now) {
             // Never heard from the node: not up.
-            None => LinkReport {
+            Some(_) if self.last_report.is_none() => LinkReport {
                 up: false,
                 lost: true,
                 quality: 0.0,
                 ..r
             },
-            Some(silent) if silent >= self.node_timeout => LinkReport {
+            Some(_) => LinkReport {
                 lost: true,
                 quality: 0.0,
-                silent: r.silent + silent,
+                silent: r.silent + silent.max(self.uplink_silent),
                 ..r
             },
-            Some(silent) => LinkReport {
+            None => LinkReport {
                 silent: r.silent + silent,
                 ..r
             },
         }
     }
 
+    /// The lane itself stays serviceable whatever the node says (a node restarted with a
+    /// working dongle is read again); a node's lost dongle makes its links lost instead.
     fn alive(&self) -> bool {
-        self.node_alive
+        true
     }
 
     fn failovers(&self) -> u32 {
         self.failovers
+    }
+
+    fn idle_wait(&self, _now: Instant) -> Option<Duration> {
+        Some(HEARTBEAT_PERIOD.min(Duration::from_millis(1)))
     }
 }
 
@@ -445,6 +611,10 @@ pub struct NodeCounters {
     pub reports: u64,
     /// Reports that could not be sent.
     pub report_failures: u64,
+    /// Messages for another lane fingerprint (a daemon with another config), refused.
+    pub foreign: u64,
+    /// E-stop messages received again (resends of one already applied).
+    pub estop_repeats: u64,
 }
 
 /// How often a node reports with nothing new (its heartbeat).
@@ -473,6 +643,10 @@ pub struct NodeServer<L: CrtpLink, T: NodeTransport> {
     /// The last [`DELAYS`] transport delays (sender's stamp → applied here), µs.
     delays_us: Box<[u32]>,
     delays_n: usize,
+    lane_id: u32,
+    last_uplink: Option<Instant>,
+    estop_seq: u32,
+    report_now: bool,
 }
 
 /// Transport delays a node keeps for [`NodeServer::delay_percentiles`].
@@ -487,8 +661,9 @@ impl<L: CrtpLink, T: NodeTransport> std::fmt::Debug for NodeServer<L, T> {
 }
 
 impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
-    /// Serve `lane` over `transport`.
-    pub fn new(lane: L, transport: T) -> Self {
+    /// Serve `lane`, whose fingerprint is `lane_id` ([`super::node_wire::lane_id`]: messages
+    /// for another are refused), over `transport`.
+    pub fn new(lane: L, transport: T, lane_id: u32) -> Self {
         let n = lane.links();
         NodeServer {
             lane,
@@ -506,6 +681,10 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             stamp: None,
             delays_us: vec![0u32; DELAYS].into_boxed_slice(),
             delays_n: 0,
+            lane_id,
+            last_uplink: None,
+            estop_seq: 0,
+            report_now: false,
         }
     }
 
@@ -548,10 +727,24 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
         self.counters
     }
 
-    fn apply(&mut self, n: usize) {
+    fn apply(&mut self, n: usize, now: Instant) {
         let Some(m) = self.msg.get(..n) else { return };
-        if decode_uplink(m, |_| {}).is_err() {
-            self.counters.malformed += 1;
+        let head = match decode_uplink(m, |_| {}) {
+            Ok(h) => h,
+            Err(_) => {
+                self.counters.malformed += 1;
+                return;
+            }
+        };
+        if head.lane != self.lane_id {
+            self.counters.foreign += 1;
+            return;
+        }
+        self.last_uplink = Some(now);
+        if head.kind == UplinkKind::Estop && head.seq == self.estop_seq {
+            // A resend of the e-stop already applied: confirm it again, do not redo it.
+            self.counters.estop_repeats += 1;
+            self.report_now = true;
             return;
         }
         let mut bcast: [Option<Frame>; MAX_BROADCASTS] = [None; MAX_BROADCASTS];
@@ -567,7 +760,7 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
                 frame,
             } if link == MOTORS_OFF_LINK => motors_off = Some(frame),
             Item::Unicast { link, class, frame } => {
-                if class == Class::EmergencyStop {
+                if class == Class::EmergencyStop && head.kind == UplinkKind::Estop {
                     estop_forms.push(frame);
                 } else if lane.send(usize::from(link), class, &frame).is_err() {
                     refused += 1;
@@ -575,9 +768,12 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             }
             Item::Broadcast(f) => {
                 estop_bcast = Some(f);
-                if let Some(slot) = bcast.get_mut(nb) {
-                    *slot = Some(f);
-                    nb += 1;
+                match bcast.get_mut(nb) {
+                    Some(slot) => {
+                        *slot = Some(f);
+                        nb += 1;
+                    }
+                    None => refused += 1,
                 }
             }
         });
@@ -603,6 +799,8 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
                         refused += 1;
                     }
                 }
+                self.estop_seq = seq;
+                self.report_now = true;
             }
             UplinkKind::Frames if nb > 0 => {
                 let mut frames = [Frame::default(); MAX_BROADCASTS];
@@ -635,9 +833,16 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             *h = self.lane.health(k, now);
         }
         self.seq_out = self.seq_out.wrapping_add(1);
+        let uplink_silent_us = self.last_uplink.map_or(u32::MAX, |t| {
+            u32::try_from((now - t).as_micros()).unwrap_or(u32::MAX)
+        });
         let head = ReportHead {
             seq: self.seq_out,
             sent_us: self.stamp.as_ref().map_or(0, |f| f()),
+            lane: self.lane_id,
+            can_broadcast: self.lane.can_broadcast(),
+            uplink_silent_us,
+            estop_seq: self.estop_seq,
             alive: self.lane.alive(),
             failovers: self.lane.failovers(),
             errors: self.errors,
@@ -668,7 +873,7 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
         let mut msg = std::mem::take(&mut self.msg);
         while let Some(n) = self.transport.recv(&mut msg) {
             self.msg = msg;
-            self.apply(n);
+            self.apply(n, now);
             msg = std::mem::take(&mut self.msg);
         }
         self.msg = msg;
@@ -686,6 +891,7 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
         }
         let due = self.last_report.map_or(true, |t| now - t >= REPORT_PERIOD);
         if due
+            || std::mem::take(&mut self.report_now)
             || !self.estops.is_empty()
             || self.downlinks.len() >= REPORT_DOWNLINKS
             || (!self.downlinks.is_empty()

@@ -506,10 +506,11 @@ impl Scheduler {
         let forced = s.link.has_pending();
         let resend = s.link.resending();
         if resend && class == Class::Setpoint && s.inflight_class == Class::Setpoint {
-            // A lost setpoint with a newer one waiting: the retry carries the newer one.
+            // A lost setpoint with a newer one waiting: the retry carries the newer one. It stays
+            // queued too: if only the ack was lost, the Crazyflie drops this retry as a repeat
+            // (same safelink bits), and the newer setpoint must still go once with new bits.
             if let Some(sp) = s.setpoint {
-                if let Ok(Some(frame)) = s.link.refresh_inflight(sp.bytes()) {
-                    s.setpoint = None;
+                if let Ok(Some(frame)) = s.link.refresh_inflight(now, sp.bytes()) {
                     self.counters.retries += 1;
                     self.counters.retries_refreshed += 1;
                     return Some(self.issue(i, class, frame));

@@ -13,6 +13,9 @@ use radio::link::remote::{ChannelTransport, NodeServer, RemoteLane};
 use radio::link::scheduler::Class;
 use radio::link::{Frame, LinkError};
 
+/// The lane fingerprint of the fixtures.
+const LANE: u32 = 0xA1B2_C3D4;
+
 fn fixture(name: &str) -> Vec<u8> {
     let p = format!(
         "{}/../fixtures/radio-node/{name}.hex",
@@ -53,7 +56,7 @@ fn every_truncation_is_an_error(bytes: &[u8]) {
 fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     // Frames.
     let mut buf = [0u8; 256];
-    let mut w = FramesWriter::new(&mut buf, 0x0102_0304, 0x0011_2233_4455_6677);
+    let mut w = FramesWriter::new(&mut buf, 0x0102_0304, 0x0011_2233_4455_6677, LANE);
     w.item(&Item::Unicast {
         link: 1,
         class: Class::Setpoint,
@@ -71,8 +74,8 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     let mut items = Vec::new();
     let head = decode_uplink(&want, |it| items.push(it)).unwrap();
     assert_eq!(
-        (head.kind, head.seq, head.sent_us),
-        (UplinkKind::Frames, 0x0102_0304, 0x0011_2233_4455_6677)
+        (head.kind, head.seq, head.sent_us, head.lane),
+        (UplinkKind::Frames, 0x0102_0304, 0x0011_2233_4455_6677, LANE)
     );
     assert_eq!(items.len(), 3);
     assert_eq!(items[1], Item::Broadcast(f(&[0x60, 0x01])));
@@ -82,6 +85,7 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
         &mut buf,
         7,
         0,
+        LANE,
         &[f(&[0x6C, 0x03]), f(&[0x9C, 0x03])],
         &f(&[0x6C, 0x03]),
         Some(&f(&[0x3C, 0, 0])),
@@ -126,6 +130,10 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     let head = ReportHead {
         seq: 9,
         sent_us: 1_797_000_000_123_456,
+        lane: LANE,
+        can_broadcast: true,
+        uplink_silent_us: 2500,
+        estop_seq: 7,
         alive: true,
         failovers: 0,
         errors: 3,
@@ -154,12 +162,12 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
     every_truncation_is_an_error(&want);
     // Not ours: refused by its first bytes; a small buffer is an overflow, not a panic.
     assert_eq!(
-        decode_report(&[0x4E, 0x02, 0x81], |_| {}),
-        Err(WireError::Header(0x4E, 0x02))
+        decode_report(&[0x4E, 0x01, 0x81], |_| {}),
+        Err(WireError::Header(0x4E, 0x01))
     );
     let mut tiny = [0u8; 5];
     assert_eq!(
-        FramesWriter::new(&mut tiny, 1, 0).finish(),
+        FramesWriter::new(&mut tiny, 1, 0, LANE).finish(),
         Err(WireError::Overflow)
     );
 }
@@ -173,6 +181,7 @@ struct FakeLane {
     downlink: Vec<(usize, Frame)>,
     estop_acks: Vec<usize>,
     quality: f32,
+    no_broadcast: bool,
 }
 
 impl CrtpLink for FakeLane {
@@ -187,7 +196,7 @@ impl CrtpLink for FakeLane {
         Ok(())
     }
     fn can_broadcast(&self) -> bool {
-        true
+        !self.no_broadcast
     }
     fn broadcast(&mut self, frames: &[Frame]) -> Result<(), LinkError> {
         self.broadcasts.push(frames.to_vec());
@@ -231,13 +240,14 @@ impl CrtpLink for FakeLane {
 fn a_remote_lane_drives_the_nodes_lane_and_loses_its_links_when_the_node_goes_quiet() {
     let (central_end, node_end) = ChannelTransport::pair(64);
     let timeout = Duration::from_millis(250);
-    let mut central = RemoteLane::new(central_end, 2, true, timeout);
+    let mut central = RemoteLane::new(central_end, 2, true, timeout, LANE);
     let mut node = NodeServer::new(
         FakeLane {
             quality: 0.9,
             ..FakeLane::default()
         },
         node_end,
+        LANE,
     );
     let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
     // Before the node's first report the links are not up.
@@ -325,9 +335,9 @@ fn a_remote_lane_drives_the_nodes_lane_and_loses_its_links_when_the_node_goes_qu
 #[test]
 fn a_node_drops_a_malformed_message_whole() {
     let (mut central_end, node_end) = ChannelTransport::pair(8);
-    let mut node = NodeServer::new(FakeLane::default(), node_end);
+    let mut node = NodeServer::new(FakeLane::default(), node_end, LANE);
     let mut buf = [0u8; 64];
-    let mut w = FramesWriter::new(&mut buf, 1, 0);
+    let mut w = FramesWriter::new(&mut buf, 1, 0, LANE);
     w.item(&Item::Unicast {
         link: 0,
         class: Class::Setpoint,
@@ -337,7 +347,7 @@ fn a_node_drops_a_malformed_message_whole() {
     // Cut off inside its only item, and with a count that promises more.
     use radio::link::remote::NodeTransport;
     assert!(central_end.send(&buf[..n - 1]));
-    buf[15] = 2;
+    buf[19] = 2;
     assert!(central_end.send(&buf[..n]));
     node.step(Instant::ZERO);
     assert!(node.lane().sent.is_empty());
@@ -351,9 +361,9 @@ fn a_node_measures_the_transport_delay_from_the_senders_stamp() {
     let wall = Arc::new(AtomicU64::new(1_000_000));
     let (w1, w2) = (Arc::clone(&wall), Arc::clone(&wall));
     let (central_end, node_end) = ChannelTransport::pair(8);
-    let mut central = RemoteLane::new(central_end, 2, true, Duration::from_millis(250))
+    let mut central = RemoteLane::new(central_end, 2, true, Duration::from_millis(250), LANE)
         .with_stamp(Box::new(move || w1.load(Ordering::Relaxed)));
-    let mut node = NodeServer::new(FakeLane::default(), node_end)
+    let mut node = NodeServer::new(FakeLane::default(), node_end, LANE)
         .with_stamp(Box::new(move || w2.load(Ordering::Relaxed)));
     assert_eq!(node.delay_percentiles(), None);
     for (k, delay_us) in [350u64, 120, 900].into_iter().enumerate() {
@@ -365,4 +375,139 @@ fn a_node_measures_the_transport_delay_from_the_senders_stamp() {
         node.step(Instant::ZERO);
     }
     assert_eq!(node.delay_percentiles(), Some((3, 350, 900, 900)));
+}
+
+/// A transport that loses what it sends while `lose` is set (as Zenoh's dropping publisher does:
+/// the send still "succeeds").
+struct Lossy {
+    inner: ChannelTransport,
+    lose: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl radio::link::remote::NodeTransport for Lossy {
+    fn send(&mut self, msg: &[u8]) -> bool {
+        if self.lose.load(std::sync::atomic::Ordering::Relaxed) {
+            return true;
+        }
+        self.inner.send(msg)
+    }
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
+        self.inner.recv(buf)
+    }
+}
+
+#[test]
+fn a_lost_estop_is_sent_again_until_the_node_confirms_it_and_applied_once() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let (c, n) = ChannelTransport::pair(64);
+    let lose = Arc::new(AtomicBool::new(false));
+    let mut central = RemoteLane::new(
+        Lossy {
+            inner: c,
+            lose: Arc::clone(&lose),
+        },
+        2,
+        true,
+        Duration::from_millis(250),
+        LANE,
+    );
+    let mut node = NodeServer::new(FakeLane::default(), n, LANE);
+    let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
+    for ms in 0..10 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    // The first e-stop message is lost on the way.
+    lose.store(true, Ordering::Relaxed);
+    central
+        .emergency_stop(&[f(&[0x6C, 3])], &f(&[0x6C, 3]), None)
+        .unwrap();
+    lose.store(false, Ordering::Relaxed);
+    assert!(central.estop_unconfirmed());
+    for ms in 10..40 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    assert_eq!(node.lane().estops.len(), 1, "applied exactly once");
+    assert!(
+        !central.estop_unconfirmed(),
+        "confirmed by the node's report"
+    );
+    assert!(central.counters().estop_resends >= 1);
+}
+
+#[test]
+fn a_node_that_no_longer_hears_the_daemon_makes_its_links_lost() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let (c, n) = ChannelTransport::pair(256);
+    let lose = Arc::new(AtomicBool::new(false));
+    let mut central = RemoteLane::new(
+        Lossy {
+            inner: c,
+            lose: Arc::clone(&lose),
+        },
+        2,
+        true,
+        Duration::from_millis(250),
+        LANE,
+    );
+    let mut node = NodeServer::new(FakeLane::default(), n, LANE);
+    let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
+    for ms in 0..100 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    assert!(!central.health(0, t(100)).lost, "heartbeats keep it up");
+    // Daemon → node fails; the node's reports still arrive and say so.
+    lose.store(true, Ordering::Relaxed);
+    for ms in 100..340 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    assert!(!central.health(0, t(340)).lost);
+    for ms in 340..400 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    let h = central.health(0, t(400));
+    assert!(
+        h.lost && h.quality == 0.0,
+        "one-way loss is a link loss: {h:?}"
+    );
+}
+
+#[test]
+fn another_configs_node_or_a_dongle_that_cannot_broadcast_is_refused() {
+    let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
+    // Another fingerprint: the node refuses the frames, the daemon the reports.
+    let (c, n) = ChannelTransport::pair(256);
+    let mut central = RemoteLane::new(c, 2, true, Duration::from_millis(250), LANE);
+    let mut node = NodeServer::new(FakeLane::default(), n, LANE ^ 1);
+    central.send(0, Class::Setpoint, &f(&[0x30, 1])).unwrap();
+    for ms in 0..20 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    assert!(node.lane().sent.is_empty());
+    assert!(node.counters().foreign > 0);
+    assert!(central.counters().foreign > 0);
+    assert!(central.health(0, t(20)).lost && !central.health(0, t(20)).up);
+    // The config says the dongle broadcasts; the node's cannot: its links are lost.
+    let (c, n) = ChannelTransport::pair(256);
+    let mut central = RemoteLane::new(c, 2, true, Duration::from_millis(250), LANE);
+    let mut node = NodeServer::new(
+        FakeLane {
+            no_broadcast: true,
+            ..FakeLane::default()
+        },
+        n,
+        LANE,
+    );
+    for ms in 0..20 {
+        central.poll(t(ms));
+        node.step(t(ms));
+    }
+    assert!(central.health(0, t(20)).lost);
 }

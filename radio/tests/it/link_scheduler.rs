@@ -268,7 +268,7 @@ fn a_lost_setpoint_is_resent_unless_a_newer_one_waits_then_the_retry_carries_tha
         };
         assert_eq!((f1b, class), (f1, Class::Setpoint), "same frame again");
         // Lost again, and a newer setpoint waits: the retry carries it, with the lost frame's
-        // safelink bits, and it is not sent a second time afterwards.
+        // safelink bits.
         s.complete(now, Ok(Some(&Ack::lost(3))));
         s.submit_setpoint(0, &[0x3C, 2]).unwrap();
         let Some(Transfer::Unicast {
@@ -284,6 +284,19 @@ fn a_lost_setpoint_is_resent_unless_a_newer_one_waits_then_the_retry_carries_tha
             header(&f1),
             "same sequence bits (safelink {safelink})"
         );
+        s.complete(now, Ok(Some(&ack())));
+        // The ack may have been for a repeat the Crazyflie dropped (only the first ack was
+        // lost): the newer setpoint goes once more as a new packet (new bits with safelink).
+        let Some(Transfer::Unicast {
+            frame: f3, class, ..
+        }) = s.next(now)
+        else {
+            panic!()
+        };
+        assert_eq!((class, body(&f3)), (Class::Setpoint, vec![2]));
+        if safelink {
+            assert_ne!(header(&f3), header(&f2), "new sequence bits");
+        }
         s.complete(now, Ok(Some(&ack())));
         assert!(
             !matches!(
