@@ -37,8 +37,11 @@ const DELAY_LOG_PERIOD: flocktime::Duration = flocktime::Duration::from_secs(5);
 
 impl<L: CrtpLink> NodeShell<L> {
     fn log_delay(&self) {
+        let c = self.server.counters();
+        if c.malformed + c.foreign + c.refused + c.report_failures + c.missed > 0 {
+            tracing::warn!(lane = %self.lane, counters = ?c, "radio-node lane: losses or refusals");
+        }
         if let Some((n, p50, p99, max)) = self.server.delay_percentiles() {
-            let c = self.server.counters();
             tracing::info!(
                 lane = %self.lane,
                 messages = n,
