@@ -93,7 +93,7 @@ pub fn attitude_from_accel(
 /// [`COS_TAYLOR_REL_TOL`] (relative) of the libm one (the cosines are within < 3e-15, the five
 /// roundings after them add < 6e-16), and when that whole interval clips and rounds to one
 /// command (a monotone map) that command is the one libm's cosines give.
-#[inline]
+#[inline(always)]
 pub fn thrust_pwm(hold: &HoldParams, a_z_mps2: f64, roll_deg: f64, pitch_deg: f64) -> u16 {
     let a_z = clip(a_z_mps2, GRAVITY_MPS2 / 2.0);
     let (roll_rad, pitch_rad) = (roll_deg.to_radians(), pitch_deg.to_radians());

@@ -41,6 +41,8 @@ use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavTh
 use super::trust::{EdgeTrust, TrustPass};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
+mod consensus;
+
 /// A landing UAV that stays within this height of its ground level… \[m\]
 pub const TOUCHDOWN_M: f64 = 0.02;
 
@@ -315,6 +317,9 @@ pub struct Tick {
     /// Per UAV its consensus sums e_i, ė_i this tick (`None`: not computed), scratch of
     /// [`Tick::fly`].
     consensus_acc: Vec<Option<ErrorAcc>>,
+    /// Per UAV the altitude hold's a_z this tick (`None`: not flown), scratch of the Consensus
+    /// fast path (`tick/consensus.rs`).
+    a_z: Vec<Option<f64>>,
     /// Per-edge scratch of the trust update.
     trust: TrustPass,
     record: TickRecord,
@@ -366,6 +371,7 @@ impl Tick {
             status: vec![UavStatus::Lost; n],
             commands: vec![Command::OFF; n],
             consensus_acc: vec![None; n],
+            a_z: vec![None; n],
             trust: TrustPass::new(m),
             record: TickRecord {
                 now: Instant::ZERO,
@@ -746,6 +752,11 @@ impl Tick {
             // The neighbour sums first, for all UAVs: a loop of gathers, apart from the long
             // per-UAV chain below.
             self.consensus_sums(leader, st);
+            if !landing && !any_goto {
+                // The steady state: the same per-UAV arithmetic as below, in short passes.
+                self.fly_consensus(dt, leader, st);
+                return;
+            }
         }
         for i in 0..self.len() {
             let status = self.status.get(i).copied().unwrap_or(UavStatus::Lost);
