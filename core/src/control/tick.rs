@@ -466,9 +466,16 @@ impl Tick {
         if trust_now {
             self.update_trust(dt, st);
         }
-        match state {
-            MissionState::Idle | MissionState::Preflight | MissionState::Killed => self.all_off(st),
-            MissionState::EmergencyLand => self.all_descend(st),
+        // True when the flight code already wrote the record's per-UAV fields below.
+        let recorded = match state {
+            MissionState::Idle | MissionState::Preflight | MissionState::Killed => {
+                self.all_off(st);
+                false
+            }
+            MissionState::EmergencyLand => {
+                self.all_descend(st);
+                false
+            }
             MissionState::TakingOff => self.fly(Horizontal::Level, t_in, dt, &inp.leader, st),
             MissionState::Hover | MissionState::Landing => {
                 self.fly(Horizontal::HoldPoint, t_in, dt, &inp.leader, st)
@@ -477,16 +484,10 @@ impl Tick {
                 self.fly(Horizontal::Waypoint, t_in, dt, &inp.leader, st)
             }
             MissionState::Consensus => self.fly(Horizontal::Consensus, t_in, dt, &inp.leader, st),
-        }
+        };
         // The record's per-UAV health, measurement and command in one pass.
-        let uavs = self.status.iter().zip(st.last_meas.iter());
-        let records = self.record.uavs.iter_mut().zip(st.last_cmd.iter_mut());
-        for ((c, (status, meas)), (rec, last)) in self.commands.iter().zip(uavs).zip(records) {
-            *last = *c;
-            rec.cmd = *c;
-            rec.status = *status;
-            rec.pos_m = meas.pos_m;
-            rec.vel_mps = meas.vel_mps;
+        if !recorded {
+            self.record_uavs(st);
         }
         self.record.now = now;
         self.record.state = state;
@@ -743,7 +744,29 @@ impl Tick {
     }
 
     /// Step 4 for the flying states.
-    fn fly(&mut self, mode: Horizontal, t_in: f64, dt: f64, leader: &Leader, st: &mut TickState) {
+    /// The record's per-UAV health, measurement and command, and each UAV's last command.
+    fn record_uavs(&mut self, st: &mut TickState) {
+        let uavs = self.status.iter().zip(st.last_meas.iter());
+        let records = self.record.uavs.iter_mut().zip(st.last_cmd.iter_mut());
+        for ((c, (status, meas)), (rec, last)) in self.commands.iter().zip(uavs).zip(records) {
+            *last = *c;
+            rec.cmd = *c;
+            rec.status = *status;
+            rec.pos_m = meas.pos_m;
+            rec.vel_mps = meas.vel_mps;
+        }
+    }
+
+    /// Step 4 for every UAV; true when it also wrote the record's per-UAV fields
+    /// ([`Self::record_uavs`]'s work, done in the Consensus fast path's last pass).
+    fn fly(
+        &mut self,
+        mode: Horizontal,
+        t_in: f64,
+        dt: f64,
+        leader: &Leader,
+        st: &mut TickState,
+    ) -> bool {
         let cp = self.cfg.controller;
         let landing = st.mission.state() == MissionState::Landing;
         // Go-to checks only when some UAV is on a go-to (rare).
@@ -755,7 +778,7 @@ impl Tick {
             if !landing && !any_goto {
                 // The steady state: the same per-UAV arithmetic as below, in short passes.
                 self.fly_consensus(dt, leader, st);
-                return;
+                return true;
             }
         }
         for i in 0..self.len() {
@@ -908,5 +931,6 @@ impl Tick {
             rec.r_mps = r;
             rec.u_mps2 = u;
         }
+        false
     }
 }

@@ -2,7 +2,8 @@
 //! steady state of a formation flight). The same arithmetic as the general loop, in the same
 //! order per UAV, but as three short passes over all UAVs instead of one long dependent chain
 //! per UAV: (1) the holds of Holding/Lost UAVs, r, u and the altitude hold's a_z; (2) the
-//! attitude (the yaw rotation, glibc `sincos`) and the yaw rate; (3) the thrust. Each pass's body
+//! attitude (the yaw rotation, glibc `sincos`) and the yaw rate; (3) the thrust, with the
+//! record's per-UAV fields written in the same walk. Each pass's body
 //! is short, so the out-of-order core overlaps consecutive UAVs.
 
 use nalgebra::Vector2;
@@ -93,17 +94,23 @@ impl Tick {
             cmd.pitch_deg = pitch_deg;
             cmd.yaw_rate_dps = yaw_rate_dps(&hold, m.yaw_rad);
         }
-        // Pass 3: the thrust from a_z and the tilt.
-        for i in 0..self.len() {
-            let (Some(cmd), Some(&thrust), Some(&Some(a_z))) = (
-                self.commands.get_mut(i),
-                self.thrusts.get(i),
-                self.a_z.get(i),
-            ) else {
-                continue;
-            };
-            cmd.thrust_pwm =
-                thrust_pwm(&hold.with_thrust(thrust), a_z, cmd.roll_deg, cmd.pitch_deg);
+        // Pass 3: the thrust from a_z and the tilt, then every UAV's record fields and last
+        // command (`Tick::record_uavs`'s work, so the tick walks the records once less).
+        let uavs = self.status.iter().zip(st.last_meas.iter());
+        let records = self.record.uavs.iter_mut().zip(st.last_cmd.iter_mut());
+        let flown = self.thrusts.iter().zip(self.a_z.iter());
+        for (((cmd, (status, meas)), (rec, last)), (&thrust, a_z)) in
+            self.commands.iter_mut().zip(uavs).zip(records).zip(flown)
+        {
+            if let Some(a_z) = *a_z {
+                cmd.thrust_pwm =
+                    thrust_pwm(&hold.with_thrust(thrust), a_z, cmd.roll_deg, cmd.pitch_deg);
+            }
+            *last = *cmd;
+            rec.cmd = *cmd;
+            rec.status = *status;
+            rec.pos_m = meas.pos_m;
+            rec.vel_mps = meas.vel_mps;
         }
     }
 }
