@@ -649,6 +649,28 @@ fn spawn_named(
         .map_err(|e| RuntimeError::Spawn(name.to_owned(), e.kind()))
 }
 
+/// A radio lane's thread: real-time priority, guarded (a panic lands the swarm), its shell run
+/// until stop, then (`flush`) the last setpoints sent out.
+fn spawn_radio<L: CrtpLink + Send + 'static>(
+    name: String,
+    mut shell: RadioShell<L>,
+    life: &Arc<Lifecycle>,
+    op: &OperatorPort,
+    flush: bool,
+) -> Result<(String, JoinHandle<()>), RuntimeError> {
+    let (lf, o, n2) = (Arc::clone(life), op.clone(), name.clone());
+    spawn_named(&name, move || {
+        super::priority::raise_current(super::priority::RtThread::Radio);
+        guarded(&n2, &lf, &o, false, || {
+            let ck = Arc::clone(shell.clock());
+            run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
+            if flush {
+                shell.flush();
+            }
+        })
+    })
+}
+
 impl<B: UsbBackend + Send + 'static> Daemon<B> {
     /// Start the threads.
     pub fn spawn(self) -> Result<DaemonHandle, RuntimeError> {
@@ -656,41 +678,26 @@ impl<B: UsbBackend + Send + 'static> Daemon<B> {
         let op = self.wiring.operator();
         let clock = self.clock;
         let mut threads = Vec::new();
-        for mut shell in self.radios {
-            let (lf, o) = (Arc::clone(&life), op.clone());
-            let name = format!("flockd-radio-{}", threads.len());
-            let n2 = name.clone();
-            threads.push(spawn_named(&name, move || {
-                super::priority::raise_current(super::priority::RtThread::Radio);
-                guarded(&n2, &lf, &o, false, || {
-                    let ck = Arc::clone(shell.clock());
-                    run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
-                    shell.flush();
-                })
-            })?);
+        for (k, shell) in self.radios.into_iter().enumerate() {
+            threads.push(spawn_radio(
+                format!("flockd-radio-{k}"),
+                shell,
+                &life,
+                &op,
+                true,
+            )?);
         }
-        if let Some(mut shell) = self.udp {
-            let (lf, o) = (Arc::clone(&life), op.clone());
-            threads.push(spawn_named("flockd-udp", move || {
-                super::priority::raise_current(super::priority::RtThread::Radio);
-                guarded("flockd-udp", &lf, &o, false, || {
-                    let ck = Arc::clone(shell.clock());
-                    run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
-                })
-            })?);
+        if let Some(shell) = self.udp {
+            threads.push(spawn_radio("flockd-udp".into(), shell, &life, &op, false)?);
         }
-        for (k, mut shell) in self.remote.into_iter().enumerate() {
-            let (lf, o) = (Arc::clone(&life), op.clone());
-            let name = format!("flockd-node-{k}");
-            let n2 = name.clone();
-            threads.push(spawn_named(&name, move || {
-                super::priority::raise_current(super::priority::RtThread::Radio);
-                guarded(&n2, &lf, &o, false, || {
-                    let ck = Arc::clone(shell.clock());
-                    run_thread(&mut shell, &mut RealPacer::new(ck.as_ref(), &lf));
-                    shell.flush();
-                })
-            })?);
+        for (k, shell) in self.remote.into_iter().enumerate() {
+            threads.push(spawn_radio(
+                format!("flockd-node-{k}"),
+                shell,
+                &life,
+                &op,
+                true,
+            )?);
         }
         if let Some(src) = self.mocap {
             let (lf, o) = (Arc::clone(&life), op.clone());
