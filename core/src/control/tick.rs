@@ -660,6 +660,35 @@ impl Tick {
     }
 
     /// The open-loop level descent at `hold.descent_pwm`.
+    /// The command of a UAV that is not flown this tick, `None` for a Fresh one. Holding: keep
+    /// the thrust of `last` but level out (a held tilt would keep accelerating the UAV blind for
+    /// the whole hold timeout). Lost: descend, its e, r and u zeroed in `rec`.
+    fn unflown_cmd(
+        status: UavStatus,
+        hp: &HoldParams,
+        last: Option<Command>,
+        rec: &mut UavRecord,
+    ) -> Option<Command> {
+        match status {
+            UavStatus::Holding => {
+                let last = last.unwrap_or_else(|| Self::descend_cmd(hp));
+                Some(Command {
+                    roll_deg: 0.0,
+                    pitch_deg: 0.0,
+                    yaw_rate_dps: 0.0,
+                    ..last
+                })
+            }
+            UavStatus::Lost => {
+                rec.e_m = Vector2::zeros();
+                rec.r_mps = Vector2::zeros();
+                rec.u_mps2 = Vector2::zeros();
+                Some(Self::descend_cmd(hp))
+            }
+            UavStatus::Fresh => None,
+        }
+    }
+
     fn descend_cmd(hold: &HoldParams) -> Command {
         Command {
             roll_deg: 0.0,
@@ -791,31 +820,9 @@ impl Tick {
                 continue;
             };
             let hp = &self.cfg.hold.with_thrust(thrust);
-            match status {
-                UavStatus::Holding => {
-                    // Keep the thrust, but level out: a held tilt would keep accelerating the
-                    // UAV blind for the whole hold timeout.
-                    let last = st
-                        .last_cmd
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(|| Self::descend_cmd(hp));
-                    *cmd = Command {
-                        roll_deg: 0.0,
-                        pitch_deg: 0.0,
-                        yaw_rate_dps: 0.0,
-                        ..last
-                    };
-                    continue;
-                }
-                UavStatus::Lost => {
-                    *cmd = Self::descend_cmd(hp);
-                    rec.e_m = Vector2::zeros();
-                    rec.r_mps = Vector2::zeros();
-                    rec.u_mps2 = Vector2::zeros();
-                    continue;
-                }
-                UavStatus::Fresh => {}
+            if let Some(c) = Self::unflown_cmd(status, hp, st.last_cmd.get(i).copied(), rec) {
+                *cmd = c;
+                continue;
             }
             let (Some(m), Some(&xa_i), Some(&v_i)) =
                 (st.last_meas.get(i), self.xa.get(i), self.vel.get(i))

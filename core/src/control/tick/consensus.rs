@@ -6,10 +6,8 @@
 //! record's per-UAV fields written in the same walk. Each pass's body
 //! is short, so the out-of-order core overlaps consecutive UAVs.
 
-use nalgebra::Vector2;
-
 use super::{Tick, TickState, UavStatus, RESTING_TICKS};
-use crate::control::command::{attitude_from_accel, thrust_pwm, yaw_rate_dps, Command};
+use crate::control::command::{attitude_from_accel, thrust_pwm, yaw_rate_dps};
 use crate::control::law::{control, sliding, Leader};
 
 impl Tick {
@@ -32,30 +30,12 @@ impl Tick {
             };
             // Set again below once this UAV is flown (passes 2 and 3 take only those).
             *a_z = None;
-            match status {
-                UavStatus::Holding => {
-                    let hp = hold.with_thrust(thrust);
-                    let last = st
-                        .last_cmd
-                        .get(i)
-                        .copied()
-                        .unwrap_or_else(|| Self::descend_cmd(&hp));
-                    *cmd = Command {
-                        roll_deg: 0.0,
-                        pitch_deg: 0.0,
-                        yaw_rate_dps: 0.0,
-                        ..last
-                    };
-                    continue;
+            if status != UavStatus::Fresh {
+                let last = st.last_cmd.get(i).copied();
+                if let Some(c) = Self::unflown_cmd(status, &hold.with_thrust(thrust), last, rec) {
+                    *cmd = c;
                 }
-                UavStatus::Lost => {
-                    *cmd = Self::descend_cmd(&hold.with_thrust(thrust));
-                    rec.e_m = Vector2::zeros();
-                    rec.r_mps = Vector2::zeros();
-                    rec.u_mps2 = Vector2::zeros();
-                    continue;
-                }
-                UavStatus::Fresh => {}
+                continue;
             }
             let (Some(m), Some(&v_i), Some(&Some(acc)), Some(alt)) = (
                 st.last_meas.get(i),
