@@ -180,6 +180,8 @@ pub struct RemoteLane<T: NodeTransport> {
     counters: RemoteCounters,
     logged: RemoteCounters,
     next_log: Option<Instant>,
+    /// The node fault last logged (a change is logged at once, saying why the links are lost).
+    fault: Option<&'static str>,
     stamp: Option<StampFn>,
 }
 
@@ -230,6 +232,7 @@ impl<T: NodeTransport> RemoteLane<T> {
             counters: RemoteCounters::default(),
             logged: RemoteCounters::default(),
             next_log: None,
+            fault: None,
             stamp: None,
         }
     }
@@ -407,6 +410,21 @@ impl<T: NodeTransport> RemoteLane<T> {
     }
 
     fn log_counters(&mut self, now: Instant) {
+        let fault = self.node_fault(now);
+        if fault != self.fault {
+            match fault {
+                Some(why) if self.last_report.is_some() => {
+                    tracing::warn!(
+                        fault = why,
+                        links = self.links,
+                        "radio-node lane: its links are lost"
+                    )
+                }
+                Some(_) => {}
+                None => tracing::info!(links = self.links, "radio-node lane: the node reports"),
+            }
+            self.fault = fault;
+        }
         if self.next_log.is_some_and(|t| now < t) {
             return;
         }
@@ -589,10 +607,6 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
 
     fn failovers(&self) -> u32 {
         self.failovers
-    }
-
-    fn idle_wait(&self, _now: Instant) -> Option<Duration> {
-        Some(HEARTBEAT_PERIOD.min(Duration::from_millis(1)))
     }
 }
 
