@@ -34,22 +34,23 @@ fn f(b: &[u8]) -> Frame {
 }
 
 fn every_truncation_is_an_error(bytes: &[u8]) {
-    for n in 0..bytes.len() {
-        let cut = &bytes[..n];
-        assert!(decode_uplink(cut, |_| {}).is_err() || decode_report(cut, |_| {}).is_err());
-        assert!(decode_report(cut, |_| {}).is_err(), "report cut at {n}");
-        if bytes.get(2) != Some(&0x81) {
-            assert!(decode_uplink(cut, |_| {}).is_err(), "uplink cut at {n}");
+    // Each message through its own decoder: a report is decoded as a report, the others as
+    // uplink messages (the other decoder would refuse it by its kind, which proves nothing).
+    let is_report = bytes.get(2) == Some(&0x81);
+    let decode = |b: &[u8]| {
+        if is_report {
+            decode_report(b, |_| {}).map(|_| ())
+        } else {
+            decode_uplink(b, |_| {}).map(|_| ())
         }
+    };
+    assert_eq!(decode(bytes), Ok(()), "the whole message decodes");
+    for n in 0..bytes.len() {
+        assert!(decode(&bytes[..n]).is_err(), "cut at {n}");
     }
     let mut longer = bytes.to_vec();
     longer.push(0);
-    assert!(matches!(
-        decode_uplink(&longer, |_| {})
-            .err()
-            .or(decode_report(&longer, |_| {}).err()),
-        Some(WireError::Trailing(1) | WireError::Kind(_))
-    ));
+    assert_eq!(decode(&longer), Err(WireError::Trailing(1)));
 }
 
 #[test]
