@@ -1,6 +1,7 @@
 //! Benchmark of one control tick (`flockd_core::control::Tick::step`) in the Consensus state with
 //! trust on, for sparse (6 neighbours per UAV) and dense (complete) graphs. Plain `main`, timed
-//! with `std::time::Instant`; prints a Markdown table. Run: `cargo bench -p flockd --bench tick`.
+//! with `std::time::Instant`; prints a Markdown table. Run: `cargo bench -p flockd-core --bench
+//! tick` (`TICK_N=10000` for one size only).
 
 use std::hint::black_box;
 use std::time::Instant as WallInstant;
@@ -170,7 +171,9 @@ fn main() {
     ];
     println!("| N | graph | edges | ns/tick | ns/edge | ns/UAV |");
     println!("|---:|---|---:|---:|---:|---:|");
-    for c in &cases {
+    // `TICK_N=10000` runs only the cases of that size (e.g. for `perf record`).
+    let only_n: Option<usize> = std::env::var("TICK_N").ok().and_then(|v| v.parse().ok());
+    for c in cases.iter().filter(|c| only_n.map_or(true, |n| n == c.n)) {
         let (edges, ns) = run(c);
         let per_edge = if edges > 0 {
             ns / edges as f64

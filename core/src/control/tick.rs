@@ -28,6 +28,8 @@
 //! an open-loop level descent while the swarm is flying, and the mission receives `MocapStale`
 //! (which lands the swarm).
 
+use std::ops::Range;
+
 use flocktime::{Duration, Instant};
 use nalgebra::{Vector2, Vector3};
 
@@ -38,10 +40,15 @@ use super::exact::round_u16;
 use super::graph::{Csr, GraphSpec};
 use super::law::{control, sliding, ErrorAcc, Leader, TrustStep};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
-use super::trust::{EdgeTrust, TrustPass};
+use super::trust::{EdgeTrust, Kin, TrustPass};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
 mod consensus;
+
+/// The Consensus tick runs trust, the neighbour sums and the flight passes one block of this
+/// many UAVs at a time, so each block's data stays in the L1/L2 cache from pass to pass (at
+/// N = 10,000 a tick touches ≈ 10 MB; the L2 holds 1 MB).
+const BLOCK_UAVS: usize = 128;
 
 /// A landing UAV that stays within this height of its ground level… \[m\]
 pub const TOUCHDOWN_M: f64 = 0.02;
@@ -310,8 +317,8 @@ pub struct Tick {
     csr: Csr,
     pinning: Vec<f64>,
     offsets_m: Vec<Vector2<f64>>,
-    xa: Vec<Vector2<f64>>,
-    vel: Vec<Vector2<f64>>,
+    /// Per UAV the alias and velocity used this tick.
+    kin: Vec<Kin>,
     status: Vec<UavStatus>,
     commands: Vec<Command>,
     /// Per UAV its consensus sums e_i, ė_i this tick (`None`: not computed), scratch of
@@ -361,18 +368,25 @@ impl Tick {
         };
         let csr = Csr::new(graph, cfg.trust.theta_m, &cfg.trust.theta_overrides);
         let m = csr.edge_count();
+        // The trust scratch holds the largest block's edges.
+        let mut block_edges = 0;
+        let mut lo = 0;
+        while lo < n {
+            let hi = (lo + BLOCK_UAVS).min(n);
+            block_edges = block_edges.max(csr.row(hi - 1).end - csr.row(lo).start);
+            lo = hi;
+        }
         Ok(Tick {
             thrusts,
             csr,
             pinning: graph.pinning().to_vec(),
             offsets_m: graph.offsets_m().to_vec(),
-            xa: vec![Vector2::zeros(); n],
-            vel: vec![Vector2::zeros(); n],
+            kin: vec![Kin::default(); n],
             status: vec![UavStatus::Lost; n],
             commands: vec![Command::OFF; n],
             consensus_acc: vec![None; n],
             a_z: vec![None; n],
-            trust: TrustPass::new(m),
+            trust: TrustPass::new(block_edges),
             record: TickRecord {
                 now: Instant::ZERO,
                 state: MissionState::Idle,
@@ -461,11 +475,9 @@ impl Tick {
             st.any_goto = any;
         }
         let t_in = (now - st.mission.entered_at()).as_secs_f64();
-        // Trust runs in Consensus only; it also writes the record's τ and d (else copied below).
+        // Trust runs in Consensus only (in `fly`); it also writes the record's τ and d (else
+        // copied below).
         let trust_now = state == MissionState::Consensus && self.cfg.trust.enabled;
-        if trust_now {
-            self.update_trust(dt, st);
-        }
         // True when the flight code already wrote the record's per-UAV fields below.
         let recorded = match state {
             MissionState::Idle | MissionState::Preflight | MissionState::Killed => {
@@ -505,11 +517,10 @@ impl Tick {
     /// Step 2 (part): per-UAV data health, aliases and velocities used this tick.
     fn update_health(&mut self, now: Instant, mocap: &[UavMeasurement], st: &mut TickState) {
         let hold = self.cfg.hold_timeout;
-        for (i, (((status, xa), vel), off)) in self
+        for (i, ((status, kin), off)) in self
             .status
             .iter_mut()
-            .zip(self.xa.iter_mut())
-            .zip(self.vel.iter_mut())
+            .zip(self.kin.iter_mut())
             .zip(self.offsets_m.iter())
             .enumerate()
         {
@@ -518,21 +529,28 @@ impl Tick {
             else {
                 continue;
             };
-            match mocap.get(i) {
+            // The alias and velocity from the value, not from `last` just stored: reading the
+            // stored measurement back across its store halves stalled store-to-load forwarding.
+            let used = match mocap.get(i) {
                 Some(m) if m.usable() => {
                     *last = *m;
                     *valid_at = Some(now);
                     *status = UavStatus::Fresh;
+                    m
                 }
                 _ => {
                     *status = match *valid_at {
                         Some(t) if now - t <= hold => UavStatus::Holding,
                         _ => UavStatus::Lost,
                     };
+                    &*last
                 }
-            }
-            *xa = last.pos_m.xy() - off;
-            *vel = last.vel_mps.xy();
+            };
+            *kin = Kin {
+                xa: used.pos_m.xy() - off,
+                vel: used.vel_mps.xy(),
+                usable: *status != UavStatus::Lost,
+            };
         }
     }
 
@@ -709,16 +727,12 @@ impl Tick {
         }
     }
 
-    /// Trust (Step 3): τ_ij from the neighbourhood means, then d_ij (Consensus only), also into
-    /// the record.
-    fn update_trust(&mut self, dt: f64, st: &mut TickState) {
+    /// Trust (Step 3) for the rows of UAVs `rows`: τ_ij from the neighbourhood means, then d_ij
+    /// (Consensus only), also into the record. At most [`BLOCK_UAVS`] rows (the scratch's size).
+    fn update_trust(&mut self, dt: f64, st: &mut TickState, rows: Range<usize>) {
         let tp = &self.cfg.trust;
         let step = TrustStep::new(tp.eta_per_s, dt, tp.discretisation);
-        let status = &self.status;
-        // Fresh or Holding (not Lost, and in range).
-        let usable =
-            |j: usize| matches!(status.get(j), Some(UavStatus::Fresh | UavStatus::Holding));
-        self.trust.measure(&self.csr, &self.xa, usable);
+        self.trust.measure(&self.csr, rows.clone(), &self.kin);
         let state = EdgeTrust {
             tau: &mut st.tau,
             d: &mut st.d,
@@ -727,17 +741,41 @@ impl Tick {
             tau: &mut self.record.edge_tau,
             d: &mut self.record.edge_d,
         };
-        self.trust.apply(&self.csr, step, state, record);
+        self.trust.apply(&self.csr, rows, step, state, record);
     }
 
-    /// The consensus law's sums (18)/(19) for every Fresh UAV: w_ij = d_ij a_ij (a_ij without
-    /// trust) over its usable neighbours that are not on a go-to, plus the leader term.
-    fn consensus_sums(&mut self, leader: &Leader, st: &TickState) {
-        let trust = self.cfg.trust.enabled;
-        for (i, slot) in self.consensus_acc.iter_mut().enumerate() {
+    /// The consensus law's sums (18)/(19) for every Fresh UAV of `rows`: w_ij = d_ij a_ij (a_ij
+    /// without trust) over its usable neighbours that are not on a go-to, plus the leader term.
+    fn consensus_sums(&mut self, leader: &Leader, st: &TickState, rows: Range<usize>) {
+        // One loop per case, so the inner loop tests neither flag.
+        match (self.cfg.trust.enabled, st.any_goto) {
+            (true, false) => self.consensus_sums_with::<true, false>(leader, st, rows),
+            (true, true) => self.consensus_sums_with::<true, true>(leader, st, rows),
+            (false, false) => self.consensus_sums_with::<false, false>(leader, st, rows),
+            (false, true) => self.consensus_sums_with::<false, true>(leader, st, rows),
+        }
+    }
+
+    /// [`Self::consensus_sums`] with trust on or off (`TRUST`) and some UAV on a go-to or none
+    /// (`GOTO`).
+    #[inline(always)]
+    fn consensus_sums_with<const TRUST: bool, const GOTO: bool>(
+        &mut self,
+        leader: &Leader,
+        st: &TickState,
+        rows: Range<usize>,
+    ) {
+        for i in rows {
+            let Some(slot) = self.consensus_acc.get_mut(i) else {
+                continue;
+            };
             *slot = None;
-            let (Some(UavStatus::Fresh), Some(&xa_i), Some(&v_i)) =
-                (self.status.get(i), self.xa.get(i), self.vel.get(i))
+            let (
+                Some(UavStatus::Fresh),
+                Some(&Kin {
+                    xa: xa_i, vel: v_i, ..
+                }),
+            ) = (self.status.get(i), self.kin.get(i))
             else {
                 continue;
             };
@@ -752,13 +790,16 @@ impl Tick {
             let mut acc = ErrorAcc::default();
             for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
                 // A neighbour on a go-to has left the formation: it is not followed.
-                if st.any_goto && st.goto.get(j).is_some_and(Option::is_some) {
+                if GOTO && st.goto.get(j).is_some_and(Option::is_some) {
                     continue;
                 }
-                if let (Some(UavStatus::Fresh | UavStatus::Holding), Some(&xa_j), Some(&v_j)) =
-                    (self.status.get(j), self.xa.get(j), self.vel.get(j))
+                if let Some(&Kin {
+                    xa: xa_j,
+                    vel: v_j,
+                    usable: true,
+                }) = self.kin.get(j)
                 {
-                    let w = if trust { d * a } else { a };
+                    let w = if TRUST { d * a } else { a };
                     acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
                 }
             }
@@ -801,12 +842,26 @@ impl Tick {
         // Go-to checks only when some UAV is on a go-to (rare).
         let any_goto = st.any_goto;
         if mode == Horizontal::Consensus {
-            // The neighbour sums first, for all UAVs: a loop of gathers, apart from the long
-            // per-UAV chain below.
-            self.consensus_sums(leader, st);
-            if !landing && !any_goto {
-                // The steady state: the same per-UAV arithmetic as below, in short passes.
-                self.fly_consensus(dt, leader, st);
+            let trust = self.cfg.trust.enabled;
+            let fast = !landing && !any_goto;
+            // Per block: trust, then the neighbour sums (a loop of gathers, apart from the long
+            // per-UAV chain below), then in the steady state the same per-UAV arithmetic as below
+            // in short passes. Each block's rows read only the aliases of others (set before)
+            // and their own edges, so the blocks give what whole passes would.
+            let n = self.len();
+            let mut lo = 0;
+            while lo < n {
+                let rows = lo..(lo + BLOCK_UAVS).min(n);
+                lo = rows.end;
+                if trust {
+                    self.update_trust(dt, st, rows.clone());
+                }
+                self.consensus_sums(leader, st, rows.clone());
+                if fast {
+                    self.fly_consensus(dt, leader, st, rows);
+                }
+            }
+            if fast {
                 return true;
             }
         }
@@ -824,8 +879,12 @@ impl Tick {
                 *cmd = c;
                 continue;
             }
-            let (Some(m), Some(&xa_i), Some(&v_i)) =
-                (st.last_meas.get(i), self.xa.get(i), self.vel.get(i))
+            let (
+                Some(m),
+                Some(&Kin {
+                    xa: xa_i, vel: v_i, ..
+                }),
+            ) = (st.last_meas.get(i), self.kin.get(i))
             else {
                 continue;
             };

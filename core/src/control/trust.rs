@@ -1,16 +1,33 @@
 //! Step 3 for every edge: trust τ_ij (59) from the neighbourhood means and the d_ij update (60).
-//! Two passes: [`TrustPass::measure`] walks the CSR rows (the means m_i, the squared distances
-//! ‖xa_j − m_i‖² and which edges have both ends usable), then [`TrustPass::apply`] runs one
-//! branch-free loop over all edges, so its square root and division are vectorised, and writes the
-//! tick record's copy of τ and d in the same loop. Same arithmetic, in the same order, as
-//! [`trust_tau`](super::law::trust_tau) and [`trust_update`](super::law::trust_update) per edge.
+//! Two passes over one block of rows (UAVs) at a time: [`TrustPass::measure`] walks the block's
+//! CSR rows (the means m_i, the squared distances ‖xa_j − m_i‖² and which edges have both ends
+//! usable), then [`TrustPass::apply`] runs one branch-free loop over the block's edges, so its
+//! square root and division are vectorised, and writes the tick record's copy of τ and d in the
+//! same loop. The scratch holds one block, so it stays in the L1 cache between the two passes.
+//! Same arithmetic, in the same order, as [`trust_tau`](super::law::trust_tau) and
+//! [`trust_update`](super::law::trust_update) per edge.
+
+use std::ops::Range;
 
 use nalgebra::Vector2;
 
 use super::graph::Csr;
 use super::law::{trust_tau_sq, TrustStep};
 
-/// Per-edge τ_ij and d_ij (CSR order), as the state or the record holds them.
+/// One UAV's alias xa_i = x_i − Δ_i, velocity ẋ_i in the plane and whether its neighbours may use
+/// them, as the tick uses them: side by side, so one bounds check and mostly one cache line per
+/// neighbour.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct Kin {
+    /// xa_i \[m\].
+    pub xa: Vector2<f64>,
+    /// ẋ_i \[m/s\].
+    pub vel: Vector2<f64>,
+    /// Usable this tick: Fresh or Holding (not Lost).
+    pub usable: bool,
+}
+
+/// Per-edge τ_ij and d_ij (CSR order, all edges), as the state or the record holds them.
 pub(super) struct EdgeTrust<'a> {
     /// τ_ij per edge.
     pub tau: &'a mut [f64],
@@ -18,17 +35,18 @@ pub(super) struct EdgeTrust<'a> {
     pub d: &'a mut [f64],
 }
 
-/// Scratch of the trust update, one entry per edge (allocated once, overwritten each tick).
+/// Scratch of the trust update for one block of rows, one entry per edge of the block
+/// (allocated once for the largest block, overwritten each block).
 #[derive(Debug, Clone)]
 pub(super) struct TrustPass {
-    /// ‖xa_j − m_i‖² \[m²\] (stale where not `live`).
+    /// ‖xa_j − m_i‖² \[m²\] (stale where not `live`), indexed from the block's first edge.
     dist_sq_m2: Vec<f64>,
     /// Both ends usable this tick (neither is Lost).
     live: Vec<bool>,
 }
 
 impl TrustPass {
-    /// Scratch for `edges` edges.
+    /// Scratch for blocks of at most `edges` edges.
     pub fn new(edges: usize) -> Self {
         TrustPass {
             dist_sq_m2: vec![0.0; edges],
@@ -36,53 +54,92 @@ impl TrustPass {
         }
     }
 
-    /// Pass 1, per UAV i: m_i = mean of xa_i and its usable neighbours' aliases, and per edge the
-    /// squared distance of xa_j from it. `usable(j)`: UAV j's alias may be used this tick (it is
-    /// not Lost); the rows of UAVs that are not usable are skipped.
-    pub fn measure(&mut self, csr: &Csr, xa: &[Vector2<f64>], usable: impl Fn(usize) -> bool) {
-        for (i, &xa_i) in xa.iter().enumerate() {
-            let row = csr.row(i);
-            let (Some(cols), Some(dists), Some(lives)) = (
-                csr.col.get(row.clone()),
-                self.dist_sq_m2.get_mut(row.clone()),
-                self.live.get_mut(row),
-            ) else {
-                continue;
+    /// Pass 1, per UAV i of `rows`: m_i = mean of xa_i and its usable neighbours' aliases, and per
+    /// edge the squared distance of xa_j from it. Only usable aliases ([`Kin::usable`]) count;
+    /// the rows of UAVs that are not usable are skipped.
+    pub fn measure(&mut self, csr: &Csr, rows: Range<usize>, kin: &[Kin]) {
+        // The block's scratch, row after row.
+        let mut dists_rest: &mut [f64] = &mut self.dist_sq_m2;
+        let mut lives_rest: &mut [bool] = &mut self.live;
+        for i in rows {
+            let Some(cols) = csr.col.get(csr.row(i)) else {
+                return;
             };
-            if !usable(i) {
+            let (Some((dists, d_rest)), Some((lives, l_rest))) = (
+                std::mem::take(&mut dists_rest).split_at_mut_checked(cols.len()),
+                std::mem::take(&mut lives_rest).split_at_mut_checked(cols.len()),
+            ) else {
+                return;
+            };
+            (dists_rest, lives_rest) = (d_rest, l_rest);
+            let Some(&Kin {
+                xa: xa_i,
+                usable: true,
+                ..
+            }) = kin.get(i)
+            else {
                 lives.fill(false);
                 continue;
-            }
+            };
             let mut sum = xa_i;
-            let mut count = 1.0;
+            // Counted as an integer (exact, as the float count was): no float-add chain.
+            let mut count = 1u32;
             for &j in cols {
-                if let (true, Some(x)) = (usable(j), xa.get(j)) {
-                    sum += x;
-                    count += 1.0;
+                if let Some(k) = kin.get(j).filter(|k| k.usable) {
+                    sum += k.xa;
+                    count += 1;
                 }
             }
-            let mean = sum / count;
+            let mean = sum / f64::from(count);
+            // Every in-range edge gets a distance (unused where not live): no branch on usable.
             for ((&j, dist), live) in cols.iter().zip(dists).zip(lives) {
-                *live = match xa.get(j) {
-                    Some(&x) if usable(j) => {
-                        *dist = (x - mean).norm_squared();
-                        true
+                *live = match kin.get(j) {
+                    Some(k) => {
+                        *dist = (k.xa - mean).norm_squared();
+                        k.usable
                     }
-                    _ => false,
+                    None => false,
                 };
             }
         }
     }
 
-    /// Pass 2, per edge: the live edges get τ_ij and the stepped d_ij; every edge's values are
-    /// copied into `record`.
-    pub fn apply(&self, csr: &Csr, step: TrustStep, state: EdgeTrust<'_>, record: EdgeTrust<'_>) {
+    /// Pass 2, per edge of the block `rows` last measured: the live edges get τ_ij and the
+    /// stepped d_ij; every edge's values are copied into `record`.
+    pub fn apply(
+        &self,
+        csr: &Csr,
+        rows: Range<usize>,
+        step: TrustStep,
+        state: EdgeTrust<'_>,
+        record: EdgeTrust<'_>,
+    ) {
+        if rows.is_empty() {
+            return;
+        }
+        let edges = csr.row(rows.start).start..csr.row(rows.end - 1).end;
+        let (Some(theta), Some(tau), Some(d), Some(rec_tau), Some(rec_d)) = (
+            csr.theta_m.get(edges.clone()),
+            state.tau.get_mut(edges.clone()),
+            state.d.get_mut(edges.clone()),
+            record.tau.get_mut(edges.clone()),
+            record.d.get_mut(edges),
+        ) else {
+            return;
+        };
+        let state = EdgeTrust { tau, d };
+        let record = EdgeTrust {
+            tau: rec_tau,
+            d: rec_d,
+        };
         // One loop per discretisation, so the step's formula is fixed inside the loop.
         match step {
-            TrustStep::ForwardEuler { eta_dt } => self.apply_with(csr, state, record, |d, tau| {
-                TrustStep::ForwardEuler { eta_dt }.apply(d, tau)
-            }),
-            TrustStep::ExactZoh { decay } => self.apply_with(csr, state, record, |d, tau| {
+            TrustStep::ForwardEuler { eta_dt } => {
+                self.apply_with(theta, state, record, |d, tau| {
+                    TrustStep::ForwardEuler { eta_dt }.apply(d, tau)
+                })
+            }
+            TrustStep::ExactZoh { decay } => self.apply_with(theta, state, record, |d, tau| {
                 TrustStep::ExactZoh { decay }.apply(d, tau)
             }),
         }
@@ -92,12 +149,12 @@ impl TrustPass {
     #[inline(always)]
     fn apply_with(
         &self,
-        csr: &Csr,
+        theta_m: &[f64],
         state: EdgeTrust<'_>,
         record: EdgeTrust<'_>,
         step: impl Fn(f64, f64) -> f64,
     ) {
-        let edges = state.tau.iter_mut().zip(&self.dist_sq_m2).zip(&csr.theta_m);
+        let edges = state.tau.iter_mut().zip(&self.dist_sq_m2).zip(theta_m);
         for (((tau, &dist_sq), &theta), &live) in edges.zip(&self.live) {
             let new_tau = trust_tau_sq(theta, dist_sq);
             // Selects, not branches: the loop stays vectorisable.

@@ -387,3 +387,119 @@ fn r10_per_uav_thrust_needs_one_entry_per_uav_inside_the_clip() {
         })
     ));
 }
+
+/// The Consensus tick works through the UAVs in blocks (trust, neighbour sums, flight passes per
+/// block). With 300 UAVs on a 6-neighbour ring (three blocks), two Holding UAVs at a block edge
+/// and one theta override, every edge's τ and d and every Fresh UAV's e_i are exactly the
+/// per-edge law applied to the whole swarm at once.
+#[test]
+fn blockwise_consensus_tick_equals_the_per_edge_law_across_block_edges() {
+    use flockd_core::control::law::{trust_tau, ErrorAcc};
+    use flockd_core::control::{Edge, TrustStep};
+    let n = 300;
+    // Seeded positions and offsets (a small LCG: deterministic, no dependency).
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut edges = Vec::new();
+    for i in 0..n {
+        for k in 1..=3 {
+            for j in [(i + k) % n, (i + n - k) % n] {
+                edges.push(Edge {
+                    i,
+                    j,
+                    weight: 1.0 + 0.25 * (j % 3) as f64,
+                });
+            }
+        }
+    }
+    let offsets: Vec<_> = (0..n)
+        .map(|i| Vector2::new((i % 20) as f64 * 0.5, (i / 20) as f64 * 0.5))
+        .collect();
+    let pinning = (0..n).map(|i| if i % 7 == 0 { 1.5 } else { 0.0 }).collect();
+    let g = GraphSpec::from_edges(n, edges, pinning, offsets.clone(), Vector2::zeros()).unwrap();
+    let mut cfg = TickConfig::default();
+    cfg.trust.enabled = true;
+    cfg.trust.theta_overrides = vec![(128, 127, 0.05)];
+    let mut tick = Tick::new(&g, cfg).unwrap();
+    let mut st = tick.new_state(Instant::ZERO);
+    let mut ms: Vec<_> = offsets
+        .iter()
+        .map(|o| {
+            meas(
+                o.x + 0.2 * rnd(),
+                o.y + 0.2 * rnd(),
+                0.7,
+                rnd(),
+                rnd(),
+                0.0,
+                0.1 * rnd(),
+            )
+        })
+        .collect();
+    let mut now = into_consensus(&mut tick, &mut st, &ms);
+    // One more tick, UAVs 127 and 128 (the last of block 0, the first of block 1) invalid:
+    // Holding, so their last aliases are still used.
+    let held: Vec<_> = ms.clone();
+    for m in ms.iter_mut() {
+        m.pos_m.x += 0.05 * rnd();
+        m.pos_m.y += 0.05 * rnd();
+    }
+    ms[127].valid = false;
+    ms[128].pos_m.x = f64::NAN;
+    let d_before = tick.last_output().record.edge_d.clone();
+    now = now + Duration::from_millis(5);
+    let links = vec![LINK_OK; n];
+    let out = tick.step(
+        now,
+        &TickInputs {
+            mocap: &ms,
+            links: &links,
+            events: &[],
+            leader: Leader::default(),
+        },
+        &mut st,
+    );
+    let rec = out.record.clone();
+    assert_eq!(rec.state, MissionState::Consensus);
+    assert_eq!(rec.uavs[127].status, UavStatus::Holding);
+    assert_eq!(rec.uavs[128].status, UavStatus::Holding);
+    let used = |i: usize| if i == 127 || i == 128 { held[i] } else { ms[i] };
+    let xa = |i: usize| used(i).pos_m.xy() - offsets[i];
+    let v = |i: usize| used(i).vel_mps.xy();
+    let tp = &tick.config().trust;
+    let step = TrustStep::new(tp.eta_per_s, 0.005, tp.discretisation);
+    let csr = tick.csr();
+    let mut checked = 0;
+    for i in 0..n {
+        let row = csr.row(i);
+        let mut sum = xa(i);
+        for k in row.clone() {
+            sum += xa(csr.col[k]);
+        }
+        let mean = sum / (row.len() + 1) as f64;
+        let mut acc = ErrorAcc::default();
+        for k in row.clone() {
+            let j = csr.col[k];
+            let tau = trust_tau(csr.theta_m[k], xa(j), mean);
+            let d = step.apply(d_before[k], tau);
+            assert_eq!(rec.edge_tau[k], tau, "tau of edge {i}->{j}");
+            assert_eq!(rec.edge_d[k], d, "d of edge {i}->{j}");
+            acc.add_neighbour(d * csr.weight[k], xa(i), v(i), xa(j), v(j));
+            checked += 1;
+        }
+        let g_i = if i % 7 == 0 { 1.5 } else { 0.0 };
+        acc.add_leader(g_i, xa(i), v(i), &Leader::default());
+        if i != 127 && i != 128 {
+            assert_eq!(rec.uavs[i].e_m, acc.e, "e of UAV {i}");
+        }
+    }
+    assert_eq!(checked, 6 * n);
+    // The override reached its edge (and only it).
+    let k = csr.row(128).find(|&k| csr.col[k] == 127).unwrap();
+    assert_eq!(csr.theta_m[k], 0.05);
+}
