@@ -1,15 +1,17 @@
 //! `udp://` peers as a radio lane: [`UdpLane`] implements [`CrtpLink`] over a
 //! [`super::udp::UdpHub`] (cflib's SITL format, one CRTP packet per datagram, every peer on one
-//! socket). Sends go out at once (without acks there is nothing to schedule), a broadcast goes
-//! to every peer (UDP has no broadcast address), each poll probes the peers that have been
-//! silent for [`UDP_POLL_PERIOD`] and takes at most one datagram (one read, whatever the number
-//! of peers), and a peer is lost after the link-lost timeout without a datagram from it.
+//! socket). Sends are queued and go out together at the next poll, one `sendmmsg` for the lot
+//! (without acks there is nothing to schedule; the radio core polls right after every batch it
+//! hands over, and a dropped lane flushes what is left), a broadcast goes to every peer (UDP has
+//! no broadcast address), each poll probes the peers that have been silent for
+//! [`UDP_POLL_PERIOD`] and takes at most one datagram (one read, whatever the number of peers),
+//! and a peer is lost after the link-lost timeout without a datagram from it.
 
 use flocktime::Duration;
 
 use super::lane::{CrtpLink, LaneError, LinkReport, Polled};
 use super::scheduler::Class;
-use super::udp::{HubRead, UdpHub};
+use super::udp::{Flushed, HubRead, UdpHub};
 use super::{Frame, LinkError};
 
 /// How long a peer may be silent before a [`UdpLane`] sends it a null packet (then at most one
@@ -42,6 +44,8 @@ pub struct UdpLane {
     probe_period: Duration,
     send_errors: u64,
     dropped: u64,
+    sent: u64,
+    send_calls: u64,
 }
 
 impl UdpLane {
@@ -56,6 +60,8 @@ impl UdpLane {
             probe_period: probe_period(link_lost_after),
             send_errors: 0,
             dropped: 0,
+            sent: 0,
+            send_calls: 0,
         }
     }
 
@@ -74,14 +80,42 @@ impl UdpLane {
         self.dropped
     }
 
+    /// Datagrams sent, and the system calls that sent them (`sendmmsg` batches).
+    pub fn sent(&self) -> (u64, u64) {
+        (self.sent, self.send_calls)
+    }
+
     fn send_to(&mut self, link: usize, frame: &[u8]) -> Result<(), LinkError> {
         if link >= self.hub.peers().len() {
             return Err(LinkError::NoSuchLink(link));
         }
-        if self.hub.send(link, frame).is_err() {
-            self.send_errors += 1;
+        match self.hub.queue(link, frame) {
+            Ok(Some(f)) => self.count(f),
+            Ok(None) => {}
+            Err(_) => self.send_errors += 1,
         }
         Ok(())
+    }
+
+    /// Send what is queued now.
+    pub fn flush(&mut self) {
+        if self.hub.pending() > 0 {
+            let f = self.hub.flush();
+            self.count(f);
+        }
+    }
+
+    fn count(&mut self, f: Flushed) {
+        self.sent += f.sent as u64;
+        self.send_errors += f.failed as u64;
+        self.send_calls += f.calls as u64;
+    }
+}
+
+impl Drop for UdpLane {
+    /// What the last service queued (a final e-stop or landing) still goes out.
+    fn drop(&mut self) {
+        self.flush();
     }
 }
 
@@ -142,15 +176,21 @@ impl CrtpLink for UdpLane {
             if !(silent(self.last_rx.get(k)) && silent(self.last_poll.get(k))) {
                 continue;
             }
-            if self.hub.send(k, &[0xFF]).is_ok() {
-                out.worked = true;
-            } else {
-                self.send_errors += 1;
+            match self.hub.queue(k, &[0xFF]) {
+                Ok(f) => {
+                    if let Some(f) = f {
+                        self.count(f);
+                    }
+                    out.worked = true;
+                }
+                Err(_) => self.send_errors += 1,
             }
             if let Some(t) = self.last_poll.get_mut(k) {
                 *t = Some(now);
             }
         }
+        // Everything queued since the last poll (the batch, services, probes) in one go.
+        self.flush();
         match self.hub.recv() {
             Ok(HubRead::Frame(k, f)) => {
                 if let Some(t) = self.last_rx.get_mut(k) {
@@ -190,6 +230,9 @@ impl CrtpLink for UdpLane {
     /// downlink, which waits in the socket until then (in flight every batch wakes the thread
     /// sooner).
     fn idle_wait(&self, now: flocktime::Instant) -> Option<Duration> {
+        if self.hub.pending() > 0 {
+            return Some(Duration::ZERO); // queued datagrams go out at the next poll
+        }
         let mut wait = UDP_IDLE_WAIT_MAX;
         for (rx, poll) in self.last_rx.iter().zip(&self.last_poll) {
             let Some(last) = rx.max(poll) else {

@@ -140,3 +140,45 @@ fn udp_lanes_do_not_broadcast() {
     assert!(!lane.can_broadcast());
     assert_eq!(lane.health(0, Instant::ZERO).usb_resyncs, 0);
 }
+
+#[test]
+fn a_udp_lane_sends_what_it_queued_at_the_next_poll_or_when_dropped() {
+    use radio::link::scheduler::Class;
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.set_nonblocking(true).unwrap();
+    let mut hub = UdpHub::new();
+    hub.add_peer(&sock.local_addr().unwrap().to_string())
+        .unwrap();
+    let mut lane = UdpLane::new(hub, flocktime::Duration::from_millis(250));
+    let setpoint = Frame::new(&[0x3C, 1, 2, 3]).unwrap();
+    let t = Instant::ZERO + flocktime::Duration::from_millis(1);
+    // The first poll probes the silent peer and sends it at once.
+    lane.poll(t);
+    let mut buf = [0u8; 64];
+    let recv_all = |buf: &mut [u8]| {
+        let mut got = Vec::new();
+        let t0 = std::time::Instant::now();
+        // Loopback delivers at once; the deadline only guards a broken test machine.
+        while t0.elapsed() < std::time::Duration::from_millis(200) {
+            match sock.recv_from(buf) {
+                Ok((n, _)) => got.push(buf[..n].to_vec()),
+                Err(_) if !got.is_empty() => break,
+                Err(_) => std::thread::yield_now(),
+            }
+        }
+        got
+    };
+    assert_eq!(recv_all(&mut buf), vec![vec![0xFF]]);
+    // A send waits for the poll (and asks for it: no idle wait while something is queued).
+    lane.send(0, Class::Setpoint, &setpoint).unwrap();
+    lane.send(0, Class::Setpoint, &setpoint).unwrap();
+    assert!(sock.recv_from(&mut buf).is_err(), "sent before the poll");
+    assert_eq!(lane.idle_wait(t), Some(flocktime::Duration::ZERO));
+    lane.poll(t);
+    assert_eq!(recv_all(&mut buf), vec![vec![0x3C, 1, 2, 3]; 2]);
+    assert_eq!(lane.sent().0, 3);
+    // What is still queued when the lane goes (its thread's last e-stop) is sent on drop.
+    lane.emergency_stop(&[setpoint], &setpoint, None).unwrap();
+    drop(lane);
+    assert_eq!(recv_all(&mut buf).len(), 3, "the e-stop's three repeats");
+}

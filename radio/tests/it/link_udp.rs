@@ -7,7 +7,7 @@
 )]
 
 use flocktime::Duration;
-use radio::link::udp::{HubRead, UdpError, UdpHub, UdpLink};
+use radio::link::udp::{Flushed, HubRead, UdpError, UdpHub, UdpLink};
 use std::net::UdpSocket;
 
 #[test]
@@ -88,4 +88,60 @@ fn a_hub_serves_many_peers_on_one_socket_and_tells_them_apart_by_sender() {
     assert_eq!(hub.send(0, &[0; 32]), Err(UdpError::FrameLength(32)));
     assert!(hub.send(3, &[0xFF]).is_err());
     assert!(hub.add_peer("127.0.0.1").is_err(), "no port");
+}
+
+#[test]
+fn queued_datagrams_go_out_in_one_batch_per_family_in_order() {
+    use radio::link::udp::UDP_BATCH;
+    let v4: Vec<UdpSocket> = (0..2)
+        .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
+        .collect();
+    // IPv6 loopback may be missing on a CI machine: then only IPv4 is checked.
+    let v6 = UdpSocket::bind("[::1]:0").ok();
+    let mut hub = UdpHub::new();
+    for s in v4.iter().chain(v6.iter()) {
+        hub.add_peer(&s.local_addr().unwrap().to_string()).unwrap();
+        s.set_read_timeout(Some(std::time::Duration::from_secs(2)))
+            .unwrap();
+    }
+    let peers = hub.peers().len();
+    // 10 datagrams per peer, interleaved: one flush, one sendmmsg per family (Linux).
+    for i in 0..10u8 {
+        for p in 0..peers {
+            assert_eq!(hub.queue(p, &[0x7C, p as u8, i]).unwrap(), None);
+        }
+    }
+    assert_eq!(hub.pending(), 10 * peers);
+    let f = hub.flush();
+    assert_eq!(hub.pending(), 0);
+    assert_eq!((f.sent, f.failed), (10 * peers, 0));
+    if cfg!(target_os = "linux") {
+        assert_eq!(f.calls, if v6.is_some() { 2 } else { 1 });
+    }
+    let mut buf = [0u8; 64];
+    for (p, s) in v4.iter().chain(v6.iter()).enumerate() {
+        for i in 0..10u8 {
+            let (n, _) = s.recv_from(&mut buf).unwrap();
+            assert_eq!(&buf[..n], &[0x7C, p as u8, i], "peer {p} datagram {i}");
+        }
+    }
+    // A full queue is flushed before the next datagram: nothing is dropped.
+    let mut flushed = Flushed::default();
+    for i in 0..(UDP_BATCH + 5) {
+        if let Some(f) = hub.queue(0, &[0x7C, (i % 251) as u8]).unwrap() {
+            flushed = f;
+        }
+    }
+    assert_eq!(flushed.sent, UDP_BATCH);
+    assert_eq!(hub.pending(), 5);
+    assert_eq!(hub.flush().sent, 5);
+    for i in 0..(UDP_BATCH + 5) {
+        let (n, _) = v4[0].recv_from(&mut buf).unwrap();
+        assert_eq!(&buf[..n], &[0x7C, (i % 251) as u8]);
+    }
+    // Bad frames and unknown peers are refused at the queue; an empty flush sends nothing.
+    assert_eq!(hub.queue(0, &[0; 32]), Err(UdpError::FrameLength(32)));
+    assert_eq!(hub.queue(0, &[]), Err(UdpError::FrameLength(0)));
+    assert!(hub.queue(peers, &[0xFF]).is_err());
+    assert_eq!(hub.flush(), Flushed::default());
 }
