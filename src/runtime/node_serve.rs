@@ -3,7 +3,10 @@
 //! Crazyradio with its scheduler as `flockd run` builds it, or the node's `udp://` peers) and
 //! the lane's transport to the central daemon, on a thread of its own ([`NodeShell`], driven
 //! like the daemon's radio threads). The node runs no control, no services and no failsafes of
-//! its own: the central daemon does, through the node.
+//! its own: the central daemon does, through the node. The one exception is the will
+//! (`radio::link::will`): if the central daemon falls silent in flight for
+//! `failsafe.onboard_landing_after_ms`, each Crazyflie gets the onboard landing the daemon left
+//! for it.
 
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -199,6 +202,10 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
             })?;
         let robots: Vec<_> = g.uavs.iter().filter_map(|&i| c.robots.get(i)).collect();
         let name = format!("flockd-lane-{k}");
+        // The central daemon silent this long in flight: its wills (onboard landings) go out,
+        // by the rule that hands over a Crazyflie whose link fails (`radio::link::will`).
+        let will_after =
+            flocktime::Duration::from_millis(u64::from(c.failsafe.onboard_landing_after_ms));
         match robots.first().map(|r| &r.uri) {
             Some(Uri::Radio(first)) => {
                 let slot = dongles
@@ -222,7 +229,8 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
                     })
                     .collect();
                 let lane = dongle_lane(c, slot.1, &links, Arc::clone(&clock))?;
-                let server = NodeServer::new(lane, transport, g.lane_id);
+                let server =
+                    NodeServer::new(lane, transport, g.lane_id).with_will_after(will_after);
                 threads.push(spawn_lane(
                     name,
                     g.lane.clone(),
@@ -241,7 +249,8 @@ pub fn start_node<B: UsbBackend + Send + 'static>(
                     }
                 }
                 let lane = UdpLane::new(hub, c.radio.link_lost_timeout);
-                let server = NodeServer::new(lane, transport, g.lane_id);
+                let server =
+                    NodeServer::new(lane, transport, g.lane_id).with_will_after(will_after);
                 threads.push(spawn_lane(
                     name,
                     g.lane.clone(),

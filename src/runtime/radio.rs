@@ -280,6 +280,10 @@ impl<L: CrtpLink> RadioCore<L> {
         if !self.batch.broadcasts.is_empty() {
             refused += u64::from(self.lane.broadcast(&self.batch.broadcasts).is_err());
         }
+        // A radio node's lane keeps them for its node; a local lane ignores them.
+        for (k, will) in self.batch.wills.iter().enumerate() {
+            self.lane.set_will(k, *will);
+        }
         self.counters.refused += refused;
     }
 

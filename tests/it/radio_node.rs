@@ -5,8 +5,10 @@
 //! in-process channel transport. Every Crazyflie connects (the services at connect run
 //! through the node), takes off and hovers; then the node stops, and the daemon declares cf3's
 //! link lost and acts per its link-lost policy. The node starts 1.5 s after the daemon, so
-//! cf3's services at connect have given up by then and must run again on first contact. Real
-//! time on the wall clock, bounded waits.
+//! cf3's services at connect have given up by then and must run again on first contact. A
+//! second flight cuts the central daemon off instead (as if it died): the node carries out
+//! cf3's will, and cf3 lands on its onboard high-level commander rather than falling when its
+//! firmware's setpoint watchdog stops the motors. Real time on the wall clock, bounded waits.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -19,7 +21,7 @@ use flockd::runtime::nodes::{BoxTransport, NodeConnector, RemotePlan};
 use flockd::runtime::{Daemon, DaemonOptions};
 use flocktime::SystemClock;
 use radio::dongle::{Crazyradio, EmulatedCrazyradio};
-use radio::link::remote::ChannelTransport;
+use radio::link::remote::{ChannelTransport, NodeTransport};
 use radio::uri::DongleSelector;
 
 type Ends = Arc<Mutex<Vec<(String, ChannelTransport)>>>;
@@ -35,8 +37,49 @@ fn wait_until(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
     false
 }
 
-#[test]
-fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
+/// The central daemon's end of a node lane, which a test can cut (nothing goes either way).
+struct Cuttable {
+    inner: ChannelTransport,
+    cut: Arc<AtomicBool>,
+}
+
+impl NodeTransport for Cuttable {
+    fn send(&mut self, msg: &[u8]) -> bool {
+        self.cut.load(Ordering::Relaxed) || self.inner.send(msg)
+    }
+
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
+        if self.cut.load(Ordering::Relaxed) {
+            return None;
+        }
+        self.inner.recv(buf)
+    }
+}
+
+/// The world, the daemon and the node, cf1-cf3 hovering (cf3 through the node).
+struct Rig {
+    op: flockd::runtime::OperatorPort,
+    handle: flockd::runtime::daemon::DaemonHandle,
+    node: Option<flockd::runtime::node_serve::NodeRun>,
+    stop: Arc<AtomicBool>,
+    world: std::thread::JoinHandle<Result<(), String>>,
+    link_lost_ms: u128,
+}
+
+impl Rig {
+    fn end(mut self) {
+        self.op.command(OperatorCommand::Kill);
+        std::thread::sleep(Duration::from_millis(100));
+        let _ = self.handle.shutdown();
+        if let Some(n) = self.node.take() {
+            n.stop();
+        }
+        self.stop.store(true, Ordering::Relaxed);
+        self.world.join().unwrap().unwrap();
+    }
+}
+
+fn hover_with_a_node(cut: Arc<AtomicBool>) -> Rig {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("config/world.yaml"))
         .unwrap()
@@ -89,7 +132,8 @@ fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
         let (mine, theirs) = ChannelTransport::pair(256);
         mine.set_wake(wake);
         e2.lock().unwrap().push((format!("{node}/{lane}"), theirs));
-        Ok(Box::new(mine) as BoxTransport)
+        let cut = Arc::clone(&cut);
+        Ok(Box::new(Cuttable { inner: mine, cut }) as BoxTransport)
     }));
     let clock = SystemClock::new();
     let mocap = vicon::udp::source::UdpObjectSource::bind(
@@ -170,8 +214,22 @@ fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
     );
     let cf3 = v.uavs.iter().find(|u| u.name == "cf3").unwrap();
     assert!(cf3.link.link_ok && cf3.link.quality > 0.9, "{:?}", cf3.link);
+    Rig {
+        op,
+        handle,
+        node: Some(node),
+        stop,
+        world,
+        link_lost_ms: live.radio.link_lost_timeout.as_millis(),
+    }
+}
+
+#[test]
+fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
+    let mut rig = hover_with_a_node(Arc::default());
+    let op = rig.op.clone();
     // The node goes away: cf3's link is lost after the link-lost timeout, and the failsafe acts.
-    node.stop();
+    rig.node.take().unwrap().stop();
     let t0 = Instant::now();
     let acted = wait_until(Duration::from_secs(3), || {
         op.status().failsafes.iter().any(|(_, m)| m.contains("cf3"))
@@ -181,7 +239,7 @@ fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
     println!(
         "node stopped -> failsafe in {} ms (link-lost timeout {} ms); state {}; {:?}",
         after.as_millis(),
-        live.radio.link_lost_timeout.as_millis(),
+        rig.link_lost_ms,
         v.state,
         v.failsafes
     );
@@ -197,9 +255,53 @@ fn r16_a_radio_node_serves_its_crazyflies_and_its_loss_is_a_link_loss() {
         matches!(landing, "landing" | "landed" | "idle"),
         "{landing}"
     );
-    op.command(OperatorCommand::Kill);
-    std::thread::sleep(Duration::from_millis(100));
-    let _ = handle.shutdown();
-    stop.store(true, Ordering::Relaxed);
-    world.join().unwrap().unwrap();
+    rig.end();
+}
+
+#[test]
+fn r16_a_node_lands_its_crazyflies_onboard_when_the_central_daemon_falls_silent() {
+    let cut = Arc::new(AtomicBool::new(false));
+    let rig = hover_with_a_node(Arc::clone(&cut));
+    let op = rig.op.clone();
+    let z = |op: &flockd::runtime::OperatorPort| {
+        op.status()
+            .uavs
+            .iter()
+            .find(|u| u.name == "cf3")
+            .map_or(f64::NAN, |u| u.pos_m[2])
+    };
+    let z0 = z(&op);
+    // The central daemon goes silent towards the node (as if it died; its mocap still shows
+    // cf3's height here). Without the will cf3 would get nothing more: its firmware levels it
+    // out at 500 ms and stops its motors at 2 s, and it falls.
+    cut.store(true, Ordering::Relaxed);
+    let t0 = Instant::now();
+    let mut track = vec![(0.0, z0)];
+    while t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+        let h = z(&op);
+        track.push((t0.elapsed().as_secs_f64(), h));
+        if h < 0.05 {
+            break;
+        }
+    }
+    let (t_end, z_end) = *track.last().unwrap();
+    // The steepest descent over 100 ms windows (the mocap view, at 100 Hz).
+    let mut fastest = 0.0f64;
+    for w in track.windows(6) {
+        let (a, b) = (w[0], w[5]);
+        fastest = fastest.max((a.1 - b.1) / (b.0 - a.0));
+    }
+    println!(
+        "central cut at z = {z0:.2} m -> down to {z_end:.2} m after {t_end:.1} s, steepest descent {fastest:.2} m/s"
+    );
+    assert!(z0 > 0.5, "not hovering: {z0}");
+    assert!(z_end < 0.05, "still up: {track:?}");
+    // The onboard landing's peak speed is 0.45 m/s (core::station::onboard::PEAK_MPS); a fall
+    // from the hover height reaches 3 m/s.
+    assert!(
+        fastest < 1.0,
+        "fell rather than landed: {fastest} m/s, {track:?}"
+    );
+    rig.end();
 }

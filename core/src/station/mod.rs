@@ -184,7 +184,13 @@ pub struct ControlCore {
     /// Per UAV: landed alone on the operator's command this flight (its onboard landing is not
     /// a failure: the swarm flies on).
     operator_landed: Vec<bool>,
+    /// The wills are set (the swarm flies), next refreshed then.
+    wills_until: Option<Instant>,
 }
+
+/// How often the wills (a radio node's landing of each Crazyflie if this ground station falls
+/// silent) are rebuilt in flight: the landing's duration follows the height.
+pub const WILL_REFRESH: flocktime::Duration = flocktime::Duration::from_millis(250);
 
 impl std::fmt::Debug for ControlCore {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -223,6 +229,7 @@ impl ControlCore {
             recheck_until: Instant::ZERO,
             prev_tick_at: None,
             operator_landed: vec![false; n],
+            wills_until: None,
             cfg,
         })
     }
@@ -440,6 +447,8 @@ impl ControlCore {
             self.ground.attitudes(),
             &self.links,
         );
+        // The next tick's batches carry them (a node also drops its wills at an e-stop).
+        self.refresh_wills(now, state.is_flying() && inp.kill_epoch == self.kill_seen);
         let mut kill = false;
         let mut exit = false;
         if self.exit_deferred && !handing_over {
@@ -483,6 +492,35 @@ impl ControlCore {
             exit,
             state,
             failsafes: self.watch.fired(),
+        }
+    }
+
+    /// The wills while the swarm flies (`flying`), rebuilt every [`WILL_REFRESH`]; none at once
+    /// when it stops (landed, killed): a radio node never lands a Crazyflie that is not flying.
+    /// A Crazyflie already landing onboard, or with onboard landings off, has none.
+    fn refresh_wills(&mut self, now: Instant, flying: bool) {
+        if !flying {
+            if self.wills_until.take().is_some() {
+                for i in 0..self.cfg.names.len() {
+                    self.uplink.set_will(i, None);
+                }
+            }
+            return;
+        }
+        if self.wills_until.is_some_and(|t| now < t) {
+            return;
+        }
+        self.wills_until = Some(now + WILL_REFRESH);
+        for i in 0..self.cfg.names.len() {
+            let l = self.links.get(i).copied().unwrap_or_default();
+            let land = if self.cfg.onboard_landing && !self.uplink.is_onboard(i) {
+                let (proto, ground, _) = self.handover_target(i, &l);
+                let rec = self.ground.last_output().record.uavs.get(i);
+                onboard::will_land(rec, ground, proto)
+            } else {
+                None
+            };
+            self.uplink.set_will(i, land);
         }
     }
 

@@ -86,6 +86,19 @@ pub fn land_frame(
     .ok()
 }
 
+/// The HL land of a Crazyflie's will (`super::uplink::Uplink::set_will`): the landing it gets
+/// from a radio node if the ground station falls silent, built as [`handover`] builds its own
+/// (from its last recorded height to below its ground level, unicast form).
+pub fn will_land(
+    rec: Option<&UavRecord>,
+    ground_z_m: f64,
+    proto: ProtocolVersion,
+) -> Option<Frame> {
+    let from_z_m = rec.map_or(ground_z_m + 1.0, |r| r.pos_m.z);
+    let to_z_m = ground_z_m - BELOW_GROUND_M;
+    land_frame(proto, 0, to_z_m, duration_s(from_z_m, to_z_m))
+}
+
 /// UAV `i`'s handover (for `why`): an HL land from its last recorded height to below its ground
 /// level, unicast and, when it has a group bit, as a group broadcast. The failsafe
 /// ([`check`]) and the operator's one-UAV landing both build it here.

@@ -78,6 +78,11 @@ pub struct RadioBatch {
     pub commands: Vec<Option<Frame>>,
     /// Pose broadcasts (packed streaming); empty when none are due.
     pub broadcasts: Vec<Frame>,
+    /// Per link its will: the frames a radio node sends it if this ground station falls
+    /// silent in flight (its onboard landing: the HL land, then the notify-setpoint-stop);
+    /// `None` while it does not fly. State, not traffic: every batch carries the current ones,
+    /// a local lane ignores them, and the run record does not keep them.
+    pub wills: Vec<Option<[Frame; 2]>>,
 }
 
 /// `clone_from` reuses the target's vectors: the control thread publishes and each radio thread
@@ -93,6 +98,7 @@ impl Clone for RadioBatch {
             poses: self.poses.clone(),
             commands: self.commands.clone(),
             broadcasts: self.broadcasts.clone(),
+            wills: self.wills.clone(),
         }
     }
 
@@ -104,6 +110,7 @@ impl Clone for RadioBatch {
         self.poses.clone_from(&source.poses);
         self.commands.clone_from(&source.commands);
         self.broadcasts.clone_from(&source.broadcasts);
+        self.wills.clone_from(&source.wills);
     }
 }
 
@@ -117,6 +124,7 @@ impl RadioBatch {
             setpoints: vec![None; links],
             poses: vec![None; links],
             commands: vec![None; links],
+            wills: vec![None; links],
             // Pose packets, plus one group HL land per link (onboard landings).
             broadcasts: Vec::with_capacity(links.div_ceil(ExtPosePacked::MAX_ITEMS) + links),
         }
@@ -342,6 +350,8 @@ pub struct Uplink {
     hold: Vec<bool>,
     /// Per UAV: its HL group mask still to be set (sent at take-off, acked).
     group_pending: Vec<u8>,
+    /// Per UAV: its will (see [`RadioBatch::wills`]).
+    wills: Vec<Option<[Frame; 2]>>,
     batches: Vec<RadioBatch>,
     /// Per lane: packed items waiting for a partner.
     pending: Vec<Option<PackedPoseItem>>,
@@ -372,6 +382,7 @@ impl Uplink {
             onboard: vec![None; cfg.routes.len()],
             hold: vec![false; cfg.routes.len()],
             group_pending: vec![0; cfg.routes.len()],
+            wills: vec![None; cfg.routes.len()],
             notify_stop,
             batches: cfg
                 .links_per_lane
@@ -394,6 +405,16 @@ impl Uplink {
     pub fn set_onboard(&mut self, i: usize, o: Option<OnboardLanding>) {
         if let Some(slot) = self.onboard.get_mut(i) {
             *slot = o;
+        }
+    }
+
+    /// UAV `i`'s will: its onboard landing's HL land frame (`land`, unicast form), sent by a
+    /// radio node with the notify-setpoint-stop after it if this ground station falls silent;
+    /// `None`: it has none (not flying, or already landing onboard).
+    pub fn set_will(&mut self, i: usize, land: Option<Frame>) {
+        let will = land.map(|f| [f, self.notify_stop]);
+        if let Some(w) = self.wills.get_mut(i) {
+            *w = will;
         }
     }
 
@@ -458,12 +479,19 @@ impl Uplink {
             b.poses.fill(None);
             b.commands.fill(None);
             b.broadcasts.clear();
+            b.wills.fill(None);
         }
         self.pending.fill(None);
         for (i, r) in self.cfg.routes.iter().enumerate() {
             let Some(b) = self.batches.get_mut(r.lane) else {
                 continue;
             };
+            // Only while commanding a flight: never in a kill's tick or on the ground.
+            if let (Some(slot), Some(w), SetpointMode::Commands) =
+                (b.wills.get_mut(r.link), self.wills.get(i), mode)
+            {
+                *slot = *w;
+            }
             if let Some(o) = self.onboard.get_mut(i).and_then(Option::as_mut) {
                 if let Some(g) = o.group_land.filter(|_| o.group_left > 0) {
                     let room = b.broadcasts.len() < b.broadcasts.capacity();
@@ -663,6 +691,48 @@ mod tests {
             )
         );
         assert_eq!(src.clone(), src);
+    }
+
+    #[test]
+    fn wills_ride_the_batches_only_while_a_flight_is_commanded() {
+        let mut u = Uplink::new(cfg(PoseStream::Off)).unwrap();
+        let cmds = [Command::default(); 3];
+        let uavs = [rec(0.7, UavStatus::Fresh); 3];
+        let q = [vicon::Quat::IDENTITY; 3];
+        let land = Frame::new(&[0x8C, 0x07, 0x00]).unwrap();
+        u.set_will(1, Some(land));
+        let build = |u: &mut Uplink, mode| {
+            u.build(
+                0,
+                Instant::ZERO,
+                0,
+                mode,
+                OneOff::default(),
+                &cmds,
+                &uavs,
+                &q,
+                &[],
+            );
+            u.batches()[0].wills.clone()
+        };
+        let w = build(&mut u, SetpointMode::Commands);
+        assert_eq!(
+            w[1],
+            Some([land, u.notify_stop]),
+            "the land, then the relax"
+        );
+        assert_eq!((w[0], w[2]), (None, None));
+        // On the ground, in a kill's tick, or handing over at the end: none.
+        assert!(build(&mut u, SetpointMode::Silent)
+            .iter()
+            .all(Option::is_none));
+        assert!(build(&mut u, SetpointMode::Handover)
+            .iter()
+            .all(Option::is_none));
+        u.set_will(1, None);
+        assert!(build(&mut u, SetpointMode::Commands)
+            .iter()
+            .all(Option::is_none));
     }
 
     #[test]

@@ -110,6 +110,11 @@ pub trait CrtpLink {
         0
     }
 
+    /// Link `link`'s will (`super::will`): the frames a radio node sends its Crazyflie if the
+    /// central daemon falls silent in flight (`None`: none). Only a lane served by a radio node
+    /// keeps it; a local lane has no one to carry it out and ignores it.
+    fn set_will(&mut self, _link: usize, _will: Option<[Frame; 2]>) {}
+
     /// With nothing to do at `now`, how long the lane may wait for new work (a batch or a kill
     /// rings the thread's doorbell earlier) before it must be polled again: the downlink waits
     /// that long at most. `None`: the radio core's default (1 ms).

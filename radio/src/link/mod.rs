@@ -17,6 +17,7 @@ pub mod scheduler;
 pub mod stats;
 pub mod udp;
 pub mod udp_lane;
+pub mod will;
 
 pub use connection::{Link, LinkConfig, LinkState, TxResult};
 pub use crtp::frame::{Frame, FrameLengthError, MAX_FRAME_LEN};

@@ -1,5 +1,6 @@
 //! The radio-node wire format (issue 16): what the central daemon sends a `flockd radio-node`
-//! for one of its lanes ([`Uplink`]: queued frames, or an emergency stop) and what the node
+//! for one of its lanes ([`Uplink`]: queued frames, an emergency stop, or the will: what the
+//! node sends each Crazyflie if the central daemon goes silent in flight) and what the node
 //! reports back ([`Report`]: every link's state, the downlink packets, e-stops sent). Pure,
 //! allocation-free: encoders write into a caller's buffer, decoders read borrowed bytes and
 //! hand items to a callback. Little-endian; every message starts with [`MAGIC`] and
@@ -12,6 +13,8 @@
 //! header:  4E 02 kind:u8 seq:u32 sent_us:u64 lane:u32
 //! frames:  header(01) count:u16 { link:u8 (FF = broadcast) class:u8 len:u8 bytes }*
 //! estop:   header(02) n:u8 { len:u8 bytes }* bcast:{len:u8 bytes} off:u8 [len:u8 bytes]
+//! will:    header(03) count:u16 { link:u8 class:u8 len:u8 bytes }*   (the whole table: links
+//!          not in it have none; per link its frames in the order they are to be sent)
 //! report:  header(81) alive:u8 can_broadcast:u8 uplink_silent_us:u32 estop_seq:u32 failovers:u32 links:u8
 //!          { flags:u8 (1 up, 2 lost, 4 rssi) quality:f32 rssi_dbm:f32 silent_us:u32 resyncs:u32 }*
 //!          estops:u8 { link:u8 }* errors:u16 downlinks:u16 { link:u8 len:u8 bytes }*
@@ -29,6 +32,9 @@ pub const VERSION: u8 = 2;
 pub const KIND_FRAMES: u8 = 0x01;
 /// Kind byte: an emergency stop.
 pub const KIND_ESTOP: u8 = 0x02;
+/// Kind byte: the will (the frames a node sends each of its Crazyflies once the central daemon
+/// is silent: its onboard landing).
+pub const KIND_WILL: u8 = 0x03;
 /// Kind byte: a node's report.
 pub const KIND_REPORT: u8 = 0x81;
 /// The link byte of a broadcast.
@@ -121,6 +127,9 @@ pub enum UplinkKind {
     /// An emergency stop (its frames went to the callback: unicast ones, then the broadcast
     /// form as a `Broadcast`, then the motors-off frame as a `Unicast` to link 0xFE).
     Estop,
+    /// The will, the whole table (its frames went to the callback as `Unicast` items, per link
+    /// in sending order; a link without items has none).
+    Will,
 }
 
 /// The link byte that marks the motors-off frame inside a decoded e-stop.
@@ -218,8 +227,17 @@ impl<'a> FramesWriter<'a> {
     /// Start a frames message with sequence number `seq`, sent at `sent_us`, for lane `lane`
     /// ([`lane_id`]), in `buf`.
     pub fn new(buf: &'a mut [u8], seq: u32, sent_us: u64, lane: u32) -> Self {
+        Self::with_kind(buf, KIND_FRAMES, seq, sent_us, lane)
+    }
+
+    /// Start a will message (the frames layout, kind [`KIND_WILL`]; unicast items only).
+    pub fn will(buf: &'a mut [u8], seq: u32, sent_us: u64, lane: u32) -> Self {
+        Self::with_kind(buf, KIND_WILL, seq, sent_us, lane)
+    }
+
+    fn with_kind(buf: &'a mut [u8], kind: u8, seq: u32, sent_us: u64, lane: u32) -> Self {
         let mut w = Writer::new(buf);
-        w.put(&[MAGIC, VERSION, KIND_FRAMES]);
+        w.put(&[MAGIC, VERSION, kind]);
         w.put(&seq.to_le_bytes());
         w.put(&sent_us.to_le_bytes());
         w.put(&lane.to_le_bytes());
@@ -376,20 +394,26 @@ pub fn decode_uplink(b: &[u8], mut each: impl FnMut(Item)) -> Result<UplinkHead,
     let mut r = Reader { b, at: 0 };
     let (kind, seq, sent_us, lane) = r.header()?;
     let kind = match kind {
-        KIND_FRAMES => {
+        KIND_FRAMES | KIND_WILL => {
+            let will = kind == KIND_WILL;
             let n = r.u16()?;
             for _ in 0..n {
                 let at = r.at;
                 let link = r.u8()?;
                 let class = class_of(r.u8()?).ok_or(WireError::Frame(at))?;
                 let frame = r.frame()?;
-                each(if link == BROADCAST_LINK {
-                    Item::Broadcast(frame)
-                } else {
-                    Item::Unicast { link, class, frame }
+                each(match link {
+                    // A will names its links: no broadcast in it.
+                    BROADCAST_LINK if will => return Err(WireError::Frame(at)),
+                    BROADCAST_LINK => Item::Broadcast(frame),
+                    _ => Item::Unicast { link, class, frame },
                 });
             }
-            UplinkKind::Frames
+            if will {
+                UplinkKind::Will
+            } else {
+                UplinkKind::Frames
+            }
         }
         KIND_ESTOP => {
             let n = r.u8()?;

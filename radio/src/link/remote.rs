@@ -17,6 +17,7 @@ use super::node_wire::{
     ReportItem, UplinkKind, MAX_LANE_LINKS, MAX_MESSAGE, MOTORS_OFF_LINK,
 };
 use super::scheduler::Class;
+use super::will::{CentralWill, Deputy, Will, WILL_REPEATS};
 use super::{Frame, LinkError};
 
 /// How a central daemon and a radio node exchange messages (one per lane and direction).
@@ -130,6 +131,8 @@ pub struct RemoteCounters {
     pub node_errors: u64,
     /// E-stop messages sent again because the node had not confirmed every link yet.
     pub estop_resends: u64,
+    /// Will tables sent to the node.
+    pub wills_sent: u64,
 }
 
 /// Frames a lane queues between two polls, at most (setpoint, pose and a few params per link).
@@ -183,6 +186,8 @@ pub struct RemoteLane<T: NodeTransport> {
     /// The node fault last logged (a change is logged at once, saying why the links are lost).
     fault: Option<&'static str>,
     stamp: Option<StampFn>,
+    /// The will table sent to the node.
+    will: CentralWill,
 }
 
 impl<T: NodeTransport> std::fmt::Debug for RemoteLane<T> {
@@ -234,6 +239,7 @@ impl<T: NodeTransport> RemoteLane<T> {
             next_log: None,
             fault: None,
             stamp: None,
+            will: CentralWill::new(links),
         }
     }
 
@@ -282,6 +288,27 @@ impl<T: NodeTransport> RemoteLane<T> {
             Err(_) => self.counters.send_failures += 1,
         }
         self.last_sent = Some(now);
+        true
+    }
+
+    /// Send the will table when it changed or is due again ([`super::will::WILL_RESEND`]).
+    fn send_will(&mut self, now: Instant) -> bool {
+        if !self.will.due(now) {
+            return false;
+        }
+        self.seq_out = self.seq_out.wrapping_add(1);
+        let sent_us = self.now_us();
+        match self
+            .will
+            .encode(&mut self.buf, self.seq_out, sent_us, self.lane_id, now)
+        {
+            Ok(n) => {
+                if self.ship(n) {
+                    self.counters.wills_sent += 1;
+                }
+            }
+            Err(_) => self.counters.send_failures += 1,
+        }
         true
     }
 
@@ -518,6 +545,8 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
         };
         // Queued traffic is dropped; every link gets its own form (the first for the rest).
         self.pending.clear();
+        // Stopped Crazyflies get no will (the node drops its own at the e-stop too).
+        self.will.clear();
         let mut forms = [first; MAX_LANE_LINKS];
         for (k, f) in forms.iter_mut().enumerate().take(self.links) {
             *f = unicast.get(k).copied().unwrap_or(first);
@@ -562,6 +591,7 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
             ..Polled::default()
         };
         out.worked |= self.flush(now);
+        out.worked |= self.send_will(now);
         out.worked |= self.take_reports(now);
         if let Some(d) = self.downlink.pop_front() {
             out.downlink = Some(d);
@@ -608,6 +638,10 @@ impl<T: NodeTransport> CrtpLink for RemoteLane<T> {
     fn failovers(&self) -> u32 {
         self.failovers
     }
+
+    fn set_will(&mut self, link: usize, will: Option<Will>) {
+        self.will.set(link, will);
+    }
 }
 
 /// Counters of a [`NodeServer`].
@@ -629,6 +663,10 @@ pub struct NodeCounters {
     pub foreign: u64,
     /// E-stop messages received again (resends of one already applied).
     pub estop_repeats: u64,
+    /// Will tables received.
+    pub wills: u64,
+    /// Times the will fired (the central daemon silent in flight).
+    pub wills_fired: u64,
 }
 
 /// How often a node reports with nothing new (its heartbeat).
@@ -661,7 +699,14 @@ pub struct NodeServer<L: CrtpLink, T: NodeTransport> {
     last_uplink: Option<Instant>,
     estop_seq: u32,
     report_now: bool,
+    /// The will: what its Crazyflies get if the central daemon falls silent.
+    deputy: Deputy,
 }
+
+/// The silence from the central daemon after which a node carries out the will, unless
+/// [`NodeServer::with_will_after`] sets it (the daemon's `failsafe.onboard_landing_after_ms`
+/// default: the same rule as for a failing link).
+pub const WILL_AFTER: Duration = Duration::from_millis(100);
 
 /// Transport delays a node keeps for [`NodeServer::delay_percentiles`].
 pub const DELAYS: usize = 8192;
@@ -699,7 +744,19 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             last_uplink: None,
             estop_seq: 0,
             report_now: false,
+            deputy: Deputy::new(n, WILL_AFTER),
         }
+    }
+
+    /// Carry out the will after `after` of silence from the central daemon.
+    pub fn with_will_after(mut self, after: Duration) -> Self {
+        self.deputy = Deputy::new(self.lane.links(), after);
+        self
+    }
+
+    /// The will as last received.
+    pub fn deputy(&self) -> &Deputy {
+        &self.deputy
     }
 
     /// Stamp reports with `stamp`'s wall clock and measure each frames message's transport
@@ -755,6 +812,29 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             return;
         }
         self.last_uplink = Some(now);
+        if self.deputy.heard() {
+            tracing::warn!(
+                lane = self.lane_id,
+                "radio node: the central daemon is back (its setpoints take over again)"
+            );
+        }
+        if head.kind == UplinkKind::Will {
+            // Decoded once already: the second pass cannot fail half-way.
+            let deputy = &mut self.deputy;
+            deputy.begin();
+            let decoded = decode_uplink(m, |it| {
+                if let Item::Unicast { link, frame, .. } = it {
+                    deputy.add(link, frame);
+                }
+            });
+            if decoded.is_ok() {
+                self.counters.refused += deputy.end();
+                self.counters.wills += 1;
+                self.counters.applied += 1;
+                self.note_seq(head.seq);
+            }
+            return;
+        }
         if head.kind == UplinkKind::Estop && head.seq == self.estop_seq {
             // A resend of the e-stop already applied: confirm it again, do not redo it.
             self.counters.estop_repeats += 1;
@@ -815,6 +895,8 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
                 }
                 self.estop_seq = seq;
                 self.report_now = true;
+                // Stopped: nothing may land (spin up) them later.
+                self.deputy.clear();
             }
             UplinkKind::Frames if nb > 0 => {
                 let mut frames = [Frame::default(); MAX_BROADCASTS];
@@ -829,10 +911,15 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
                     refused += 1;
                 }
             }
-            UplinkKind::Frames => {}
+            UplinkKind::Frames | UplinkKind::Will => {}
         }
         self.counters.refused += refused;
         self.counters.applied += 1;
+        self.note_seq(seq);
+    }
+
+    /// Count the messages missing before `seq`.
+    fn note_seq(&mut self, seq: u32) {
         if let Some(prev) = self.seq_in {
             let gap = seq.wrapping_sub(prev).wrapping_sub(1);
             if gap < u32::MAX / 2 {
@@ -840,6 +927,30 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             }
         }
         self.seq_in = Some(seq);
+    }
+
+    /// The central daemon has been silent for the will's timeout in flight: every Crazyflie
+    /// with a will gets its frames (its onboard landing), [`WILL_REPEATS`] times.
+    fn carry_out_will(&mut self, now: Instant) {
+        let (deputy, lane) = (&self.deputy, &mut self.lane);
+        let mut refused = 0;
+        for _ in 0..WILL_REPEATS {
+            for (k, will) in deputy.table().iter() {
+                for f in will {
+                    refused += u64::from(lane.send(k, Class::Param, f).is_err());
+                }
+            }
+        }
+        self.counters.refused += refused;
+        self.counters.wills_fired += 1;
+        let silent_ms = self.last_uplink.map_or(0, |t| (now - t).as_millis());
+        tracing::error!(
+            lane = self.lane_id,
+            silent_ms,
+            crazyflies = deputy.table().len(),
+            refused,
+            "failsafe: nothing from the central daemon for {silent_ms} ms in flight: this node handed its Crazyflies to their onboard high-level commanders (they land on their own estimate)"
+        );
     }
 
     fn report(&mut self, now: Instant) {
@@ -891,6 +1002,9 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             msg = std::mem::take(&mut self.msg);
         }
         self.msg = msg;
+        if self.deputy.fire(now, self.last_uplink) {
+            self.carry_out_will(now);
+        }
         let polled = self.lane.poll(now);
         if let Some((k, f)) = polled.downlink {
             if let Ok(k) = u8::try_from(k) {

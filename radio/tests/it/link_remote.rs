@@ -11,6 +11,7 @@ use radio::link::node_wire::{
 };
 use radio::link::remote::{ChannelTransport, NodeServer, RemoteLane};
 use radio::link::scheduler::Class;
+use radio::link::will::{CentralWill, Deputy};
 use radio::link::{Frame, LinkError};
 
 /// The lane fingerprint of the fixtures.
@@ -109,6 +110,37 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
         })
     );
     every_truncation_is_an_error(&want);
+    // Will (the central side's table, encoded; decoded into a node's deputy).
+    let mut will = CentralWill::new(3);
+    will.set(2, Some([f(&[0x8C, 0x07, 0x00, 0x11]), f(&[0xFF, 0x05])]));
+    will.set(0, Some([f(&[0x8C, 0x07, 0x00, 0x22]), f(&[0xFF, 0x05])]));
+    let n = will
+        .encode(&mut buf, 9, 0x0102_0304_0506_0708, LANE, Instant::ZERO)
+        .unwrap();
+    let want = fixture("will");
+    assert_eq!(&buf[..n], &want[..]);
+    let mut deputy = Deputy::new(3, Duration::from_millis(100));
+    deputy.begin();
+    let head = decode_uplink(&want, |it| match it {
+        Item::Unicast {
+            link,
+            class: Class::Param,
+            frame,
+        } => deputy.add(link, frame),
+        other => panic!("{other:?}"),
+    })
+    .unwrap();
+    assert_eq!(deputy.end(), 0);
+    assert_eq!(
+        (head.kind, head.seq, head.lane),
+        (UplinkKind::Will, 9, LANE)
+    );
+    assert_eq!(deputy.table(), will.table());
+    every_truncation_is_an_error(&want);
+    // A will names its links: a broadcast item in one is refused.
+    let mut bad = want.clone();
+    bad[21] = 0xFF;
+    assert!(decode_uplink(&bad, |_| {}).is_err());
     // Report.
     let links = [
         LinkReport {
@@ -511,4 +543,70 @@ fn another_configs_node_or_a_dongle_that_cannot_broadcast_is_refused() {
         node.step(t(ms));
     }
     assert!(central.health(0, t(20)).lost);
+}
+
+#[test]
+fn a_node_carries_out_the_will_once_the_daemon_falls_silent_and_never_after_an_estop() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
+    let land = f(&[0x8C, 0x07, 0x00, 0x22]);
+    let relax = f(&[0xFF, 0x05]);
+    let run = |estop_first: bool| {
+        let (c, n) = ChannelTransport::pair(256);
+        let lose = Arc::new(AtomicBool::new(false));
+        let mut central = RemoteLane::new(
+            Lossy {
+                inner: c,
+                lose: Arc::clone(&lose),
+            },
+            2,
+            true,
+            Duration::from_millis(250),
+            LANE,
+        );
+        let mut node = NodeServer::new(FakeLane::default(), n, LANE)
+            .with_will_after(Duration::from_millis(100));
+        // In flight: link 1 has a will, link 0 none (say it already lands onboard).
+        central.set_will(1, Some([land, relax]));
+        for ms in 0..50 {
+            central.poll(t(ms));
+            node.step(t(ms));
+        }
+        assert_eq!(node.deputy().table().len(), 1);
+        assert_eq!(node.counters().wills, 1, "sent once: not every poll");
+        if estop_first {
+            central
+                .emergency_stop(&[f(&[0x6C, 3])], &f(&[0x6C, 3]), None)
+                .unwrap();
+            for ms in 50..60 {
+                central.poll(t(ms));
+                node.step(t(ms));
+            }
+            assert!(node.deputy().table().is_empty(), "an e-stop drops the will");
+        }
+        // The daemon falls silent (its messages no longer arrive).
+        lose.store(true, Ordering::Relaxed);
+        let sent_before = node.lane().sent.len();
+        let mut fired_at = None;
+        for ms in 60..400 {
+            central.poll(t(ms));
+            node.step(t(ms));
+            if fired_at.is_none() && node.lane().sent.len() > sent_before {
+                fired_at = Some(ms);
+            }
+        }
+        (node, fired_at, sent_before)
+    };
+    let (node, fired_at, before) = run(false);
+    // Last heard at 45 ms (a heartbeat every 5 ms), fired 100 ms later; link 1's land then
+    // relax, twice; nothing for link 0; once per silence.
+    assert_eq!(fired_at, Some(145));
+    let after: Vec<_> = node.lane().sent[before..].to_vec();
+    let pair = [(1, Class::Param, land), (1, Class::Param, relax)];
+    assert_eq!(after, [pair, pair].concat());
+    assert_eq!(node.counters().wills_fired, 1);
+    let (node, fired_at, _) = run(true);
+    assert_eq!(fired_at, None, "nothing after an e-stop");
+    assert_eq!(node.counters().wills_fired, 0);
 }
