@@ -5,7 +5,9 @@ those on dongles 5-8 through `flockd radio-node --node b` (their links over Zeno
 tcp/127.0.0.1:7447). The script takes off, switches to consensus, checks the swarm in flight
 from `flockd ctl status` (everyone above 0.5 m, median slot error, closest pair, link
 quality), reads the node's transport delay from its log, then kills the node (SIGKILL) and
-times the central daemon's failsafe. Needs a build with the zenoh feature.
+times the central daemon's failsafe. With KILL=central it kills the central daemon instead and
+reads the node's log for its will (its Crazyflies handed to their onboard high-level commanders).
+Needs a build with the zenoh feature.
 
 usage: python3 tests/dev/node49.py [BIN]   (default target/release/flockd)
 """
@@ -129,6 +131,20 @@ try:
     time.sleep(5.5)
     delays = [l for l in open(os.path.join(W, "node.log")) if "transport delay" in l]
     print("node:", delays[-1].strip() if delays else "no delay line yet")
+    if os.environ.get("KILL") == "central":
+        # The central daemon dies in flight: the node carries out the will.
+        t_kill = time.time()
+        central.send_signal(signal.SIGKILL)
+        line = None
+        while time.time() - t_kill < 3 and not line:
+            time.sleep(0.005)
+            line = next((l for l in open(os.path.join(W, "node.log")) if "handed its Crazyflies" in l), None)
+        if not line:
+            fail("the node did not carry out the will within 3 s of the central daemon's death")
+        print(f"central killed -> node log after {(time.time() - t_kill) * 1000:.0f} ms: {line.strip()}")
+        time.sleep(1.0)
+        node.send_signal(signal.SIGTERM)
+        sys.exit(0)
     # Kill the node; time the central daemon's failsafe.
     t_kill = time.time()
     node.send_signal(signal.SIGKILL)

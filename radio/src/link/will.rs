@@ -6,8 +6,9 @@
 //! ([`CentralWill`]) when it changes and every [`WILL_RESEND`]. The node ([`Deputy`]) keeps the
 //! latest table and, once nothing has come from the central daemon for its timeout
 //! (`failsafe.onboard_landing_after_ms`, well under the firmware's 500 ms setpoint watchdog that
-//! levels the Crazyflie out and its 2 s one that stops the motors:
-//! bitcraze/crazyflie-firmware `src/modules/src/commander.c`, `COMMANDER_WDT_TIMEOUT_*`), sends
+//! levels the Crazyflie out and its 2 s one that stops the motors and locks it:
+//! bitcraze/crazyflie-firmware `src/modules/src/supervisor.c`, `COMMANDER_WDT_TIMEOUT_*`, in
+//! `src/modules/src/commander.c` up to 2023.02; `cfsim/src/supervisor.rs` models both), sends
 //! every Crazyflie its frames, once per silence. Without a table (not flying) it sends nothing: a
 //! landed Crazyflie is never told to land. Pure: time is an argument.
 
