@@ -286,11 +286,13 @@ fn r16_a_node_lands_its_crazyflies_onboard_when_the_central_daemon_falls_silent(
         }
     }
     let (t_end, z_end) = *track.last().unwrap();
-    // The steepest descent over 100 ms windows (the mocap view, at 100 Hz).
+    // The steepest descent over windows of at least 300 ms: the status view is published at
+    // 10 Hz, so a shorter window can hold two updates' worth of motion.
     let mut fastest = 0.0f64;
-    for w in track.windows(6) {
-        let (a, b) = (w[0], w[5]);
-        fastest = fastest.max((a.1 - b.1) / (b.0 - a.0));
+    for (k, a) in track.iter().enumerate() {
+        if let Some(b) = track[k..].iter().find(|b| b.0 - a.0 >= 0.3) {
+            fastest = fastest.max((a.1 - b.1) / (b.0 - a.0));
+        }
     }
     println!(
         "central cut at z = {z0:.2} m -> down to {z_end:.2} m after {t_end:.1} s, steepest descent {fastest:.2} m/s"
@@ -298,9 +300,9 @@ fn r16_a_node_lands_its_crazyflies_onboard_when_the_central_daemon_falls_silent(
     assert!(z0 > 0.5, "not hovering: {z0}");
     assert!(z_end < 0.05, "still up: {track:?}");
     // The onboard landing's peak speed is 0.45 m/s (core::station::onboard::PEAK_MPS); a fall
-    // from the hover height reaches 3 m/s.
+    // from the hover height takes 0.36 s (≥ 2 m/s over any 300 ms window that holds it).
     assert!(
-        fastest < 1.0,
+        fastest < 1.5,
         "fell rather than landed: {fastest} m/s, {track:?}"
     );
     rig.end();
