@@ -17,7 +17,7 @@ use super::node_wire::{
     ReportItem, UplinkKind, MAX_LANE_LINKS, MAX_MESSAGE, MOTORS_OFF_LINK,
 };
 use super::scheduler::Class;
-use super::will::{CentralWill, Deputy, Will, WILL_REPEATS};
+use super::will::{CentralWill, Deputy, Firing, Will, WILL_REPEATS};
 use super::{Frame, LinkError};
 
 /// How a central daemon and a radio node exchange messages (one per lane and direction).
@@ -667,6 +667,8 @@ pub struct NodeCounters {
     pub wills: u64,
     /// Times the will fired (the central daemon silent in flight).
     pub wills_fired: u64,
+    /// Times the central daemon fell silent with a stale will table (not carried out).
+    pub wills_stale: u64,
 }
 
 /// How often a node reports with nothing new (its heartbeat).
@@ -828,7 +830,7 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
                 }
             });
             if decoded.is_ok() {
-                self.counters.refused += deputy.end();
+                self.counters.refused += deputy.end(now);
                 self.counters.wills += 1;
                 self.counters.applied += 1;
                 self.note_seq(head.seq);
@@ -1002,8 +1004,19 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
             msg = std::mem::take(&mut self.msg);
         }
         self.msg = msg;
-        if self.deputy.fire(now, self.last_uplink) {
-            self.carry_out_will(now);
+        match self.deputy.fire(now, self.last_uplink) {
+            Some(Firing::Carry) => self.carry_out_will(now),
+            Some(Firing::Stale(age)) => {
+                self.counters.wills_stale += 1;
+                let age_ms = age.as_millis();
+                tracing::error!(
+                    lane = self.lane_id,
+                    age_ms,
+                    crazyflies = self.deputy.table().len(),
+                    "the central daemon fell silent, but it had stopped refreshing this node's wills {age_ms} ms before (a lost landing message?): not carried out"
+                );
+            }
+            None => {}
         }
         let polled = self.lane.poll(now);
         if let Some((k, f)) = polled.downlink {

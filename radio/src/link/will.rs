@@ -25,6 +25,12 @@ pub const WILL_FRAMES: usize = 2;
 /// replaced this soon).
 pub const WILL_RESEND: Duration = Duration::from_millis(250);
 
+/// A node carries out only a table the central daemon refreshed this recently before it fell
+/// silent: an empty table (the landing) is sent once, so if that message was lost the node
+/// would otherwise keep the flight's wills and land Crazyflies already on the floor when the
+/// daemon later stops. Three resend periods: one lost refresh does not disarm the will.
+pub const WILL_STALE: Duration = Duration::from_millis(750);
+
 /// How many times a node sends each Crazyflie its will when it fires (a `udp://` link has no
 /// acks; on a dongle the frames are acked and retried anyway).
 pub const WILL_REPEATS: usize = 2;
@@ -145,12 +151,24 @@ impl CentralWill {
     }
 }
 
+/// What a node does when the central daemon has fallen silent ([`Deputy::fire`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Firing {
+    /// Send every will now.
+    Carry,
+    /// The table was last refreshed this long before the silence (more than [`WILL_STALE`]):
+    /// the daemon had stopped sending it, so it is not carried out (and the node says so).
+    Stale(Duration),
+}
+
 /// The node's side: the latest table and whether it has fired for the current silence.
 #[derive(Debug, Clone)]
 pub struct Deputy {
     table: WillTable,
     after: Duration,
     fired: bool,
+    /// When the table was last received.
+    received: Option<Instant>,
     /// Per link the frames of a will being decoded (scratch of [`Deputy::replace`]).
     scratch: Vec<(usize, Will)>,
     refused: u64,
@@ -163,14 +181,10 @@ impl Deputy {
             table: WillTable::new(links),
             after,
             fired: false,
+            received: None,
             scratch: vec![(0, [Frame::default(); WILL_FRAMES]); links],
             refused: 0,
         }
-    }
-
-    /// The silence after which it fires.
-    pub fn after(&self) -> Duration {
-        self.after
     }
 
     /// The table.
@@ -181,12 +195,12 @@ impl Deputy {
     /// Replace the table by a will message's items, in order (`WILL_FRAMES` per link, a link's
     /// frames in sending order); returns the items refused (a link out of range, a link with
     /// other than `WILL_FRAMES` frames, or more than that).
-    pub fn replace(&mut self, items: impl IntoIterator<Item = (u8, Frame)>) -> u64 {
+    pub fn replace(&mut self, now: Instant, items: impl IntoIterator<Item = (u8, Frame)>) -> u64 {
         self.begin();
         for (link, frame) in items {
             self.add(link, frame);
         }
-        self.end()
+        self.end(now)
     }
 
     /// Start decoding a will message ([`Deputy::add`] its items, then [`Deputy::end`]).
@@ -211,8 +225,9 @@ impl Deputy {
         }
     }
 
-    /// The decoded message becomes the table; returns the items refused.
-    pub fn end(&mut self) -> u64 {
+    /// The decoded message, received at `now`, becomes the table; returns the items refused.
+    pub fn end(&mut self, now: Instant) -> u64 {
+        self.received = Some(now);
         for (k, (n, will)) in self.scratch.iter().enumerate() {
             let complete = *n == WILL_FRAMES;
             if *n > 0 && !complete {
@@ -234,14 +249,22 @@ impl Deputy {
     }
 
     /// Whether the will fires at `now`, the central daemon last heard at `last_heard` (`None`:
-    /// never): once per silence of at least the timeout, and only with a non-empty table.
-    pub fn fire(&mut self, now: Instant, last_heard: Option<Instant>) -> bool {
-        let silent = last_heard.is_some_and(|t| now - t >= self.after);
-        if self.fired || !silent || self.table.is_empty() {
-            return false;
+    /// never): once per silence of at least the timeout, only with a non-empty table; carried
+    /// out only if that table was refreshed within [`WILL_STALE`] of the daemon's last message.
+    pub fn fire(&mut self, now: Instant, last_heard: Option<Instant>) -> Option<Firing> {
+        let heard = last_heard?;
+        if self.fired || now - heard < self.after || self.table.is_empty() {
+            return None;
         }
         self.fired = true;
-        true
+        let age = self
+            .received
+            .map_or(Duration::MAX, |r| heard.saturating_duration_since(r));
+        Some(if age > WILL_STALE {
+            Firing::Stale(age)
+        } else {
+            Firing::Carry
+        })
     }
 }
 
@@ -281,30 +304,50 @@ mod tests {
         let t0 = Instant::ZERO;
         let after = Duration::from_millis(100);
         let mut d = Deputy::new(4, after);
-        assert!(!d.fire(t0 + Duration::from_secs(1), Some(t0)), "no wills");
-        assert_eq!(d.replace([(2, f(1)), (0, f(3)), (2, f(2)), (0, f(4))]), 0);
-        assert_eq!(d.table().len(), 2);
-        assert!(!d.fire(t0 + Duration::from_secs(1), None), "never heard");
-        assert!(!d.fire(t0 + Duration::from_millis(99), Some(t0)));
-        assert!(d.fire(t0 + after, Some(t0)));
         assert!(
-            !d.fire(t0 + Duration::from_secs(1), Some(t0)),
+            d.fire(t0 + Duration::from_secs(1), Some(t0)).is_none(),
+            "no wills"
+        );
+        assert_eq!(
+            d.replace(t0, [(2, f(1)), (0, f(3)), (2, f(2)), (0, f(4))]),
+            0
+        );
+        assert_eq!(d.table().len(), 2);
+        assert!(
+            d.fire(t0 + Duration::from_secs(1), None).is_none(),
+            "never heard"
+        );
+        assert!(d.fire(t0 + Duration::from_millis(99), Some(t0)).is_none());
+        assert_eq!(d.fire(t0 + after, Some(t0)), Some(Firing::Carry));
+        assert!(
+            d.fire(t0 + Duration::from_secs(1), Some(t0)).is_none(),
             "once per silence"
         );
         assert!(d.heard());
-        assert!(d.fire(
-            t0 + Duration::from_secs(2),
-            Some(t0 + Duration::from_secs(1))
-        ));
+        // A later silence fires again; heard 1 s after the table came (its refreshes had
+        // stopped), it is stale and not carried out.
+        assert_eq!(
+            d.fire(
+                t0 + Duration::from_secs(2),
+                Some(t0 + Duration::from_secs(1))
+            ),
+            Some(Firing::Stale(Duration::from_secs(1)))
+        );
+        assert!(d.heard());
+        assert_eq!(
+            d.fire(t0 + Duration::from_secs(2), Some(t0 + WILL_STALE)),
+            Some(Firing::Carry),
+            "refreshed within the stale limit"
+        );
         let w: Vec<_> = d.table().iter().map(|(k, w)| (k, *w)).collect();
         assert_eq!(w, vec![(0, [f(3), f(4)]), (2, [f(1), f(2)])]);
         // Out of range, too many, too few: refused; an empty message clears the table.
         assert_eq!(
-            d.replace([(9, f(1)), (1, f(1)), (1, f(2)), (1, f(3)), (3, f(1))]),
+            d.replace(t0, [(9, f(1)), (1, f(1)), (1, f(2)), (1, f(3)), (3, f(1))]),
             3
         );
         assert_eq!(d.table().iter().map(|(k, _)| k).collect::<Vec<_>>(), [1]);
-        assert_eq!(d.replace([]), 0);
+        assert_eq!(d.replace(t0, []), 0);
         assert!(d.table().is_empty());
     }
 }

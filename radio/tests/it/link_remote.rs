@@ -130,7 +130,7 @@ fn the_wire_format_matches_the_fixtures_byte_for_byte() {
         other => panic!("{other:?}"),
     })
     .unwrap();
-    assert_eq!(deputy.end(), 0);
+    assert_eq!(deputy.end(Instant::ZERO), 0);
     assert_eq!(
         (head.kind, head.seq, head.lane),
         (UplinkKind::Will, 9, LANE)
@@ -609,4 +609,55 @@ fn a_node_carries_out_the_will_once_the_daemon_falls_silent_and_never_after_an_e
     let (node, fired_at, _) = run(true);
     assert_eq!(fired_at, None, "nothing after an e-stop");
     assert_eq!(node.counters().wills_fired, 0);
+}
+
+#[test]
+fn a_will_the_daemon_stopped_refreshing_is_not_carried_out() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
+    let (c, n) = ChannelTransport::pair(256);
+    let lose = Arc::new(AtomicBool::new(false));
+    let mut central = RemoteLane::new(
+        Lossy {
+            inner: c,
+            lose: Arc::clone(&lose),
+        },
+        2,
+        true,
+        Duration::from_millis(250),
+        LANE,
+    );
+    let mut node =
+        NodeServer::new(FakeLane::default(), n, LANE).with_will_after(Duration::from_millis(100));
+    let run = |from: u64,
+               to: u64,
+               central: &mut RemoteLane<Lossy>,
+               node: &mut NodeServer<FakeLane, ChannelTransport>| {
+        for ms in from..to {
+            central.poll(t(ms));
+            node.step(t(ms));
+        }
+    };
+    central.set_will(1, Some([f(&[0x8C, 7]), f(&[0xFF, 5])]));
+    run(0, 50, &mut central, &mut node);
+    // The swarm lands: the empty table goes out once, and is lost; heartbeats go on.
+    lose.store(true, Ordering::Relaxed);
+    central.set_will(1, None);
+    run(50, 52, &mut central, &mut node);
+    lose.store(false, Ordering::Relaxed);
+    run(52, 1000, &mut central, &mut node);
+    // Then the daemon stops (e.g. quits after the landing): the node still holds the old
+    // table, 1 s old, and does not carry it out.
+    lose.store(true, Ordering::Relaxed);
+    let sent = node.lane().sent.len();
+    run(1000, 1300, &mut central, &mut node);
+    assert_eq!(node.deputy().table().len(), 1, "the lost empty table");
+    assert_eq!(node.lane().sent.len(), sent, "nothing sent");
+    assert_eq!(
+        (node.counters().wills_fired, node.counters().wills_stale),
+        (0, 1)
+    );
+    node.step(t(1400));
+    assert_eq!(node.counters().wills_stale, 1, "said once per silence");
 }
