@@ -395,13 +395,7 @@ impl<T: NodeTransport> RemoteLane<T> {
             });
             self.counters.downlink_dropped += dropped;
             self.counters.reports += 1;
-            if let Some(prev) = self.seq_in {
-                let gap = head.seq.wrapping_sub(prev).wrapping_sub(1);
-                if gap < u32::MAX / 2 {
-                    self.counters.reports_missed += u64::from(gap);
-                }
-            }
-            self.seq_in = Some(head.seq);
+            self.counters.reports_missed += missed_before(&mut self.seq_in, head.seq);
             if self.estop.as_ref().is_some_and(|e| e.seq == head.estop_seq) {
                 self.estop = None;
             }
@@ -671,6 +665,18 @@ pub struct NodeCounters {
     pub wills_stale: u64,
 }
 
+/// Messages missing between the last sequence number `last` and `seq` (wrapping; a step back, a
+/// repeat or a restart counts none), and `seq` becomes the last. Both ends count their losses so.
+fn missed_before(last: &mut Option<u32>, seq: u32) -> u64 {
+    let gap = last.map_or(0, |prev| seq.wrapping_sub(prev).wrapping_sub(1));
+    *last = Some(seq);
+    if gap < u32::MAX / 2 {
+        u64::from(gap)
+    } else {
+        0
+    }
+}
+
 /// How often a node reports with nothing new (its heartbeat).
 pub const REPORT_PERIOD: Duration = Duration::from_millis(5);
 /// Broadcast frames one message carries to the lane at most (packed poses and group landings).
@@ -922,13 +928,7 @@ impl<L: CrtpLink, T: NodeTransport> NodeServer<L, T> {
 
     /// Count the messages missing before `seq`.
     fn note_seq(&mut self, seq: u32) {
-        if let Some(prev) = self.seq_in {
-            let gap = seq.wrapping_sub(prev).wrapping_sub(1);
-            if gap < u32::MAX / 2 {
-                self.counters.missed += u64::from(gap);
-            }
-        }
-        self.seq_in = Some(seq);
+        self.counters.missed += missed_before(&mut self.seq_in, seq);
     }
 
     /// The central daemon has been silent for the will's timeout in flight: every Crazyflie

@@ -429,23 +429,30 @@ impl radio::link::remote::NodeTransport for Lossy {
     }
 }
 
+/// A daemon's lane (2 links, 250 ms link-lost timeout) and its node over a transport of
+/// `capacity` messages whose daemon → node direction loses everything while the flag is set.
+fn lossy_lane(
+    capacity: usize,
+) -> (
+    RemoteLane<Lossy>,
+    NodeServer<FakeLane, ChannelTransport>,
+    std::sync::Arc<std::sync::atomic::AtomicBool>,
+) {
+    let (c, n) = ChannelTransport::pair(capacity);
+    let lose = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let inner = Lossy {
+        inner: c,
+        lose: std::sync::Arc::clone(&lose),
+    };
+    let central = RemoteLane::new(inner, 2, true, Duration::from_millis(250), LANE);
+    (central, NodeServer::new(FakeLane::default(), n, LANE), lose)
+}
+
 #[test]
 fn a_lost_estop_is_sent_again_until_the_node_confirms_it_and_applied_once() {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::Arc;
-    let (c, n) = ChannelTransport::pair(64);
-    let lose = Arc::new(AtomicBool::new(false));
-    let mut central = RemoteLane::new(
-        Lossy {
-            inner: c,
-            lose: Arc::clone(&lose),
-        },
-        2,
-        true,
-        Duration::from_millis(250),
-        LANE,
-    );
-    let mut node = NodeServer::new(FakeLane::default(), n, LANE);
+    use std::sync::atomic::Ordering;
+    let (mut central, node, lose) = lossy_lane(64);
+    let mut node = node;
     let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
     for ms in 0..10 {
         central.poll(t(ms));
@@ -472,21 +479,9 @@ fn a_lost_estop_is_sent_again_until_the_node_confirms_it_and_applied_once() {
 
 #[test]
 fn a_node_that_no_longer_hears_the_daemon_makes_its_links_lost() {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::Arc;
-    let (c, n) = ChannelTransport::pair(256);
-    let lose = Arc::new(AtomicBool::new(false));
-    let mut central = RemoteLane::new(
-        Lossy {
-            inner: c,
-            lose: Arc::clone(&lose),
-        },
-        2,
-        true,
-        Duration::from_millis(250),
-        LANE,
-    );
-    let mut node = NodeServer::new(FakeLane::default(), n, LANE);
+    use std::sync::atomic::Ordering;
+    let (mut central, node, lose) = lossy_lane(256);
+    let mut node = node;
     let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
     for ms in 0..100 {
         central.poll(t(ms));
@@ -547,26 +542,13 @@ fn another_configs_node_or_a_dongle_that_cannot_broadcast_is_refused() {
 
 #[test]
 fn a_node_carries_out_the_will_once_the_daemon_falls_silent_and_never_after_an_estop() {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::Arc;
+    use std::sync::atomic::Ordering;
     let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
     let land = f(&[0x8C, 0x07, 0x00, 0x22]);
     let relax = f(&[0xFF, 0x05]);
     let run = |estop_first: bool| {
-        let (c, n) = ChannelTransport::pair(256);
-        let lose = Arc::new(AtomicBool::new(false));
-        let mut central = RemoteLane::new(
-            Lossy {
-                inner: c,
-                lose: Arc::clone(&lose),
-            },
-            2,
-            true,
-            Duration::from_millis(250),
-            LANE,
-        );
-        let mut node = NodeServer::new(FakeLane::default(), n, LANE)
-            .with_will_after(Duration::from_millis(100));
+        let (mut central, node, lose) = lossy_lane(256);
+        let mut node = node.with_will_after(Duration::from_millis(100));
         // In flight: link 1 has a will, link 0 none (say it already lands onboard).
         central.set_will(1, Some([land, relax]));
         for ms in 0..50 {
@@ -613,23 +595,10 @@ fn a_node_carries_out_the_will_once_the_daemon_falls_silent_and_never_after_an_e
 
 #[test]
 fn a_will_the_daemon_stopped_refreshing_is_not_carried_out() {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::Arc;
+    use std::sync::atomic::Ordering;
     let t = |ms: u64| Instant::ZERO + Duration::from_millis(ms);
-    let (c, n) = ChannelTransport::pair(256);
-    let lose = Arc::new(AtomicBool::new(false));
-    let mut central = RemoteLane::new(
-        Lossy {
-            inner: c,
-            lose: Arc::clone(&lose),
-        },
-        2,
-        true,
-        Duration::from_millis(250),
-        LANE,
-    );
-    let mut node =
-        NodeServer::new(FakeLane::default(), n, LANE).with_will_after(Duration::from_millis(100));
+    let (mut central, node, lose) = lossy_lane(256);
+    let mut node = node.with_will_after(Duration::from_millis(100));
     let run = |from: u64,
                to: u64,
                central: &mut RemoteLane<Lossy>,
