@@ -113,9 +113,17 @@ impl UdpLane {
 }
 
 impl Drop for UdpLane {
-    /// What the last service queued (a final e-stop or landing) still goes out.
+    /// What the last service queued (a final e-stop or landing) still goes out; then the lane's
+    /// counters are logged once (a send the kernel refused is otherwise only counted).
     fn drop(&mut self) {
         self.flush();
+        let (peers, sent, calls) = (self.hub.peers().len(), self.sent, self.send_calls);
+        let (send_errors, dropped) = (self.send_errors, self.dropped);
+        if send_errors > 0 || dropped > 0 {
+            tracing::warn!(peers, sent, calls, send_errors, dropped, "udp:// lane closed: {send_errors} datagrams could not be sent, {dropped} read and dropped (not CRTP, or from a stranger)");
+        } else {
+            tracing::info!(peers, sent, calls, "udp:// lane closed");
+        }
     }
 }
 
