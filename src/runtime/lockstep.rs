@@ -45,6 +45,19 @@ impl Pending {
     }
 }
 
+/// What one [`LockStep::step_once`] ran.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stepped {
+    /// Nothing: the next step is at or after `until` (the clock is set to `until`).
+    Reached,
+    /// The external participant (the world).
+    External,
+    /// The control shell.
+    Control,
+    /// The shell of dongle lane `i`.
+    Lane(usize),
+}
+
 /// The lock-step executor.
 pub struct LockStep<B: UsbBackend> {
     /// The global simulated clock (the control shell's).
@@ -178,49 +191,60 @@ impl<B: UsbBackend> LockStep<B> {
         mut cont: impl FnMut(&Self) -> bool,
     ) -> bool {
         loop {
-            let mut best = (self.ext_at, usize::MAX);
-            for (i, p) in self.pending.iter().enumerate() {
-                if p.at < best.0 {
-                    best = (p.at, i);
-                }
+            match self.step_once(until, ext) {
+                Stepped::Reached => return true,
+                Stepped::Control if !cont(self) => return false,
+                _ => {}
             }
-            let (t, who) = best;
-            if t >= until {
-                self.clock.set(until);
-                return true;
+        }
+    }
+
+    /// Run the earliest participant once, if it is due before `until`, and say which ran (a
+    /// test can so measure one shell's steps, e.g. the control shell's allocations).
+    pub fn step_once(&mut self, until: Instant, ext: &mut dyn Participant) -> Stepped {
+        let mut best = (self.ext_at, usize::MAX);
+        for (i, p) in self.pending.iter().enumerate() {
+            if p.at < best.0 {
+                best = (p.at, i);
             }
-            self.clock.set(t);
-            let now = self.clock.now();
-            if who == usize::MAX {
-                self.ext_at = ext.step(now);
-                self.check_bells(now);
-                continue;
-            }
-            let rung = self.pending.get(who).is_some_and(|p| p.rung);
-            let wake = if who == 0 {
-                self.control.step(rung)
-            } else {
-                let lane = who - 1;
-                if let Some(c) = self.lane_clocks.get(lane) {
-                    c.set(now);
-                }
-                match self.radios.get_mut(lane) {
-                    Some(r) => r.step(rung),
-                    None => Wake::At(Instant::from_micros(u64::MAX)),
-                }
-            };
-            let mut p = Pending::from(wake);
-            if p.on_bell && self.bell_of(who).is_some_and(|b| b.take()) {
-                p.at = now;
-                p.rung = true;
-            }
-            if let Some(slot) = self.pending.get_mut(who) {
-                *slot = p;
-            }
+        }
+        let (t, who) = best;
+        if t >= until {
+            self.clock.set(until);
+            return Stepped::Reached;
+        }
+        self.clock.set(t);
+        let now = self.clock.now();
+        if who == usize::MAX {
+            self.ext_at = ext.step(now);
             self.check_bells(now);
-            if who == 0 && !cont(self) {
-                return false;
+            return Stepped::External;
+        }
+        let rung = self.pending.get(who).is_some_and(|p| p.rung);
+        let wake = if who == 0 {
+            self.control.step(rung)
+        } else {
+            let lane = who - 1;
+            if let Some(c) = self.lane_clocks.get(lane) {
+                c.set(now);
             }
+            match self.radios.get_mut(lane) {
+                Some(r) => r.step(rung),
+                None => Wake::At(Instant::from_micros(u64::MAX)),
+            }
+        };
+        let mut p = Pending::from(wake);
+        if p.on_bell && self.bell_of(who).is_some_and(|b| b.take()) {
+            p.at = now;
+            p.rung = true;
+        }
+        if let Some(slot) = self.pending.get_mut(who) {
+            *slot = p;
+        }
+        self.check_bells(now);
+        match who {
+            0 => Stepped::Control,
+            lane => Stepped::Lane(lane - 1),
         }
     }
 }

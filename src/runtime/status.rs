@@ -13,7 +13,7 @@ use flocktime::Instant;
 use super::stats::{LoopSummary, Percentiles};
 
 /// One UAV's row of the status view.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct UavStatusRow {
     /// Robot name.
     pub name: String,
@@ -39,7 +39,7 @@ pub struct UavStatusRow {
 }
 
 /// The status snapshot the control thread publishes for the operator (≥ 5 Hz).
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct StatusView {
     /// Time since the daemon started, s.
     pub t_s: f64,
@@ -89,6 +89,109 @@ pub struct StatusView {
     pub mocap: vicon::quality::QualityStats,
     /// The mocap receiver's counters (live only).
     pub mocap_rx: vicon::RxStats,
+}
+
+// `Clone` by hand for its `clone_from`: the control thread publishes the view through a
+// `LatestSlot` (`clone_from` into the slot) and readers copy it out the same way. The derived
+// `clone_from` is `*self = source.clone()`, which allocated every row's name and trust list on
+// each publish (≈ 500 allocations/s on the control thread at N = 49); field by field, the
+// strings and vectors keep their buffers. The destructuring is exhaustive, so a new field
+// cannot be forgotten.
+impl Clone for UavStatusRow {
+    fn clone(&self) -> Self {
+        let mut c = UavStatusRow::default();
+        c.clone_from(self);
+        c
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        let UavStatusRow {
+            name,
+            state,
+            data,
+            pos_m,
+            slot_err_m,
+            cmd,
+            offset_m,
+            link,
+            trust,
+        } = source;
+        self.name.clone_from(name);
+        self.state = state;
+        self.data = data;
+        self.pos_m = *pos_m;
+        self.slot_err_m = *slot_err_m;
+        self.cmd = *cmd;
+        self.offset_m = *offset_m;
+        self.link = *link;
+        self.trust.clone_from(trust);
+    }
+}
+
+impl Clone for StatusView {
+    fn clone(&self) -> Self {
+        let mut c = StatusView::default();
+        c.clone_from(self);
+        c
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        let StatusView {
+            t_s,
+            state,
+            script,
+            uavs,
+            loop_stats,
+            mocap_rate_hz,
+            latency,
+            run_dir,
+            refused_at_s,
+            volume_m,
+            leader_xy_m,
+            mocap_rate_alert,
+            records_dropped,
+            records_unwritten,
+            recording_error,
+            last_refusal,
+            failsafes,
+            failsafes_dropped,
+            panicked,
+            notices,
+            mocap,
+            mocap_rx,
+        } = source;
+        self.t_s = *t_s;
+        self.state = state;
+        self.script = *script;
+        // `Vec::clone_from` clones into the existing rows (`UavStatusRow::clone_from`).
+        self.uavs.clone_from(uavs);
+        self.loop_stats = *loop_stats;
+        self.mocap_rate_hz = *mocap_rate_hz;
+        self.latency = *latency;
+        self.run_dir.clone_from(run_dir);
+        self.refused_at_s = *refused_at_s;
+        self.volume_m = *volume_m;
+        self.leader_xy_m = *leader_xy_m;
+        self.mocap_rate_alert = *mocap_rate_alert;
+        self.records_dropped = *records_dropped;
+        self.records_unwritten = *records_unwritten;
+        self.recording_error.clone_from(recording_error);
+        self.last_refusal.clone_from(last_refusal);
+        // A tuple's `clone_from` is the default (a fresh `String`): element by element.
+        self.failsafes.truncate(failsafes.len());
+        for (dst, (t, msg)) in self.failsafes.iter_mut().zip(failsafes) {
+            dst.0 = *t;
+            dst.1.clone_from(msg);
+        }
+        if let Some(rest) = failsafes.get(self.failsafes.len()..) {
+            self.failsafes.extend_from_slice(rest);
+        }
+        self.failsafes_dropped = *failsafes_dropped;
+        self.panicked.clone_from(panicked);
+        self.notices.clone_from(notices);
+        self.mocap = *mocap;
+        self.mocap_rx = *mocap_rx;
+    }
 }
 
 /// Keeps a [`StatusView`] up to date from a control core.

@@ -14,7 +14,7 @@ use radio::uri::{DongleSelector, Uri};
 use super::world::{World, WorldError};
 use crate::config::Config;
 use crate::record::RecordError;
-use crate::runtime::lockstep::LockStep;
+use crate::runtime::lockstep::{LockStep, Stepped};
 use crate::runtime::RuntimeError;
 use crate::runtime::{Daemon, DaemonOptions, OperatorPort};
 
@@ -149,6 +149,25 @@ impl Session {
     /// The running daemon's operator port.
     pub fn operator(&self) -> Option<OperatorPort> {
         self.daemon.as_ref().map(LockStep::operator)
+    }
+
+    /// One step of the earliest participant before `until` (the world, the control shell or a
+    /// lane; [`LockStep::step_once`]); without a daemon, the world up to `until`.
+    pub fn step_once(&mut self, until: Instant) -> Stepped {
+        match self.daemon.as_mut() {
+            Some(ls) => {
+                let who = ls.step_once(until, &mut self.world);
+                if who == Stepped::Reached {
+                    // As `run_until`: the world's own step at exactly `until`.
+                    self.world.advance_to(until);
+                }
+                who
+            }
+            None => {
+                self.world.advance_to(until);
+                Stepped::Reached
+            }
+        }
     }
 
     /// Run until `until`: the world and, if one runs, the daemon.

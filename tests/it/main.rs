@@ -22,6 +22,7 @@ mod r10_one_pipeline;
 mod r11_matrix;
 mod r12_arming;
 mod r12_failsafes;
+mod r16_allocs;
 mod r7_udp_poll;
 mod radio_node;
 mod radio_plan;
