@@ -27,11 +27,34 @@ struct Peer {
     link: LinkModel,
 }
 
-/// One packet waiting in the IN endpoint; `late` until the host's first read has timed out.
+/// One packet waiting in the IN endpoint (at most one USB packet, [`MAX_TRANSFER_LEN`] bytes, as
+/// a full-speed bulk endpoint sends); `late` until the host's first read has timed out. Inline:
+/// no allocation per reply.
 #[derive(Debug)]
 struct InPacket {
-    data: Vec<u8>,
+    buf: [u8; MAX_TRANSFER_LEN],
+    len: u8,
     late: bool,
+}
+
+impl InPacket {
+    /// `data` (cut to one USB packet).
+    fn new(data: &[u8], late: bool) -> Self {
+        let mut buf = [0u8; MAX_TRANSFER_LEN];
+        let n = data.len().min(MAX_TRANSFER_LEN);
+        if let (Some(dst), Some(src)) = (buf.get_mut(..n), data.get(..n)) {
+            dst.copy_from_slice(src);
+        }
+        InPacket {
+            buf,
+            len: u8::try_from(n).unwrap_or(u8::MAX),
+            late,
+        }
+    }
+
+    fn data(&self) -> &[u8] {
+        self.buf.get(..usize::from(self.len)).unwrap_or(&[])
+    }
 }
 
 /// The most control transfers [`EmulatedCrazyradio::control_history`] keeps (the older half is
@@ -196,10 +219,7 @@ impl EmulatedCrazyradio {
 
     /// Leave a stale packet in the IN endpoint (as after a host crash).
     pub fn inject_stale_in(&mut self, data: &[u8]) {
-        self.pending_in.push_back(InPacket {
-            data: data.to_vec(),
-            late: false,
-        });
+        self.pending_in.push_back(InPacket::new(data, false));
     }
 
     /// Counters.
@@ -437,12 +457,12 @@ impl EmulatedCrazyradio {
         }
     }
 
-    fn queue_in(&mut self, data: Vec<u8>, awaited: bool) {
+    fn queue_in(&mut self, data: &[u8], awaited: bool) {
         if self.pending_in.len() >= MAX_PENDING_IN {
             self.pending_in.pop_front();
         }
         let late = awaited && self.draw_late();
-        self.pending_in.push_back(InPacket { data, late });
+        self.pending_in.push_back(InPacket::new(data, late));
     }
 
     fn draw_late(&mut self) -> bool {
@@ -467,7 +487,7 @@ impl EmulatedCrazyradio {
             wire::emit_legacy_reply(AckStatus::default(), &[], &mut out)
         };
         if let Ok(n) = n {
-            self.queue_in(out.get(..n).unwrap_or(&[]).to_vec(), true);
+            self.queue_in(out.get(..n).unwrap_or(&[]), true);
         }
     }
 
@@ -479,7 +499,7 @@ impl EmulatedCrazyradio {
             payload,
         };
         if let Ok(n) = wire::emit_inline_reply(self.inline, &reply, &mut out) {
-            self.queue_in(out.get(..n).unwrap_or(&[]).to_vec(), true);
+            self.queue_in(out.get(..n).unwrap_or(&[]), true);
         }
     }
 
@@ -534,7 +554,7 @@ impl EmulatedCrazyradio {
         let payload = payload.get(..payload_len).unwrap_or(&[]);
         if code == 0 || channel > 100 {
             if self.model.invalid_inline_reply_is_legacy() {
-                self.queue_in(vec![0x00], true);
+                self.queue_in(&[0x00], true);
             } else {
                 let status = AckStatus {
                     invalid_settings: true,
@@ -575,7 +595,7 @@ impl EmulatedCrazyradio {
         }
         if cr2 && !self.settings_valid() {
             // A single 00 IN, even with ack disabled (§1.7).
-            self.queue_in(vec![0x00], self.ack_enable);
+            self.queue_in(&[0x00], self.ack_enable);
             return;
         }
         if self.ack_enable {
@@ -599,11 +619,9 @@ impl EmulatedCrazyradio {
     /// `crazyradio_out_cb`); older firmware takes each USB packet as one command
     /// (`crazyradio2-firmware@5.3:src/legacy_usb.c` `crazyradio_out_cb`, the PA's OUT1BC).
     fn out_packets(&mut self, data: &[u8]) {
-        let mut chunks: Vec<&[u8]> = data.chunks(MAX_TRANSFER_LEN).collect();
-        if data.is_empty() {
-            chunks.push(&[]); // a zero-length packet
-        }
-        for chunk in chunks {
+        // An empty transfer is one zero-length packet.
+        let zlp: Option<&[u8]> = data.is_empty().then_some(&[]);
+        for chunk in data.chunks(MAX_TRANSFER_LEN).chain(zlp) {
             if !self.model.holds_full_packet() {
                 self.command(chunk);
                 continue;
@@ -817,12 +835,13 @@ impl UsbBackend for EmulatedCrazyradio {
         };
         self.log.bulk_in += 1;
         self.spend(self.timing.bulk_in_us);
-        if p.data.len() > buf.len() {
+        let data = p.data();
+        if data.len() > buf.len() {
             return Err(UsbError::new(UsbOp::BulkIn, UsbErrorKind::Overflow));
         }
-        if let Some(d) = buf.get_mut(..p.data.len()) {
-            d.copy_from_slice(&p.data);
+        if let Some(d) = buf.get_mut(..data.len()) {
+            d.copy_from_slice(data);
         }
-        Ok(p.data.len())
+        Ok(data.len())
     }
 }
