@@ -1,7 +1,9 @@
 //! Benchmark of one control tick (`flockd_core::control::Tick::step`) in the Consensus state with
 //! trust on, for sparse (6 neighbours per UAV) and dense (complete) graphs. Plain `main`, timed
 //! with `std::time::Instant`; prints a Markdown table. Run: `cargo bench -p flockd-core --bench
-//! tick` (`TICK_N=10000` for one size only).
+//! tick` (`TICK_N=10000` for one size only). The "2 threads" row gives the tick a two-thread
+//! rayon pool as its `Fork` (`Tick::set_fork`), as the daemon does from
+//! `PARALLEL_MIN_UAVS` UAVs: the Consensus passes run over two halves at once.
 
 use std::hint::black_box;
 use std::time::Instant as WallInstant;
@@ -55,6 +57,7 @@ fn graph(n: usize, dense: bool) -> GraphSpec {
 struct Case {
     n: usize,
     dense: bool,
+    threads: usize,
 }
 
 fn run(case: &Case) -> (usize, f64) {
@@ -66,6 +69,18 @@ fn run(case: &Case) -> (usize, f64) {
             std::process::exit(1);
         }
     };
+    if case.threads > 1 {
+        match rayon::ThreadPoolBuilder::new()
+            .num_threads(case.threads)
+            .build()
+        {
+            Ok(pool) => tick.set_fork(Some(std::sync::Arc::new(pool))),
+            Err(e) => {
+                eprintln!("thread pool: {e}");
+                std::process::exit(1);
+            }
+        }
+    }
     let edges = tick.csr().edge_count();
     let mut st: TickState = tick.new_state(Instant::ZERO);
     let mocap: Vec<UavMeasurement> = g
@@ -146,27 +161,45 @@ fn run(case: &Case) -> (usize, f64) {
 
 fn main() {
     let cases = [
-        Case { n: 3, dense: true },
-        Case { n: 3, dense: false },
+        Case {
+            n: 3,
+            dense: true,
+            threads: 1,
+        },
+        Case {
+            n: 3,
+            dense: false,
+            threads: 1,
+        },
         Case {
             n: 100,
             dense: false,
+            threads: 1,
         },
         Case {
             n: 1_000,
             dense: false,
+            threads: 1,
         },
         Case {
             n: 10_000,
             dense: false,
+            threads: 1,
+        },
+        Case {
+            n: 10_000,
+            dense: false,
+            threads: 2,
         },
         Case {
             n: 100,
             dense: true,
+            threads: 1,
         },
         Case {
             n: 1_000,
             dense: true,
+            threads: 1,
         },
     ];
     println!("| N | graph | edges | ns/tick | ns/edge | ns/UAV |");
@@ -183,7 +216,11 @@ fn main() {
         println!(
             "| {} | {} | {} | {:.0} | {:.1} | {:.1} |",
             c.n,
-            if c.dense { "dense" } else { "sparse (6 nbrs)" },
+            match (c.dense, c.threads) {
+                (true, _) => "dense",
+                (false, 1) => "sparse (6 nbrs)",
+                (false, _) => "sparse (6 nbrs), 2 threads",
+            },
             edges,
             ns,
             per_edge,

@@ -365,6 +365,12 @@ impl GroundStation {
         &self.tick
     }
 
+    /// Give the control tick a [`Fork`](crate::control::tick::Fork) (see
+    /// [`Tick::set_fork`]).
+    pub fn set_tick_fork(&mut self, fork: Option<std::sync::Arc<dyn crate::control::tick::Fork>>) {
+        self.tick.set_fork(fork);
+    }
+
     /// The mutable control state (mission, trust weights).
     pub fn state(&self) -> &TickState {
         &self.state

@@ -258,7 +258,12 @@ pub fn build_core(c: &Config, setup: &RunSetup) -> Result<ControlCore, RuntimeEr
         .map_err(|e| RuntimeError::Ground(e.to_string()))?;
     ground.set_script_start(setup.script_start);
     ground.set_script_trigger(setup.script_trigger);
-    ControlCore::new(ground, setup.station.clone()).map_err(|e| RuntimeError::Ground(e.to_string()))
+    let mut core = ControlCore::new(ground, setup.station.clone())
+        .map_err(|e| RuntimeError::Ground(e.to_string()))?;
+    if c.robots.len() >= flockd_core::control::tick::PARALLEL_MIN_UAVS {
+        core.set_tick_fork(super::priority::tick_pool());
+    }
+    Ok(core)
 }
 
 impl<B: UsbBackend> Daemon<B> {

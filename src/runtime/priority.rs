@@ -4,7 +4,9 @@
 //! CAP_SYS_NICE or rtprio limit), they stay at normal priority and say so once. Radio threads ask
 //! too, below them; their loop sleeps when idle and takes a short break after 2 ms of continuous
 //! work (`run_radio_thread`), so a FIFO radio thread can never starve the machine (the operator's
-//! kill key must always run). The only module that touches `thread-priority`.
+//! kill key must always run). Also the control tick's two helper threads for very large swarms
+//! ([`tick_pool`], at the control thread's priority). The only module that touches
+//! `thread-priority`.
 
 use thread_priority::{
     set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
@@ -20,6 +22,27 @@ pub enum RtThread {
     Mocap,
     /// A radio thread (below mocap).
     Radio,
+}
+
+/// The control tick's two helper threads for a swarm of at least
+/// [`PARALLEL_MIN_UAVS`](flockd_core::control::tick::PARALLEL_MIN_UAVS) UAVs (`flockd-tick-0/1`,
+/// at the control thread's priority: they carry its tick while it waits). `None` (one pass,
+/// said once) if the OS refuses the threads.
+pub fn tick_pool() -> Option<std::sync::Arc<dyn flockd_core::control::tick::Fork>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .thread_name(|i| format!("flockd-tick-{i}"))
+        .start_handler(|_| {
+            raise_current(RtThread::Control);
+        })
+        .build();
+    match pool {
+        Ok(p) => Some(std::sync::Arc::new(p)),
+        Err(e) => {
+            tracing::warn!(error = %e, "no threads for the control tick: it runs in one pass");
+            None
+        }
+    }
 }
 
 /// Switch the calling thread to SCHED_FIFO; returns whether it took effect. A refusal is logged

@@ -28,7 +28,7 @@
 //! an open-loop level descent while the swarm is flying, and the mission receives `MocapStale`
 //! (which lands the swarm).
 
-use std::ops::Range;
+use std::sync::Arc;
 
 use flocktime::{Duration, Instant};
 use nalgebra::{Vector2, Vector3};
@@ -38,12 +38,20 @@ use super::command::{
 };
 use super::exact::round_u16;
 use super::graph::{Csr, GraphSpec};
-use super::law::{control, sliding, ErrorAcc, Leader, TrustStep};
+use super::law::{control, sliding, ErrorAcc, Leader};
 use super::params::{ControllerParams, HoldParams, ParamError, TrustParams, UavThrust};
-use super::trust::{EdgeTrust, Kin, TrustPass};
+use super::trust::{Kin, TrustPass};
 use crate::mission::{Action, Actions, Event, Mission, MissionParams, MissionState};
 
 mod consensus;
+mod part;
+
+pub use part::Fork;
+use part::{Part, Shared};
+
+/// From this many UAVs a tick with a [`Fork`] ([`Tick::set_fork`]) runs the Consensus passes
+/// over two halves at once (below, a second thread costs more than it saves).
+pub const PARALLEL_MIN_UAVS: usize = 2048;
 
 /// The Consensus tick runs trust, the neighbour sums and the flight passes one block of this
 /// many UAVs at a time, so each block's data stays in the L1/L2 cache from pass to pass (at
@@ -327,8 +335,11 @@ pub struct Tick {
     /// Per UAV the altitude hold's a_z this tick (`None`: not flown), scratch of the Consensus
     /// fast path (`tick/consensus.rs`).
     a_z: Vec<Option<f64>>,
-    /// Per-edge scratch of the trust update.
+    /// Per-edge scratch of the trust update (the second for a second half run at once).
     trust: TrustPass,
+    trust2: TrustPass,
+    /// Runs two halves at once (the runtime's threads), from [`PARALLEL_MIN_UAVS`] UAVs.
+    fork: Option<Arc<dyn Fork>>,
     record: TickRecord,
 }
 
@@ -387,6 +398,8 @@ impl Tick {
             consensus_acc: vec![None; n],
             a_z: vec![None; n],
             trust: TrustPass::new(block_edges),
+            trust2: TrustPass::new(block_edges),
+            fork: None,
             record: TickRecord {
                 now: Instant::ZERO,
                 state: MissionState::Idle,
@@ -397,6 +410,12 @@ impl Tick {
             },
             cfg,
         })
+    }
+
+    /// Run the Consensus passes over two halves of the swarm at once through `fork` when it has
+    /// at least [`PARALLEL_MIN_UAVS`] UAVs (the same bits as one pass; `None`: one pass).
+    pub fn set_fork(&mut self, fork: Option<Arc<dyn Fork>>) {
+        self.fork = fork;
     }
 
     /// A matching fresh state (mission Idle at `now`).
@@ -727,92 +746,6 @@ impl Tick {
         }
     }
 
-    /// Trust (Step 3) for the rows of UAVs `rows`: τ_ij from the neighbourhood means, then d_ij
-    /// (Consensus only), also into the record. At most [`BLOCK_UAVS`] rows (the scratch's size).
-    fn update_trust(&mut self, dt: f64, st: &mut TickState, rows: Range<usize>) {
-        let tp = &self.cfg.trust;
-        let step = TrustStep::new(tp.eta_per_s, dt, tp.discretisation);
-        self.trust.measure(&self.csr, rows.clone(), &self.kin);
-        let state = EdgeTrust {
-            tau: &mut st.tau,
-            d: &mut st.d,
-        };
-        let record = EdgeTrust {
-            tau: &mut self.record.edge_tau,
-            d: &mut self.record.edge_d,
-        };
-        self.trust.apply(&self.csr, rows, step, state, record);
-    }
-
-    /// The consensus law's sums (18)/(19) for every Fresh UAV of `rows`: w_ij = d_ij a_ij (a_ij
-    /// without trust) over its usable neighbours that are not on a go-to, plus the leader term.
-    fn consensus_sums(&mut self, leader: &Leader, st: &TickState, rows: Range<usize>) {
-        // One loop per case, so the inner loop tests neither flag.
-        match (self.cfg.trust.enabled, st.any_goto) {
-            (true, false) => self.consensus_sums_with::<true, false>(leader, st, rows),
-            (true, true) => self.consensus_sums_with::<true, true>(leader, st, rows),
-            (false, false) => self.consensus_sums_with::<false, false>(leader, st, rows),
-            (false, true) => self.consensus_sums_with::<false, true>(leader, st, rows),
-        }
-    }
-
-    /// [`Self::consensus_sums`] with trust on or off (`TRUST`) and some UAV on a go-to or none
-    /// (`GOTO`).
-    #[inline(always)]
-    fn consensus_sums_with<const TRUST: bool, const GOTO: bool>(
-        &mut self,
-        leader: &Leader,
-        st: &TickState,
-        rows: Range<usize>,
-    ) {
-        for i in rows {
-            let Some(slot) = self.consensus_acc.get_mut(i) else {
-                continue;
-            };
-            *slot = None;
-            let (
-                Some(UavStatus::Fresh),
-                Some(&Kin {
-                    xa: xa_i, vel: v_i, ..
-                }),
-            ) = (self.status.get(i), self.kin.get(i))
-            else {
-                continue;
-            };
-            let row = self.csr.row(i);
-            let (Some(cols), Some(ws), Some(ds)) = (
-                self.csr.col.get(row.clone()),
-                self.csr.weight.get(row.clone()),
-                st.d.get(row),
-            ) else {
-                continue;
-            };
-            let mut acc = ErrorAcc::default();
-            for ((&j, &a), &d) in cols.iter().zip(ws).zip(ds) {
-                // A neighbour on a go-to has left the formation: it is not followed.
-                if GOTO && st.goto.get(j).is_some_and(Option::is_some) {
-                    continue;
-                }
-                if let Some(&Kin {
-                    xa: xa_j,
-                    vel: v_j,
-                    usable: true,
-                }) = self.kin.get(j)
-                {
-                    let w = if TRUST { d * a } else { a };
-                    acc.add_neighbour(w, xa_i, v_i, xa_j, v_j);
-                }
-            }
-            acc.add_leader(
-                self.pinning.get(i).copied().unwrap_or(0.0),
-                xa_i,
-                v_i,
-                leader,
-            );
-            *slot = Some(acc);
-        }
-    }
-
     /// Step 4 for the flying states.
     /// The record's per-UAV health, measurement and command, and each UAV's last command.
     fn record_uavs(&mut self, st: &mut TickState) {
@@ -842,24 +775,55 @@ impl Tick {
         // Go-to checks only when some UAV is on a go-to (rare).
         let any_goto = st.any_goto;
         if mode == Horizontal::Consensus {
-            let trust = self.cfg.trust.enabled;
             let fast = !landing && !any_goto;
             // Per block: trust, then the neighbour sums (a loop of gathers, apart from the long
             // per-UAV chain below), then in the steady state the same per-UAV arithmetic as below
             // in short passes. Each block's rows read only the aliases of others (set before)
-            // and their own edges, so the blocks give what whole passes would.
+            // and their own edges, so the blocks give what whole passes would, in any order,
+            // and two halves can run at once (`part`).
             let n = self.len();
-            let mut lo = 0;
-            while lo < n {
-                let rows = lo..(lo + BLOCK_UAVS).min(n);
-                lo = rows.end;
-                if trust {
-                    self.update_trust(dt, st, rows.clone());
+            let sh = Shared {
+                cfg: &self.cfg,
+                csr: &self.csr,
+                kin: &self.kin,
+                status: &self.status,
+                thrusts: &self.thrusts,
+                pinning: &self.pinning,
+                meas: &st.last_meas,
+                goto: &st.goto,
+                any_goto,
+                dt,
+                leader: *leader,
+                trust: self.cfg.trust.enabled,
+                fly: fast,
+            };
+            let mut whole = Part {
+                rows: 0..n,
+                edge0: 0,
+                scratch: &mut self.trust,
+                tau: &mut st.tau,
+                d: &mut st.d,
+                rec_tau: &mut self.record.edge_tau,
+                rec_d: &mut self.record.edge_d,
+                acc: &mut self.consensus_acc,
+                cmds: &mut self.commands,
+                recs: &mut self.record.uavs,
+                a_z: &mut self.a_z,
+                lasts: &mut st.last_cmd,
+                alts: &mut st.alt,
+                restings: &mut st.resting,
+            };
+            match self.fork.as_deref().filter(|_| n >= PARALLEL_MIN_UAVS) {
+                Some(fork) => {
+                    // Halves on a block boundary.
+                    let mid = (n / 2).div_ceil(BLOCK_UAVS) * BLOCK_UAVS;
+                    let edge_mid = self.csr.row(mid).start;
+                    match whole.split(mid, edge_mid, &mut self.trust2) {
+                        (mut a, Some(mut b)) => fork.join(&mut || a.run(&sh), &mut || b.run(&sh)),
+                        (mut whole, None) => whole.run(&sh),
+                    }
                 }
-                self.consensus_sums(leader, st, rows.clone());
-                if fast {
-                    self.fly_consensus(dt, leader, st, rows);
-                }
+                None => whole.run(&sh),
             }
             if fast {
                 return true;

@@ -27,7 +27,7 @@ pub(super) struct Kin {
     pub usable: bool,
 }
 
-/// Per-edge τ_ij and d_ij (CSR order, all edges), as the state or the record holds them.
+/// Per-edge τ_ij and d_ij (CSR order), as the state or the record holds them.
 pub(super) struct EdgeTrust<'a> {
     /// τ_ij per edge.
     pub tau: &'a mut [f64],
@@ -104,34 +104,17 @@ impl TrustPass {
         }
     }
 
-    /// Pass 2, per edge of the block `rows` last measured: the live edges get τ_ij and the
-    /// stepped d_ij; every edge's values are copied into `record`.
+    /// Pass 2, per edge of the block last measured (`theta_m`, `state` and `record`: that
+    /// block's edges): the live edges get τ_ij and the stepped d_ij; every edge's values are
+    /// copied into `record`.
     pub fn apply(
         &self,
-        csr: &Csr,
-        rows: Range<usize>,
+        theta_m: &[f64],
         step: TrustStep,
         state: EdgeTrust<'_>,
         record: EdgeTrust<'_>,
     ) {
-        if rows.is_empty() {
-            return;
-        }
-        let edges = csr.row(rows.start).start..csr.row(rows.end - 1).end;
-        let (Some(theta), Some(tau), Some(d), Some(rec_tau), Some(rec_d)) = (
-            csr.theta_m.get(edges.clone()),
-            state.tau.get_mut(edges.clone()),
-            state.d.get_mut(edges.clone()),
-            record.tau.get_mut(edges.clone()),
-            record.d.get_mut(edges),
-        ) else {
-            return;
-        };
-        let state = EdgeTrust { tau, d };
-        let record = EdgeTrust {
-            tau: rec_tau,
-            d: rec_d,
-        };
+        let theta = theta_m;
         // One loop per discretisation, so the step's formula is fixed inside the loop.
         match step {
             TrustStep::ForwardEuler { eta_dt } => {

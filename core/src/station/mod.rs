@@ -606,6 +606,13 @@ impl ControlCore {
         &self.ground
     }
 
+    /// Give the control tick a [`Fork`](crate::control::tick::Fork): from
+    /// [`PARALLEL_MIN_UAVS`](crate::control::tick::PARALLEL_MIN_UAVS) UAVs its Consensus passes
+    /// run over two halves at once.
+    pub fn set_tick_fork(&mut self, fork: Option<std::sync::Arc<dyn crate::control::tick::Fork>>) {
+        self.ground.set_tick_fork(fork);
+    }
+
     /// The uplink (its batches and settings).
     pub fn uplink(&self) -> &Uplink {
         &self.uplink

@@ -503,3 +503,102 @@ fn blockwise_consensus_tick_equals_the_per_edge_law_across_block_edges() {
     let k = csr.row(128).find(|&k| csr.col[k] == 127).unwrap();
     assert_eq!(csr.theta_m[k], 0.05);
 }
+
+/// From `PARALLEL_MIN_UAVS` UAVs a tick with a `Fork` runs the Consensus passes over two halves
+/// at once. With 3,000 UAVs on a 6-neighbour ring (the halves split at UAV 1,536; ring edges
+/// cross the split both ways), noisy measurements, Holding and Lost UAVs on both sides of the
+/// split, a go-to (the general path), then UAVs lost for good (the swarm lands): every tick's
+/// commands and record are the same bits with a two-thread pool as in one pass.
+#[test]
+fn two_halves_at_once_give_the_bits_of_one_pass() {
+    use flockd_core::control::tick::PARALLEL_MIN_UAVS;
+    use flockd_core::control::Edge;
+    let n = 3_000;
+    assert!(n >= PARALLEL_MIN_UAVS);
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut edges = Vec::new();
+    for i in 0..n {
+        for k in 1..=3 {
+            for j in [(i + k) % n, (i + n - k) % n] {
+                edges.push(Edge { i, j, weight: 1.0 });
+            }
+        }
+    }
+    let offsets: Vec<_> = (0..n)
+        .map(|i| Vector2::new((i % 50) as f64 * 0.5, (i / 50) as f64 * 0.5))
+        .collect();
+    let pinning = (0..n).map(|i| if i % 9 == 0 { 1.0 } else { 0.0 }).collect();
+    let g = GraphSpec::from_edges(n, edges, pinning, offsets.clone(), Vector2::zeros()).unwrap();
+    let mut cfg = TickConfig::default();
+    cfg.trust.enabled = true;
+    let mut one = Tick::new(&g, cfg.clone()).unwrap();
+    let mut two = Tick::new(&g, cfg).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    two.set_fork(Some(std::sync::Arc::new(pool)));
+    let (mut st1, mut st2) = (one.new_state(Instant::ZERO), two.new_state(Instant::ZERO));
+    let mut ms: Vec<_> = offsets
+        .iter()
+        .map(|o| meas(o.x, o.y, 0.7, 0.0, 0.0, 0.0, 0.0))
+        .collect();
+    let now1 = into_consensus(&mut one, &mut st1, &ms);
+    let mut now = into_consensus(&mut two, &mut st2, &ms);
+    assert_eq!(now, now1);
+    let links = vec![LINK_OK; n];
+    let (mut flown, mut landing) = (0, false);
+    for k in 0..120u32 {
+        for m in ms.iter_mut() {
+            m.pos_m.x += 0.01 * rnd();
+            m.pos_m.y += 0.01 * rnd();
+            m.vel_mps.x = rnd();
+            m.vel_mps.y = rnd();
+            m.valid = true;
+        }
+        // Holding at both sides of the split and at a block edge; Lost for good from tick 70.
+        for i in [1_535, 1_536, 127] {
+            ms[i].valid = k % 4 != 0;
+        }
+        if k >= 70 {
+            ms[2_999].pos_m.x = f64::NAN;
+            ms[5].valid = false;
+        }
+        let events: Vec<Event> = match k {
+            30 => vec![Event::Operator(OperatorCommand::GoTo {
+                uav: 1_600,
+                pos_mm: [1_000, 1_000, 900],
+                duration_ms: 200,
+            })],
+            _ => vec![],
+        };
+        now = now + Duration::from_millis(5);
+        let inp = TickInputs {
+            mocap: &ms,
+            links: &links,
+            events: &events,
+            leader: Leader::default(),
+        };
+        let a = one.step(now, &inp, &mut st1);
+        let (cmds_a, rec_a) = (a.commands.to_vec(), a.record.clone());
+        let b = two.step(now, &inp, &mut st2);
+        assert_eq!(cmds_a, b.commands, "commands differ at tick {k}");
+        assert_eq!(&rec_a, b.record, "records differ at tick {k}");
+        flown += usize::from(rec_a.state == MissionState::Consensus);
+        if k == 40 {
+            assert!(st1.goto()[1_600].is_some(), "the go-to runs");
+        }
+        landing |= rec_a.state == MissionState::Landing;
+    }
+    assert!(
+        flown >= 60 && landing,
+        "{flown} ticks in consensus, landing {landing}"
+    );
+    assert_eq!(st1, st2);
+}

@@ -8,23 +8,20 @@
 
 use std::ops::Range;
 
-use super::{Tick, TickState, UavStatus, RESTING_TICKS};
+use super::part::{Part, Shared};
+use super::{Tick, UavStatus, RESTING_TICKS};
 use crate::control::command::{attitude_from_accel, thrust_pwm, yaw_rate_dps};
-use crate::control::law::{control, sliding, Leader};
+use crate::control::law::{control, sliding};
 
-impl Tick {
-    /// Step 4 in Consensus while not landing and no UAV is on a go-to; the consensus sums
-    /// (`consensus_acc`) are already computed. Uses `a_z` as per-UAV scratch
+impl Part<'_> {
+    /// Step 4 in Consensus while not landing and no UAV is on a go-to, for `rows` of this part;
+    /// the consensus sums (`acc`) are already computed. Uses `a_z` as per-UAV scratch
     /// (`None`: not flown by pass 1, so passes 2 and 3 leave its command alone).
-    pub(super) fn fly_consensus(
-        &mut self,
-        dt: f64,
-        leader: &Leader,
-        st: &mut TickState,
-        rows: Range<usize>,
-    ) {
-        let cp = self.cfg.controller;
-        let hold = self.cfg.hold;
+    pub(super) fn fly_consensus(&mut self, sh: &Shared<'_>, rows: Range<usize>) {
+        let (dt, leader) = (sh.dt, &sh.leader);
+        let cp = sh.cfg.controller;
+        let hold = sh.cfg.hold;
+        let local = self.local(&rows);
         let (
             Some(statuses),
             Some(cmds),
@@ -38,17 +35,17 @@ impl Tick {
             Some(alts),
             Some(restings),
         ) = (
-            self.status.get(rows.clone()),
-            self.commands.get_mut(rows.clone()),
-            self.record.uavs.get_mut(rows.clone()),
-            self.thrusts.get(rows.clone()),
-            self.a_z.get_mut(rows.clone()),
-            st.last_cmd.get_mut(rows.clone()),
-            st.last_meas.get(rows.clone()),
-            self.kin.get(rows.clone()),
-            self.consensus_acc.get(rows.clone()),
-            st.alt.get_mut(rows.clone()),
-            st.resting.get_mut(rows),
+            sh.status.get(rows.clone()),
+            self.cmds.get_mut(local.clone()),
+            self.recs.get_mut(local.clone()),
+            sh.thrusts.get(rows.clone()),
+            self.a_z.get_mut(local.clone()),
+            self.lasts.get_mut(local.clone()),
+            sh.meas.get(rows.clone()),
+            sh.kin.get(rows),
+            self.acc.get(local.clone()),
+            self.alts.get_mut(local.clone()),
+            self.restings.get_mut(local),
         )
         else {
             return;
@@ -69,7 +66,7 @@ impl Tick {
             *a_z = None;
             if status != UavStatus::Fresh {
                 let hold = hold.with_thrust(thrust);
-                if let Some(c) = Self::unflown_cmd(status, &hold, Some(last), rec) {
+                if let Some(c) = Tick::unflown_cmd(status, &hold, Some(last), rec) {
                     *cmd = c;
                 }
                 continue;
