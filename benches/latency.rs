@@ -379,17 +379,33 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
             }
         }
     });
-    // Connect (handshake, TOCs, battery log), then take off: on the ground the daemon sends no
-    // setpoints. Up to 20 s for every link to answer with a protocol version and a battery.
+    // Connect (handshake, TOCs), then take off: on the ground the daemon sends no setpoints. Up
+    // to 20 s for every link to answer with a protocol version. Not for a battery: these
+    // emulated Crazyflies' firmware clock is not stepped (`runtime::emulated`), so their
+    // telemetry block never reports (until 2026-12-24 every case waited the whole 20 s for it).
     let ready = |v: &flockd::runtime::status::StatusView| {
         v.uavs.len() == n
             && v.uavs
                 .iter()
-                .all(|u| u.link.connected && u.link.proto.is_some() && u.link.battery_v.is_some())
+                .all(|u| u.link.connected && u.link.proto.is_some())
     };
     let t_connect = Instant::now();
     while !ready(&handle.operator().status()) && t_connect.elapsed() < Duration::from_secs(20) {
         std::thread::sleep(Duration::from_millis(50));
+    }
+    let v = handle.operator().status();
+    if !ready(&v) {
+        let up = v.uavs.iter().filter(|u| u.link.connected).count();
+        let no_proto: Vec<&str> = v
+            .uavs
+            .iter()
+            .filter(|u| u.link.proto.is_none())
+            .map(|u| u.name.as_str())
+            .collect();
+        println!(
+            "N = {n}: not ready after 20 s ({up} of {} links connected; no protocol version: {no_proto:?}); taking off anyway",
+            v.uavs.len()
+        );
     }
     std::thread::sleep(Duration::from_millis(500));
     handle.operator().command(OperatorCommand::TakeOff);
@@ -414,6 +430,12 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
             "N = {n}: take-off refused: {}",
             view.last_refusal.join("; ")
         );
+    }
+    if !matches!(state, "hover" | "consensus" | "waypoint") {
+        // Say why the swarm is not flying (the figures of this case are then empty).
+        for (t, msg) in &view.failsafes {
+            println!("N = {n}: not flying ({state}); failsafe at {t:.1} s: {msg}");
+        }
     }
     let frames = handle.counters().mocap_frames.load(Ordering::Relaxed);
     stop.store(true, Ordering::SeqCst);

@@ -27,7 +27,9 @@ pub enum RtThread {
 /// The control tick's two helper threads for a swarm of at least
 /// [`PARALLEL_MIN_UAVS`](flockd_core::control::tick::PARALLEL_MIN_UAVS) UAVs (`flockd-tick-0/1`,
 /// at the control thread's priority: they carry its tick while it waits). `None` (one pass,
-/// said once) if the OS refuses the threads.
+/// said once) if the OS refuses the threads. Each tick hands rayon one job; its injector queue
+/// (`crossbeam-deque`) allocates a block per 63 jobs, so from 2,048 UAVs the control thread
+/// allocates once every 63 ticks (≈ 3 per second at 200 Hz), and nothing else per tick.
 pub fn tick_pool() -> Option<std::sync::Arc<dyn flockd_core::control::tick::Fork>> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
