@@ -84,7 +84,22 @@ impl<'a> Part<'a> {
         ) else {
             return (self, None);
         };
-        if r > self.acc.len() {
+        // Every slice long enough, so no split below can panic.
+        let edges_ok = [self.tau.len(), self.rec_tau.len(), self.rec_d.len()]
+            .iter()
+            .all(|&len| e <= len);
+        let rows_ok = [
+            self.acc.len(),
+            self.cmds.len(),
+            self.recs.len(),
+            self.a_z.len(),
+            self.lasts.len(),
+            self.alts.len(),
+            self.restings.len(),
+        ]
+        .iter()
+        .all(|&len| r <= len);
+        if !(edges_ok && rows_ok) {
             return (self, None);
         }
         let (tau, tau2) = self.tau.split_at_mut(e);
