@@ -463,10 +463,16 @@ fn busy_load(on: bool) -> Vec<std::process::Child> {
     if !on {
         return Vec::new();
     }
+    // Each loop checks every ~100,000 rounds that the bench still runs, so a bench killed from
+    // outside (no chance to kill its children) does not leave the machine loaded.
+    let script = format!(
+        "while kill -0 {} 2>/dev/null; do i=0; while [ $i -lt 100000 ]; do i=$((i+1)); done; done",
+        std::process::id()
+    );
     (0..2)
         .map(|_| {
             std::process::Command::new("sh")
-                .args(["-c", "while :; do :; done"])
+                .args(["-c", &script])
                 .spawn()
                 .unwrap()
         })
