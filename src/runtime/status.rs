@@ -94,7 +94,7 @@ pub struct StatusView {
 // `Clone` by hand for its `clone_from`: the control thread publishes the view through a
 // `LatestSlot` (`clone_from` into the slot) and readers copy it out the same way. The derived
 // `clone_from` is `*self = source.clone()`, which allocated every row's name and trust list on
-// each publish (≈ 500 allocations/s on the control thread at N = 49); field by field, the
+// each publish (≈ 99 per publish at N = 49, 10 a second: ≈ 1,000/s); field by field, the
 // strings and vectors keep their buffers. The destructuring is exhaustive, so a new field
 // cannot be forgotten.
 impl Clone for UavStatusRow {

@@ -3,9 +3,10 @@
 //! once the swarm flies. Counted with a counting global allocator (`allocation-counter`; only
 //! this thread's allocations) around each step of the control shell while the lock-step
 //! executor flies config/grid-49.yaml in the simulator: take-off, hover, consensus with trust,
-//! a go-to, an offset change, one UAV landed alone, the swarm's landing. Each mission state's
-//! first tick may allocate (a state change is logged), and so may a tick in which a failsafe
-//! fired (its message is formatted once for the operator's view); every other tick must not.
+//! a go-to, an offset change, one UAV landed alone, the swarm's landing. Only two kinds of tick
+//! may allocate: the first status publish (the operator's slot fills its empty view: ~99
+//! allocations at N = 49) and one in which a failsafe was noted (its message is formatted once
+//! for the operator's view). Every other tick, state changes included, must not.
 
 use std::collections::BTreeMap;
 
@@ -19,7 +20,7 @@ use flocktime::{Duration, Instant};
 #[derive(Default, Debug)]
 struct PerState {
     ticks: u64,
-    /// Ticks that allocated, after the state's first, with no failsafe noted.
+    /// Ticks that allocated (not the first publish, no failsafe noted).
     allocating: u64,
     allocations: u64,
     /// Ticks in which a failsafe was noted, and what they allocated.
@@ -97,14 +98,17 @@ fn r16_the_control_shell_allocates_nothing_per_tick_in_flight() {
                 }
                 let e = per_state.entry(state).or_default();
                 e.ticks += 1;
+                let first_publish = last_state.is_empty() && !state.is_empty();
                 if state != last_state {
-                    // A state's first tick logs the change.
                     last_state = state;
-                    e.first.get_or_insert(s.now().as_secs_f64());
+                    e.first.get_or_insert(t_s);
+                }
+                let failsafe_noted = failsafes != last_failsafes;
+                last_failsafes = failsafes;
+                if first_publish {
                     continue;
                 }
-                if failsafes != last_failsafes {
-                    last_failsafes = failsafes;
+                if failsafe_noted {
                     e.failsafe_ticks += 1;
                     e.failsafe_allocations += info.count_total;
                     continue;
