@@ -794,7 +794,6 @@ impl Tick {
                 any_goto,
                 dt,
                 leader: *leader,
-                trust: self.cfg.trust.enabled,
                 fly: fast,
             };
             let mut whole = Part {

@@ -114,15 +114,14 @@ impl TrustPass {
         state: EdgeTrust<'_>,
         record: EdgeTrust<'_>,
     ) {
-        let theta = theta_m;
         // One loop per discretisation, so the step's formula is fixed inside the loop.
         match step {
             TrustStep::ForwardEuler { eta_dt } => {
-                self.apply_with(theta, state, record, |d, tau| {
+                self.apply_with(theta_m, state, record, |d, tau| {
                     TrustStep::ForwardEuler { eta_dt }.apply(d, tau)
                 })
             }
-            TrustStep::ExactZoh { decay } => self.apply_with(theta, state, record, |d, tau| {
+            TrustStep::ExactZoh { decay } => self.apply_with(theta_m, state, record, |d, tau| {
                 TrustStep::ExactZoh { decay }.apply(d, tau)
             }),
         }

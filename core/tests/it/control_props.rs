@@ -388,6 +388,34 @@ fn r10_per_uav_thrust_needs_one_entry_per_uav_inside_the_clip() {
     ));
 }
 
+/// Uniform numbers in [−0.5, 0.5) from `seed` (a small LCG: deterministic, no dependency).
+fn lcg(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
+/// A ring lattice of `n` UAVs, each with its ±1, ±2, ±3 neighbours, edge i → j weighted
+/// `weight(j)`.
+fn ring6(n: usize, weight: impl Fn(usize) -> f64) -> Vec<flockd_core::control::Edge> {
+    let mut edges = Vec::new();
+    for i in 0..n {
+        for k in 1..=3 {
+            for j in [(i + k) % n, (i + n - k) % n] {
+                edges.push(flockd_core::control::Edge {
+                    i,
+                    j,
+                    weight: weight(j),
+                });
+            }
+        }
+    }
+    edges
+}
+
 /// The Consensus tick works through the UAVs in blocks (trust, neighbour sums, flight passes per
 /// block). With 300 UAVs on a 6-neighbour ring (three blocks), two Holding UAVs at a block edge
 /// and one theta override, every edge's τ and d and every Fresh UAV's e_i are exactly the
@@ -395,28 +423,11 @@ fn r10_per_uav_thrust_needs_one_entry_per_uav_inside_the_clip() {
 #[test]
 fn blockwise_consensus_tick_equals_the_per_edge_law_across_block_edges() {
     use flockd_core::control::law::{trust_tau, ErrorAcc};
-    use flockd_core::control::{Edge, TrustStep};
+    use flockd_core::control::TrustStep;
     let n = 300;
-    // Seeded positions and offsets (a small LCG: deterministic, no dependency).
-    let mut seed = 0x2545_f491_4f6c_dd1du64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut edges = Vec::new();
-    for i in 0..n {
-        for k in 1..=3 {
-            for j in [(i + k) % n, (i + n - k) % n] {
-                edges.push(Edge {
-                    i,
-                    j,
-                    weight: 1.0 + 0.25 * (j % 3) as f64,
-                });
-            }
-        }
-    }
+    // Seeded positions and offsets.
+    let mut rnd = lcg(0x2545_f491_4f6c_dd1d);
+    let edges = ring6(n, |j| 1.0 + 0.25 * (j % 3) as f64);
     let offsets: Vec<_> = (0..n)
         .map(|i| Vector2::new((i % 20) as f64 * 0.5, (i / 20) as f64 * 0.5))
         .collect();
@@ -512,24 +523,10 @@ fn blockwise_consensus_tick_equals_the_per_edge_law_across_block_edges() {
 #[test]
 fn two_halves_at_once_give_the_bits_of_one_pass() {
     use flockd_core::control::tick::PARALLEL_MIN_UAVS;
-    use flockd_core::control::Edge;
     let n = 3_000;
     assert!(n >= PARALLEL_MIN_UAVS);
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-    let mut rnd = move || {
-        seed = seed
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut edges = Vec::new();
-    for i in 0..n {
-        for k in 1..=3 {
-            for j in [(i + k) % n, (i + n - k) % n] {
-                edges.push(Edge { i, j, weight: 1.0 });
-            }
-        }
-    }
+    let mut rnd = lcg(0x9e37_79b9_7f4a_7c15);
+    let edges = ring6(n, |_| 1.0);
     let offsets: Vec<_> = (0..n)
         .map(|i| Vector2::new((i % 50) as f64 * 0.5, (i / 50) as f64 * 0.5))
         .collect();

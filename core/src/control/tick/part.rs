@@ -41,8 +41,6 @@ pub(super) struct Shared<'a> {
     pub any_goto: bool,
     pub dt: f64,
     pub leader: Leader,
-    /// Run the trust update.
-    pub trust: bool,
     /// Also fly (the fast path: not landing, no go-to).
     pub fly: bool,
 }
@@ -154,7 +152,7 @@ impl<'a> Part<'a> {
         while lo < self.rows.end {
             let rows = lo..(lo + BLOCK_UAVS).min(self.rows.end);
             lo = rows.end;
-            if sh.trust {
+            if sh.cfg.trust.enabled {
                 self.update_trust(sh, rows.clone());
             }
             self.consensus_sums(sh, rows.clone());
