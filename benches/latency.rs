@@ -289,8 +289,9 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
         last_air: Some(Histogram::new(50_000)),
         ..Probe::default()
     }));
-    // The `flockd run --emulated` dongles (cfsim Crazyflies: the connect handshake, TOCs and
-    // battery log answer, so preflight passes), each behind the timestamping wrapper.
+    // The `flockd run --emulated` dongles (cfsim Crazyflies on a test stand, their firmware on
+    // the host's clock: the connect handshake, TOCs and battery telemetry answer, so preflight
+    // passes), each behind the timestamping wrapper.
     let dongles: Vec<_> = flockd::runtime::emulated::emulated_radios(&c, 1)
         .into_iter()
         .map(|(sel, emu)| {
@@ -379,15 +380,14 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
             }
         }
     });
-    // Connect (handshake, TOCs), then take off: on the ground the daemon sends no setpoints. Up
-    // to 20 s for every link to answer with a protocol version. Not for a battery: these
-    // emulated Crazyflies' firmware clock is not stepped (`runtime::emulated`), so their
-    // telemetry block never reports (until 2026-12-24 every case waited the whole 20 s for it).
+    // Connect (handshake, TOCs, telemetry block), then take off: on the ground the daemon sends
+    // no setpoints. Up to 20 s for every link to answer with a protocol version and a battery
+    // reading (preflight refuses a Crazyflie without one).
     let ready = |v: &flockd::runtime::status::StatusView| {
         v.uavs.len() == n
             && v.uavs
                 .iter()
-                .all(|u| u.link.connected && u.link.proto.is_some())
+                .all(|u| u.link.connected && u.link.proto.is_some() && u.link.battery_v.is_some())
     };
     let t_connect = Instant::now();
     while !ready(&handle.operator().status()) && t_connect.elapsed() < Duration::from_secs(20) {
@@ -402,8 +402,14 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
             .filter(|u| u.link.proto.is_none())
             .map(|u| u.name.as_str())
             .collect();
+        let no_battery: Vec<&str> = v
+            .uavs
+            .iter()
+            .filter(|u| u.link.battery_v.is_none())
+            .map(|u| u.name.as_str())
+            .collect();
         println!(
-            "N = {n}: not ready after 20 s ({up} of {} links connected; no protocol version: {no_proto:?}); taking off anyway",
+            "N = {n}: not ready after 20 s ({up} of {} links connected; no protocol version: {no_proto:?}; no battery: {no_battery:?}); taking off anyway",
             v.uavs.len()
         );
     }

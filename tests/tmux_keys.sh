@@ -31,12 +31,25 @@ wait_for() { # pattern, seconds
   exit 1
 }
 key() { echo "key: $1"; tmux send-keys -t "$S" "$1"; }
+# As an operator would: take off once every Crazyflie's row says it may fly ("armed": its
+# telemetry is in and its supervisor past its pre-flight checks; before that preflight refuses).
+wait_ready() {
+  local i
+  for ((i = 0; i < 200; i++)); do
+    if [ "$(tmux capture-pane -p -t "$S" | grep -cE '^cf[0-9]+ +idle +armed ')" = 3 ]; then
+      echo "ok: 3 Crazyflies ready to fly"
+      return 0
+    fi
+    sleep 0.1
+  done
+  echo "FAIL: not every Crazyflie ready to fly"; tmux capture-pane -p -t "$S"; exit 1
+}
 
 wait_for "state: idle"
-key t; wait_for "state: hover"
+wait_ready; key t; wait_for "state: hover"
 key c; wait_for "state: consensus"
 key l; wait_for "state: landing"; wait_for "state: idle"
-key t; wait_for "state: hover"
+wait_ready; key t; wait_for "state: hover"
 key k; wait_for "state: killed"
 grep -q "emergency stop sent to every Crazyflie" "$LOG" && echo "ok: radio thread sent the emergency stop"
 tmux capture-pane -p -t "$S" | head -6

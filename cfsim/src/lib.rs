@@ -182,7 +182,7 @@ impl EmulatedCrazyflie {
             airframe: Airframe::new(cfg.airframe, cfg.start_pos_m),
             firmware: Firmware::with_profile(cfg.firmware, cfg.profile),
             params: ParamStore::new(cfg.firmware.group_mask),
-            logs: LogBlocks::default(),
+            logs: LogBlocks::new(toc::log_toc(cfg.profile)),
             boot: now,
             last_tick: now,
             downlink: VecDeque::with_capacity(cfg.downlink_capacity),
@@ -193,7 +193,7 @@ impl EmulatedCrazyflie {
             },
             echoes: [None; MAX_PENDING_ECHOES],
             last_state: SupervisorState::NotInitialized,
-            log_crc: toc::log_toc_crc(),
+            log_crc: toc::log_toc_crc(toc::log_toc(cfg.profile)),
             param_crc: toc::param_toc_crc(),
             window_start: now,
             rx_in_window: 0,
@@ -538,6 +538,9 @@ impl Snapshot {
             LogSource::Roll => st.roll_rad.to_degrees(),
             LogSource::Pitch => st.pitch_rad.to_degrees(),
             LogSource::Yaw => st.yaw_rad.to_degrees(),
+            LogSource::SysCanFly => ((self.supervisor >> 3) & 1).into(),
+            LogSource::SysIsFlying => ((self.supervisor >> 4) & 1).into(),
+            LogSource::SysIsTumbled => ((self.supervisor >> 5) & 1).into(),
             LogSource::SupervisorInfo => self.supervisor.into(),
         }
     }

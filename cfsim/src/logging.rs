@@ -6,7 +6,7 @@
 //! ignored, as the firmware reads only `(size − 2) / 3` records
 //! (`bitcraze/crazyflie-firmware@2026.04:src/modules/src/log.c` ~l.339-347).
 
-use super::toc::{LogSource, LOG_MAX_BLOCKS, LOG_MAX_OPS, LOG_TOC};
+use super::toc::{LogDef, LogSource, LOG_MAX_BLOCKS, LOG_MAX_OPS, LOG_TOC};
 use radio::crtp::log::{LogCommand, LogControl, LogControlReply, LogData, LogType, LogValue};
 use radio::crtp::log::{LogVar, LogVarSource};
 use radio::crtp::FwStatus;
@@ -48,13 +48,23 @@ impl Block {
 pub struct LogBlocks {
     blocks: [Option<Block>; LOG_MAX_BLOCKS as usize],
     ops_used: usize,
+    /// The log TOC the variable ids index (`toc::log_toc` of the firmware's profile).
+    toc: &'static [LogDef],
 }
 
 impl Default for LogBlocks {
     fn default() -> Self {
+        Self::new(LOG_TOC)
+    }
+}
+
+impl LogBlocks {
+    /// An empty table over the log TOC `toc`.
+    pub fn new(toc: &'static [LogDef]) -> Self {
         LogBlocks {
             blocks: [None; LOG_MAX_BLOCKS as usize],
             ops_used: 0,
+            toc,
         }
     }
 }
@@ -142,6 +152,7 @@ impl LogBlocks {
     /// Check and append `vars` to block `id` atomically.
     fn append(&mut self, id: u8, vars: &[LogVar]) -> FwStatus {
         let ops_used = self.ops_used;
+        let toc = self.toc;
         let Some(b) = self.slot(id) else {
             return FwStatus::NoEntry;
         };
@@ -152,7 +163,7 @@ impl LogBlocks {
             let LogVarSource::Toc { id: var_id } = v.source else {
                 return FwStatus::NoEntry; // raw memory variables are not emulated
             };
-            let Some(def) = LOG_TOC.get(usize::from(var_id)) else {
+            let Some(def) = toc.get(usize::from(var_id)) else {
                 return FwStatus::NoEntry;
             };
             let Some(size) = v.fetch_as.size() else {

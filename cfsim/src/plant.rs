@@ -222,6 +222,21 @@ impl Airframe {
         s.battery_v = (s.battery_v - p.battery_sag_v_per_s * load * h).max(p.battery_empty_v);
     }
 
+    /// Hold the airframe at `pos_m`, level and at rest, its yaw, thrust and battery as they are:
+    /// an airframe clamped to a test stand (the daemon's `--emulated` mode). Non-finite
+    /// positions are ignored.
+    pub fn hold_at(&mut self, pos_m: Vector3<f64>) {
+        if !pos_m.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let s = &mut self.state;
+        s.pos_m = pos_m;
+        s.vel_mps = Vector3::zeros();
+        s.roll_rad = 0.0;
+        s.pitch_rad = 0.0;
+        s.on_ground = pos_m.z <= 0.0;
+    }
+
     /// Move the airframe (for scripted "push to an offset" disturbances and tests).
     pub fn set_position(&mut self, pos_m: Vector3<f64>) {
         if pos_m.iter().all(|v| v.is_finite()) {

@@ -89,6 +89,13 @@ impl FirmwareProfile {
         self != Self::V2023_02
     }
 
+    /// True for 2023.06 and later: the log variable `supervisor.info` exists
+    /// (@2023.06:src/modules/src/supervisor.c ~l.434-445); 2023.02 logs only `sys.canfly`,
+    /// `sys.isFlying`, `sys.isTumbled` (@2023.02 ~l.133-146).
+    pub fn has_supervisor_info(self) -> bool {
+        self != Self::V2023_02
+    }
+
     /// True from protocol 12 (2026.04): the supervisor port 9 exists
     /// (@2026.04:src/modules/src/crtp_supervisor.c). Older firmware has no handler for port 9:
     /// `crtpRxTask` hands a packet only to a registered queue or callback and otherwise drops

@@ -454,9 +454,13 @@ impl EmulatedCrazyflie {
 
     fn toc(&mut self, port: TocPort, req: TocRequest) {
         let reply = match (port, req) {
-            (TocPort::Log, TocRequest::Info) => toc::log_info(self.log_crc),
+            (TocPort::Log, TocRequest::Info) => {
+                toc::log_info(toc::log_toc(self.profile()), self.log_crc)
+            }
             (TocPort::Param, TocRequest::Info) => toc::param_info(self.param_crc),
-            (TocPort::Log, TocRequest::Item { index }) => toc::log_item(index),
+            (TocPort::Log, TocRequest::Item { index }) => {
+                toc::log_item(toc::log_toc(self.profile()), index)
+            }
             (TocPort::Param, TocRequest::Item { index }) => toc::param_item(index),
         };
         if let Ok(mut p) = port.packet(&reply) {

@@ -2,6 +2,7 @@
 //! the variable lists in link order, their type bytes, the chained CRC32 cache key, and the
 //! info/item replies. Values live in `params.rs` and `logging.rs`.
 
+use crate::profile::FirmwareProfile;
 use radio::crtp::log::LogType;
 use radio::crtp::param::ParamValueType;
 use radio::crtp::text::NamePair;
@@ -54,6 +55,12 @@ pub enum LogSource {
     Pitch,
     /// `stateEstimate.yaw`, deg, counter-clockwise positive.
     Yaw,
+    /// `sys.canfly`: 1 when the supervisor allows flight (bit 3 of the bitfield).
+    SysCanFly,
+    /// `sys.isFlying`: 1 while flying (bit 4).
+    SysIsFlying,
+    /// `sys.isTumbled`: 1 when tumbled (bit 5; never, see `supervisor.rs`).
+    SysIsTumbled,
     /// `supervisor.info`: the supervisor state bitfield.
     SupervisorInfo,
 }
@@ -80,7 +87,8 @@ const fn lv(group: &'static str, name: &'static str, ty: LogType, source: LogSou
     }
 }
 
-/// The log TOC in link order (groups contiguous).
+/// The log TOC in link order (groups contiguous) of 2023.06 and later; `supervisor.info` is
+/// last because 2023.02 has all but it ([`log_toc`]).
 pub const LOG_TOC: &[LogDef] = &[
     lv("crtp", "rxRate", LogType::U16, LogSource::CrtpRxRate),
     lv("crtp", "txRate", LogType::U16, LogSource::CrtpTxRate),
@@ -105,6 +113,11 @@ pub const LOG_TOC: &[LogDef] = &[
     lv("stateEstimate", "roll", LogType::F32, LogSource::Roll),
     lv("stateEstimate", "pitch", LogType::F32, LogSource::Pitch),
     lv("stateEstimate", "yaw", LogType::F32, LogSource::Yaw),
+    // @2023.02:src/modules/src/supervisor.c ~l.133-146 and @2023.06 ~l.389-408: group `sys`.
+    lv("sys", "canfly", LogType::U8, LogSource::SysCanFly),
+    lv("sys", "isFlying", LogType::U8, LogSource::SysIsFlying),
+    lv("sys", "isTumbled", LogType::U8, LogSource::SysIsTumbled),
+    // @2023.06:src/modules/src/supervisor.c ~l.434-445; not in 2023.02.
     lv(
         "supervisor",
         "info",
@@ -112,6 +125,16 @@ pub const LOG_TOC: &[LogDef] = &[
         LogSource::SupervisorInfo,
     ),
 ];
+
+/// The log TOC of `profile`: 2023.02 has no `supervisor.info` (its `supervisor.c` logs only
+/// `sys.canfly`, `sys.isFlying`, `sys.isTumbled`).
+pub fn log_toc(profile: FirmwareProfile) -> &'static [LogDef] {
+    if profile.has_supervisor_info() {
+        LOG_TOC
+    } else {
+        LOG_TOC.split_last().map_or(LOG_TOC, |(_, rest)| rest)
+    }
+}
 
 /// What writing a parameter does besides storing it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -280,9 +303,9 @@ pub fn toc_crc<'a>(entries: impl Iterator<Item = (&'a str, &'a str, u8)>) -> u32
     crc
 }
 
-/// CRC of [`LOG_TOC`].
-pub fn log_toc_crc() -> u32 {
-    toc_crc(LOG_TOC.iter().map(|d| (d.group, d.name, u8::from(d.ty))))
+/// CRC of the log TOC `toc` ([`log_toc`]).
+pub fn log_toc_crc(toc: &[LogDef]) -> u32 {
+    toc_crc(toc.iter().map(|d| (d.group, d.name, u8::from(d.ty))))
 }
 
 /// CRC of [`PARAM_TOC`].
@@ -290,10 +313,10 @@ pub fn param_toc_crc() -> u32 {
     toc_crc(PARAM_TOC.iter().map(|d| (d.group, d.name, d.type_byte)))
 }
 
-/// The log TOC info reply.
-pub fn log_info(crc32: u32) -> TocReply {
+/// The log TOC info reply for `toc`.
+pub fn log_info(toc: &[LogDef], crc32: u32) -> TocReply {
     TocReply::Info(TocInfo {
-        count: LOG_TOC.len() as u16,
+        count: toc.len() as u16,
         crc32,
         log_limits: Some(LogLimits {
             max_blocks: LOG_MAX_BLOCKS,
@@ -322,9 +345,9 @@ fn item(index: u16, type_byte: u8, group: &str, name: &str) -> TocReply {
     }
 }
 
-/// The log TOC item reply for `index` (`[02]` alone when out of range).
-pub fn log_item(index: u16) -> TocReply {
-    match LOG_TOC.get(usize::from(index)) {
+/// The log TOC item reply for `index` of `toc` (`[02]` alone when out of range).
+pub fn log_item(toc: &[LogDef], index: u16) -> TocReply {
+    match toc.get(usize::from(index)) {
         Some(d) => item(index, u8::from(d.ty), d.group, d.name),
         None => TocReply::ItemOutOfRange,
     }
@@ -400,7 +423,11 @@ mod tests {
         let c = toc_crc([("g", "a", 7u8), ("h", "b", 7)].into_iter());
         assert_ne!(a, b);
         assert_ne!(a, c);
-        assert_eq!(log_toc_crc(), log_toc_crc());
-        assert_ne!(log_toc_crc(), param_toc_crc());
+        assert_eq!(log_toc_crc(LOG_TOC), log_toc_crc(LOG_TOC));
+        assert_ne!(log_toc_crc(LOG_TOC), param_toc_crc());
+        let old = log_toc(FirmwareProfile::V2023_02);
+        assert_eq!(old.len() + 1, LOG_TOC.len());
+        assert!(!old.iter().any(|d| d.group == "supervisor"));
+        assert_ne!(log_toc_crc(old), log_toc_crc(LOG_TOC));
     }
 }

@@ -79,8 +79,9 @@ pub enum ScriptTrigger {
     /// takes off by itself. The live daemon's default.
     #[default]
     OnTakeOff,
-    /// As soon as every UAV is connected and tracked (the simulator, or a live config that opts
-    /// in with `mission.start: auto`).
+    /// As soon as every UAV is connected and tracked, has answered its protocol version and sent
+    /// its first telemetry, and its supervisor is past its pre-flight checks (the simulator, or
+    /// a live config that opts in with `mission.start: auto`).
     WhenReady,
 }
 
@@ -422,10 +423,19 @@ impl GroundStation {
         if self.runner.is_some() {
             return;
         }
+        // What preflight needs that comes by itself after connect: connected, tracked, the
+        // protocol version answered, the first telemetry in, the supervisor past its pre-flight
+        // checks. A locked or crashed supervisor does not pass by itself: preflight refuses it.
         let ready = self.inputs.links.iter().all(|l| l.link_ok)
             && self.inputs.mocap.iter().all(|m| m.valid)
-            && (0..self.inputs.links.len())
-                .all(|i| health.get(i).is_some_and(|h| h.proto.is_some()));
+            && (0..self.inputs.links.len()).all(|i| {
+                health.get(i).is_some_and(|h| {
+                    h.proto.is_some()
+                        && h.battery_v.is_some()
+                        && (!supervisor_blocks(h.supervisor)
+                            || supervisor_needs_reboot(h.supervisor))
+                })
+            });
         match self.script_trigger {
             ScriptTrigger::WhenReady => {
                 if ready && !self.script_cancelled {
@@ -531,8 +541,9 @@ impl GroundStation {
     }
 }
 
-/// The preflight gate: every enabled UAV connected, seen by mocap and above its battery
-/// threshold (the radio budget was checked when the config loaded). The first failure is reported.
+/// The preflight gate: every enabled UAV connected, seen by mocap, its battery reported and
+/// above its threshold, its supervisor (when the firmware has one) ready, its protocol version
+/// known (the radio budget was checked when the config loaded). The first failure is reported.
 pub fn preflight(
     mocap: &[UavMeasurement],
     links: &[LinkHealth],
@@ -547,13 +558,15 @@ pub fn preflight(
             return Event::PreflightFailed(PreflightFailure::NotTracked(i));
         }
         let low = battery_low_v.get(i).copied().unwrap_or(0.0);
-        if health
-            .get(i)
-            .and_then(|h| h.battery_v)
-            .is_some_and(|v| v < low)
-            || l.battery_low
-        {
+        let battery_v = health.get(i).and_then(|h| h.battery_v);
+        if battery_v.is_some_and(|v| v < low) || l.battery_low {
             return Event::PreflightFailed(PreflightFailure::BatteryLow(i));
+        }
+        // Unknown is not good: a Crazyflie whose telemetry never came could be flat or locked.
+        // (The supervisor bits come in the same log packet; a firmware without
+        // `supervisor.info` reports the battery alone, and its supervisor stays unknown.)
+        if battery_v.is_none() {
+            return Event::PreflightFailed(PreflightFailure::NoTelemetry(i));
         }
         let bits = health.get(i).and_then(|h| h.supervisor);
         if supervisor_blocks(bits) {
@@ -589,6 +602,11 @@ pub fn preflight_reasons(
         }
         if l.battery_low {
             out.push(format!("{name}: battery low"));
+        }
+        if l.link_ok && h.battery_v.is_none() {
+            out.push(format!(
+                "{name}: no battery reading yet (its telemetry log block has not reported)"
+            ));
         }
         if supervisor_blocks(h.supervisor) {
             out.push(if supervisor_needs_reboot(h.supervisor) {
@@ -643,6 +661,7 @@ mod tests {
             preflight(&m, &l, &h(Some(ready)), &[3.3]),
             Event::PreflightPassed
         );
+        // A firmware without `supervisor.info` reports its battery alone: it may fly.
         assert_eq!(preflight(&m, &l, &h(None), &[3.3]), Event::PreflightPassed);
         for bad in [
             SupervisorState::AUTO_ARMED | SupervisorState::IS_LOCKED,
@@ -667,5 +686,33 @@ mod tests {
             preflight(&m, &l, &h(Some(ready)), &[4.1]),
             Event::PreflightFailed(PreflightFailure::BatteryLow(0))
         );
+    }
+
+    #[test]
+    fn preflight_refuses_a_crazyflie_whose_telemetry_never_came() {
+        let m = [UavMeasurement {
+            valid: true,
+            ..Default::default()
+        }];
+        let l = [LinkHealth {
+            link_ok: true,
+            battery_low: false,
+        }];
+        let silent = [UavHealth {
+            link_ok: true,
+            battery_v: None,
+            supervisor: None,
+            proto: Some(12),
+        }];
+        assert_eq!(
+            preflight(&m, &l, &silent, &[3.3]),
+            Event::PreflightFailed(PreflightFailure::NoTelemetry(0))
+        );
+        let names = ["cf1".to_owned()];
+        let why = preflight_reasons(&m, &l, &silent, &names);
+        assert_eq!(why.len(), 1, "{why:?}");
+        assert!(why[0].starts_with("cf1: no battery reading yet"), "{why:?}");
+        let text = PreflightFailure::NoTelemetry(0).describe(&names);
+        assert!(text.starts_with("cf1: no battery reading yet"), "{text}");
     }
 }

@@ -452,8 +452,12 @@ impl<L: CrtpLink> RadioCore<L> {
     }
 }
 
-/// If `ld` is the telemetry block ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` f32, `supervisor.info`
-/// u16), update the battery voltage and supervisor bits of `l`.
+/// If `ld` is the telemetry block ([`TELEMETRY_BLOCK_ID`]), update the battery voltage and
+/// supervisor bits of `l`. Its layouts, told apart by length: `pm.vbat` f32 then
+/// `supervisor.info` u16 (6 bytes); `pm.vbat` then `sys.canfly`, `sys.isFlying`,
+/// `sys.isTumbled` u8 (7 bytes, 2023.02: no supervisor state machine, no arming), turned into
+/// the bitfield's layout as armed and auto-armed plus bits 3-5; `pm.vbat` alone (4 bytes: the
+/// supervisor stays unknown).
 pub fn apply_telemetry(ld: &radio::crtp::log::LogData, l: &mut LinkStatus) {
     if ld.block_id != TELEMETRY_BLOCK_ID {
         return;
@@ -463,10 +467,14 @@ pub fn apply_telemetry(ld: &radio::crtp::log::LogData, l: &mut LinkStatus) {
         .get(0..4)
         .and_then(|b| <[u8; 4]>::try_from(b).ok())
         .map(f32::from_le_bytes);
-    let sup = v
-        .get(4..6)
-        .and_then(|b| <[u8; 2]>::try_from(b).ok())
-        .map(u16::from_le_bytes);
+    let sup = match v.get(4..) {
+        Some(&[a, b]) => Some(u16::from_le_bytes([a, b])),
+        Some(&[can_fly, flying, tumbled]) => {
+            let bit = |x: u8, k: u16| u16::from(x != 0) << k;
+            Some(1 << 1 | 1 << 2 | bit(can_fly, 3) | bit(flying, 4) | bit(tumbled, 5))
+        }
+        _ => None,
+    };
     if let Some(vb) = vbat.filter(|x| x.is_finite()) {
         l.battery_v = Some(f64::from(vb));
     }

@@ -3,7 +3,8 @@
 //! forms by it and preflight refuses a Crazyflie that never answers), log reset, log TOC info (v2), the TOC items unless the [`TocCache`] holds a TOC with that CRC, then
 //! (when the config sets `firmware_params`) the param TOC the same way and one set-by-name per
 //! parameter with the TOC's type, then the telemetry log block
-//! ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` as float, `supervisor.info` as u16) created and started at
+//! ([`TELEMETRY_BLOCK_ID`]: `pm.vbat` as float, then `supervisor.info` as u16, or on firmware
+//! without it (2023.02) `sys.canfly`, `sys.isFlying`, `sys.isTumbled` as u8) created and started at
 //! [`TELEMETRY_PERIOD_MS`], then each `firmware_logging` block created and started
 //! ([`super::fwlog`]; a refused block is reported and skipped, the others still run). One request is outstanding at a time (TOC items: up to
 //! [`TOC_WINDOW`], matched by index); [`LinkServices::poll`] hands out the next packet to queue as
@@ -27,8 +28,10 @@ use super::fwlog::{BlockRefusal, BlockState, CustomBlocks};
 use super::toc_cache::{CachedToc, TocCache, TocEntry};
 
 /// Log block id the daemon uses for its telemetry block (`pm.vbat` as float, then
-/// `supervisor.info` as u16). A log-data packet with this id updates the battery and supervisor
-/// status of the UAV.
+/// `supervisor.info` as u16, or `sys.canfly`, `sys.isFlying`, `sys.isTumbled` as u8 where the
+/// firmware has no `supervisor.info`; `pm.vbat` alone where it has neither). A log-data packet
+/// with this id updates the battery and supervisor status of the UAV
+/// (`super::radio::apply_telemetry` tells the layouts apart by length).
 pub const TELEMETRY_BLOCK_ID: u8 = 0x42;
 
 /// Resend a request after this long without its reply.
@@ -480,22 +483,31 @@ impl LinkServices {
     fn create_packet(&self) -> Result<CrtpPacket, &'static str> {
         let toc = self.log.toc.as_ref().ok_or("no log TOC")?;
         let vbat = toc.find("pm.vbat").ok_or("no pm.vbat in the log TOC")?;
-        let sup = toc
-            .find("supervisor.info")
-            .ok_or("no supervisor.info in the log TOC")?;
-        let vars = LogVarList::new(&[
-            LogVar {
-                storage: LogType::from(vbat.type_byte & 0x0F),
-                fetch_as: LogType::F32,
-                ..LogVar::toc(vbat.index, LogType::F32)
-            },
-            LogVar {
-                storage: LogType::from(sup.type_byte & 0x0F),
-                fetch_as: LogType::U16,
-                ..LogVar::toc(sup.index, LogType::U16)
-            },
-        ])
-        .map_err(|_| "log block does not fit")?;
+        let var = |e: &TocEntry, fetch_as: LogType| LogVar {
+            storage: LogType::from(e.type_byte & 0x0F),
+            fetch_as,
+            ..LogVar::toc(e.index, fetch_as)
+        };
+        let mut vars = [var(vbat, LogType::F32); 4];
+        let n = if let Some(sup) = toc.find("supervisor.info") {
+            vars[1] = var(sup, LogType::U16);
+            2
+        } else if let (Some(c), Some(f), Some(t)) = (
+            toc.find("sys.canfly"),
+            toc.find("sys.isFlying"),
+            toc.find("sys.isTumbled"),
+        ) {
+            // 2023.02: no supervisor bitfield, its three flags instead.
+            vars[1] = var(c, LogType::U8);
+            vars[2] = var(f, LogType::U8);
+            vars[3] = var(t, LogType::U8);
+            4
+        } else {
+            tracing::warn!(cf = %self.name, "no supervisor.info nor sys.canfly in the log TOC: battery telemetry only");
+            1
+        };
+        let vars =
+            LogVarList::new(vars.get(..n).unwrap_or(&[])).map_err(|_| "log block does not fit")?;
         packet(&LogControl::CreateV2 {
             block_id: TELEMETRY_BLOCK_ID,
             vars,
@@ -822,8 +834,8 @@ mod tests {
 
     #[test]
     fn firmware_logging_blocks_still_start_when_the_telemetry_block_cannot_be_made() {
-        // A log TOC (cached) with pm.vbat and stateEstimate.z but no supervisor.info: the
-        // telemetry block cannot be built; the `height` block still is, and is reported.
+        // A log TOC (cached) with stateEstimate.z but no pm.vbat: the telemetry block cannot be
+        // built; the `height` block still is, and is reported.
         let cache = Arc::new(TocCache::new(None));
         let e = |index, type_byte, group: &str, name: &str| TocEntry {
             index,
@@ -834,7 +846,7 @@ mod tests {
         let toc = CachedToc::new(
             TocPort::Log,
             0x5151,
-            vec![e(0, 7, "pm", "vbat"), e(1, 7, "stateEstimate", "z")],
+            vec![e(0, 1, "pm", "state"), e(1, 7, "stateEstimate", "z")],
         );
         cache.store(&toc).unwrap();
         let spec = height();

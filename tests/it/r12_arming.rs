@@ -141,3 +141,40 @@ fn r12_the_simulator_trigger_starts_the_script_when_the_swarm_is_up() {
     println!("WhenReady: take-off at {up:?}");
     assert!(up.is_some());
 }
+
+#[test]
+fn the_simulator_trigger_waits_for_telemetry_and_a_supervisor_past_its_checks() {
+    // A script that takes off at 0 s: the trigger is all that stands between the take-off and a
+    // swarm whose telemetry is not in yet, or whose supervisors have not passed their pre-flight
+    // checks (2026-12-24: `flockd sim --realtime`'s take-off at 0 s was refused, "cannot fly yet",
+    // once preflight stopped passing an unknown battery).
+    let text = "\
+robots:
+  cf1: { uri: radio://0/80/2M/E7E7E7E7E1, initial_position_m: [-0.5, 0.0, 0.0], offset_m: [-0.5, 0.0, 0.0] }
+  cf2: { uri: radio://0/80/2M/E7E7E7E7E2, initial_position_m: [0.5, 0.0, 0.0], offset_m: [0.5, 0.0, 0.0] }
+mocap: { kind: sim }
+radio:
+  dongles: [{ dongle: 0, kind: crazyradio2, inline_mode: true }]
+graph:
+  adjacency: [[0, 1], [1, 0]]
+  pinning: [1, 1]
+  leader_m: [0, 0, 0.6]
+mission:
+  script:
+    - { at_s: 0, do: takeoff }
+";
+    let c = Config::from_yaml_str(text, ".").unwrap();
+    let opts = DaemonOptions {
+        quality: Some(flockd::sim::run::quality_config(&c)),
+        script_trigger: ScriptTrigger::WhenReady,
+        ..DaemonOptions::default()
+    };
+    let mut s = Session::new(&c, 1, opts).unwrap();
+    let up = s.run_while_not(at(&s, 10.0), Duration::from_millis(5), |s| {
+        state(s) == MissionState::TakingOff
+    });
+    let v = s.operator().unwrap().status();
+    println!("take-off at {up:?}; refused: {:?}", v.last_refusal);
+    assert!(up.is_some(), "refused: {:?}", v.last_refusal);
+    assert!(v.last_refusal.is_empty(), "{:?}", v.last_refusal);
+}

@@ -189,9 +189,7 @@ fn battery_low_lands() {
     rig.fly_consensus();
     rig.run_to(at(20.0));
     // Telemetry log block: [block][ts 3 bytes][vbat f32][supervisor u16] on port 5 ch 2.
-    let mut pkt = vec![0x52, flockd::runtime::radio::TELEMETRY_BLOCK_ID, 1, 0, 0];
-    pkt.extend_from_slice(&3.0f32.to_le_bytes());
-    pkt.extend_from_slice(&0u16.to_le_bytes());
+    let pkt = telemetry_packet(3.0, 0);
     rig.cfs[0]
         .lock()
         .unwrap()
@@ -241,6 +239,32 @@ fn r11_a_crazyflie_whose_protocol_version_is_unknown_is_refused_at_preflight() {
         ["cf2: CRTP protocol version unknown (no answer to the version request at connect)"]
     );
     assert_eq!(rig.ls.radios[0].core().link(0).unwrap().proto, Some(12));
+}
+
+#[test]
+fn a_crazyflie_whose_telemetry_never_came_is_refused_at_preflight() {
+    // Connected, tracked, its protocol version answered, but no battery or supervisor reading:
+    // it could be flat or locked, so it does not take off (until 2026-12-24 it did).
+    let c = config(3, |_| 0);
+    let mut rig = Rig::new(&c, 1, |_| 0);
+    rig.cfs[2].lock().unwrap().report_telemetry = false;
+    rig.run_to(at(2.0));
+    rig.ls.operator().command(OperatorCommand::TakeOff);
+    rig.run_to(at(2.5));
+    assert_eq!(rig.ls.control.state(), MissionState::Idle);
+    let reasons = rig.ls.control.last_refusal().to_vec();
+    println!("refused: {reasons:?}");
+    assert_eq!(
+        reasons,
+        ["cf3: no battery reading yet (its telemetry log block has not reported)"]
+    );
+    // The other two did report.
+    for k in 0..2 {
+        assert_eq!(
+            rig.ls.radios[0].core().link(k).unwrap().battery_v,
+            Some(4.0)
+        );
+    }
 }
 
 /// `failsafe.loop_overrun_count` (10): the control thread stalls for `stall_ms` in consensus.

@@ -40,6 +40,15 @@ fn cache_dir(name: &str) -> PathBuf {
 }
 
 fn start(params: Vec<(String, f64)>, cache: Option<PathBuf>, link: LinkModel) -> Run {
+    start_profile(params, cache, link, CfConfig::default().profile)
+}
+
+fn start_profile(
+    params: Vec<(String, f64)>,
+    cache: Option<PathBuf>,
+    link: LinkModel,
+    profile: cfsim::FirmwareProfile,
+) -> Run {
     let mut c = runtime_support::config(1, |_| 0);
     c.robots[0].firmware_params = params;
     let clock = SimClock::new();
@@ -49,6 +58,7 @@ fn start(params: Vec<(String, f64)>, cache: Option<PathBuf>, link: LinkModel) ->
     let mut emu = EmulatedCrazyradio::new(DongleModel::CR2_LATEST, lane_clock.clone(), 11);
     let cfg = CfConfig {
         address: 0xE7_E7E7_E7E1,
+        profile,
         ..CfConfig::default()
     };
     let cf = Arc::new(Mutex::new(Nrf51::new(
@@ -143,6 +153,29 @@ fn telemetry_block_brings_battery_and_supervisor_into_link_status() {
     assert_eq!(f64::from(sup), cf_sup);
     assert!(r.counters().toc_item_requests > 0);
     assert_eq!(r.cf.lock().unwrap().device().log_blocks().0, 1);
+}
+
+#[test]
+fn telemetry_on_2023_02_brings_its_sys_flags_as_supervisor_bits() {
+    // 2023.02 has no `supervisor.info` (@2023.02:src/modules/src/supervisor.c logs only
+    // sys.canfly / isFlying / isTumbled): the block carries those, and the link status gets them
+    // in the bitfield's layout, so preflight can check "can fly" on it too.
+    let mut r = start_profile(
+        Vec::new(),
+        None,
+        LinkModel::PERFECT,
+        cfsim::FirmwareProfile::V2023_02,
+    );
+    r.run_to(2.0);
+    assert_eq!(r.step(), ServiceStep::Done, "{:?}", r.counters());
+    let l = r.link();
+    assert!(l.battery_v.is_some_and(|v| (4.0..4.3).contains(&v)));
+    let sup = l.supervisor.expect("supervisor bits from the sys flags");
+    let cf = r.cf.lock().unwrap();
+    let projected = cf.device().firmware().state_bitfield(r.ls.now());
+    assert_eq!(sup, projected, "{sup:#x} vs {projected:#x}");
+    assert_ne!(sup & (1 << 3), 0, "can fly on the ground: {sup:#x}");
+    assert_eq!(cf.device().log_blocks().0, 1);
 }
 
 #[test]

@@ -60,7 +60,23 @@ pub struct RecCf {
     pub setpoints: u64,
     /// Answer the CRTP protocol version request (a Crazyflie that does not cannot be flown).
     pub answer_version: bool,
+    /// Report battery and supervisor telemetry once, after the first packet it hears (a
+    /// Crazyflie that does not cannot be flown either).
+    pub report_telemetry: bool,
+    telemetry_sent: bool,
 }
+
+/// The daemon's telemetry log block as a Crazyflie sends it: port 5 channel 2, block id,
+/// 3-byte timestamp, `pm.vbat` f32, `supervisor.info` u16.
+pub fn telemetry_packet(vbat_v: f32, supervisor: u16) -> Vec<u8> {
+    let mut pkt = vec![0x52, flockd::runtime::radio::TELEMETRY_BLOCK_ID, 1, 0, 0];
+    pkt.extend_from_slice(&vbat_v.to_le_bytes());
+    pkt.extend_from_slice(&supervisor.to_le_bytes());
+    pkt
+}
+
+/// `supervisor.info` of a Crazyflie ready to fly: can be armed, armed, auto-armed, can fly.
+pub const SUPERVISOR_READY: u16 = 0x000F;
 
 impl AirPeer for RecCf {
     fn receive(&mut self, now: Instant, f: &AirFrame<'_>) -> Option<AirReply> {
@@ -92,6 +108,12 @@ impl AirPeer for RecCf {
         if version_request {
             let _ = self.cf.device_mut().push_downlink(&[0xDD, 0, 12, 0, 0, 0]);
         }
+        // Its telemetry block, as if the daemon had created it (this device has no log TOC).
+        if self.report_telemetry && fresh && !self.telemetry_sent {
+            self.telemetry_sent = true;
+            let pkt = telemetry_packet(4.0, SUPERVISOR_READY);
+            let _ = self.cf.device_mut().push_downlink(&pkt);
+        }
         r
     }
 }
@@ -113,6 +135,8 @@ pub fn dongle(
             estop_at: None,
             setpoints: 0,
             answer_version: true,
+            report_telemetry: true,
+            telemetry_sent: false,
         }));
         emu.add_peer(Box::new(cf.clone()), LinkModel::PERFECT);
         cfs.push(cf);

@@ -177,6 +177,9 @@ pub enum PreflightFailure {
     /// A UAV's CRTP protocol version is not known (index): it never answered the version
     /// request at connect, so the forms of its e-stop and commands cannot be chosen.
     UnknownProtocol(usize),
+    /// A UAV's battery voltage is not known (index): its telemetry log block has not reported
+    /// (yet), so neither its charge nor its supervisor's state can be checked.
+    NoTelemetry(usize),
     /// The radio budget does not fit.
     RadioBudget,
     /// No result within the preflight timeout.
@@ -223,6 +226,12 @@ impl PreflightFailure {
             PreflightFailure::UnknownProtocol(i) => format!(
                 "{}: it never answered the CRTP version request at connect (check its link, or \
                  reboot it)",
+                name(i)
+            ),
+            PreflightFailure::NoTelemetry(i) => format!(
+                "{}: no battery reading yet (its telemetry log block has not reported since \
+                 connect); wait a second and take off again (if it persists: the log says why \
+                 its Crazyflie services gave up)",
                 name(i)
             ),
             PreflightFailure::RadioBudget => {
@@ -278,6 +287,7 @@ impl PreflightFailure {
             PreflightFailure::Locked(_) => "locked",
             PreflightFailure::NotReady(_) => "not_ready",
             PreflightFailure::UnknownProtocol(_) => "unknown_protocol",
+            PreflightFailure::NoTelemetry(_) => "no_telemetry",
             PreflightFailure::RadioBudget => "radio_budget",
             PreflightFailure::Timeout => "timeout",
             PreflightFailure::FaultDuringPreflight => "fault_during_preflight",
@@ -292,7 +302,8 @@ impl PreflightFailure {
             | PreflightFailure::BatteryLow(i)
             | PreflightFailure::Locked(i)
             | PreflightFailure::NotReady(i)
-            | PreflightFailure::UnknownProtocol(i) => Some(*i),
+            | PreflightFailure::UnknownProtocol(i)
+            | PreflightFailure::NoTelemetry(i) => Some(*i),
             _ => None,
         }
     }
