@@ -25,6 +25,19 @@ s = s.replace("    - [cf2, cf3]\n", "    - [cf2, cf3]\n    - [cf4, cf5]\n    - [
 s = s.replace("pinning: { cf1: 1, cf2: 1, cf3: 1 }", "pinning: { cf1: 1, cf2: 1, cf3: 1, cf4: 1, cf5: 1, cf6: 1 }", 1)
 open(sys.argv[1], "w").write(s)
 PYEOF
+# Until every Crazyflie's row says it may fly (telemetry in, supervisor past its checks), at
+# most 20 s: before that preflight refuses the take-off.
+wait_ready() {
+  local i s n t
+  for i in $(seq 200); do
+    s=$("$BIN" ctl --socket "$1" status 2>/dev/null || true)
+    n=$(grep -cE '^cf[0-9]+ +idle +armed ' <<<"$s" || true)
+    t=$(grep -cE '^cf[0-9]+ ' <<<"$s" || true)
+    if [ "$t" -gt 0 ] && [ "$n" = "$t" ]; then return 0; fi
+    sleep 0.1
+  done
+  echo "not every Crazyflie ready to fly after 20 s; taking off anyway" >&2
+}
 cleanup() { kill "${FPID:-}" "${WPID:-}" "${CPID:-}" 2>/dev/null || true; }
 trap cleanup EXIT
 T0=$(date +%s.%N)
@@ -33,7 +46,7 @@ WPID=$!
 sleep 0.3
 "$BIN" run config/world.yaml --headless --no-record --socket "$W/sock" > "$W/run.log" 2>&1 &
 FPID=$!
-sleep 1.5
+wait_ready "$W/sock"
 "$BIN" ctl --socket "$W/sock" takeoff > /dev/null
 "$PY" tests/dev/cflib_client.py 100 24 udp://127.0.0.1:19853 udp://127.0.0.1:19854 udp://127.0.0.1:19855 > "$W/cflib.log" 2>&1 &
 CPID=$!

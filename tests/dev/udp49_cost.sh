@@ -23,6 +23,19 @@ if volume:
     cfg["mocap"]["flight_volume"] = volume
 yaml.safe_dump(cfg, open(sys.argv[1], "w"), sort_keys=False)
 PYEOF
+# Until every Crazyflie's row says it may fly (telemetry in, supervisor past its checks), at
+# most 20 s: before that preflight refuses the take-off.
+wait_ready() {
+  local i s n t
+  for i in $(seq 200); do
+    s=$("$BIN" ctl --socket "$1" status 2>/dev/null || true)
+    n=$(grep -cE '^cf[0-9]+ +idle +armed ' <<<"$s" || true)
+    t=$(grep -cE '^cf[0-9]+ ' <<<"$s" || true)
+    if [ "$t" -gt 0 ] && [ "$n" = "$t" ]; then return 0; fi
+    sleep 0.1
+  done
+  echo "not every Crazyflie ready to fly after 20 s; taking off anyway" >&2
+}
 cleanup() { kill "${FPID:-}" "${WPID:-}" 2>/dev/null || true; }
 trap cleanup EXIT
 T0=$(date +%s.%N)
@@ -31,7 +44,7 @@ WPID=$!
 sleep 0.3
 "$BIN" run "$W/udp49.yaml" --headless --no-record --socket "$W/sock" > "$W/run.log" 2>&1 &
 FPID=$!
-sleep 1.5
+wait_ready "$W/sock"
 "$BIN" ctl --socket "$W/sock" takeoff > /dev/null
 at() { python3 -c "import time; time.sleep(max(0, $T0 + $1 - time.time()))"; }
 cpu() { # ns on CPU: the udp:// thread, the whole process
