@@ -77,6 +77,8 @@ pub struct Link {
     inflight: Option<Inflight>,
     stats: LinkStats,
     empty_acks: u32,
+    /// Fresh data acks in a row (the downlink has kept every ack full).
+    data_acks: u32,
     last_tx: Option<Instant>,
 }
 
@@ -94,6 +96,7 @@ impl Link {
             inflight: None,
             stats: LinkStats::new(cfg.stats, now),
             empty_acks: 0,
+            data_acks: 0,
             last_tx: None,
         }
     }
@@ -125,6 +128,11 @@ impl Link {
     /// True when the link can take a new data packet (up, nothing in flight).
     pub fn accepts_data(&self) -> bool {
         matches!(self.state, LinkState::Up { .. }) && self.inflight.is_none()
+    }
+
+    /// Fresh data acks in a row: every one of the last this many acks carried a downlink packet.
+    pub fn data_acks_in_row(&self) -> u32 {
+        self.data_acks
     }
 
     /// True when a poll is due at `now` (idle link, back-off respected).
@@ -233,8 +241,10 @@ impl Link {
                             t.downlink_data = true;
                         }
                         self.empty_acks = 0;
+                        self.data_acks = self.data_acks.saturating_add(1);
                     } else {
                         self.empty_acks = self.empty_acks.saturating_add(1);
+                        self.data_acks = 0;
                     }
                     out.delivered_uplink = matches!(inflight, Some(Inflight::Data(_)));
                 }

@@ -18,7 +18,7 @@ use crtp::localization::{
 };
 use crtp::quat::CompressedQuat;
 use crtp::CrtpPacket;
-use flocktime::Instant;
+use flocktime::{Duration, Instant};
 
 /// Traffic classes, highest priority first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -66,7 +66,17 @@ pub struct SchedulerConfig {
     pub pair_broadcasts: bool,
     /// Poll idle links (downlink); off means the radio idles when nothing is queued.
     pub poll: bool,
+    /// A link that had a setpoint sent within this long is streaming: its setpoints' acks bring
+    /// the downlink, one packet each (the STM32 hands the nRF51 one queued packet per unicast
+    /// packet it receives: `bitcraze/crazyflie-firmware:src/hal/src/radiolink.c`
+    /// `radiolinkSyslinkDispatch`), so it is polled only while the downlink outpaces them (the
+    /// last [`STREAM_BACKLOG_ACKS`] acks all carried data). Zero: polls as on an idle link
+    /// (cflib's rule, [`super::connection::LinkConfig::poll_backoff_after`]).
+    pub stream_window: Duration,
 }
+
+/// Data acks in a row that show a streaming link's downlink outpacing its setpoints.
+pub const STREAM_BACKLOG_ACKS: u32 = 2;
 
 impl Default for SchedulerConfig {
     fn default() -> Self {
@@ -79,6 +89,8 @@ impl Default for SchedulerConfig {
             broadcast_rate: RateCode::R2M,
             pair_broadcasts: false,
             poll: true,
+            // 2.5 periods of 100 Hz setpoints.
+            stream_window: Duration::from_millis(25),
         }
     }
 }
@@ -190,6 +202,8 @@ struct Slot {
     pose: Option<Frame>,
     params: Ring,
     inflight_class: Class,
+    /// When a setpoint last went out to this link.
+    last_setpoint: Option<Instant>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -268,6 +282,7 @@ impl Scheduler {
             pose: None,
             params: Ring::new(self.cfg.param_queue_len),
             inflight_class: Class::Setpoint,
+            last_setpoint: None,
         });
         Ok(self.slots.len() - 1)
     }
@@ -456,7 +471,7 @@ impl Scheduler {
         Ok(())
     }
 
-    fn want(s: &Slot, now: Instant, poll: bool) -> Option<Class> {
+    fn want(s: &Slot, now: Instant, poll: bool, stream_window: Duration) -> Option<Class> {
         if s.link.has_pending() {
             // The unacked frame must go again first (exactly-once), but at e-stop priority when an
             // e-stop waits behind it, so it is not queued behind poses and params.
@@ -476,11 +491,20 @@ impl Scheduler {
             Some(Class::Pose)
         } else if s.params.front().is_some() {
             Some(Class::Param)
-        } else if poll && s.link.poll_due(now) {
+        } else if poll && s.link.poll_due(now) && !Self::streaming_drained(s, now, stream_window) {
             Some(Class::Poll)
         } else {
             None
         }
+    }
+
+    /// True when `s` streams setpoints and its acks keep up with its downlink: a poll would
+    /// only find an empty ack.
+    fn streaming_drained(s: &Slot, now: Instant, window: Duration) -> bool {
+        !window.is_zero()
+            && s.last_setpoint
+                .is_some_and(|t| now.saturating_duration_since(t) < window)
+            && s.link.data_acks_in_row() < STREAM_BACKLOG_ACKS
     }
 
     fn broadcast_target(&self) -> RadioTarget {
@@ -491,10 +515,13 @@ impl Scheduler {
         let n = self.slots.len();
         let ci = class_index(class);
         let start = self.rr.get(ci).copied().unwrap_or(0);
-        let poll = self.cfg.poll;
-        let found = (1..=n)
-            .map(|k| (start + k) % n)
-            .find(|&i| self.slots.get(i).and_then(|s| Self::want(s, now, poll)) == Some(class))?;
+        let (poll, window) = (self.cfg.poll, self.cfg.stream_window);
+        let found = (1..=n).map(|k| (start + k) % n).find(|&i| {
+            self.slots
+                .get(i)
+                .and_then(|s| Self::want(s, now, poll, window))
+                == Some(class)
+        })?;
         if let Some(r) = self.rr.get_mut(ci) {
             *r = found;
         }
@@ -535,7 +562,10 @@ impl Scheduler {
                     s.estop = s.estop_then[0].take();
                     s.estop_then.swap(0, 1);
                 }
-                Class::Setpoint => s.setpoint = None,
+                Class::Setpoint => {
+                    s.setpoint = None;
+                    s.last_setpoint = Some(now);
+                }
                 Class::Pose => s.pose = None,
                 Class::Param => s.params.pop(),
                 Class::Poll => {}
@@ -630,11 +660,11 @@ impl Scheduler {
         }
         // The most urgent class any link wants (one pass), then the next link in that class's
         // round robin; pose broadcasts go after setpoints and before unicast poses.
-        let poll = self.cfg.poll;
+        let (poll, window) = (self.cfg.poll, self.cfg.stream_window);
         let best = self
             .slots
             .iter()
-            .filter_map(|s| Self::want(s, now, poll))
+            .filter_map(|s| Self::want(s, now, poll, window))
             .min();
         if best.map_or(true, |c| c >= Class::Pose) && !self.pose_bcast.is_empty() {
             return self.take_broadcast(Class::Pose);

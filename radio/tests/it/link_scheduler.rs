@@ -312,3 +312,82 @@ fn a_lost_setpoint_is_resent_unless_a_newer_one_waits_then_the_retry_carries_tha
         assert_eq!((c.retries, c.retries_refreshed), (2, 1), "{c:?}");
     }
 }
+
+fn data_ack() -> Ack {
+    // A log-data packet (port 5 ch 2) in the ack.
+    Ack::new(
+        AckStatus {
+            acked: true,
+            ..Default::default()
+        },
+        None,
+        &[0x52, 0x42, 1, 0, 0],
+    )
+}
+
+#[test]
+fn a_link_streaming_setpoints_is_polled_only_while_its_downlink_outpaces_them() {
+    let t0 = Instant::from_millis(100);
+    let mut s = Scheduler::new(SchedulerConfig::default());
+    s.add_link(target(1), no_safelink(), t0).unwrap();
+    // Idle link: polled (cflib's rule).
+    assert!(matches!(
+        s.next(t0),
+        Some(Transfer::Unicast {
+            class: Class::Poll,
+            ..
+        })
+    ));
+    s.complete(t0, Ok(Some(&ack())));
+    // A setpoint, its ack carrying one downlink packet: the next setpoint's ack brings the
+    // next one, so nothing is polled in between.
+    s.submit_setpoint(0, &[0x7C, 0x07, 1]).unwrap();
+    assert!(matches!(
+        s.next(t0),
+        Some(Transfer::Unicast {
+            class: Class::Setpoint,
+            ..
+        })
+    ));
+    s.complete(t0, Ok(Some(&data_ack())));
+    let t1 = t0 + flocktime::Duration::from_millis(1);
+    assert_eq!(s.next(t1), None, "streaming, downlink keeping up: no poll");
+    // A second full ack in a row: the downlink outpaces the setpoints, poll to drain it.
+    s.submit_setpoint(0, &[0x7C, 0x07, 2]).unwrap();
+    s.next(t1).unwrap();
+    s.complete(t1, Ok(Some(&data_ack())));
+    assert!(matches!(
+        s.next(t1),
+        Some(Transfer::Unicast {
+            class: Class::Poll,
+            ..
+        })
+    ));
+    s.complete(t1, Ok(Some(&ack())));
+    assert_eq!(s.next(t1), None, "drained: back to waiting for setpoints");
+    // No setpoint for longer than the window: polled as an idle link again.
+    let t2 = t1 + flocktime::Duration::from_millis(30);
+    assert!(matches!(
+        s.next(t2),
+        Some(Transfer::Unicast {
+            class: Class::Poll,
+            ..
+        })
+    ));
+    // The window off: cflib's rule throughout.
+    let mut c = Scheduler::new(SchedulerConfig {
+        stream_window: flocktime::Duration::ZERO,
+        ..SchedulerConfig::default()
+    });
+    c.add_link(target(1), no_safelink(), t0).unwrap();
+    c.submit_setpoint(0, &[0x7C, 0x07, 1]).unwrap();
+    c.next(t0).unwrap();
+    c.complete(t0, Ok(Some(&data_ack())));
+    assert!(matches!(
+        c.next(t1),
+        Some(Transfer::Unicast {
+            class: Class::Poll,
+            ..
+        })
+    ));
+}
