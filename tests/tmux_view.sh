@@ -54,7 +54,7 @@ fields() { # width, step, pattern...
 for w in 80 160; do wait_for "$w" "state: consensus" 40; done
 sleep 2
 for w in 80 160; do
-  fields "$w" "in flight" "state: consensus" "Crazyflies armed 3/3" "run folder: $TMP/run-$w" \
+  fields "$w" "in flight" "state: consensus" "Crazyflies ready to fly 3/3, armed 3/3" "run folder: $TMP/run-$w" \
     "mocap->radio p50" "loop period p50" "slot_m" "thrust" "cf2:0\." "cf1 consensus" "fresh" \
     "mocap [0-9]* Hz"
 done
@@ -67,7 +67,7 @@ done
 for w in 80 160; do tmux send-keys -t "$S-$w" k; done
 for w in 80 160; do wait_for "$w" "state: killed" 10; wait_for "$w" "armed 0/3" 10; done
 for w in 80 160; do
-  fields "$w" "after the kill" "state: killed" "last key: sent kill" "cf1 killed" "Crazyflies armed 0/3"
+  fields "$w" "after the kill" "state: killed" "last key: sent kill" "cf1 killed" "armed 0/3"
 done
 for w in 80 160; do tmux send-keys -t "$S-$w" q; done
 for w in 80 160; do wait_for "$w" "EXITED 0" 30; done

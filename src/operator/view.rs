@@ -106,14 +106,25 @@ fn header(s: &StatusView, width: usize) -> Vec<String> {
                 .is_some_and(|b| SupervisorState::new(b).is_armed())
         })
         .count();
+    // What preflight looks at: known, not locked or crashed, past its pre-flight checks. Armed
+    // alone is not enough (0x0007: armed and auto-armed, not yet able to fly).
+    let ready = s
+        .uavs
+        .iter()
+        .filter(|u| {
+            u.link
+                .supervisor
+                .is_some_and(|b| !SupervisorState::new(b).blocks_flight())
+        })
+        .count();
     let l = &s.loop_stats;
     let lat = &s.latency;
     let mut first = vec![
         format!("flockd t={:.1}s", s.t_s),
         state_words(s),
         format!(
-            "Crazyflies armed {armed}/{} ({known} reporting)",
-            s.uavs.len()
+            "Crazyflies ready to fly {ready}/{n}, armed {armed}/{n} ({known} reporting)",
+            n = s.uavs.len()
         ),
         format!("mission: {}", s.script),
         match &s.run_dir {
