@@ -423,19 +423,17 @@ impl GroundStation {
         if self.runner.is_some() {
             return;
         }
-        // What preflight needs that comes by itself after connect: connected, tracked, the
-        // protocol version answered, the first telemetry in, the supervisor past its pre-flight
-        // checks. A locked or crashed supervisor does not pass by itself: preflight refuses it.
-        let ready = self.inputs.links.iter().all(|l| l.link_ok)
-            && self.inputs.mocap.iter().all(|m| m.valid)
-            && (0..self.inputs.links.len()).all(|i| {
-                health.get(i).is_some_and(|h| {
-                    h.proto.is_some()
-                        && h.battery_v.is_some()
-                        && (!supervisor_blocks(h.supervisor)
-                            || supervisor_needs_reboot(h.supervisor))
-                })
-            });
+        // Ready: preflight passes, or fails for a reason that does not pass by itself after
+        // connect (a low battery, a locked supervisor: the take-off then says so).
+        let ready = match preflight(
+            &self.inputs.mocap,
+            &self.inputs.links,
+            health,
+            &self.battery_low_v,
+        ) {
+            Event::PreflightFailed(f) => !f.passes_by_itself(),
+            _ => true,
+        };
         match self.script_trigger {
             ScriptTrigger::WhenReady => {
                 if ready && !self.script_cancelled {
@@ -635,8 +633,8 @@ pub fn preflight_reasons(
 mod tests {
     use super::*;
 
-    #[test]
-    fn preflight_refuses_a_locked_or_crashed_crazyflie() {
+    /// One UAV, tracked and connected.
+    fn tracked_and_connected() -> ([UavMeasurement; 1], [LinkHealth; 1]) {
         let m = [UavMeasurement {
             valid: true,
             ..Default::default()
@@ -645,6 +643,12 @@ mod tests {
             link_ok: true,
             battery_low: false,
         }];
+        (m, l)
+    }
+
+    #[test]
+    fn preflight_refuses_a_locked_or_crashed_crazyflie() {
+        let (m, l) = tracked_and_connected();
         let h = |sup| {
             [UavHealth {
                 link_ok: true,
@@ -690,14 +694,7 @@ mod tests {
 
     #[test]
     fn preflight_refuses_a_crazyflie_whose_telemetry_never_came() {
-        let m = [UavMeasurement {
-            valid: true,
-            ..Default::default()
-        }];
-        let l = [LinkHealth {
-            link_ok: true,
-            battery_low: false,
-        }];
+        let (m, l) = tracked_and_connected();
         let silent = [UavHealth {
             link_ok: true,
             battery_v: None,
@@ -714,5 +711,10 @@ mod tests {
         assert!(why[0].starts_with("cf1: no battery reading yet"), "{why:?}");
         let text = PreflightFailure::NoTelemetry(0).describe(&names);
         assert!(text.starts_with("cf1: no battery reading yet"), "{text}");
+        // The automatic start waits for it; not for what only the operator can mend.
+        assert!(PreflightFailure::NoTelemetry(0).passes_by_itself());
+        assert!(PreflightFailure::NotReady(0).passes_by_itself());
+        assert!(!PreflightFailure::Locked(0).passes_by_itself());
+        assert!(!PreflightFailure::BatteryLow(0).passes_by_itself());
     }
 }

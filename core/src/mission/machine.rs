@@ -294,6 +294,21 @@ impl PreflightFailure {
         }
     }
 
+    /// True for what comes by itself after connect, so the automatic start waits for it: a
+    /// link, mocap, the protocol version, the first telemetry, a supervisor finishing its
+    /// pre-flight checks. A low battery, a locked or crashed supervisor, the radio budget do
+    /// not: the take-off is refused with the reason.
+    pub fn passes_by_itself(&self) -> bool {
+        matches!(
+            self,
+            PreflightFailure::NotConnected(_)
+                | PreflightFailure::NotTracked(_)
+                | PreflightFailure::UnknownProtocol(_)
+                | PreflightFailure::NoTelemetry(_)
+                | PreflightFailure::NotReady(_)
+        )
+    }
+
     /// The UAV it concerns, if one.
     pub fn uav(&self) -> Option<usize> {
         match self {
