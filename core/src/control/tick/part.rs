@@ -28,6 +28,11 @@ impl Fork for rayon::ThreadPool {
     }
 }
 
+/// A part's slice of a per-edge vector for the CSR edges `edges`, its first edge `edge0`.
+fn local_edges(edge0: usize, edges: &Range<usize>) -> Range<usize> {
+    edges.start.saturating_sub(edge0)..edges.end.saturating_sub(edge0)
+}
+
 /// What every part reads.
 pub(super) struct Shared<'a> {
     pub cfg: &'a TickConfig,
@@ -177,7 +182,7 @@ impl<'a> Part<'a> {
         let step = TrustStep::new(tp.eta_per_s, sh.dt, tp.discretisation);
         self.scratch.measure(sh.csr, rows.clone(), sh.kin);
         let edges = sh.csr.row(rows.start).start..sh.csr.row(rows.end - 1).end;
-        let local = edges.start.saturating_sub(self.edge0)..edges.end.saturating_sub(self.edge0);
+        let local = local_edges(self.edge0, &edges);
         let (Some(theta), Some(tau), Some(d), Some(rec_tau), Some(rec_d)) = (
             sh.csr.theta_m.get(edges),
             self.tau.get_mut(local.clone()),
@@ -219,6 +224,7 @@ impl<'a> Part<'a> {
         rows: Range<usize>,
     ) {
         let local = self.local(&rows);
+        let edge0 = self.edge0;
         let Some(slots) = self.acc.get_mut(local) else {
             return;
         };
@@ -234,7 +240,7 @@ impl<'a> Part<'a> {
                 continue;
             };
             let row = sh.csr.row(i);
-            let local = row.start.saturating_sub(self.edge0)..row.end.saturating_sub(self.edge0);
+            let local = local_edges(edge0, &row);
             let (Some(cols), Some(ws), Some(ds)) = (
                 sh.csr.col.get(row.clone()),
                 sh.csr.weight.get(row),
