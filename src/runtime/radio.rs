@@ -456,8 +456,9 @@ impl<L: CrtpLink> RadioCore<L> {
 /// supervisor bits of `l`. Its layouts, told apart by length: `pm.vbat` f32 then
 /// `supervisor.info` u16 (6 bytes); `pm.vbat` then `sys.canfly`, `sys.isFlying`,
 /// `sys.isTumbled` u8 (7 bytes, 2023.02: no supervisor state machine, no arming), turned into
-/// the bitfield's layout as armed and auto-armed plus bits 3-5; `pm.vbat` alone (4 bytes: the
-/// supervisor stays unknown).
+/// the bitfield's layout as armed and auto-armed plus bits 3-5 (can fly, flying, tumbled:
+/// `bitcraze/crazyflie-firmware@2023.06:src/modules/src/supervisor.c` `updateLogData`
+/// ~l.289-307); `pm.vbat` alone (4 bytes: the supervisor stays unknown).
 pub fn apply_telemetry(ld: &radio::crtp::log::LogData, l: &mut LinkStatus) {
     if ld.block_id != TELEMETRY_BLOCK_ID {
         return;
