@@ -382,12 +382,20 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
     });
     // Connect (handshake, TOCs, telemetry block), then take off: on the ground the daemon sends
     // no setpoints. Up to 20 s for every link to answer with a protocol version and a battery
-    // reading (preflight refuses a Crazyflie without one).
+    // reading, its supervisor past its pre-flight checks (preflight refuses a Crazyflie without).
+    let may_fly = |u: &flockd::runtime::status::UavStatusRow| {
+        u.link
+            .supervisor
+            .is_some_and(|b| !radio::crtp::supervisor::SupervisorState::new(b).blocks_flight())
+    };
     let ready = |v: &flockd::runtime::status::StatusView| {
         v.uavs.len() == n
-            && v.uavs
-                .iter()
-                .all(|u| u.link.connected && u.link.proto.is_some() && u.link.battery_v.is_some())
+            && v.uavs.iter().all(|u| {
+                u.link.connected
+                    && u.link.proto.is_some()
+                    && u.link.battery_v.is_some()
+                    && may_fly(u)
+            })
     };
     let t_connect = Instant::now();
     while !ready(&handle.operator().status()) && t_connect.elapsed() < Duration::from_secs(20) {
@@ -396,20 +404,20 @@ fn run_case(n: usize, trigger: Trigger, secs: u64, pace: bool) -> CaseResult {
     let v = handle.operator().status();
     if !ready(&v) {
         let up = v.uavs.iter().filter(|u| u.link.connected).count();
-        let no_proto: Vec<&str> = v
-            .uavs
-            .iter()
-            .filter(|u| u.link.proto.is_none())
-            .map(|u| u.name.as_str())
-            .collect();
-        let no_battery: Vec<&str> = v
-            .uavs
-            .iter()
-            .filter(|u| u.link.battery_v.is_none())
-            .map(|u| u.name.as_str())
-            .collect();
+        let names = |lacks: &dyn Fn(&flockd::runtime::status::UavStatusRow) -> bool| {
+            let out: Vec<&str> = v
+                .uavs
+                .iter()
+                .filter(|u| lacks(u))
+                .map(|u| u.name.as_str())
+                .collect();
+            out
+        };
+        let no_proto = names(&|u| u.link.proto.is_none());
+        let no_battery = names(&|u| u.link.battery_v.is_none());
+        let no_fly = names(&|u| !may_fly(u));
         println!(
-            "N = {n}: not ready after 20 s ({up} of {} links connected; no protocol version: {no_proto:?}; no battery: {no_battery:?}); taking off anyway",
+            "N = {n}: not ready after 20 s ({up} of {} links connected; no protocol version: {no_proto:?}; no battery: {no_battery:?}; supervisor not ready: {no_fly:?}); taking off anyway",
             v.uavs.len()
         );
     }

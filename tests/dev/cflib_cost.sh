@@ -25,19 +25,8 @@ s = s.replace("    - [cf2, cf3]\n", "    - [cf2, cf3]\n    - [cf4, cf5]\n    - [
 s = s.replace("pinning: { cf1: 1, cf2: 1, cf3: 1 }", "pinning: { cf1: 1, cf2: 1, cf3: 1, cf4: 1, cf5: 1, cf6: 1 }", 1)
 open(sys.argv[1], "w").write(s)
 PYEOF
-# Until every Crazyflie's row says it may fly (telemetry in, supervisor past its checks), at
-# most 20 s: before that preflight refuses the take-off.
-wait_ready() {
-  local i s n t
-  for i in $(seq 200); do
-    s=$("$BIN" ctl --socket "$1" status 2>/dev/null || true)
-    n=$(grep -cE '^cf[0-9]+ +idle +armed ' <<<"$s" || true)
-    t=$(grep -cE '^cf[0-9]+ ' <<<"$s" || true)
-    if [ "$t" -gt 0 ] && [ "$n" = "$t" ]; then return 0; fi
-    sleep 0.1
-  done
-  echo "not every Crazyflie ready to fly after 20 s; taking off anyway" >&2
-}
+# wait_ready SOCKET: until every Crazyflie may fly (tests/dev/ready.sh).
+source tests/dev/ready.sh
 cleanup() { kill "${FPID:-}" "${WPID:-}" "${CPID:-}" 2>/dev/null || true; }
 trap cleanup EXIT
 T0=$(date +%s.%N)

@@ -12,13 +12,19 @@ use flocktime::{Duration, Instant};
 
 /// lab.yaml's script shape: take-off 3 s after the start, consensus at 8 s.
 fn config() -> Config {
-    let text = "\
+    config_with_script("    - { at_s: 3, do: takeoff }\n    - { at_s: 8, do: consensus }\n")
+}
+
+/// Two UAVs on one dongle, with `script` (YAML list items) as the mission script.
+fn config_with_script(script: &str) -> Config {
+    let text = format!(
+        "\
 robots:
-  cf1: { uri: radio://0/80/2M/E7E7E7E7E1, initial_position_m: [-0.5, 0.0, 0.0], offset_m: [-0.5, 0.0, 0.0] }
-  cf2: { uri: radio://0/80/2M/E7E7E7E7E2, initial_position_m: [0.5, 0.0, 0.0], offset_m: [0.5, 0.0, 0.0] }
-mocap: { kind: sim }
+  cf1: {{ uri: radio://0/80/2M/E7E7E7E7E1, initial_position_m: [-0.5, 0.0, 0.0], offset_m: [-0.5, 0.0, 0.0] }}
+  cf2: {{ uri: radio://0/80/2M/E7E7E7E7E2, initial_position_m: [0.5, 0.0, 0.0], offset_m: [0.5, 0.0, 0.0] }}
+mocap: {{ kind: sim }}
 radio:
-  dongles: [{ dongle: 0, kind: crazyradio2, inline_mode: true }]
+  dongles: [{{ dongle: 0, kind: crazyradio2, inline_mode: true }}]
 graph:
   adjacency: [[0, 1], [1, 0]]
   pinning: [1, 1]
@@ -26,20 +32,22 @@ graph:
 mission:
   takeoff_duration_s: 2
   script:
-    - { at_s: 3, do: takeoff }
-    - { at_s: 8, do: consensus }
-";
-    Config::from_yaml_str(text, ".").unwrap()
+{script}"
+    );
+    Config::from_yaml_str(&text, ".").unwrap()
 }
 
 fn session(trigger: ScriptTrigger) -> Session {
-    let c = config();
+    session_of(&config(), trigger)
+}
+
+fn session_of(c: &Config, trigger: ScriptTrigger) -> Session {
     let opts = DaemonOptions {
-        quality: Some(flockd::sim::run::quality_config(&c)),
+        quality: Some(flockd::sim::run::quality_config(c)),
         script_trigger: trigger,
         ..DaemonOptions::default()
     };
-    Session::new(&c, 1, opts).unwrap()
+    Session::new(c, 1, opts).unwrap()
 }
 
 fn at(s: &Session, dt_s: f64) -> Instant {
@@ -148,28 +156,8 @@ fn the_simulator_trigger_waits_for_telemetry_and_a_supervisor_past_its_checks() 
     // swarm whose telemetry is not in yet, or whose supervisors have not passed their pre-flight
     // checks (2026-12-24: `flockd sim --realtime`'s take-off at 0 s was refused, "cannot fly yet",
     // once preflight stopped passing an unknown battery).
-    let text = "\
-robots:
-  cf1: { uri: radio://0/80/2M/E7E7E7E7E1, initial_position_m: [-0.5, 0.0, 0.0], offset_m: [-0.5, 0.0, 0.0] }
-  cf2: { uri: radio://0/80/2M/E7E7E7E7E2, initial_position_m: [0.5, 0.0, 0.0], offset_m: [0.5, 0.0, 0.0] }
-mocap: { kind: sim }
-radio:
-  dongles: [{ dongle: 0, kind: crazyradio2, inline_mode: true }]
-graph:
-  adjacency: [[0, 1], [1, 0]]
-  pinning: [1, 1]
-  leader_m: [0, 0, 0.6]
-mission:
-  script:
-    - { at_s: 0, do: takeoff }
-";
-    let c = Config::from_yaml_str(text, ".").unwrap();
-    let opts = DaemonOptions {
-        quality: Some(flockd::sim::run::quality_config(&c)),
-        script_trigger: ScriptTrigger::WhenReady,
-        ..DaemonOptions::default()
-    };
-    let mut s = Session::new(&c, 1, opts).unwrap();
+    let c = config_with_script("    - { at_s: 0, do: takeoff }\n");
+    let mut s = session_of(&c, ScriptTrigger::WhenReady);
     let up = s.run_while_not(at(&s, 10.0), Duration::from_millis(5), |s| {
         state(s) == MissionState::TakingOff
     });

@@ -223,17 +223,24 @@ fn preflight_refusal_lists_every_reason() {
     assert!(reasons.iter().any(|r| r == "cf1: not seen by mocap"));
 }
 
-#[test]
-fn r11_a_crazyflie_whose_protocol_version_is_unknown_is_refused_at_preflight() {
+/// Three UAVs on one dongle, `mend` applied to their test Crazyflies, a take-off at 2 s: the rig
+/// 0.5 s later, still idle, and the refusal's reasons.
+fn refused_take_off(mend: impl FnOnce(&[Cf])) -> (Rig, Vec<String>) {
     let c = config(3, |_| 0);
     let mut rig = Rig::new(&c, 1, |_| 0);
-    rig.cfs[1].lock().unwrap().answer_version = false;
+    mend(&rig.cfs);
     rig.run_to(at(2.0));
     rig.ls.operator().command(OperatorCommand::TakeOff);
     rig.run_to(at(2.5));
     assert_eq!(rig.ls.control.state(), MissionState::Idle);
     let reasons = rig.ls.control.last_refusal().to_vec();
     println!("refused: {reasons:?}");
+    (rig, reasons)
+}
+
+#[test]
+fn r11_a_crazyflie_whose_protocol_version_is_unknown_is_refused_at_preflight() {
+    let (rig, reasons) = refused_take_off(|cfs| cfs[1].lock().unwrap().answer_version = false);
     assert_eq!(
         reasons,
         ["cf2: CRTP protocol version unknown (no answer to the version request at connect)"]
@@ -245,15 +252,7 @@ fn r11_a_crazyflie_whose_protocol_version_is_unknown_is_refused_at_preflight() {
 fn a_crazyflie_whose_telemetry_never_came_is_refused_at_preflight() {
     // Connected, tracked, its protocol version answered, but no battery or supervisor reading:
     // it could be flat or locked, so it does not take off (until 2026-12-24 it did).
-    let c = config(3, |_| 0);
-    let mut rig = Rig::new(&c, 1, |_| 0);
-    rig.cfs[2].lock().unwrap().report_telemetry = false;
-    rig.run_to(at(2.0));
-    rig.ls.operator().command(OperatorCommand::TakeOff);
-    rig.run_to(at(2.5));
-    assert_eq!(rig.ls.control.state(), MissionState::Idle);
-    let reasons = rig.ls.control.last_refusal().to_vec();
-    println!("refused: {reasons:?}");
+    let (rig, reasons) = refused_take_off(|cfs| cfs[2].lock().unwrap().report_telemetry = false);
     assert_eq!(
         reasons,
         ["cf3: no battery reading yet (its telemetry log block has not reported)"]

@@ -34,13 +34,18 @@ fn no_safelink() -> LinkConfig {
 }
 
 fn ack() -> Ack {
+    ack_with(&[0xF3])
+}
+
+/// An ack carrying `payload`.
+fn ack_with(payload: &[u8]) -> Ack {
     Ack::new(
         AckStatus {
             acked: true,
             ..Default::default()
         },
         None,
-        &[0xF3],
+        payload,
     )
 }
 
@@ -315,14 +320,7 @@ fn a_lost_setpoint_is_resent_unless_a_newer_one_waits_then_the_retry_carries_tha
 
 fn data_ack() -> Ack {
     // A log-data packet (port 5 ch 2) in the ack.
-    Ack::new(
-        AckStatus {
-            acked: true,
-            ..Default::default()
-        },
-        None,
-        &[0x52, 0x42, 1, 0, 0],
-    )
+    ack_with(&[0x52, 0x42, 1, 0, 0])
 }
 
 #[test]
