@@ -93,8 +93,12 @@ pub enum ScriptStatus {
     None,
     /// Waiting for the operator's take-off (disarmed).
     WaitingForTakeOff,
-    /// Waiting for every UAV to be connected and tracked (automatic start).
-    WaitingForSwarm,
+    /// Waiting for every UAV to be connected, tracked and reporting, its supervisor past its
+    /// pre-flight checks (automatic start); `waiting_for`: preflight's first reason now.
+    WaitingForSwarm {
+        /// What the start waits for (`None` before the first tick).
+        waiting_for: Option<PreflightFailure>,
+    },
     /// Started: the scripted take-off comes in `takeoff_in_s` (armed, counting down).
     Countdown {
         /// Seconds to the scripted take-off.
@@ -119,8 +123,12 @@ impl std::fmt::Display for ScriptStatus {
             ScriptStatus::WaitingForTakeOff => {
                 write!(f, "DISARMED: script waits for the operator's take-off")
             }
-            ScriptStatus::WaitingForSwarm => {
-                write!(f, "AUTO START: script starts when every UAV is up")
+            ScriptStatus::WaitingForSwarm { waiting_for } => {
+                write!(f, "AUTO START: script starts when every UAV is up")?;
+                match waiting_for.and_then(|w| w.uav().map(|i| (w.name(), i))) {
+                    Some((why, i)) => write!(f, " (waiting: UAV index {i}, {why})"),
+                    None => Ok(()),
+                }
             }
             ScriptStatus::Countdown { takeoff_in_s } => {
                 write!(f, "ARMED: scripted take-off in {takeoff_in_s:.1} s")
@@ -236,6 +244,8 @@ pub struct GroundStation {
     script_origin: Instant,
     script_trigger: ScriptTrigger,
     script_cancelled: bool,
+    /// What the automatic start waits for (preflight's first reason, the last tick).
+    waiting_for: Option<PreflightFailure>,
     leader: Leader,
     inputs: TickInputsRecord,
     pending: Vec<Event>,
@@ -273,6 +283,7 @@ impl GroundStation {
             script_origin: now,
             script_trigger: ScriptTrigger::default(),
             script_cancelled: false,
+            waiting_for: None,
             leader: s.leader,
             inputs: TickInputsRecord {
                 now,
@@ -313,7 +324,9 @@ impl GroundStation {
         let Some(runner) = &self.runner else {
             return match self.script_trigger {
                 ScriptTrigger::OnTakeOff => ScriptStatus::WaitingForTakeOff,
-                ScriptTrigger::WhenReady => ScriptStatus::WaitingForSwarm,
+                ScriptTrigger::WhenReady => ScriptStatus::WaitingForSwarm {
+                    waiting_for: self.waiting_for,
+                },
             };
         };
         if runner.finished(&self.script) {
@@ -425,15 +438,16 @@ impl GroundStation {
         }
         // Ready: preflight passes, or fails for a reason that does not pass by itself after
         // connect (a low battery, a locked supervisor: the take-off then says so).
-        let ready = match preflight(
+        let (ready, waiting_for) = match preflight(
             &self.inputs.mocap,
             &self.inputs.links,
             health,
             &self.battery_low_v,
         ) {
-            Event::PreflightFailed(f) => !f.passes_by_itself(),
-            _ => true,
+            Event::PreflightFailed(f) if f.passes_by_itself() => (false, Some(f)),
+            _ => (true, None),
         };
+        self.waiting_for = waiting_for;
         match self.script_trigger {
             ScriptTrigger::WhenReady => {
                 if ready && !self.script_cancelled {

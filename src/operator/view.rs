@@ -8,6 +8,7 @@
 
 use std::fmt::Write as _;
 
+use flockd_core::pipeline::ScriptStatus;
 use radio::crtp::supervisor::SupervisorState;
 
 use crate::runtime::status::UavStatusRow;
@@ -91,6 +92,19 @@ fn state_words(s: &StatusView) -> String {
     }
 }
 
+/// The mission script's words; while the automatic start waits, for whom and why.
+fn script_words(s: &StatusView) -> String {
+    match s.script {
+        ScriptStatus::WaitingForSwarm {
+            waiting_for: Some(f),
+        } if f.uav().is_some() => {
+            let names: Vec<String> = s.uavs.iter().map(|u| u.name.clone()).collect();
+            format!("mission: AUTO START: waiting for {}", f.describe(&names))
+        }
+        _ => format!("mission: {}", s.script),
+    }
+}
+
 fn header(s: &StatusView, width: usize) -> Vec<String> {
     let known = s
         .uavs
@@ -126,7 +140,7 @@ fn header(s: &StatusView, width: usize) -> Vec<String> {
             "Crazyflies ready to fly {ready}/{n}, armed {armed}/{n} ({known} reporting)",
             n = s.uavs.len()
         ),
-        format!("mission: {}", s.script),
+        script_words(s),
         match &s.run_dir {
             Some(d) => format!("run folder: {d}"),
             None => "run folder: NONE (this flight is not recorded)".to_owned(),
@@ -471,6 +485,34 @@ mod tests {
         let lines = pack(&mut parts, 80);
         assert_eq!(lines.first().map(String::len), Some(62));
         assert!(lines.iter().all(|l| l.chars().count() <= 80), "{lines:?}");
+    }
+
+    #[test]
+    fn the_automatic_start_says_whom_it_waits_for_and_why() {
+        use flockd_core::mission::PreflightFailure;
+        let mut s = StatusView {
+            uavs: ["cf1", "cf2"]
+                .iter()
+                .map(|n| UavStatusRow {
+                    name: (*n).to_owned(),
+                    ..UavStatusRow::default()
+                })
+                .collect(),
+            ..StatusView::default()
+        };
+        s.script = ScriptStatus::WaitingForSwarm {
+            waiting_for: Some(PreflightFailure::NoTelemetry(1)),
+        };
+        let w = script_words(&s);
+        assert!(
+            w.starts_with("mission: AUTO START: waiting for cf2: no battery reading yet"),
+            "{w}"
+        );
+        s.script = ScriptStatus::WaitingForSwarm { waiting_for: None };
+        assert_eq!(
+            script_words(&s),
+            "mission: AUTO START: script starts when every UAV is up"
+        );
     }
 
     #[test]
