@@ -227,6 +227,11 @@ mod tests {
             stepped: Instant::ZERO,
         };
         let before = s.nrf.device().firmware().state_bitfield(Instant::ZERO);
+        // Lifted off its stand: unheld it would fall; held, it is back after the first tick.
+        s.nrf
+            .device_mut()
+            .airframe_mut()
+            .set_position(Vector3::new(0.5, -0.5, 0.3));
         s.catch_up(Instant::from_millis(1500));
         assert_eq!(s.stepped, Instant::from_millis(1500));
         let bits = s.nrf.device().firmware().state_bitfield(s.stepped);
